@@ -1,0 +1,284 @@
+"""The data every method shares: priority levels, the joint-velocity box and the solution.
+
+Units: ``qdot`` in rad/s (revolute) or m/s (prismatic); rows of a level are whatever the task
+is in (m/s, rad/s, ...). A level is a set of linear rows in qdot: ``lower <= A qdot <= upper``;
+an equality level has ``lower == upper == b``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from controller.errors import InputError
+
+# Status strings used by every method (Solution.status).
+OK = "ok"  # every level met, box respected
+SCALED = "scaled"  # a level was met only in a scaled way (scale < 1), box respected
+BOX_VIOLATED = "box_violated"  # the raw output leaves the box (pinv family, task priority)
+ALGORITHMIC_SINGULARITY = "algorithmic_singularity"  # augmented: rank(J_e) < sum of ranks
+SINGULAR = "singular"  # a task Jacobian lost rank (reported, solution still returned)
+INFEASIBLE = "infeasible"  # a level could not be met even in a scaled way (residual > 0)
+SOLVER_FAILED = "solver_failed"  # a backend failed: qdot is not to be used
+
+
+def _as_float_array(value: Any, what: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(what, "a numeric array", type(value).__name__, detail=str(exc)) from None
+    return arr
+
+
+class Level:
+    """One priority level: rows ``lower <= A qdot <= upper`` (equality when ``b`` is given).
+
+    Args:
+        A: (m, n) matrix of the rows.
+        b: (m,) right-hand side of an equality level ``A qdot = b``.
+        lower: (m,) lower bounds of an inequality level (``-inf`` allowed).
+        upper: (m,) upper bounds of an inequality level (``+inf`` allowed).
+        name: a label used in errors, status and tables.
+    """
+
+    __slots__ = ("A", "lower", "upper", "name", "is_equality")
+
+    def __init__(
+        self,
+        A: Any,
+        b: Any = None,
+        *,
+        lower: Any = None,
+        upper: Any = None,
+        name: str = "",
+    ) -> None:
+        self.name = str(name)
+        label = f"level {self.name!r}" if self.name else "level"
+        A_arr = _as_float_array(A, f"{label} A")
+        if A_arr.ndim == 1:
+            A_arr = A_arr.reshape(1, -1)
+        if A_arr.ndim != 2:
+            raise InputError(f"{label} A", "a 2-D (m, n) matrix", f"shape {A_arr.shape}")
+        m = A_arr.shape[0]
+        if not np.all(np.isfinite(A_arr)):
+            raise InputError(f"{label} A", "finite entries", "NaN or inf")
+        if b is not None:
+            if lower is not None or upper is not None:
+                raise InputError(label, "either b or lower/upper", "both")
+            b_arr = _as_float_array(b, f"{label} b").reshape(-1)
+            if b_arr.shape != (m,):
+                raise InputError(f"{label} b", f"shape ({m},) to match A {A_arr.shape}",
+                                 f"shape {b_arr.shape}")
+            if not np.all(np.isfinite(b_arr)):
+                raise InputError(f"{label} b", "finite entries", "NaN or inf")
+            lo, up = b_arr, b_arr.copy()
+            self.is_equality = True
+        else:
+            lo = np.full(m, -np.inf) if lower is None else _as_float_array(lower, f"{label} lower").reshape(-1)
+            up = np.full(m, np.inf) if upper is None else _as_float_array(upper, f"{label} upper").reshape(-1)
+            for arr, side in ((lo, "lower"), (up, "upper")):
+                if arr.shape != (m,):
+                    raise InputError(f"{label} {side}", f"shape ({m},) to match A {A_arr.shape}",
+                                     f"shape {arr.shape}")
+                if np.any(np.isnan(arr)):
+                    raise InputError(f"{label} {side}", "no NaN", "NaN")
+            if np.any(lo > up):
+                i = int(np.argmax(lo > up))
+                raise InputError(f"{label} bounds", "lower <= upper",
+                                 f"row {i}: lower {lo[i]} > upper {up[i]}")
+            self.is_equality = bool(np.all(lo == up))
+        self.A = A_arr
+        self.lower = lo
+        self.upper = up
+
+    @property
+    def b(self) -> np.ndarray:
+        """Right-hand side of an equality level (``lower``); raises for an inequality level."""
+        if not self.is_equality:
+            raise InputError(f"level {self.name!r}", "an equality level", "an inequality level")
+        return self.lower
+
+    @property
+    def m(self) -> int:
+        """Number of rows."""
+        return self.A.shape[0]
+
+    @property
+    def n(self) -> int:
+        """Number of joints (columns)."""
+        return self.A.shape[1]
+
+    def violation(self, qdot: np.ndarray) -> float:
+        """Euclidean norm of the violation of the level's rows by ``qdot``."""
+        y = self.A @ qdot
+        return float(np.linalg.norm(np.maximum(self.lower - y, 0.0) + np.maximum(y - self.upper, 0.0)))
+
+    def __repr__(self) -> str:
+        kind = "eq" if self.is_equality else "ineq"
+        return f"Level({self.name!r}, {kind}, A{self.A.shape})"
+
+
+class Box:
+    """Per-joint velocity bounds of this cycle, the hard level 0: ``lower <= qdot <= upper``.
+
+    Args:
+        lower: (n,) lower bounds [rad/s or m/s], may be ``-inf``.
+        upper: (n,) upper bounds [rad/s or m/s], may be ``+inf``.
+    """
+
+    __slots__ = ("lower", "upper")
+
+    def __init__(self, lower: Any, upper: Any) -> None:
+        lo = _as_float_array(lower, "box lower").reshape(-1)
+        up = _as_float_array(upper, "box upper").reshape(-1)
+        if lo.shape != up.shape:
+            raise InputError("box", "lower and upper of the same length", f"{lo.shape} and {up.shape}")
+        if np.any(np.isnan(lo)) or np.any(np.isnan(up)):
+            raise InputError("box", "no NaN", "NaN")
+        if np.any(lo > up):
+            i = int(np.argmax(lo > up))
+            raise InputError("box", "lower <= upper", f"joint {i}: lower {lo[i]} > upper {up[i]}")
+        self.lower = lo
+        self.upper = up
+
+    @classmethod
+    def symmetric(cls, limits: Any) -> "Box":
+        """``-limits <= qdot <= limits``."""
+        v = _as_float_array(limits, "box limits").reshape(-1)
+        return cls(-np.abs(v), np.abs(v))
+
+    @classmethod
+    def unbounded(cls, n: int) -> "Box":
+        """A box with no bounds on ``n`` joints."""
+        return cls(np.full(n, -np.inf), np.full(n, np.inf))
+
+    @property
+    def n(self) -> int:
+        return self.lower.shape[0]
+
+    def violation(self, qdot: np.ndarray) -> float:
+        """Largest amount by which ``qdot`` leaves the box (0.0 when inside)."""
+        return float(max(0.0, np.max(self.lower - qdot, initial=0.0), np.max(qdot - self.upper, initial=0.0)))
+
+    def contains(self, qdot: np.ndarray, tol: float = 1e-9) -> bool:
+        """True when ``qdot`` is finite and inside the box within ``tol``."""
+        return bool(np.all(np.isfinite(qdot))) and self.violation(qdot) <= tol
+
+    def saturated(self, qdot: np.ndarray, tol: float = 1e-9) -> tuple[int, ...]:
+        """Indices of joints at (or beyond) a finite bound, within ``tol``."""
+        at = (qdot <= self.lower + tol) | (qdot >= self.upper - tol)
+        return tuple(int(i) for i in np.flatnonzero(at))
+
+    def __repr__(self) -> str:
+        return f"Box(n={self.n})"
+
+
+@dataclass
+class Solution:
+    """What every method returns.
+
+    Attributes:
+        qdot: (n,) joint velocity [rad/s or m/s].
+        scales: one task scale factor per level (1.0 when met unscaled).
+        residuals: norm of each level's violation by ``qdot``.
+        saturated: joint indices at a bound of the box.
+        status: one of the status strings of this module.
+        solve_time: wall-clock time of the method [s].
+        method: name of the method that produced it.
+        ranks: (augmented) rank of each level's Jacobian and, last, of the extended one.
+        singular: (augmented) True in an algorithmic singularity.
+        info: method-specific extras (chosen minor, iterations, backend, ...).
+    """
+
+    qdot: np.ndarray
+    scales: list[float]
+    residuals: list[float]
+    saturated: tuple[int, ...]
+    status: str
+    solve_time: float
+    method: str
+    ranks: tuple[int, ...] | None = None
+    singular: bool | None = None
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready view (lists of floats)."""
+        out: dict[str, Any] = {
+            "method": self.method,
+            "qdot": [float(x) for x in self.qdot],
+            "scales": [float(s) for s in self.scales],
+            "residuals": [float(r) for r in self.residuals],
+            "saturated": [int(i) for i in self.saturated],
+            "status": self.status,
+            "solve_time": float(self.solve_time),
+        }
+        if self.ranks is not None:
+            out["ranks"] = [int(r) for r in self.ranks]
+        if self.singular is not None:
+            out["singular"] = bool(self.singular)
+        return out
+
+
+def check_stack(levels: Sequence[Level], box: Box, gradient: Any = None, *, method: str = "") -> np.ndarray | None:
+    """Validate that every level and the box act on the same number of joints.
+
+    Returns the gradient as a float array (or None). Raises :class:`InputError` naming the
+    level and the shapes on a mismatch.
+    """
+    n = box.n
+    for k, lev in enumerate(levels):
+        if not isinstance(lev, Level):
+            raise InputError(f"levels[{k}]", "a Level", type(lev).__name__)
+        if lev.n != n:
+            raise InputError(f"level {k} {lev.name!r} A", f"{n} columns (box has {n} joints)",
+                             f"shape {lev.A.shape}")
+    if gradient is None:
+        return None
+    g = _as_float_array(gradient, "gradient").reshape(-1)
+    if g.shape != (n,):
+        raise InputError("gradient", f"shape ({n},)", f"shape {g.shape}")
+    if not np.all(np.isfinite(g)):
+        raise InputError("gradient", "finite entries", "NaN or inf")
+    return g
+
+
+def finish(
+    qdot: np.ndarray,
+    levels: Sequence[Level],
+    box: Box,
+    *,
+    method: str,
+    t0: float,
+    scales: Sequence[float] | None = None,
+    status: str | None = None,
+    tol: float = 1e-7,
+    **extra: Any,
+) -> Solution:
+    """Build a :class:`Solution` with residuals, saturation and a default status.
+
+    The default status is ``box_violated`` when ``qdot`` leaves the box by more than ``tol``,
+    ``scaled`` when a scale is below 1, ``ok`` otherwise.
+    """
+    import time
+
+    scales_l = [1.0] * len(levels) if scales is None else [float(s) for s in scales]
+    residuals = [lev.violation(qdot) for lev in levels]
+    if status is None:
+        if box.violation(qdot) > tol:
+            status = BOX_VIOLATED
+        elif any(s < 1.0 - 1e-9 for s in scales_l):
+            status = SCALED
+        else:
+            status = OK
+    return Solution(
+        qdot=qdot,
+        scales=scales_l,
+        residuals=residuals,
+        saturated=box.saturated(qdot),
+        status=status,
+        solve_time=time.perf_counter() - t0,
+        method=method,
+        **extra,
+    )

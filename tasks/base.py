@@ -1,0 +1,116 @@
+"""The task and objective contracts.
+
+A task computes its *error* (desired minus current, in task units) and its *Jacobian* at the
+configuration the robot was last updated to (``robot.update(q)``). Shared code here turns them
+into the rows of a priority level: ``A = J``, ``b = feedforward + gain * error``. Tasks know
+nothing of methods. Inequality tasks override :meth:`Task.bounds`.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+
+from controller.errors import InputError
+
+
+class Task:
+    """Base of every task.
+
+    Args:
+        name: unique name in the stack (also the zenoh target key ``<ns>/target/<name>``).
+        gain: feedback gain on the error [1/s], >= 0.
+
+    Subclasses implement :meth:`error` and :meth:`jacobian` and declare ``target_fields``
+    (name -> length) for the references a user may set at run time (:meth:`set_target`).
+    """
+
+    #: ``"equality"`` or ``"inequality"``
+    kind: ClassVar[str] = "equality"
+    #: run-time reference fields: name -> number of floats
+    target_fields: ClassVar[Mapping[str, int]] = {}
+
+    def __init__(self, name: str, *, gain: float = 1.0) -> None:
+        if not name:
+            raise InputError("task name", "a non-empty string", repr(name))
+        gain = float(gain)
+        if not np.isfinite(gain) or gain < 0.0:
+            raise InputError(f"task {name!r} gain", "a finite number >= 0", gain)
+        self.name = name
+        self.gain = gain
+
+    # --- to implement -------------------------------------------------------------------
+    @property
+    def dim(self) -> int:
+        """Number of rows this task contributes."""
+        raise NotImplementedError
+
+    def error(self, robot: Any) -> np.ndarray:
+        """Desired minus current, in task units, shape (dim,)."""
+        raise NotImplementedError
+
+    def jacobian(self, robot: Any) -> np.ndarray:
+        """Task Jacobian at the robot's current configuration, shape (dim, n)."""
+        raise NotImplementedError
+
+    # --- shared ----------------------------------------------------------------------------
+    def feedforward(self) -> np.ndarray:
+        """Feedforward task velocity, shape (dim,); zero unless the task tracks one."""
+        return np.zeros(self.dim)
+
+    def bounds(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) of the rows ``lower <= J qdot <= upper``; equality tasks: both b."""
+        b = self.feedforward() + self.gain * self.error(robot)
+        return b, b
+
+    def set_target(self, **fields: Any) -> None:
+        """Set run-time references (validated); raises :class:`InputError` on a bad field."""
+        for key, value in fields.items():
+            if key not in self.target_fields:
+                raise InputError(f"task {self.name!r} target field {key!r}",
+                                 f"one of {sorted(self.target_fields)}", key)
+            arr = np.asarray(value, dtype=float).reshape(-1)
+            size = self.target_fields[key]
+            if arr.shape != (size,):
+                raise InputError(f"task {self.name!r} target {key!r}", f"{size} floats",
+                                 f"{arr.size} values")
+            if not np.all(np.isfinite(arr)):
+                raise InputError(f"task {self.name!r} target {key!r}", "finite values", "NaN or inf")
+            self._apply_target(key, arr)
+
+    def _apply_target(self, key: str, value: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def reset_target(self) -> None:
+        """Fall back to the safe reference (used when a target times out): zero feedforward."""
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r})"
+
+
+class Objective:
+    """A scalar H(q) to maximise, with its analytic gradient.
+
+    Args:
+        name: label.
+        weight: multiplies value and gradient (> 0).
+    """
+
+    def __init__(self, name: str, *, weight: float = 1.0) -> None:
+        weight = float(weight)
+        if not np.isfinite(weight) or weight <= 0.0:
+            raise InputError(f"objective {name!r} weight", "a finite number > 0", weight)
+        self.name = name
+        self.weight = weight
+
+    def value(self, robot: Any) -> float:
+        """H at the robot's current configuration (weighted)."""
+        raise NotImplementedError
+
+    def gradient(self, robot: Any) -> np.ndarray:
+        """dH/dq at the robot's current configuration (weighted), shape (n,)."""
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r})"

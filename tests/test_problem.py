@@ -1,0 +1,51 @@
+"""The shared data types: Level, Box, Solution and stack validation."""
+
+import numpy as np
+import pytest
+
+from controller import Box, InputError, Level, RedctlError
+from controller.problem import check_stack
+
+
+def test_equality_level_has_b_on_both_sides():
+    lev = Level([[1.0, 0.0]], [2.0], name="t")
+    assert lev.is_equality
+    np.testing.assert_array_equal(lev.lower, lev.upper)
+    assert lev.violation(np.array([2.0, 5.0])) == 0.0
+    assert lev.violation(np.array([1.0, 5.0])) == pytest.approx(1.0)
+
+
+def test_inequality_level_defaults_to_infinite_sides():
+    lev = Level(np.eye(2), upper=[1.0, 1.0])
+    assert not lev.is_equality
+    assert np.all(np.isneginf(lev.lower))
+    assert lev.violation(np.array([0.0, 3.0])) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize(
+    "kwargs, needle",
+    [
+        (dict(A=np.eye(2), b=[1.0, 2.0, 3.0]), "shape (2,)"),
+        (dict(A=[[np.nan, 0.0]], b=[0.0]), "finite"),
+        (dict(A=np.eye(2), lower=[1.0, 0.0], upper=[0.0, 0.0]), "lower <= upper"),
+    ],
+)
+def test_bad_level_names_level_and_shapes(kwargs, needle):
+    with pytest.raises(InputError) as err:
+        Level(name="ee", **kwargs)
+    assert "ee" in str(err.value) and needle in str(err.value)
+    assert isinstance(err.value, RedctlError)
+
+
+def test_box_rejects_lower_above_upper_and_reports_saturation():
+    with pytest.raises(InputError, match="joint 1"):
+        Box([0.0, 2.0], [1.0, 1.0])
+    box = Box.symmetric([1.0, 2.0])
+    assert box.saturated(np.array([1.0, 0.0])) == (0,)
+    assert box.violation(np.array([0.0, 2.5])) == pytest.approx(0.5)
+
+
+def test_check_stack_names_the_mismatching_level():
+    box = Box.symmetric([1.0, 1.0, 1.0])
+    with pytest.raises(InputError, match=r"level 1 'b'.*3 columns.*\(2, 2\)"):
+        check_stack([Level(np.ones((1, 3)), [0.0], name="a"), Level(np.eye(2), [0, 0], name="b")], box)
