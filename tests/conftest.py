@@ -1,0 +1,47 @@
+"""Shared fixtures: robots built offline (DH tables and example-robot-data URDFs).
+
+* ``planar_arm(n, l=1.0, **robot_kwargs)`` -> a planar nR :class:`Robot` from a DH table
+  (alpha = 0, d = 0, a = l per link; ``l`` a number or n numbers [m]). Frames ``base``,
+  ``link1``..``linkN``, ``ee``; x, y rows of the world-aligned Jacobian are the seed's
+  closed forms. ``robot_kwargs`` go to :meth:`Robot.from_dh` (e.g. ``velocity_limits``).
+* ``panda`` -> Franka Panda, fingers locked (7 DoF), default frame ``panda_hand_tcp``.
+* ``ur5`` -> UR5 (6 DoF), default frame ``tool0``.
+
+Each fixture returns a fresh Robot (building one takes about 1-4 ms), so tests may change q.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, Sequence
+
+import pytest
+
+from controller.robot import Robot
+
+
+def make_planar_arm(n: int, l: float | Sequence[float] = 1.0, **robot_kwargs: Any) -> Robot:
+    """A planar nR arm from a DH table (alpha = 0, d = 0, a = l)."""
+    lengths = [float(l)] * n if isinstance(l, (int, float)) else [float(x) for x in l]
+    if len(lengths) != n:
+        raise ValueError(f"planar_arm: expected {n} link lengths, got {len(lengths)}")
+    table = [{"alpha": 0.0, "a": li, "d": 0.0} for li in lengths]
+    robot_kwargs.setdefault("name", f"planar{n}r")
+    return Robot.from_dh(table, **robot_kwargs)
+
+
+@pytest.fixture
+def planar_arm() -> Callable[..., Robot]:
+    """Factory: ``planar_arm(n, l=1.0, **robot_kwargs)`` -> planar nR Robot (see module doc)."""
+    return make_planar_arm
+
+
+@pytest.fixture
+def panda() -> Robot:
+    """Franka Panda from example-robot-data, fingers locked: 7 DoF."""
+    return Robot.from_example_robot_data("panda")
+
+
+@pytest.fixture
+def ur5() -> Robot:
+    """UR5 from example-robot-data: 6 DoF."""
+    return Robot.from_example_robot_data("ur5")
