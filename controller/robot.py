@@ -102,6 +102,7 @@ class Robot:
         self.frame_id(ee_frame)
         self.default_frame = str(ee_frame)
         self._shape = (self.n,)
+        self._one_joint = self.n == 1
         self.q = np.zeros(self.n)
         self.update(np.clip(pin.neutral(model), self.lower_position_limits,
                             self.upper_position_limits))
@@ -237,7 +238,8 @@ class Robot:
 
     def frame_jacobian(self, frame: str) -> np.ndarray:
         """(6, n) world-aligned Jacobian of ``frame``: rows [v_x v_y v_z w_x w_y w_z]."""
-        return pin.getFrameJacobian(self.model, self.data, self.frame_id(frame), _WORLD_ALIGNED)
+        jac = pin.getFrameJacobian(self.model, self.data, self.frame_id(frame), _WORLD_ALIGNED)
+        return jac.reshape(6, 1) if self._one_joint else jac  # pinocchio gives (6,) for n = 1
 
     def point_position(self, frame: str, point: Any = (0.0, 0.0, 0.0)) -> np.ndarray:
         """(3,) world position [m] of a point fixed in ``frame`` (``point`` in frame coords, m)."""
@@ -248,6 +250,8 @@ class Robot:
         """(3, n) world-aligned linear Jacobian of a point fixed in ``frame`` (coords in frame)."""
         fid = self.frame_id(frame)
         jac = pin.getFrameJacobian(self.model, self.data, fid, _WORLD_ALIGNED)
+        if self._one_joint:
+            jac = jac.reshape(6, 1)
         r = self.data.oMf[fid].rotation @ np.asarray(point, dtype=float)
         return jac[:3] - _skew(r) @ jac[3:]
 

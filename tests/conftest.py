@@ -6,6 +6,9 @@
   closed forms. ``robot_kwargs`` go to :meth:`Robot.from_dh` (e.g. ``velocity_limits``).
 * ``panda`` -> Franka Panda, fingers locked (7 DoF), default frame ``panda_hand_tcp``.
 * ``ur5`` -> UR5 (6 DoF), default frame ``tool0``.
+* ``fd_frame_jacobian(robot, frame, q)`` -> (6, n) central-difference frame Jacobian
+  (position; rotation by ``log3(R(q+h) R(q-h)^T) / 2h``), world-aligned like
+  :meth:`Robot.frame_jacobian`; leaves the robot updated at q. Session-scoped (a pure function).
 
 Each fixture returns a fresh Robot (building one takes about 1-4 ms), so tests may change q.
 """
@@ -14,6 +17,8 @@ from __future__ import annotations
 
 from typing import Any, Callable, Sequence
 
+import numpy as np
+import pinocchio as pin
 import pytest
 
 from controller.robot import Robot
@@ -45,3 +50,27 @@ def panda() -> Robot:
 def ur5() -> Robot:
     """UR5 from example-robot-data: 6 DoF."""
     return Robot.from_example_robot_data("ur5")
+
+
+def central_difference_frame_jacobian(robot: Robot, frame: str, q: np.ndarray, *,
+                                      h: float = 1e-6) -> np.ndarray:
+    """(6, n) world-aligned frame Jacobian by central differences of forward kinematics."""
+    q = np.asarray(q, dtype=float)
+    jac = np.zeros((6, robot.n))
+    for i in range(robot.n):
+        dq = np.zeros(robot.n)
+        dq[i] = h
+        robot.update(q + dq)
+        r_p, p_p = robot.frame_placement(frame)
+        robot.update(q - dq)
+        r_m, p_m = robot.frame_placement(frame)
+        jac[:3, i] = (p_p - p_m) / (2 * h)
+        jac[3:, i] = pin.log3(r_p @ r_m.T) / (2 * h)
+    robot.update(q)
+    return jac
+
+
+@pytest.fixture(scope="session")
+def fd_frame_jacobian() -> Callable[..., np.ndarray]:
+    """``fd_frame_jacobian(robot, frame, q, *, h=1e-6)`` -> (6, n) finite-difference Jacobian."""
+    return central_difference_frame_jacobian
