@@ -141,18 +141,16 @@ def damping_schedule(sigma_min: float, damping: float, eps: float | None) -> flo
     return (1.0 - (sigma_min / eps) ** 2) * damping * damping
 
 
-def _cholesky_pinv(J: np.ndarray, lam2: float, rcond: float, atol: float) -> np.ndarray | None:
-    """``J^T (J J^T + lam2 I)^-1`` from a Cholesky factor, or None when not safely applicable.
+def _cholesky_pinv(J: np.ndarray, rcond: float, atol: float) -> np.ndarray | None:
+    """``J^T (J J^T)^-1`` from a Cholesky factor, or None when not safely applicable.
 
-    For ``lam2 == 0`` it is returned only when J provably has full row rank under the
-    (rcond, atol) test: sigma_min >= 1/||L^-1||_F and sigma_max <= ||J||_F.
+    Returned only when J provably has full row rank under the (rcond, atol) test and is well
+    conditioned: sigma_min >= 1/||L^-1||_F, sigma_max <= ||J||_F, cond(J J^T) <= 1e6.
     """
     m, n = J.shape
     if m == 0 or m > n:
         return None
     G = J @ J.T
-    if lam2 > 0.0:
-        G.flat[:: m + 1] += lam2
     L, info = lapack.dpotrf(G, lower=1)
     if info != 0:
         return None
@@ -162,11 +160,10 @@ def _cholesky_pinv(J: np.ndarray, lam2: float, rcond: float, atol: float) -> np.
     li_norm2 = float(np.vdot(Li, Li))
     if math.sqrt(float(np.vdot(G, G))) * li_norm2 > _FAST_COND:
         return None
-    if lam2 == 0.0:
-        sigma_low = 1.0 / math.sqrt(li_norm2)
-        sigma_high = math.sqrt(float(np.vdot(J, J)))
-        if not sigma_low > max(rcond * sigma_high, atol):
-            return None
+    sigma_low = 1.0 / math.sqrt(li_norm2)
+    sigma_high = math.sqrt(float(np.vdot(J, J)))
+    if not sigma_low > max(rcond * sigma_high, atol):
+        return None
     M = Li @ J
     return M.T @ Li
 
@@ -187,7 +184,7 @@ def _decompose(J: np.ndarray, rcond: float, atol: float, damping: float, eps: fl
     if not basis:
         # fast path: undamped (or away from the singular region when eps is given)
         if damping == 0.0 or eps is not None:
-            P = _cholesky_pinv(J, 0.0, rcond, atol)
+            P = _cholesky_pinv(J, rcond, atol)
             if P is not None:
                 if eps is None:
                     return Decomposition(P, None, m, 0.0, None)
@@ -195,10 +192,6 @@ def _decompose(J: np.ndarray, rcond: float, atol: float, damping: float, eps: fl
                 sigma_low = 1.0 / math.sqrt(float(np.vdot(P, P)))
                 if sigma_low >= eps:
                     return Decomposition(P, None, m, 0.0, None)
-        elif eps is None:
-            P = _cholesky_pinv(J, damping * damping, rcond, atol)
-            if P is not None:
-                return Decomposition(P, None, m, damping * damping, None)
     u, s, vt = _svd(J, full=basis)
     r = _count(s, rcond, atol)
     sigma_min = float(s[-1]) if (s.size and s.size == min(m, n)) else 0.0

@@ -1,0 +1,125 @@
+"""Helpers shared by the classic methods: option validation and equality-level stacking."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from controller.errors import InputError, MethodError
+from controller.problem import Level
+
+#: validator: (method, option name, value) -> normalised value, raising InputError
+Validator = Callable[[str, str, Any], Any]
+
+
+def _fail(method: str, name: str, expected: str, value: Any) -> InputError:
+    return InputError(f"{method} option {name!r}", expected, repr(value))
+
+
+def _number(method: str, name: str, value: Any, expected: str) -> float:
+    if isinstance(value, bool):
+        raise _fail(method, name, expected, value)
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise _fail(method, name, expected, value) from None
+    if not math.isfinite(x):
+        raise _fail(method, name, expected, value)
+    return x
+
+
+def nonneg(method: str, name: str, value: Any) -> float:
+    """A finite float >= 0."""
+    x = _number(method, name, value, "a finite number >= 0")
+    if x < 0.0:
+        raise _fail(method, name, "a finite number >= 0", value)
+    return x
+
+
+def positive(method: str, name: str, value: Any) -> float:
+    """A finite float > 0."""
+    x = _number(method, name, value, "a finite number > 0")
+    if x <= 0.0:
+        raise _fail(method, name, "a finite number > 0", value)
+    return x
+
+
+def finite(method: str, name: str, value: Any) -> float:
+    """Any finite float."""
+    return _number(method, name, value, "a finite number")
+
+
+def unit_interval(method: str, name: str, value: Any) -> float:
+    """A float in [0, 1)."""
+    x = _number(method, name, value, "a number in [0, 1)")
+    if not 0.0 <= x < 1.0:
+        raise _fail(method, name, "a number in [0, 1)", value)
+    return x
+
+
+def optional(check: Validator) -> Validator:
+    """None or whatever ``check`` accepts."""
+    def _check(method: str, name: str, value: Any) -> Any:
+        return None if value is None else check(method, name, value)
+    return _check
+
+
+def choice(*allowed: str) -> Validator:
+    """One of the given strings."""
+    def _check(method: str, name: str, value: Any) -> str:
+        if value not in allowed:
+            raise _fail(method, name, f"one of {list(allowed)}", value)
+        return str(value)
+    return _check
+
+
+def parse_options(method: str, options: Mapping[str, Any],
+                  spec: Mapping[str, tuple[Any, Validator | None]]) -> dict[str, Any]:
+    """Defaults of ``spec`` overridden by validated ``options``.
+
+    Args:
+        method: method name, used in error messages.
+        options: the keyword options a method was called with.
+        spec: option name -> (default, validator or None for "checked by the method").
+
+    Raises:
+        InputError: an unknown option (the known ones are listed) or a bad value, naming it.
+    """
+    out = {name: default for name, (default, _) in spec.items()}
+    for name, value in options.items():
+        if name not in spec:
+            raise InputError(f"{method} option {name!r}", f"one of {sorted(spec)}", "unknown option")
+        check = spec[name][1]
+        out[name] = value if check is None else check(method, name, value)
+    return out
+
+
+def equality_rows(levels: Sequence[Level], method: str) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(A, b) of every level; an inequality level raises MethodError naming it."""
+    rows = []
+    for k, lev in enumerate(levels):
+        if not lev.is_equality:
+            raise MethodError(
+                method,
+                f"level {k} {lev.name!r} is an inequality level; {method} handles equality levels "
+                "only (use sns or hqp)",
+                level=lev.name or str(k),
+            )
+        rows.append((lev.A, lev.lower))
+    return rows
+
+
+def stack(rows: Sequence[tuple[np.ndarray, np.ndarray]], n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Stack (A, b) pairs into one (sum m_k, n) system (0 rows when there is none)."""
+    if not rows:
+        return np.zeros((0, n)), np.zeros(0)
+    if len(rows) == 1:
+        return rows[0]
+    return np.vstack([A for A, _ in rows]), np.concatenate([b for _, b in rows])
+
+
+def project(Z: np.ndarray | None, g: np.ndarray) -> np.ndarray:
+    """``Z Z^T g``: the orthogonal projection of g on span Z (Z None = identity)."""
+    return g.copy() if Z is None else Z @ (Z.T @ g)

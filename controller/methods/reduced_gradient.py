@@ -1,0 +1,214 @@
+r"""Reduced Gradient (De Luca-Oriolo) for one equality level ``J qdot = v`` with J (m, n), m < n.
+
+The joints split into ``m`` basic joints ``a`` (a nonsingular m x m minor ``J_a``) and ``n - m``
+free joints ``b``; with the permutation T, ``J T = (J_a  J_b)``:
+
+    grad_b H' = [-(J_a^-1 J_b)^T  I] T grad H,    qdot_b = step grad_b H',
+    qdot_a    = J_a^-1 (v - J_b qdot_b).
+
+The task is met exactly and H increases along the reduced gradient (no projection matrix, no
+pseudoinverse). The minor is the nonsingular one with the largest |det| over all column
+subsets (seed Ex. 4: det J_{-1} = -0.866, det J_{-2} = -1.732, det J_{-3} = 0 -> a = (q1, q3)).
+A minor is singular when ``|det| <= rcond * sigma_max(J)^m`` (or sigma_max <= atol).
+
+Hysteresis: with ``previous_minor`` and ``hysteresis=h`` the previous minor is kept unless it
+became singular or another minor's |det| exceeds its |det| by more than ``100 h`` percent.
+:class:`ReducedGradient` remembers the previous minor across calls and counts switches.
+
+Without a nonsingular minor (rank J < m, or a fixed ``minor`` that is singular) the
+least-squares pseudoinverse solution ``J^# v`` is returned with status ``singular`` and
+``info["fallback"] = "pinv"``.
+"""
+
+from __future__ import annotations
+
+import time
+from functools import lru_cache
+from itertools import combinations
+from math import comb
+from typing import Any, Sequence
+
+import numpy as np
+
+from controller.errors import InputError, MethodError
+from controller.linalg import _decompose, _svd
+from controller.methods._common import (
+    equality_rows, finite, nonneg, parse_options, unit_interval,
+)
+from controller.problem import SINGULAR, Box, Level, Solution, check_stack, finish
+
+_SPEC = {
+    "minor": (None, None),
+    "previous_minor": (None, None),
+    "hysteresis": (0.0, nonneg),
+    "step": (1.0, finite),
+    "rcond": (1e-10, unit_interval),
+    "atol": (1e-12, nonneg),
+    "max_minors": (10000, None),
+}
+
+
+@lru_cache(maxsize=64)
+def _subsets(n: int, m: int) -> np.ndarray:
+    """All m-column subsets of range(n), lexicographic, as a (C(n, m), m) int array."""
+    return np.array(list(combinations(range(n), m)), dtype=np.intp).reshape(-1, m)
+
+
+def _columns(value: Any, name: str, n: int, m: int) -> tuple[int, ...] | None:
+    if value is None:
+        return None
+    try:
+        cols = tuple(sorted(int(c) for c in value))
+    except (TypeError, ValueError):
+        raise InputError(f"reduced_gradient option {name!r}", f"{m} distinct column indices in [0, {n})",
+                         repr(value)) from None
+    if len(cols) != m or len(set(cols)) != m or (cols and (cols[0] < 0 or cols[-1] >= n)):
+        raise InputError(f"reduced_gradient option {name!r}", f"{m} distinct column indices in [0, {n})",
+                         repr(value))
+    return cols
+
+
+def _choose(dets: np.ndarray, subsets: np.ndarray, tol: float, fixed: tuple[int, ...] | None,
+            previous: tuple[int, ...] | None, hysteresis: float) -> int | None:
+    """Row index of the chosen minor in ``subsets``, or None when it is singular / none exists."""
+    index = {tuple(int(c) for c in row): i for i, row in enumerate(subsets)}
+    mag = np.abs(dets)
+    if fixed is not None:
+        i = index[fixed]
+        return i if mag[i] > tol else None
+    best = int(np.argmax(mag))
+    if mag[best] <= tol:
+        return None
+    if previous is not None:
+        p = index[previous]
+        if mag[p] > tol and mag[best] <= (1.0 + hysteresis) * mag[p]:
+            return p
+    return best
+
+
+def reduced_gradient(levels: Sequence[Level], box: Box, *, gradient: Any = None,
+                     **options: Any) -> Solution:
+    """Reduced Gradient solution of one equality level, maximising H along the free joints.
+
+    Args:
+        levels: exactly one equality level of m < n rows.
+        box: joint-velocity bounds [rad/s]; only checked, never enforced.
+        gradient: (n,) gradient of H(q) to maximise; None gives qdot_b = 0.
+        **options:
+            minor (sequence of m ints | None): fix the basic columns ``a`` (0-based).
+            previous_minor (sequence of m ints | None): the minor used in the last cycle.
+            hysteresis (float, 0.0): keep ``previous_minor`` unless another |det| is larger by
+                more than this fraction (0.2 = 20 %) or it became singular.
+            step (float, 1.0): gain on the reduced gradient.
+            rcond (float, 1e-10), atol (float, 1e-12): singular-minor tolerance
+                ``|det| <= max(rcond * sigma_max^m, atol^m)``.
+            max_minors (int, 10000): refuse (MethodError) stacks with more m x m minors.
+
+    Returns:
+        Solution (status ``ok``, ``box_violated`` or ``singular``); info: ``determinants``
+        {selected columns (sorted 0-based tuple): det}, ``minor`` (selected columns or None),
+        ``free`` (columns b), ``switched`` (minor differs from ``previous_minor``),
+        ``reduced_gradient`` (grad_b H'), ``fallback`` (None or "pinv"), ``box_violation``.
+
+    Raises:
+        MethodError: not exactly one level, an inequality level, m >= n, too many minors.
+        InputError: bad shapes or option.
+    """
+    t0 = time.perf_counter()
+    opts = parse_options("reduced_gradient", options, _SPEC)
+    g = check_stack(levels, box, gradient, method="reduced_gradient")
+    if len(levels) != 1:
+        raise MethodError("reduced_gradient", f"needs exactly one equality level, got {len(levels)} "
+                          f"({[lev.name for lev in levels]})")
+    ((J, v),) = equality_rows(levels, "reduced_gradient")
+    m, n = J.shape
+    if not 1 <= m < n:
+        raise MethodError("reduced_gradient", f"level {levels[0].name!r} has {m} rows for {n} joints; "
+                          "needs 1 <= m < n", level=levels[0].name)
+    max_minors = opts["max_minors"]
+    if isinstance(max_minors, bool) or not isinstance(max_minors, (int, np.integer)) or max_minors < 1:
+        raise InputError("reduced_gradient option 'max_minors'", "an int >= 1", repr(max_minors))
+    if comb(n, m) > max_minors:
+        raise MethodError("reduced_gradient", f"{comb(n, m)} minors of size {m} in {n} columns exceed "
+                          f"max_minors={max_minors}", level=levels[0].name)
+    fixed = _columns(opts["minor"], "minor", n, m)
+    previous = _columns(opts["previous_minor"], "previous_minor", n, m)
+
+    subsets = _subsets(n, m)
+    dets = np.linalg.det(np.moveaxis(J[:, subsets], 1, 0))
+    sigma_max = float(_svd(J, False)[1][0])
+    tol = max(opts["rcond"] * sigma_max**m, opts["atol"] ** m)
+    chosen = _choose(dets, subsets, tol, fixed, previous, opts["hysteresis"])
+    info: dict[str, Any] = {
+        "determinants": {tuple(int(c) for c in row): float(d) for row, d in zip(subsets, dets)},
+    }
+    if chosen is None:
+        qdot = _decompose(J, opts["rcond"], opts["atol"], 0.0, None, False).pinv @ v
+        info.update(minor=fixed, free=None, switched=False, reduced_gradient=None, fallback="pinv",
+                    box_violation=box.violation(qdot))
+        return finish(qdot, levels, box, method="reduced_gradient", t0=t0, status=SINGULAR, info=info)
+
+    a = subsets[chosen]
+    mask = np.ones(n, dtype=bool)
+    mask[a] = False
+    b = np.flatnonzero(mask)
+    Ja, Jb = J[:, a], J[:, b]
+    X = np.linalg.solve(Ja, np.column_stack((v, Jb)))  # [J_a^-1 v, J_a^-1 J_b]
+    if g is None or opts["step"] == 0.0:
+        red = np.zeros(n - m)
+    else:
+        red = g[b] - X[:, 1:].T @ g[a]
+    qdot = np.empty(n)
+    qdot[b] = opts["step"] * red
+    qdot[a] = X[:, 0] - X[:, 1:] @ qdot[b]
+    minor = tuple(int(c) for c in a)
+    info.update(minor=minor, free=tuple(int(c) for c in b),
+                switched=previous is not None and minor != previous, reduced_gradient=red,
+                fallback=None, box_violation=box.violation(qdot))
+    return finish(qdot, levels, box, method="reduced_gradient", t0=t0, info=info)
+
+
+class ReducedGradient:
+    """Stateful Reduced Gradient: remembers the last minor, applies hysteresis, counts switches.
+
+    Args:
+        hysteresis: fraction by which another minor's |det| must exceed the current one's to
+            switch (default 0.2 = 20 %).
+        **options: further options of :func:`reduced_gradient` used on every call
+            (``previous_minor`` is managed here and refused).
+
+    Attributes:
+        minor: the minor used in the last call (None before the first, or after a fallback).
+        switches: number of calls whose minor differed from the previous one.
+    """
+
+    def __init__(self, *, hysteresis: float = 0.2, **options: Any) -> None:
+        if "previous_minor" in options:
+            raise InputError("ReducedGradient option 'previous_minor'", "not given (managed by the "
+                             "class)", repr(options["previous_minor"]))
+        opts = parse_options("reduced_gradient", {**options, "hysteresis": hysteresis}, _SPEC)
+        self.hysteresis = opts["hysteresis"]
+        self.options = dict(options)
+        self.minor: tuple[int, ...] | None = None
+        self.switches = 0
+
+    def __call__(self, levels: Sequence[Level], box: Box, *, gradient: Any = None,
+                 **options: Any) -> Solution:
+        """One cycle: :func:`reduced_gradient` with the remembered minor as ``previous_minor``."""
+        if "previous_minor" in options:
+            raise InputError("ReducedGradient option 'previous_minor'", "not given (managed by the "
+                             "class)", repr(options["previous_minor"]))
+        previous = self.minor
+        if previous is not None and levels and len(previous) != levels[0].m:
+            previous = None  # the task changed size: start afresh
+        sol = reduced_gradient(levels, box, gradient=gradient, previous_minor=previous,
+                               **{"hysteresis": self.hysteresis, **self.options, **options})
+        if sol.info["switched"]:
+            self.switches += 1
+        self.minor = sol.info["minor"] if sol.info["fallback"] is None else None
+        return sol
+
+    def reset(self) -> None:
+        """Forget the previous minor and the switch count."""
+        self.minor = None
+        self.switches = 0
