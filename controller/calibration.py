@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +74,8 @@ def _rows(planar: bool, rows: Sequence[int] | None) -> np.ndarray:
     if planar:
         raise InputError("rows", "either planar=True or rows, not both", repr(rows))
     sel = np.asarray(rows, dtype=int)
-    if sel.ndim != 1 or sel.size == 0 or sel.min() < 0 or sel.max() > 2 or len(set(sel)) != sel.size:
+    if (sel.ndim != 1 or sel.size == 0 or sel.min() < 0 or sel.max() > 2
+            or len(set(sel.tolist())) != sel.size):
         raise InputError("rows", "distinct indices among 0 (x), 1 (y), 2 (z)", repr(rows))
     return sel
 
@@ -87,14 +89,16 @@ def _frame_index(frame: str, n: int) -> int:
     m = re.fullmatch(r"link([1-9][0-9]*)", frame)
     if m and int(m.group(1)) <= n:
         return int(m.group(1))
-    raise UnknownNameError("DH frame", frame, ["base", "ee", *(f"link{k}" for k in range(1, n + 1))])
+    known = ["base", "ee", *(f"link{k}" for k in range(1, n + 1))]
+    raise UnknownNameError("DH frame", frame, known)
 
 
 def _as_robot(robot_or_table: Robot | Sequence[DHJoint | Mapping[str, Any]]) -> Robot:
     if isinstance(robot_or_table, Robot):
         if robot_or_table.dh is None:
-            raise ModelError(f"calibration needs a DH robot; {robot_or_table.name!r} has no DH table",
-                             source=robot_or_table.name)
+            raise ModelError(
+                f"calibration needs a DH robot; {robot_or_table.name!r} has no DH table",
+                source=robot_or_table.name)
         return robot_or_table
     return Robot.from_dh(robot_or_table)
 

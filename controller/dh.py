@@ -15,8 +15,9 @@ from __future__ import annotations
 import ast
 import math
 import numbers
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -25,6 +26,7 @@ from controller.errors import ModelError
 
 JOINT_TYPES = ("revolute", "prismatic")
 _REQUIRED = ("alpha", "a", "d")
+_BINOPS = (ast.Add, ast.Sub, ast.Mult, ast.Div)
 _FIELDS = ("alpha", "a", "d", "theta", "type", "mass", "com", "inertia")
 
 
@@ -45,7 +47,7 @@ def _eval_expression(text: str) -> float | None:
         if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.UAdd, ast.USub)):
             v = ev(node.operand)
             return v if isinstance(node.op, ast.UAdd) else -v
-        if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Add, ast.Sub, ast.Mult, ast.Div)):
+        if isinstance(node, ast.BinOp) and isinstance(node.op, _BINOPS):
             lhs, rhs = ev(node.left), ev(node.right)
             if isinstance(node.op, ast.Add):
                 return lhs + rhs
@@ -78,11 +80,12 @@ def _number(value: Any, where: str) -> float:
 def _vector3(value: Any, where: str) -> tuple[float, float, float]:
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
         raise ModelError(f"{where}: expected 3 numbers, got {value!r}", field=where)
-    return tuple(_number(v, f"{where}[{k}]") for k, v in enumerate(value))  # type: ignore[return-value]
+    x, y, z = (_number(v, f"{where}[{k}]") for k, v in enumerate(value))
+    return x, y, z
 
 
 def _inertia3x3(value: Any, where: str) -> tuple[tuple[float, ...], ...]:
-    """A symmetric positive semi-definite 3x3 matrix from 3x3 nested numbers or 3 diagonal values."""
+    """A symmetric positive semi-definite 3x3 matrix from 3x3 nested numbers or a diagonal."""
     if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 3:
         raise ModelError(
             f"{where}: expected a 3x3 matrix or 3 diagonal values, got {value!r}", field=where)
@@ -133,8 +136,8 @@ class DHJoint:
             object.__setattr__(self, name, value)
 
     @classmethod
-    def from_mapping(cls, row: Mapping[str, Any], *, where: str = "joint") -> "DHJoint":
-        """Build from ``{alpha, a, d[, theta, type, mass, com, inertia]}``; errors name ``where``."""
+    def from_mapping(cls, row: Mapping[str, Any], *, where: str = "joint") -> DHJoint:
+        """Build from ``{alpha, a, d[, theta, type, mass, com, inertia]}``; errors name where."""
         unknown = sorted(set(map(str, row)) - set(_FIELDS))
         if unknown:
             raise ModelError(
@@ -165,7 +168,8 @@ def _validated(values: Mapping[str, Any], where: str) -> dict[str, Any]:
     jtype = values["type"]
     if jtype not in JOINT_TYPES:
         raise ModelError(
-            f"{where}.type: expected 'revolute' or 'prismatic', got {jtype!r}", field=f"{where}.type")
+            f"{where}.type: expected 'revolute' or 'prismatic', got {jtype!r}",
+            field=f"{where}.type")
     out["type"] = jtype
     mass = values["mass"]
     if mass is None:
@@ -177,10 +181,12 @@ def _validated(values: Mapping[str, Any], where: str) -> dict[str, Any]:
         return out
     out["mass"] = _number(mass, f"{where}.mass")
     if out["mass"] < 0.0:
-        raise ModelError(f"{where}.mass: expected a number >= 0, got {mass!r}", field=f"{where}.mass")
+        raise ModelError(f"{where}.mass: expected a number >= 0, got {mass!r}",
+                         field=f"{where}.mass")
     com, inertia = values["com"], values["inertia"]
     out["com"] = (0.0, 0.0, 0.0) if com is None else _vector3(com, f"{where}.com")
-    out["inertia"] = ((0.0,) * 3,) * 3 if inertia is None else _inertia3x3(inertia, f"{where}.inertia")
+    out["inertia"] = (((0.0,) * 3,) * 3 if inertia is None
+                      else _inertia3x3(inertia, f"{where}.inertia"))
     return out
 
 
@@ -218,8 +224,8 @@ def build_dh_model(joints: Sequence[DHJoint | Mapping[str, Any]], *, name: str =
     """A pinocchio model of a serial DH chain.
 
     Joint i is ``"joint{i}"`` (pinocchio RZ or PZ about z_{i-1}); its child placement is A_i(0).
-    Frames: ``"base"`` (frame 0 = world), ``"link{i}"`` (DH frame i, i = 1..N), ``"ee"`` (= frame N),
-    plus pinocchio's joint frames ``"joint{i}"``. Link i's inertia is given in DH frame i.
+    Frames: ``"base"`` (frame 0 = world), ``"link{i}"`` (DH frame i, i = 1..N), ``"ee"``
+    (= frame N), plus pinocchio's joint frames ``"joint{i}"``. Link i's inertia is in DH frame i.
     """
     table = as_dh_joints(joints)
     model = pin.Model()

@@ -58,7 +58,8 @@ def _candidate_roots() -> list[Path]:
     except importlib.metadata.PackageNotFoundError:
         pass
     dirs = [sysconfig.get_paths().get(k) for k in ("purelib", "platlib")]
-    dirs += list(getattr(site, "getsitepackages", lambda: [])())
+    if hasattr(site, "getsitepackages"):  # missing in some old virtualenvs
+        dirs += site.getsitepackages()
     dirs += [p for p in sys.path if p]
     roots += [Path(d) / _SHARE for d in dirs if d]
     return roots

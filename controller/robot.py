@@ -2,14 +2,16 @@
 
 All kinematics go through pinocchio. ``update(q)`` runs one forward-kinematics + joint-Jacobian
 pass per control cycle; every query afterwards reads the cached data. Positions in m, angles in
-rad, Jacobians world-aligned (pinocchio ``LOCAL_WORLD_ALIGNED``), rows ``[v_x v_y v_z w_x w_y w_z]``.
+rad, Jacobians world-aligned (pinocchio ``LOCAL_WORLD_ALIGNED``), rows
+``[v_x v_y v_z w_x w_y w_z]``.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from typing import Any, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -141,7 +143,7 @@ class Robot:
     @classmethod
     def from_dh(cls, joints: Sequence[DHJoint | Mapping[str, Any]], *, name: str = "dh",
                 ee_frame: str = "ee", velocity_limits: Any = None, position_limits: Any = None,
-                acceleration_limits: Any = None) -> "Robot":
+                acceleration_limits: Any = None) -> Robot:
         """A robot from a standard DH table (see :mod:`controller.dh`); frames base, link1..N, ee.
 
         Unset limits are inf (position, velocity, acceleration).
@@ -156,7 +158,7 @@ class Robot:
                   locked_joints: Sequence[str] | Mapping[str, float] = (),
                   ee_frame: str | None = None, name: str | None = None,
                   velocity_limits: Any = None, position_limits: Any = None,
-                  acceleration_limits: Any = None) -> "Robot":
+                  acceleration_limits: Any = None) -> Robot:
         """A robot from a URDF file (meshes are not loaded).
 
         Args:
@@ -186,7 +188,7 @@ class Robot:
 
     @classmethod
     def from_example_robot_data(cls, name: str, *, locked_joints: Sequence[str] | None = None,
-                                ee_frame: str | None = None, **limits: Any) -> "Robot":
+                                ee_frame: str | None = None, **limits: Any) -> Robot:
         """A robot shipped by example-robot-data, offline (names: :data:`models.KNOWN_MODELS`).
 
         ``locked_joints`` / ``ee_frame`` default to the table's (Panda: fingers locked, 7 DoF,

@@ -15,7 +15,8 @@ Each fixture returns a fresh Robot (building one takes about 1-4 ms), so tests m
 
 from __future__ import annotations
 
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin

@@ -1,4 +1,4 @@
-"""Calibration regressor against finite differences of rebuilt models, spatial calibration, errors."""
+"""Calibration: regressor vs finite differences of rebuilt models, spatial calibration, errors."""
 
 import dataclasses
 
@@ -77,13 +77,13 @@ def test_spatial_calibration_of_twists_offsets_and_lengths():
 
 @pytest.mark.parametrize(
     "kwargs, error, needle",
-    [(dict(params=[("beta", 0)]), InputError, "params[0]"),
-     (dict(params=[("a", 2)]), InputError, "joint index 0..1"),
-     (dict(params=[("a", 0), ("a", 0)]), InputError, "without repeats"),
-     (dict(params=[]), InputError, "non-empty"),
-     (dict(rows=[0, 3]), InputError, "rows"),
-     (dict(rows=[0], planar=True), InputError, "not both"),
-     (dict(point_frame="tool"), UnknownNameError, "unknown DH frame 'tool'")],
+    [({"params": [("beta", 0)]}, InputError, "params[0]"),
+     ({"params": [("a", 2)]}, InputError, "joint index 0..1"),
+     ({"params": [("a", 0), ("a", 0)]}, InputError, "without repeats"),
+     ({"params": []}, InputError, "non-empty"),
+     ({"rows": [0, 3]}, InputError, "rows"),
+     ({"rows": [0], "planar": True}, InputError, "not both"),
+     ({"point_frame": "tool"}, UnknownNameError, "unknown DH frame 'tool'")],
 )
 def test_regressor_errors(kwargs, error, needle):
     table = [DHJoint(0, 1, 0), DHJoint(0, 1, 0)]
@@ -102,7 +102,7 @@ def test_regressor_needs_a_dh_robot(panda):
     [(np.zeros((5, 3)), np.zeros((5, 2)), {}, "qs: expected shape (K, 2)"),
      (np.zeros((5, 2)), np.zeros((4, 2)), {}, "measured_positions: expected shape (5, 2)"),
      (np.zeros((5, 2)), np.full((5, 2), np.nan), {}, "measured_positions"),
-     (np.zeros((5, 2)), np.zeros((5, 2)), dict(iterations=0), "iterations: expected an integer"),
+     (np.zeros((5, 2)), np.zeros((5, 2)), {"iterations": 0}, "iterations: expected an integer"),
      ],
 )
 def test_calibrate_errors(qs, meas, kwargs, needle):

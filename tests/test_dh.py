@@ -71,8 +71,8 @@ def test_seed_ex3_golden_jacobian_stretched(planar_arm):
 
 
 def test_elbow_rotations_match_seed():
-    table = [dict(alpha=math.pi / 2, a=0, d=0.4), dict(alpha=0, a=0.5, d=0),
-             dict(alpha=0, a=0.3, d=0)]
+    table = [{"alpha": math.pi / 2, "a": 0, "d": 0.4}, {"alpha": 0, "a": 0.5, "d": 0},
+             {"alpha": 0, "a": 0.3, "d": 0}]
     robot = Robot.from_dh(table)
     q = np.array([0.3, -0.7, 1.1])
     robot.update(q)
@@ -130,7 +130,8 @@ def test_model_names_and_joint_types():
 
 def test_link_inertia_is_expressed_in_dh_frame():
     """A point mass at com (l, 0, 0) of frame 1 of a 1R arm has B = m l^2 + Izz."""
-    table = [dict(alpha=0, a=0.0, d=0, mass=2.0, com=[0.5, 0, 0], inertia=[0.1, 0.2, 0.3])]
+    table = [{"alpha": 0, "a": 0.0, "d": 0, "mass": 2.0, "com": [0.5, 0, 0],
+              "inertia": [0.1, 0.2, 0.3]}]
     robot = Robot.from_dh(table)
     assert robot.inertia(np.array([0.7]))[0, 0] == pytest.approx(2.0 * 0.25 + 0.3, abs=1e-12)
     # alpha = pi/2 swaps which link axis the joint axis is: joint axis z0 = y1

@@ -73,7 +73,7 @@ def test_update_caches_and_queries_do_not_recompute(planar_arm):
     np.testing.assert_array_equal(robot.frame_jacobian("ee"), j1)
     j1[:] = 0.0  # returned arrays are the caller's
     assert np.any(robot.frame_jacobian("ee") != 0.0)
-    rot, pos = robot.frame_placement("ee")
+    _rot, pos = robot.frame_placement("ee")
     pos[:] = 100.0
     assert robot.frame_placement("ee")[1][0] < 10.0
 
@@ -158,11 +158,11 @@ def test_dh_limits_default_inf_and_override(planar_arm):
 
 @pytest.mark.parametrize(
     "kwargs, needle",
-    [(dict(velocity_limits=[1.0]), "velocity_limits: expected a number or shape (2,)"),
-     (dict(velocity_limits=[1.0, 0.0]), "velocity_limits: expected values > 0"),
-     (dict(acceleration_limits=-1.0), "acceleration_limits: expected values > 0"),
-     (dict(position_limits=[-1, 1]), "position_limits: expected shape (2, 2)"),
-     (dict(position_limits=[[1, -1], [0, 1]]), "position_limits: expected lower <= upper")],
+    [({"velocity_limits": [1.0]}, "velocity_limits: expected a number or shape (2,)"),
+     ({"velocity_limits": [1.0, 0.0]}, "velocity_limits: expected values > 0"),
+     ({"acceleration_limits": -1.0}, "acceleration_limits: expected values > 0"),
+     ({"position_limits": [-1, 1]}, "position_limits: expected shape (2, 2)"),
+     ({"position_limits": [[1, -1], [0, 1]]}, "position_limits: expected lower <= upper")],
 )
 def test_bad_limits(planar_arm, kwargs, needle):
     with pytest.raises(InputError) as info:

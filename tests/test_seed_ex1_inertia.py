@@ -29,12 +29,13 @@ def elbow_robot(p: dict) -> Robot:
         return [p[f"Ixx{i}"], p[f"Iyy{i}"], p[f"Izz{i}"]]
 
     table = [
-        dict(alpha=math.pi / 2, a=0.0, d=p["L1"], mass=p["m1"], com=[p["A"], -p["F"], 0.0],
-             inertia=inertia(1)),
-        dict(alpha=0.0, a=p["L2"], d=0.0, mass=p["m2"], com=[-p["C"], 0.0, 0.0],
-             inertia=inertia(2)),
-        dict(alpha=0.0, a=p["L3"], d=0.0, mass=p["m3"], com=[-p["D"], 0.0, p["E"]],
-             inertia=inertia(3)),
+        {"alpha": math.pi / 2, "a": 0.0, "d": p["L1"], "mass": p["m1"],
+         "com": [p["A"], -p["F"], 0.0],
+         "inertia": inertia(1)},
+        {"alpha": 0.0, "a": p["L2"], "d": 0.0, "mass": p["m2"], "com": [-p["C"], 0.0, 0.0],
+         "inertia": inertia(2)},
+        {"alpha": 0.0, "a": p["L3"], "d": 0.0, "mass": p["m3"], "com": [-p["D"], 0.0, p["E"]],
+         "inertia": inertia(3)},
     ]
     return Robot.from_dh(table, name="elbow3r")
 
@@ -46,12 +47,14 @@ def closed_form_b(p: dict, q: np.ndarray) -> np.ndarray:
     m1, m2, m3 = p["m1"], p["m2"], p["m3"]
     l2, l3d, l2c = p["L2"], p["L3"] - p["D"], p["L2"] - p["C"]
     e = p["E"]
-    b11 = (p["Iyy1"] + m1 * p["A"] ** 2 + p["Ixx2"] * s2 ** 2 + (p["Iyy2"] + m2 * l2c ** 2) * c2 ** 2
+    b11 = (p["Iyy1"] + m1 * p["A"] ** 2 + p["Ixx2"] * s2 ** 2
+           + (p["Iyy2"] + m2 * l2c ** 2) * c2 ** 2
            + m3 * e ** 2 + p["Ixx3"] * s23 ** 2 + p["Iyy3"] * c23 ** 2
            + m3 * (l2 * c2 + l3d * c23) ** 2)
     b12 = -m3 * e * (l2 * s2 + l3d * s23)
     b13 = -m3 * e * l3d * s23
-    b22 = p["Izz2"] + m2 * l2c ** 2 + p["Izz3"] + m3 * l3d ** 2 + m3 * l2 ** 2 + 2 * m3 * l2 * l3d * c3
+    b22 = (p["Izz2"] + m2 * l2c ** 2 + p["Izz3"] + m3 * l3d ** 2 + m3 * l2 ** 2
+           + 2 * m3 * l2 * l3d * c3)
     b23 = p["Izz3"] + m3 * l3d ** 2 + m3 * l2 * l3d * c3
     b33 = p["Izz3"] + m3 * l3d ** 2
     return np.array([[b11, b12, b13], [b12, b22, b23], [b13, b23, b33]])
