@@ -26,8 +26,7 @@ _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismat
 _BIG = 1e300  # pinocchio writes DBL_MAX for "no limit"
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+_ORIGIN = (0.0, 0.0, 0.0)  # default point; identity-checked for a fast path
 
 
 def _per_joint(value: Any, n: int, what: str, *, positive: bool) -> np.ndarray:
@@ -243,19 +242,29 @@ class Robot:
         jac = pin.getFrameJacobian(self.model, self.data, self.frame_id(frame), _WORLD_ALIGNED)
         return jac.reshape(6, 1) if self._one_joint else jac  # pinocchio gives (6,) for n = 1
 
-    def point_position(self, frame: str, point: Any = (0.0, 0.0, 0.0)) -> np.ndarray:
+    def point_position(self, frame: str, point: Any = _ORIGIN) -> np.ndarray:
         """(3,) world position [m] of a point fixed in ``frame`` (``point`` in frame coords, m)."""
         m = self.data.oMf[self.frame_id(frame)]
+        if point is _ORIGIN:
+            return m.translation.copy()
         return m.translation + m.rotation @ np.asarray(point, dtype=float)
 
-    def point_jacobian(self, frame: str, point: Any = (0.0, 0.0, 0.0)) -> np.ndarray:
-        """(3, n) world-aligned linear Jacobian of a point fixed in ``frame`` (coords in frame)."""
+    def point_jacobian(self, frame: str, point: Any = _ORIGIN) -> np.ndarray:
+        """(3, n) world-aligned linear Jacobian of a point fixed in ``frame`` (coords in frame).
+
+        ``J_v - skew(R p) J_w`` from the frame Jacobian, with ``R p`` the offset in world axes.
+        """
         fid = self.frame_id(frame)
         jac = pin.getFrameJacobian(self.model, self.data, fid, _WORLD_ALIGNED)
         if self._one_joint:
             jac = jac.reshape(6, 1)
-        r = self.data.oMf[fid].rotation @ np.asarray(point, dtype=float)
-        return jac[:3] - _skew(r) @ jac[3:]
+        if point is _ORIGIN:
+            return jac[:3]
+        x, y, z = (self.data.oMf[fid].rotation @ np.asarray(point, dtype=float)).tolist()
+        # [I, -skew(r)] @ [J_v; J_w]
+        mix = np.array(((1.0, 0.0, 0.0, 0.0, z, -y), (0.0, 1.0, 0.0, -z, 0.0, x),
+                        (0.0, 0.0, 1.0, y, -x, 0.0)))
+        return mix @ jac
 
     def inertia(self, q: Any = None) -> np.ndarray:
         """(n, n) joint-space inertia B(q) [kg m^2 / kg] by CRBA, symmetrised; q defaults to self.q.
