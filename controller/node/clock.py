@@ -1,0 +1,83 @@
+"""A fixed-rate loop with absolute deadlines on ``time.perf_counter``.
+
+Deadline k is ``t0 + k * period``: errors do not accumulate. :meth:`RateClock.wait` sleeps
+until shortly before the deadline, then spins for the rest (``time.sleep`` overshoots by tens
+of microseconds). When the loop arrives after its deadline the cycle is a *deadline miss*; when
+it is more than a whole period late the missed slots are skipped (counted) instead of run back
+to back.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+
+from controller.errors import InputError
+
+
+class RateClock:
+    """Absolute-deadline pacing of a loop at ``rate_hz``.
+
+    Args:
+        rate_hz: loop rate [Hz], > 0.
+        spin_s: how long before a deadline sleeping gives way to spinning [s].
+    """
+
+    def __init__(self, rate_hz: float, *, spin_s: float = 2e-4) -> None:
+        rate_hz = float(rate_hz)
+        if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+            raise InputError("rate_hz", "a finite number > 0 [Hz]", rate_hz)
+        if not (math.isfinite(spin_s) and spin_s >= 0.0):
+            raise InputError("spin_s", "a finite number >= 0 [s]", spin_s)
+        self.rate_hz = rate_hz
+        self.period = 1.0 / rate_hz
+        self.spin_s = float(spin_s)
+        self.deadline_misses = 0
+        self.skipped_cycles = 0
+        self.cycles = 0
+        self._t0 = time.perf_counter()
+        self._k = 0
+        self._wakes: deque[float] = deque(maxlen=int(min(max(rate_hz, 2.0), 10_000)) + 1)
+
+    def start(self) -> float:
+        """(Re)start the schedule now; returns the first deadline (= now) [s]."""
+        self._t0 = time.perf_counter()
+        self._k = 0
+        self._wakes.clear()
+        self._wakes.append(self._t0)
+        return self._t0
+
+    @property
+    def next_deadline(self) -> float:
+        """The deadline :meth:`wait` will wait for [s, perf_counter]."""
+        return self._t0 + (self._k + 1) * self.period
+
+    def wait(self) -> float:
+        """Block until the next deadline; returns that deadline [s, perf_counter]."""
+        self._k += 1
+        deadline = self._t0 + self._k * self.period
+        now = time.perf_counter()
+        if now > deadline:
+            self.deadline_misses += 1
+            late = int((now - deadline) / self.period)
+            if late > 0:  # more than a period behind: skip the slots already gone
+                self.skipped_cycles += late
+                self._k += late
+                deadline += late * self.period
+        else:
+            rest = deadline - now - self.spin_s
+            if rest > 0.0:
+                time.sleep(rest)
+            while time.perf_counter() < deadline:
+                pass
+        self.cycles += 1
+        self._wakes.append(time.perf_counter())
+        return deadline
+
+    def achieved_rate(self) -> float:
+        """Cycles per second over the last second or so [Hz] (0.0 before two cycles)."""
+        if len(self._wakes) < 2:
+            return 0.0
+        span = self._wakes[-1] - self._wakes[0]
+        return (len(self._wakes) - 1) / span if span > 0.0 else 0.0

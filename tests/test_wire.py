@@ -1,0 +1,230 @@
+"""Wire payloads: both formats round-trip, hand-built bytes (docs/node.md) decode, strictness."""
+
+from __future__ import annotations
+
+import json
+import math
+import struct
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controller.errors import WireError
+from controller.node.wire import (
+    MAX_PAYLOAD_BYTES, Command, JointState, PayloadError, Status, Target,
+)
+
+FMT = ("zenoh-ext", "json")
+
+
+# ---------------------------------------------------------------- hand-built zenoh-ext bytes
+# Written from docs/node.md alone: int64 / float64 little-endian, sequences and strings
+# prefixed by their LEB128 element (byte) count, tuples are their fields back to back.
+def leb128(n: int) -> bytes:
+    out = bytearray()
+    while True:
+        byte = n & 0x7F
+        n >>= 7
+        if n:
+            out.append(byte | 0x80)
+        else:
+            out.append(byte)
+            return bytes(out)
+
+
+def i64(x: int) -> bytes:
+    return struct.pack("<q", x)
+
+
+def f64(x: float) -> bytes:
+    return struct.pack("<d", x)
+
+
+def f64s(xs) -> bytes:
+    return leb128(len(xs)) + struct.pack(f"<{len(xs)}d", *xs)
+
+
+def text(s: str) -> bytes:
+    b = s.encode()
+    return leb128(len(b)) + b
+
+
+def test_hand_built_joint_state_decodes():
+    q = [0.1, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+    v = [0.0, 0.5, 0.0, 0.0, 0.0, 0.0, -0.25]
+    data = i64(1_700_000_000_123_456_789) + f64s(q) + f64s(v)
+    msg = JointState.decode(data)
+    assert msg.stamp_ns == 1_700_000_000_123_456_789
+    assert msg.position.tolist() == q
+    assert msg.velocity.tolist() == v
+    # no velocity: an empty sequence
+    msg = JointState.decode(i64(5) + f64s(q) + f64s([]))
+    assert msg.velocity.size == 0
+    assert JointState(5, q).encode() == i64(5) + f64s(q) + f64s([])
+
+
+def test_hand_built_target_decodes():
+    data = i64(42) + leb128(2) + text("position") + f64s([0.4, 0.1, 0.5]) \
+        + text("quaternion") + f64s([1.0, 0.0, 0.0, 0.0])
+    msg = Target.decode(data)
+    assert msg.stamp_ns == 42
+    assert msg.fields["position"].tolist() == [0.4, 0.1, 0.5]
+    assert msg.fields["quaternion"].tolist() == [1.0, 0.0, 0.0, 0.0]
+
+
+def test_hand_built_command_matches_encoder():
+    qdot = [0.25, -1.0, 0.0]
+    data = i64(7) + i64(123) + f64s(qdot) + text("scaled") + f64s([0.5, 1.0]) + i64(99)
+    msg = Command.decode(data)
+    assert (msg.seq, msg.stamp_ns, msg.status, msg.state_stamp_ns) == (7, 123, "scaled", 99)
+    assert msg.qdot.tolist() == qdot and msg.scales.tolist() == [0.5, 1.0]
+    assert Command(7, 123, qdot, "scaled", [0.5, 1.0], 99).encode() == data
+
+
+def test_hand_built_status_matches_encoder():
+    data = (i64(3) + i64(4) + text("ok") + text("hqp") + text("") + f64(1e-4) + f64(2e-4)
+            + f64(0.003) + f64(999.5) + f64s([1.0]) + f64s([0.0]) + leb128(2) + i64(0) + i64(6)
+            + leb128(1) + text("ee") + leb128(1) + text("state_malformed") + i64(17))
+    msg = Status.decode(data)
+    assert msg.saturated == [0, 6] and msg.timed_out_targets == ["ee"]
+    assert msg.counters == {"state_malformed": 17}
+    assert msg.rate_hz == 999.5 and msg.fallback == ""
+    again = Status(3, 4, "ok", "hqp", "", 1e-4, 2e-4, 0.003, 999.5, [1.0], [0.0], [0, 6], ["ee"],
+                   {"state_malformed": 17})
+    assert again.encode() == data
+
+
+def test_leb128_long_sequence():
+    q = [float(i) for i in range(200)]  # 200 needs two LEB128 bytes: 0xC8 0x01
+    data = i64(1) + f64s(q) + f64s([])
+    assert data[8:10] == b"\xc8\x01"
+    assert JointState.decode(data).position.tolist() == q
+
+
+# ---------------------------------------------------------------- JSON as documented
+def test_json_documented_shapes():
+    state = JointState.decode(b'{"stamp_ns": 5, "position": [0.1, 0.2]}', "json")
+    assert state.position.tolist() == [0.1, 0.2] and state.velocity.size == 0
+    state = JointState.decode(b'{"stamp_ns": 5, "position": [1, 2], "velocity": [0, 0]}', "json")
+    assert state.velocity.tolist() == [0.0, 0.0]
+    tgt = Target.decode(b'{"twist": [0.1, 0, 0], "stamp_ns": 9}', "json")
+    assert tgt.stamp_ns == 9 and tgt.fields["twist"].tolist() == [0.1, 0.0, 0.0]
+    cmd = json.loads(Command(1, 2, [0.5], "ok", [1.0], 3).encode("json"))
+    assert cmd == {"seq": 1, "stamp_ns": 2, "qdot": [0.5], "status": "ok", "scales": [1.0],
+                   "state_stamp_ns": 3}
+
+
+# ---------------------------------------------------------------- round trips
+floats = st.floats(allow_nan=False, allow_infinity=False, width=64)
+int64s = st.integers(min_value=-(2**63), max_value=2**63 - 1)
+names = st.text(min_size=1, max_size=12)
+
+
+@settings(derandomize=True, deadline=None, max_examples=150)
+@given(stamp=int64s, q=st.lists(floats, max_size=12), v=st.lists(floats, max_size=12),
+       wire=st.sampled_from(FMT))
+def test_joint_state_round_trip(stamp, q, v, wire):
+    back = JointState.decode(JointState(stamp, q, v).encode(wire), wire)
+    assert back.stamp_ns == stamp
+    assert back.position.tolist() == q and back.velocity.tolist() == v
+
+
+@settings(derandomize=True, deadline=None, max_examples=150)
+@given(stamp=int64s, fields=st.dictionaries(names.filter(lambda s: s != "stamp_ns"),
+                                            st.lists(floats, max_size=7), max_size=4),
+       wire=st.sampled_from(FMT))
+def test_target_round_trip(stamp, fields, wire):
+    back = Target.decode(Target(stamp, {k: np.array(v) for k, v in fields.items()}).encode(wire), wire)
+    assert back.stamp_ns == stamp
+    assert {k: v.tolist() for k, v in back.fields.items()} == fields
+
+
+@settings(derandomize=True, deadline=None, max_examples=150)
+@given(seq=int64s, stamp=int64s, qdot=st.lists(floats, max_size=9), status=st.text(max_size=20),
+       scales=st.lists(floats, max_size=4), sstamp=int64s, wire=st.sampled_from(FMT))
+def test_command_round_trip(seq, stamp, qdot, status, scales, sstamp, wire):
+    back = Command.decode(Command(seq, stamp, qdot, status, scales, sstamp).encode(wire), wire)
+    assert (back.seq, back.stamp_ns, back.status, back.state_stamp_ns) == (seq, stamp, status, sstamp)
+    assert back.qdot.tolist() == qdot and back.scales.tolist() == scales
+
+
+@settings(derandomize=True, deadline=None, max_examples=100)
+@given(counters=st.dictionaries(names, st.integers(0, 2**40), max_size=6),
+       sat=st.lists(st.integers(0, 30), max_size=7), timed=st.lists(names, max_size=3),
+       x=floats, wire=st.sampled_from(FMT))
+def test_status_round_trip(counters, sat, timed, x, wire):
+    msg = Status(1, 2, "ok", "sns", "zero", x, x, x, x, [x], [x], sat, timed, counters)
+    back = Status.decode(msg.encode(wire), wire)
+    assert back.counters == counters and back.saturated == sat and back.timed_out_targets == timed
+    assert back.solve_time_s == x and back.residuals.tolist() == [x] and back.fallback == "zero"
+
+
+# ---------------------------------------------------------------- strictness
+def test_zenoh_ext_rejects_trailing_and_truncated_bytes():
+    good = JointState(1, [1.0, 2.0]).encode()
+    for bad in (good + b"\x00", good[:-1], b"", b"\xff" * 9, good[:8]):
+        with pytest.raises(PayloadError) as info:
+            JointState.decode(bad)
+        assert info.value.reason == "malformed"
+    # a non-canonical LEB128 length (0x82 0x00 for 2) is refused too
+    noncanon = i64(1) + b"\x82\x00" + struct.pack("<2d", 1.0, 2.0) + f64s([])
+    with pytest.raises(PayloadError):
+        JointState.decode(noncanon)
+
+
+@pytest.mark.parametrize("payload, reason", [
+    (b"not json", "malformed"),
+    (b"[1, 2]", "malformed"),
+    (b'{"position": [1.0]}', "malformed"),
+    (b'{"stamp_ns": 1.5, "position": [1.0]}', "malformed"),
+    (b'{"stamp_ns": true, "position": [1.0]}', "malformed"),
+    (b'{"stamp_ns": 1, "position": [true]}', "malformed"),
+    (b'{"stamp_ns": 1, "position": ["1"]}', "malformed"),
+    (b'{"stamp_ns": 1, "position": 1.0}', "malformed"),
+    (b'{"stamp_ns": 99999999999999999999, "position": [1.0]}', "malformed"),
+    (b'{"stamp_ns": 1, "position": [1.0], "effort": [0]}', "unknown_field"),
+    (b'{"stamp_ns": 1, "position": [1' + b"0" * 400 + b"]}", "non_finite"),
+    (b"\xff\xfe", "malformed"),
+    (b"[" * 50_000, "malformed"),
+])
+def test_json_rejects(payload, reason):
+    with pytest.raises(PayloadError) as info:
+        JointState.decode(payload, "json")
+    assert info.value.reason == reason
+
+
+@pytest.mark.parametrize("wire", FMT)
+def test_oversized_is_refused_before_decoding(wire):
+    q = [0.123456] * (MAX_PAYLOAD_BYTES // 8 + 10)  # > 64 KiB in both formats
+    with pytest.raises(PayloadError) as info:
+        JointState.decode(JointState(1, q).encode(wire), wire)
+    assert info.value.reason == "oversized"
+
+
+def test_validate_lengths_and_finiteness():
+    assert JointState(1, [0.0, 1.0]).validate(2).position.size == 2
+    for msg, reason in ((JointState(1, [0.0]), "wrong_length"),
+                        (JointState(1, [0.0, 1.0], [1.0]), "wrong_length"),
+                        (JointState(1, [0.0, math.nan]), "non_finite"),
+                        (JointState(1, [0.0, 1.0], [math.inf, 0.0]), "non_finite")):
+        with pytest.raises(PayloadError) as info:
+            msg.validate(2)
+        assert info.value.reason == reason
+    fields = {"twist": 3, "position": 3}
+    assert Target(1, {"twist": np.zeros(3)}).validate(fields)
+    for msg, reason in ((Target(1, {}), "wrong_length"),
+                        (Target(1, {"twist": np.zeros(2)}), "wrong_length"),
+                        (Target(1, {"force": np.zeros(3)}), "unknown_field"),
+                        (Target(1, {"position": np.array([0, np.nan, 0])}), "non_finite")):
+        with pytest.raises(PayloadError) as info:
+            msg.validate(fields)
+        assert info.value.reason == reason
+
+
+def test_unknown_wire_format():
+    with pytest.raises(WireError):
+        JointState(1, [0.0]).encode("cdr")
+    with pytest.raises(WireError):
+        JointState.decode(b"", "cdr")
