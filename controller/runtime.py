@@ -1,0 +1,306 @@
+"""The runtime controller: stack + method + fallback chain + final guard.
+
+One :meth:`Controller.step` = ``stack.evaluate(q)`` + the method + the guard. The guard makes
+the structural guarantee: **every command ``step`` returns is finite and inside this cycle's
+box**. A method output that is finite and leaves the box by at most ``guard_tolerance``
+(1e-9 rad/s) is clipped into it; anything else (NaN, inf, farther out, a ``solver_failed``
+status, or a RedctlError / LinAlgError raised by the method) makes the controller try the next
+method of the fallback chain. The chain always ends with ``"zero"``: hold still, i.e. the point
+of the box closest to 0 (0 itself unless the position / acceleration bounds exclude it).
+
+Which levels a method sees: every method is handed all levels, and treats them as its own
+docstring says: pinv and augmented stack all equality levels (flattened), task_priority, sns
+and hqp keep the priorities, reduced_gradient uses the primary level and the objective
+gradient only (the lower levels are not passed to it).
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import time
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+
+from controller.errors import InputError, RedctlError, UnknownNameError
+from controller.problem import SOLVER_FAILED, Box, Solution, finish
+from controller.stack import INERTIA, EvaluatedStack, Stack
+
+#: the last resort of every fallback chain
+ZERO = "zero"
+#: methods that take only the primary level (plus the objective gradient)
+PRIMARY_LEVEL_ONLY = frozenset({"reduced_gradient"})
+#: stateful classes used instead of the plain function when their module defines them
+#: (method name -> class name); built once with the options, called like the function
+STATEFUL = {"reduced_gradient": "ReducedGradient"}
+#: errors a method may raise that make the controller fall back (and are reported in info)
+_METHOD_ERRORS = (RedctlError, np.linalg.LinAlgError, ArithmeticError)
+
+
+def zero_command(box: Box) -> np.ndarray:
+    """The point of ``box`` closest to 0 [rad/s] (0 where the box contains it)."""
+    return np.clip(np.zeros(box.n), box.lower, box.upper)
+
+
+class MethodRunner:
+    """One method with its options, ready to be called on an :class:`EvaluatedStack`.
+
+    Args:
+        name: a method name (``controller.methods.method_names()``) or ``"zero"``.
+        options: keyword options of the method (``weights`` excluded, see ``weights``).
+        weights: None; ``"evaluated"`` (pass the stack's per-cycle W); ``"inertia"`` (B(q) of
+            the robot each call); or a constant (n, n) matrix.
+        robot: needed for ``weights="inertia"``.
+    """
+
+    def __init__(self, name: str, options: Mapping[str, Any] | None = None, *,
+                 weights: Any = None, robot: Any = None) -> None:
+        self.name = name
+        self.options = dict(options or {})
+        self.weights = weights
+        self.robot = robot
+        self.primary_only = name in PRIMARY_LEVEL_ONLY
+        self._call: Callable[..., Solution] | None = None
+        if name == ZERO:
+            return
+        from controller.methods import METHOD_MODULES, get_method
+
+        func = get_method(name)  # UnknownNameError lists the methods
+        cls_name = STATEFUL.get(name)
+        module = importlib.import_module(METHOD_MODULES[name])
+        cls = getattr(module, cls_name, None) if cls_name else None
+        if cls is not None:
+            self._call = cls(**self.options)
+            self._options_bound = True
+        else:
+            self._call = func
+            self._options_bound = False
+
+    def __call__(self, ev: EvaluatedStack) -> Solution:
+        """Solve; the raw method output (no guard)."""
+        levels = ev.levels[:1] if self.primary_only else ev.levels
+        if self._call is None:  # "zero"
+            t0 = time.perf_counter()
+            qdot = zero_command(ev.box)
+            return finish(qdot, levels, ev.box, method=ZERO, t0=t0,
+                          scales=[0.0 if lev.violation(qdot) > 1e-9 else 1.0 for lev in levels])
+        kwargs: dict[str, Any] = {} if self._options_bound else dict(self.options)
+        W = self._weights(ev)
+        if W is not None:
+            kwargs["weights"] = W
+        return self._call(levels, ev.box, gradient=ev.gradient, **kwargs)
+
+    def _weights(self, ev: EvaluatedStack) -> np.ndarray | None:
+        if self.weights is None:
+            return None
+        if isinstance(self.weights, str):
+            if self.weights == "evaluated":
+                return ev.weights
+            return self.robot.inertia()
+        return self.weights
+
+    def reset(self) -> None:
+        """Forget the state of a stateful method (e.g. the reduced-gradient minor)."""
+        if self._options_bound and hasattr(self._call, "reset"):
+            self._call.reset()
+
+    def __repr__(self) -> str:
+        return f"MethodRunner({self.name!r}, {self.options})"
+
+
+def _runner_from(name: str, options: Mapping[str, Any], robot: Any) -> MethodRunner:
+    """A runner whose ``weights`` option ("inertia", a list, a matrix) is handled per cycle."""
+    opts = dict(options)
+    weights = opts.pop("weights", None)
+    if isinstance(weights, str) and weights != INERTIA:
+        raise InputError(f"{name} option 'weights'", f"{INERTIA!r} or a matrix", weights)
+    if weights is not None and not isinstance(weights, str):
+        w = np.array(weights, dtype=float)
+        weights = np.diag(w) if w.ndim == 1 else w
+    return MethodRunner(name, opts, weights=weights, robot=robot)
+
+
+class Controller:
+    """Stack + method + fallback chain + final guard. Every command ``step`` returns is finite
+    and inside the box.
+
+    Args:
+        stack: the evaluated task stack.
+        method: method name.
+        options: the method's options (``weights`` handled as in :class:`MethodRunner`).
+        weights: per-cycle weights of the primary method: None or ``"evaluated"`` (the stack's).
+        fallback: method names tried in order when the primary fails the guard; ``"zero"`` is
+            appended when missing.
+        fallback_options: per fallback name, its options.
+        guard_tolerance: box tolerance before clipping [rad/s], >= 0.
+    """
+
+    def __init__(self, stack: Stack, method: str, *, options: Mapping[str, Any] | None = None,
+                 weights: Any = None, fallback: Sequence[str] = (ZERO,),
+                 fallback_options: Mapping[str, Mapping[str, Any]] | None = None,
+                 guard_tolerance: float = 1e-9) -> None:
+        tol = float(guard_tolerance)
+        if not math.isfinite(tol) or tol < 0.0:
+            raise InputError("guard_tolerance", "a finite number >= 0 [rad/s]", guard_tolerance)
+        self.stack = stack
+        self.robot = stack.robot
+        self.n = stack.n
+        self.joint_names = list(self.robot.joint_names)
+        self.dt = stack.dt
+        self.method = method
+        self.guard_tolerance = tol
+        opts = dict(options or {})
+        if weights is not None:
+            opts.pop("weights", None)
+            self._primary = MethodRunner(method, opts, weights=weights, robot=self.robot)
+        else:
+            self._primary = _runner_from(method, opts, self.robot)
+        chain = [f for f in fallback if f != method or f == ZERO]
+        if ZERO not in chain:
+            chain.append(ZERO)
+        chain = chain[: chain.index(ZERO) + 1]
+        fb_opts = fallback_options or {}
+        self.fallback = chain
+        self._chain = [self._primary] + [_runner_from(f, fb_opts.get(f, {}), self.robot)
+                                         for f in chain]
+        self.last: EvaluatedStack | None = None
+
+    @classmethod
+    def from_config(cls, cfg: Any, *, method: str | None = None,
+                    solver: str | None = None) -> "Controller":
+        """The controller a :class:`~controller.config.RedctlConfig` describes.
+
+        Args:
+            cfg: a loaded configuration (its one-shot ``targets`` are (re)applied).
+            method: override the configured method. The configured options (and weights)
+                belong to the configured method: with another method they are dropped, except
+                the options of a fallback entry of that name.
+            solver: QP backend (the ``backend`` option), e.g. ``"daqp"``; must be installed.
+
+        Raises:
+            UnknownNameError: unknown method or backend (the known ones listed).
+        """
+        from controller.methods import method_names
+
+        name = cfg.method if method is None else method
+        if name not in method_names():
+            raise UnknownNameError("method", name, method_names())
+        weights = None
+        if name == cfg.method:
+            options = dict(cfg.method_options)
+            weights = "evaluated" if cfg.stack.weights_spec is not None else None
+        else:
+            options = dict(cfg.fallback_options.get(name, {}))
+        if solver is not None:
+            from controller.config import installed_backends
+
+            known = installed_backends()
+            if solver not in known:
+                raise UnknownNameError("QP backend (installed)", solver, known)
+            options["backend"] = solver
+        for task, fields in cfg.targets.items():
+            cfg.stack.tasks[task].set_target(**fields)
+        return cls(cfg.stack, name, options=options, weights=weights,
+                   fallback=[f for f in cfg.fallback if f != name],
+                   fallback_options=cfg.fallback_options,
+                   guard_tolerance=getattr(cfg, "guard_tolerance", 1e-9))
+
+    # ------------------------------------------------------------------ targets
+    def set_target(self, task_name: str, **fields: Any) -> None:
+        """Set run-time references of a task; UnknownNameError / InputError on bad input."""
+        self.stack.task(task_name).set_target(**fields)
+
+    def reset_target(self, task_name: str) -> None:
+        """The task's target timed out: fall back to its safe reference (zero feedforward)."""
+        self.stack.task(task_name).reset_target()
+
+    # ------------------------------------------------------------------ per cycle
+    def _guarded(self, sol: Solution, box: Box) -> tuple[Solution | None, str]:
+        """(solution made to pass the guard, or None, and the reason)."""
+        qdot = np.asarray(sol.qdot, dtype=float)
+        if sol.status == SOLVER_FAILED:
+            return None, f"status {SOLVER_FAILED}"
+        if qdot.shape != (self.n,):
+            return None, f"qdot of shape {qdot.shape}"
+        if not np.isfinite(qdot).all():
+            return None, "non-finite qdot"
+        v = box.violation(qdot)
+        if v > self.guard_tolerance:
+            return None, f"outside the box by {v:.3g}"
+        if v > 0.0:
+            sol.qdot = np.clip(qdot, box.lower, box.upper)
+            sol.saturated = box.saturated(sol.qdot)
+        return sol, "ok"
+
+    def step(self, q: Any, *, qdot_prev: Any = None) -> Solution:
+        """Evaluate, solve, guard. The returned ``qdot`` is finite and inside ``info["box"]``.
+
+        Args:
+            q: (n,) measured joint positions [rad or m].
+            qdot_prev: (n,) last command [rad/s or m/s] (acceleration bounds), or None.
+
+        Returns:
+            The Solution of the method that passed the guard; ``info`` adds ``fallback``
+            (that method's name when it is not the configured one, else None),
+            ``raw_violation`` (box violation of the configured method's raw output [rad/s];
+            inf when non-finite or when it raised), ``errors`` (``"method: reason"`` of each
+            rejected attempt), ``evaluated`` (the EvaluatedStack), ``levels``, ``box``.
+
+        Raises:
+            InputError: bad ``q`` / ``qdot_prev`` (nothing is solved).
+        """
+        t0 = time.perf_counter()
+        ev = self.stack.evaluate(q, qdot_prev=qdot_prev)
+        self.last = ev
+        box = ev.box
+        errors: list[str] = []
+        raw_violation = math.inf
+        for k, runner in enumerate(self._chain):
+            try:
+                sol = runner(ev)
+            except _METHOD_ERRORS as exc:
+                errors.append(f"{runner.name}: {exc}")
+                continue
+            if k == 0:
+                qd = np.asarray(sol.qdot, dtype=float)
+                if qd.shape == (self.n,) and np.isfinite(qd).all():
+                    raw_violation = box.violation(qd)
+            good, reason = self._guarded(sol, box)
+            if good is None:
+                errors.append(f"{runner.name}: {reason}")
+                continue
+            good.info.update(fallback=None if k == 0 else runner.name, raw_violation=raw_violation,
+                             errors=errors, evaluated=ev, levels=ev.levels, box=box,
+                             cycle_time=time.perf_counter() - t0)
+            return good
+        raise AssertionError("unreachable: the zero fallback always passes the guard")
+
+    def solve_raw(self, q: Any, *, method: str | None = None, qdot_prev: Any = None,
+                  **options: Any) -> Solution:
+        """Evaluate and solve with no guard and no fallback: the raw method output.
+
+        Args:
+            q: (n,) joint positions [rad or m].
+            method: a method name (default the controller's, with its options).
+            qdot_prev: (n,) last command (acceleration bounds), or None.
+            **options: the method's options (only with ``method``); ``weights="inertia"``
+                gives W = B(q).
+        """
+        ev = self.stack.evaluate(q, qdot_prev=qdot_prev)
+        self.last = ev
+        if method is None and not options:
+            runner = self._primary
+        else:
+            runner = _runner_from(method or self.method, options, self.robot)
+        sol = runner(ev)
+        sol.info.setdefault("evaluated", ev)
+        return sol
+
+    def reset(self) -> None:
+        """Forget the state of stateful methods (e.g. after a jump in q)."""
+        for runner in self._chain:
+            runner.reset()
+
+    def __repr__(self) -> str:
+        return f"Controller({self.stack!r}, method={self.method!r}, fallback={self.fallback})"

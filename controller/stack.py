@@ -1,0 +1,240 @@
+"""The task stack: ordered priority levels of tasks, objectives, limits, evaluated per cycle.
+
+:meth:`Stack.evaluate` is the hot path of a control cycle: one ``robot.update(q)``, then every
+task fills its rows of preallocated level arrays in place, the cycle box comes from the
+preallocated :class:`controller.bounds.CycleBounds`, and the objective gradients are summed.
+No dict or YAML work happens per cycle.
+
+Mixed levels: a level that holds both equality and inequality tasks becomes ONE inequality
+:class:`Level`; the equality rows have ``lower == upper == b``. The priority order is kept
+(the level is not split); methods that only take equality levels (pinv, task priority,
+augmented, reduced gradient) reject such a level with a :class:`MethodError`, the QP methods
+(hqp, and sns where supported) take it as is.
+
+Reuse: the :class:`Level` objects (and their arrays) of an :class:`EvaluatedStack` are filled in
+place by the next ``evaluate``; call :meth:`EvaluatedStack.copy` to keep one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+
+from controller.bounds import CycleBounds
+from controller.errors import InputError, UnknownNameError
+from controller.problem import Box, Level
+
+#: ``weights`` value meaning W = B(q), the joint-space inertia, evaluated each cycle
+INERTIA = "inertia"
+
+
+@dataclass
+class EvaluatedStack:
+    """One cycle's evaluated stack, the input of every method.
+
+    Attributes:
+        levels: one :class:`Level` per stack level, in priority order (rows of its tasks stacked).
+        box: this cycle's joint-velocity box [rad/s or m/s].
+        gradient: (n,) summed objective gradient dH/dq, or None without objectives.
+        weights: (n, n) joint-space weight matrix W (e.g. B(q) [kg m^2]), or None.
+        q: (n,) the configuration it was evaluated at [rad or m].
+    """
+
+    levels: list[Level]
+    box: Box
+    gradient: np.ndarray | None
+    weights: np.ndarray | None
+    q: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def copy(self) -> "EvaluatedStack":
+        """A deep copy that the next :meth:`Stack.evaluate` will not overwrite."""
+        levels = []
+        for lev in self.levels:
+            new = Level(lev.A.copy(), lower=lev.lower.copy(), upper=lev.upper.copy(), name=lev.name)
+            new.is_equality = lev.is_equality
+            levels.append(new)
+        return EvaluatedStack(
+            levels=levels,
+            box=Box(self.box.lower.copy(), self.box.upper.copy()),
+            gradient=None if self.gradient is None else self.gradient.copy(),
+            weights=None if self.weights is None else self.weights.copy(),
+            q=self.q.copy(),
+        )
+
+
+class Stack:
+    """Prioritised levels of tasks plus objectives and joint limits for one robot.
+
+    Args:
+        robot: the :class:`controller.robot.Robot` every task was built for.
+        levels: ``[(level name, [Task, ...]), ...]`` highest priority first.
+        objectives: objectives H(q) whose weighted gradients are summed.
+        dt: control period [s] (position limits are turned into velocity bounds over it).
+        velocity_limits: (n,) [rad/s or m/s] (default the robot's).
+        position_limits: ``(lower (n,), upper (n,))`` [rad or m] (default the robot's).
+        acceleration_limits: (n,) [rad/s^2 or m/s^2] (default the robot's; inf = none).
+        weights: None, ``"inertia"`` (W = B(q) each cycle) or a constant (n, n) / (n,) weight.
+
+    Raises:
+        InputError: bad dt, limits of the wrong shape, a task of the wrong robot size,
+            duplicate task or level names, an empty level.
+    """
+
+    def __init__(self, robot: Any, levels: Sequence[tuple[str, Sequence[Any]]],
+                 objectives: Sequence[Any] = (), *, dt: float,
+                 velocity_limits: Any = None, position_limits: Any = None,
+                 acceleration_limits: Any = None, weights: Any = None) -> None:
+        dt = float(dt)
+        if not np.isfinite(dt) or dt <= 0.0:
+            raise InputError("dt", "a finite number > 0 [s]", dt)
+        self.robot = robot
+        self.dt = dt
+        n = robot.n
+        self.n = n
+        self.levels: list[tuple[str, list[Any]]] = [(str(name), list(ts)) for name, ts in levels]
+        self.objectives: list[Any] = list(objectives)
+        self.tasks: dict[str, Any] = {}
+        seen_levels: set[str] = set()
+        for name, tasks in self.levels:
+            if name in seen_levels:
+                raise InputError("level name", "unique level names", name)
+            seen_levels.add(name)
+            if not tasks:
+                raise InputError(f"level {name!r}", "at least one task", "no task")
+            for task in tasks:
+                if task.name in self.tasks:
+                    raise InputError("task name", "unique task names", task.name)
+                self.tasks[task.name] = task
+        self.velocity_limits = self._limit(velocity_limits, robot.velocity_limits, "velocity_limits")
+        if position_limits is None:
+            q_min, q_max = robot.lower_position_limits, robot.upper_position_limits
+        else:
+            q_min, q_max = position_limits
+        self.lower_position_limits = self._limit(q_min, None, "lower position limits", signed=True)
+        self.upper_position_limits = self._limit(q_max, None, "upper position limits", signed=True)
+        if np.any(self.lower_position_limits > self.upper_position_limits):
+            raise InputError("position limits", "lower <= upper",
+                             (self.lower_position_limits.tolist(), self.upper_position_limits.tolist()))
+        self.acceleration_limits = self._limit(acceleration_limits, robot.acceleration_limits,
+                                               "acceleration_limits")
+        self.bounds = CycleBounds(dt=dt, q_min=self.lower_position_limits,
+                                  q_max=self.upper_position_limits, v_max=self.velocity_limits,
+                                  a_max=self.acceleration_limits)
+        self.weights_spec = self._weights(weights)
+        self._build_levels()
+        self._gradient = np.zeros(n) if self.objectives else None
+
+    # ------------------------------------------------------------------ construction
+    def _limit(self, value: Any, default: Any, what: str, *, signed: bool = False) -> np.ndarray:
+        arr = np.array(default if value is None else value, dtype=float)
+        if arr.ndim == 0:
+            arr = np.full(self.n, float(arr))
+        if arr.shape != (self.n,):
+            raise InputError(what, f"a number or shape ({self.n},)", f"shape {arr.shape}")
+        if np.isnan(arr).any() or (not signed and (arr <= 0.0).any()):
+            raise InputError(what, "no NaN" if signed else "values > 0 (inf allowed)", arr.tolist())
+        return arr
+
+    def _weights(self, weights: Any) -> Any:
+        if weights is None or (isinstance(weights, str) and weights == INERTIA):
+            return weights
+        if isinstance(weights, str):
+            raise InputError("weights", f"{INERTIA!r}, a list of {self.n} numbers or an (n, n) matrix",
+                             weights)
+        w = np.array(weights, dtype=float)
+        if w.shape == (self.n,):
+            w = np.diag(w)
+        if w.shape != (self.n, self.n) or not np.isfinite(w).all():
+            raise InputError("weights", f"(n,) or (n, n) finite with n = {self.n}", f"shape {w.shape}")
+        if not np.allclose(w, w.T) or np.linalg.eigvalsh(0.5 * (w + w.T)).min() <= 0.0:
+            raise InputError("weights", "a symmetric positive definite matrix", w.tolist())
+        return 0.5 * (w + w.T)
+
+    def _build_levels(self) -> None:
+        """Preallocate one Level (A, lower, upper) per stack level and each task's row slice."""
+        self._levels: list[Level] = []
+        self._plan: list[tuple[Level, list[tuple[Any, slice, bool]]]] = []
+        for name, tasks in self.levels:
+            rows, plan = 0, []
+            for task in tasks:
+                dim = int(task.dim)
+                if dim <= 0:
+                    raise InputError(f"task {task.name!r} dim", "at least one row", dim)
+                plan.append((task, slice(rows, rows + dim), task.kind == "inequality"))
+                rows += dim
+            level = Level(np.zeros((rows, self.n)), lower=np.zeros(rows), upper=np.zeros(rows),
+                          name=name)
+            level.is_equality = not any(ineq for _, _, ineq in plan)
+            self._levels.append(level)
+            self._plan.append((level, plan))
+
+    # ------------------------------------------------------------------ queries
+    @property
+    def level_names(self) -> list[str]:
+        """Names of the levels, highest priority first."""
+        return [name for name, _ in self.levels]
+
+    def task(self, name: str) -> Any:
+        """The task called ``name``; UnknownNameError lists the task names."""
+        try:
+            return self.tasks[name]
+        except KeyError:
+            raise UnknownNameError("task", name, self.tasks) from None
+
+    def weights(self) -> np.ndarray | None:
+        """This cycle's weight matrix W: B(q) at the last update for ``"inertia"``."""
+        if self.weights_spec is None:
+            return None
+        if isinstance(self.weights_spec, str):
+            return self.robot.inertia()
+        return self.weights_spec
+
+    # ------------------------------------------------------------------ per cycle
+    def evaluate(self, q: Any, *, qdot_prev: Any = None) -> EvaluatedStack:
+        """Update the robot at ``q`` and evaluate every level, the box, gradient and weights.
+
+        Args:
+            q: (n,) joint positions [rad or m].
+            qdot_prev: (n,) last commanded joint velocity [rad/s or m/s] for the
+                acceleration bounds (None: acceleration limits not applied this cycle).
+
+        Raises:
+            InputError: bad ``q`` / ``qdot_prev``, or a task returned rows of the wrong shape
+                or non-finite values (named).
+        """
+        robot = self.robot
+        robot.update(q)
+        for level, plan in self._plan:
+            A, lower, upper = level.A, level.lower, level.upper
+            for task, rows, ineq in plan:
+                J = task.jacobian(robot)
+                if J.shape != A[rows].shape:
+                    raise InputError(f"task {task.name!r} jacobian", f"shape {A[rows].shape}",
+                                     f"shape {np.shape(J)}")
+                A[rows] = J
+                lo, up = task.bounds(robot)
+                lower[rows] = lo
+                upper[rows] = up
+            if not (np.isfinite(A).all() and not np.isnan(lower).any() and not np.isnan(upper).any()):
+                raise InputError(f"level {level.name!r}", "finite rows", "NaN or inf",
+                                 detail=f"at q = {robot.q.tolist()}")
+        box = self.bounds.box(robot.q, qdot_prev)
+        gradient = self._gradient
+        if gradient is not None:
+            gradient[:] = 0.0
+            for objective in self.objectives:
+                gradient += objective.gradient(robot)
+            if not np.isfinite(gradient).all():
+                raise InputError("objective gradient", "finite values", gradient.tolist())
+        return EvaluatedStack(levels=self._levels, box=box, gradient=gradient,
+                              weights=self.weights(), q=robot.q)
+
+    def objective_value(self) -> float:
+        """Sum of the objectives' (weighted) values at the last evaluated configuration."""
+        return float(sum(o.value(self.robot) for o in self.objectives))
+
+    def __repr__(self) -> str:
+        shape = ", ".join(f"{name}:{len(ts)}" for name, ts in self.levels)
+        return f"Stack({self.robot.name!r}, levels=[{shape}], objectives={len(self.objectives)})"
