@@ -251,3 +251,42 @@ def random_columns(scales: Sequence[float], lp_scales: Sequence[float],
         "cert_checked": len(checked),
         "cert_fail_share": float(sum(1 for c in checked if not c) / len(checked)) if checked else float("nan"),
     }
+
+
+def compare_expected(expected: dict[str, Any], first: Sample | None, row: dict[str, Any], *,
+                     tol: float) -> dict[str, Any]:
+    """Compare a row with its ``expected:`` values (absolute tolerance ``tol``).
+
+    Keys: ``qdot`` (the first sample's raw output, max abs difference), ``norm`` (its norm),
+    ``scale`` (``scale_min``), ``box_violation`` (``box_violation_max``), ``task_error``
+    (``task_error_max``), ``status`` (the first sample's status, exact).
+
+    Returns:
+        ``expected`` (text of the expected values), ``expected_ok`` and ``expected_max_diff``.
+    """
+    diffs: list[float] = []
+    ok = True
+    parts: list[str] = []
+    for key, want in expected.items():
+        if key == "qdot":
+            parts.append("qdot=(" + ", ".join(f"{x:.4f}" for x in want) + ")")
+            got = None if first is None else first.qdot_raw
+            if got is None or got.shape != (len(want),) or not np.all(np.isfinite(got)):
+                ok = False
+                continue
+            diffs.append(float(np.max(np.abs(got - np.asarray(want, float)))))
+        elif key == "status":
+            parts.append(f"status={want}")
+            ok = ok and first is not None and first.status == want
+        else:
+            parts.append(f"{key}={want:.4f}")
+            got_v = {"norm": None if first is None else float(np.linalg.norm(first.qdot_raw)),
+                     "scale": row.get("scale_min"), "box_violation": row.get("box_violation_max"),
+                     "task_error": row.get("task_error_max")}[key]
+            if got_v is None or not np.isfinite(got_v):
+                ok = False
+                continue
+            diffs.append(abs(float(got_v) - float(want)))
+    max_diff = max(diffs) if diffs else float("nan")
+    ok = ok and all(d <= tol for d in diffs)
+    return {"expected": " ".join(parts), "expected_ok": bool(ok), "expected_max_diff": max_diff}

@@ -462,11 +462,27 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(data, file=file)
 
 
-def load_run_config(scenario: ConfigScenario) -> Any:
-    """The scenario's :class:`~controller.config.RedctlConfig` (builds the robot)."""
+def load_run_config(scenario: ConfigScenario, *, dt: float | None = None) -> Any:
+    """The scenario's :class:`~controller.config.RedctlConfig` (builds the robot).
+
+    Args:
+        dt: control period [s] replacing the config's ``control`` section (the stack turns
+            position limits into velocity bounds over it), or None.
+    """
     from controller.config import load_config
 
-    return load_config(scenario.config, base_dir=scenario.base_dir)
+    if dt is None:
+        return load_config(scenario.config, base_dir=scenario.base_dir)
+    if isinstance(scenario.config, str):
+        data = yaml.safe_load(Path(scenario.config).read_text())
+        base = str(Path(scenario.config).parent)
+    else:
+        data, base = dict(scenario.config), scenario.base_dir
+    control = dict(data.get("control") or {})
+    control.pop("rate_hz", None)
+    control["dt"] = float(dt)
+    data["control"] = control
+    return load_config(data, base_dir=base)
 
 
 def check_config(scenario: Scenario) -> None:

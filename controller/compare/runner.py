@@ -1,0 +1,413 @@
+"""Run every (scenario, method) pair, in worker processes, and collect one result per pair.
+
+Work units: one per (scenario, method) for ``oneshot`` and ``trajectory`` scenarios (each loads
+its own config, so no state is shared between methods); one per chunk of problems for
+``random`` scenarios (the LP oracle is solved once per problem, then every method). With
+``jobs > 1`` units run in a ``ProcessPoolExecutor`` (spawned workers); results are merged in
+scenario and method order, random samples in problem order, so the output does not depend
+on ``jobs``. A progress bar goes to stderr.
+
+Rows of a trajectory describe the executed motion: the raw method output
+(``Controller.solve_raw``) is clipped into the cycle's box (non-finite: the box point nearest
+0) and integrated, ``q += dt * qdot``; ``box_violation`` is always of the raw output.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+import traceback
+from concurrent.futures import Future, ProcessPoolExecutor
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from typing import Any, Callable, Sequence, TextIO
+
+import numpy as np
+
+from controller.compare import metrics as mt
+from controller.compare.random_suite import (
+    lp_optimal_scale, make_problem, min_norm_certificate,
+)
+from controller.compare.scenario import (
+    ConfigScenario, MethodEntry, OneShotScenario, RandomScenario, Scenario, TrajectoryScenario,
+    load_run_config,
+)
+from controller.errors import InputError, RedctlError
+
+#: errors of a method call that are recorded as an ``error`` sample (as the runtime falls back)
+METHOD_ERRORS = (RedctlError, np.linalg.LinAlgError, ArithmeticError)
+#: scale tolerance of "the method met the task unscaled" (min-norm certificate applies)
+UNIT_SCALE_TOL = 1e-9
+
+
+@dataclass
+class PairResult:
+    """The outcome of one (scenario, method) pair.
+
+    Attributes:
+        scenario, kind, file: the scenario's name, kind and file.
+        label: the method entry's label (the row name); ``method``: its registry name.
+        row: the flat columns of the results table (see :mod:`controller.compare.report`).
+        series: arrays for the plots (:func:`controller.compare.metrics.series`, plus
+            ``lp_scale`` for random suites).
+        level_names, joint_names: for plot labels.
+    """
+
+    scenario: str
+    kind: str
+    file: str
+    label: str
+    method: str
+    row: dict[str, Any]
+    series: dict[str, np.ndarray] = field(default_factory=dict)
+    level_names: list[str] = field(default_factory=list)
+    joint_names: list[str] = field(default_factory=list)
+
+
+@dataclass
+class UnitOutput:
+    """What a work unit sends back: per method label, its samples (and random-suite extras)."""
+
+    samples: dict[str, list[mt.Sample]]
+    level_names: list[str]
+    joint_names: list[str]
+    lp_scales: list[float] = field(default_factory=list)
+    certificates: dict[str, list[bool | None]] = field(default_factory=dict)
+    indices: list[int] = field(default_factory=list)
+    timing: dict[str, list[float]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One work unit: a scenario and either one method entry or a chunk of random problems."""
+
+    scenario: Scenario
+    entry: MethodEntry | None = None
+    indices: tuple[int, ...] = ()
+
+    @property
+    def label(self) -> str:
+        if self.entry is not None:
+            return f"{self.scenario.name}/{self.entry.label}"
+        return f"{self.scenario.name}[{self.indices[0]}..{self.indices[-1]}]"
+
+
+def units_of(scenario: Scenario) -> list[Unit]:
+    """The work units of a scenario."""
+    if isinstance(scenario, RandomScenario):
+        idx = list(range(scenario.spec.count))
+        return [Unit(scenario, None, tuple(idx[i:i + scenario.chunk]))
+                for i in range(0, len(idx), scenario.chunk)]
+    return [Unit(scenario, entry) for entry in scenario.methods]
+
+
+# --- the config-based kinds ------------------------------------------------------------------
+
+
+def _controller(cfg: Any, entry: MethodEntry) -> Any:
+    from controller.runtime import Controller
+
+    weights = None
+    if entry.name == cfg.method and cfg.stack.weights_spec is not None and "weights" not in entry.options:
+        weights = "evaluated"
+    return Controller(cfg.stack, entry.name, options=entry.options, weights=weights,
+                      fallback=[f for f in cfg.fallback if f != entry.name],
+                      fallback_options=cfg.fallback_options,
+                      guard_tolerance=getattr(cfg, "guard_tolerance", 1e-9))
+
+
+def _objective(stack: Any) -> float | None:
+    if not stack.objectives:
+        return None
+    return float(sum(obj.value(stack.robot) for obj in stack.objectives))
+
+
+def _tracking(stack: Any) -> list[float]:
+    """Per level, the norm of its equality tasks' errors (desired minus current) [task units]."""
+    out = []
+    for _, tasks in stack.levels:
+        errs = [np.asarray(t.error(stack.robot), float).reshape(-1) for t in tasks if t.kind == "equality"]
+        out.append(float(np.linalg.norm(np.concatenate(errs))) if errs else float("nan"))
+    return out
+
+
+def _apply_targets(stack: Any, targets: dict[str, dict] | None) -> None:
+    for task, fields in (targets or {}).items():
+        stack.task(task).set_target(**fields)
+
+
+def field_values(task: Any, name: str, vec: np.ndarray) -> np.ndarray:
+    """``vec`` fitted to the task's target field ``name``: as is when the sizes match, else
+    (a 3-D path for a task on a subset of the x/y/z axes) the components of ``task.axes``."""
+    size = task.target_fields[name]
+    if vec.size == size:
+        return vec
+    axes = getattr(task, "axes", None)
+    if vec.size == 3 and axes is not None and len(axes) == size and all(a in "xyz" for a in axes):
+        return vec[["xyz".index(a) for a in axes]]
+    raise InputError(f"path for task {task.name!r} field {name!r}", f"{size} values", f"{vec.size}")
+
+
+def _solve(ctrl: Any, q: np.ndarray, qdot_prev: np.ndarray | None, *, t: float,
+           qdot_applied: Callable[[np.ndarray, Any], np.ndarray] | None = None,
+           track: bool = False) -> tuple[mt.Sample, np.ndarray]:
+    """One raw solve at q -> (sample, applied command)."""
+    from controller.runtime import zero_command
+
+    t0 = time.perf_counter()
+    try:
+        sol = ctrl.solve_raw(q, qdot_prev=qdot_prev)
+    except METHOD_ERRORS as exc:
+        ev = ctrl.last
+        if ev is None:
+            raise
+        zero = zero_command(ev.box)
+        sample = mt.error_sample(ev.levels, ev.box, exc, t=t, solve_time=time.perf_counter() - t0,
+                                 qdot=zero, objective=_objective(ctrl.stack),
+                                 tracking=_tracking(ctrl.stack) if track else None)
+        return sample, zero
+    ev = sol.info["evaluated"]
+    raw = np.asarray(sol.qdot, float)
+    applied = raw if qdot_applied is None else qdot_applied(raw, ev.box)
+    sample = mt.make_sample(ev.levels, ev.box, sol, t=t, qdot=applied,
+                            objective=_objective(ctrl.stack),
+                            tracking=_tracking(ctrl.stack) if track else None)
+    return sample, applied
+
+
+def _clip(raw: np.ndarray, box: Any) -> np.ndarray:
+    return mt.box_point_nearest(box, raw)
+
+
+def run_oneshot(scenario: OneShotScenario, entry: MethodEntry) -> UnitOutput:
+    """``repeat`` raw solves at q0 with the config's (or scenario's) targets; the first one is the
+    row, all of them give the timings."""
+    cfg = load_run_config(scenario)
+    _apply_targets(cfg.stack, scenario.targets)
+    q0 = np.asarray(scenario.q0 if scenario.q0 is not None else cfg.q0, float)
+    ctrl = _controller(cfg, entry)
+    samples = [_solve(ctrl, q0, None, t=float(k))[0] for k in range(scenario.repeat)]
+    return UnitOutput(samples={entry.label: samples[:1]}, level_names=cfg.stack.level_names,
+                      joint_names=list(cfg.robot.joint_names),
+                      timing={entry.label: [s.solve_time for s in samples]})
+
+
+def run_trajectory(scenario: TrajectoryScenario, entry: MethodEntry) -> UnitOutput:
+    """Integrate ``q += dt * clip(raw qdot)`` over the scenario's duration, setting the path's
+    targets (position + feedforward velocity) at every cycle."""
+    dt = scenario.dt
+    cfg = load_run_config(scenario, dt=dt)
+    dt = cfg.dt if dt is None else dt
+    _apply_targets(cfg.stack, scenario.targets)
+    q = np.asarray(scenario.q0 if scenario.q0 is not None else cfg.q0, float).copy()
+    ctrl = _controller(cfg, entry)
+    path = scenario.path
+    task = cfg.stack.task(path.task) if path is not None else None
+    steps = int(round(scenario.duration / dt))
+    samples: list[mt.Sample] = []
+    qdot_prev: np.ndarray | None = None
+    for k in range(steps + 1):
+        t = k * dt
+        if path is not None:
+            p, v = path.at(t, duration=scenario.duration)
+            fields = {}
+            if path.position_field is not None:
+                fields[path.position_field] = field_values(task, path.position_field, p)
+            if path.velocity_field is not None:
+                fields[path.velocity_field] = field_values(task, path.velocity_field, v)
+            task.set_target(**fields)
+        sample, applied = _solve(ctrl, q, qdot_prev, t=t, qdot_applied=_clip, track=True)
+        samples.append(sample)
+        if k < steps:
+            q = q + dt * applied
+            qdot_prev = applied
+    return UnitOutput(samples={entry.label: samples}, level_names=cfg.stack.level_names,
+                      joint_names=list(cfg.robot.joint_names))
+
+
+# --- the random kind --------------------------------------------------------------------------
+
+
+def run_random_chunk(scenario: RandomScenario, indices: Sequence[int]) -> UnitOutput:
+    """Problems ``indices``: the LP-optimal scale once, then every method and its certificate."""
+    from controller.methods import get_method
+    from controller.problem import Solution
+
+    funcs = {e.label: get_method(e.name) for e in scenario.methods}
+    out = UnitOutput(samples={e.label: [] for e in scenario.methods}, level_names=["task"],
+                     joint_names=[], certificates={e.label: [] for e in scenario.methods},
+                     indices=list(indices))
+    for i in indices:
+        prob = make_problem(scenario.spec, i)
+        levels, box = prob.levels(), prob.box()
+        s_lp, _ = lp_optimal_scale(prob.J, prob.v, box)
+        out.lp_scales.append(s_lp)
+        for entry in scenario.methods:
+            t0 = time.perf_counter()
+            try:
+                sol: Solution = funcs[entry.label](levels, box, **entry.options)
+            except METHOD_ERRORS as exc:
+                out.samples[entry.label].append(mt.error_sample(
+                    levels, box, exc, t=float(i), solve_time=time.perf_counter() - t0,
+                    qdot=np.full(prob.n, np.nan)))
+                out.certificates[entry.label].append(None)
+                continue
+            sample = mt.make_sample(levels, box, sol, t=float(i))
+            out.samples[entry.label].append(sample)
+            cert: bool | None = None
+            if abs(sample.scales[0] - 1.0) <= UNIT_SCALE_TOL:
+                cert = min_norm_certificate(prob.J, prob.v, box, sample.qdot_raw,
+                                            tol=scenario.cert_tol).passed
+            out.certificates[entry.label].append(cert)
+    return out
+
+
+def run_unit(unit: Unit) -> UnitOutput:
+    """Run one work unit (the function worker processes execute)."""
+    sc = unit.scenario
+    if isinstance(sc, RandomScenario):
+        return run_random_chunk(sc, unit.indices)
+    if isinstance(sc, OneShotScenario):
+        return run_oneshot(sc, unit.entry)
+    if isinstance(sc, TrajectoryScenario):
+        return run_trajectory(sc, unit.entry)
+    raise InputError("scenario kind", "oneshot, trajectory or random", type(sc).__name__)
+
+
+# --- progress and orchestration ------------------------------------------------------------------
+
+
+class Progress:
+    """A plain-text progress bar on a stream: redrawn in place on a terminal, else one line
+    per 10 %."""
+
+    def __init__(self, total: int, *, stream: TextIO | None = None, enabled: bool = True,
+                 width: int = 30) -> None:
+        self.total = max(1, total)
+        self.done = 0
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled
+        self.width = width
+        self.t0 = time.perf_counter()
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._last_decile = -1
+
+    def line(self, note: str = "") -> str:
+        frac = self.done / self.total
+        filled = int(round(frac * self.width))
+        elapsed = time.perf_counter() - self.t0
+        eta = elapsed / frac - elapsed if frac > 0 else float("nan")
+        eta_txt = f"eta {eta:5.1f} s" if math.isfinite(eta) and self.done < self.total else "done     "
+        return (f"compare [{'#' * filled}{'.' * (self.width - filled)}] {self.done}/{self.total} units"
+                f"  {elapsed:6.1f} s  {eta_txt}  {note}")
+
+    def update(self, note: str = "") -> None:
+        self.done += 1
+        if not self.enabled:
+            return
+        if self.tty:
+            self.stream.write("\r" + self.line(note)[:200].ljust(120))
+            if self.done >= self.total:
+                self.stream.write("\n")
+        else:
+            decile = int(10 * self.done / self.total)
+            if decile != self._last_decile or self.done >= self.total:
+                self._last_decile = decile
+                self.stream.write(self.line(note) + "\n")
+        self.stream.flush()
+
+
+@dataclass
+class RunOutcome:
+    """All results plus the units that failed (``"scenario/method: error"`` texts)."""
+
+    results: list[PairResult]
+    failures: list[str]
+
+
+def _merge(scenario: Scenario, outputs: list[UnitOutput]) -> list[PairResult]:
+    """Combine a scenario's unit outputs into one PairResult per method entry."""
+    if not outputs:
+        return []
+    levels, joints = outputs[0].level_names, outputs[0].joint_names
+    results = []
+    for entry in scenario.methods:
+        parts = [o for o in outputs if entry.label in o.samples]
+        if not parts:
+            continue
+        samples = [s for o in parts for s in o.samples[entry.label]]
+        row = _base_row(scenario, entry, levels)
+        row.update(mt.aggregate(samples, n_levels=len(levels)))
+        timing = [t for o in parts for t in o.timing.get(entry.label, [])]
+        if timing:
+            row.update(mt.time_stats_us(timing))
+        ser = mt.series(samples)
+        if timing:
+            ser["solve_time_us"] = np.asarray(timing, float) * 1e6
+        if isinstance(scenario, RandomScenario):
+            lp = [s for o in parts for s in o.lp_scales]
+            certs = [c for o in parts for c in o.certificates[entry.label]]
+            row.update(mt.random_columns([s.scales[0] for s in samples], lp, certs))
+            ser["lp_scale"] = np.asarray(lp, float)
+        if scenario.kind == "oneshot" and samples:
+            row["qdot"] = ";".join(f"{x:.10g}" for x in samples[0].qdot_raw)
+        if entry.expected:
+            row.update(mt.compare_expected(entry.expected, samples[0] if samples else None, row,
+                                           tol=getattr(scenario, "tolerance", 1e-3)))
+        results.append(PairResult(scenario=scenario.name, kind=scenario.kind, file=scenario.file,
+                                  label=entry.label, method=entry.name, row=row, series=ser,
+                                  level_names=list(levels), joint_names=list(joints)))
+    return results
+
+
+def _base_row(scenario: Scenario, entry: MethodEntry, levels: list[str]) -> dict[str, Any]:
+    return {"scenario": scenario.name, "kind": scenario.kind, "method": entry.label,
+            "method_name": entry.name,
+            "options": json.dumps(entry.options, sort_keys=True, default=str) if entry.options else "",
+            "levels": ";".join(levels)}
+
+
+def run_all(scenarios: Sequence[Scenario], *, jobs: int = 1, progress: bool = True,
+            stream: TextIO | None = None) -> RunOutcome:
+    """Run every unit of every scenario; a unit that raises is reported in ``failures`` (with
+    its traceback on ``stream``) and the others still run."""
+    if jobs < 1:
+        raise InputError("jobs", "an integer >= 1", jobs)
+    err = stream if stream is not None else sys.stderr
+    plan = [(sc, units_of(sc)) for sc in scenarios]
+    total = sum(len(u) for _, u in plan)
+    bar = Progress(total, stream=err, enabled=progress)
+    outputs: dict[tuple[int, int], UnitOutput] = {}
+    failures: list[str] = []
+
+    def record(key: tuple[int, int], unit: Unit, fn: Callable[[], UnitOutput]) -> None:
+        try:
+            outputs[key] = fn()
+        except Exception as exc:  # reported with its traceback, and the run goes on
+            failures.append(f"{unit.label}: {type(exc).__name__}: {exc}")
+            err.write(f"\nerror in {unit.label} ({unit.scenario.file}):\n"
+                      + "".join(traceback.format_exception(exc)))
+        bar.update(unit.label)
+
+    if jobs == 1:
+        for i, (_, units) in enumerate(plan):
+            for j, unit in enumerate(units):
+                record((i, j), unit, lambda u=unit: run_unit(u))
+    else:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
+            futures: dict[Future, tuple[tuple[int, int], Unit]] = {}
+            for i, (_, units) in enumerate(plan):
+                for j, unit in enumerate(units):
+                    futures[pool.submit(run_unit, unit)] = ((i, j), unit)
+            from concurrent.futures import as_completed
+
+            for fut in as_completed(futures):
+                key, unit = futures[fut]
+                record(key, unit, fut.result)
+    results: list[PairResult] = []
+    for i, (sc, units) in enumerate(plan):
+        outs = [outputs[(i, j)] for j in range(len(units)) if (i, j) in outputs]
+        results.extend(_merge(sc, outs))
+    return RunOutcome(results=results, failures=failures)
