@@ -1,0 +1,203 @@
+"""The per-cycle joint-velocity box: velocity, position and acceleration limits as one box.
+
+For joint i at position ``q`` [rad or m], with control period ``dt`` [s], velocity limit ``V``,
+acceleration limit ``A`` and position limits shrunk by ``margin`` (``q_lo = q_min + margin``,
+``q_hi = q_max - margin``), four rules bound ``qdot`` this cycle:
+
+1. velocity:      ``-V <= qdot <= V``
+2. position:      ``(q_lo - q)/dt <= qdot <= (q_hi - q)/dt``  (the next position stays in range)
+3. braking:       ``-sqrt(2 A (q - q_lo)) <= qdot <= sqrt(2 A (q_hi - q))``  (a stop at the limit
+                  is possible at deceleration A; the root's argument is clamped at 0 out of range)
+4. acceleration:  ``qdot_prev - A dt <= qdot <= qdot_prev + A dt``
+
+Rules 3 and 4 need ``a_max``; rule 4 also ``qdot_prev``. The box is never empty: the rules are
+applied in this priority order, each one clipped into the box left by the ones before it
+(``lower = clip(l_k, lower, upper)``, ``upper = clip(u_k, lower, upper)``). Where a rule does not
+fit, the box shrinks to the point of the higher-priority box nearest to it, so:
+
+* velocity limits always hold;
+* a joint beyond ``q_hi`` gets ``upper < 0`` (it may only move back; it is sent back at
+  ``(q - q_hi)/dt``, capped at V), mirrored below ``q_lo``;
+* the braking rule gives way to the position rule, and the acceleration rule gives way first
+  (e.g. a joint too fast near a limit brakes harder than ``A``); acceleration limits hold
+  whenever they are compatible with rules 1-3.
+
+Infinite limits are allowed (no constraint). All operations are vectorised;
+:class:`CycleBounds` is built once and fills preallocated arrays every cycle.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from controller.errors import InputError
+from controller.problem import Box
+
+
+def _vector(value: Any, n: int | None, what: str) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(what, "numbers", repr(value)) from None
+    if arr.ndim == 0 and n is not None:
+        arr = np.full(n, float(arr))
+    arr = arr.reshape(-1) if arr.ndim <= 1 else arr
+    if arr.ndim != 1 or (n is not None and arr.shape != (n,)):
+        raise InputError(what, f"a number or shape ({n},)" if n else "a 1-D vector",
+                         f"shape {arr.shape}")
+    if np.isnan(arr).any():
+        raise InputError(what, "no NaN", arr.tolist())
+    return arr
+
+
+class CycleBounds:
+    """The box rules of this module, built once from the limits; :meth:`box` every cycle.
+
+    Args:
+        q_min, q_max: (n,) position limits [rad or m]; ``-inf`` / ``inf`` when unlimited.
+        v_max: velocity limits [rad/s or m/s], a number or (n,), > 0 (inf allowed).
+        dt: control period [s], > 0.
+        a_max: acceleration limits [rad/s^2 or m/s^2], a number or (n,), > 0 (inf allowed),
+            or None (no braking or acceleration rule).
+        margin: distance kept from the position limits [rad or m], >= 0.
+
+    Raises:
+        InputError: a limit has the wrong shape, NaN, a non-positive velocity / acceleration,
+            ``q_min > q_max`` once the margin is applied, or a bad ``dt`` / ``margin``.
+    """
+
+    def __init__(self, q_min: Any, q_max: Any, v_max: Any, *, dt: float, a_max: Any = None,
+                 margin: float = 0.0) -> None:
+        lo = _vector(q_min, None, "q_min")
+        n = lo.size
+        hi = _vector(q_max, n, "q_max")
+        dt = float(dt)
+        if not np.isfinite(dt) or dt <= 0.0:
+            raise InputError("dt", "a finite period > 0 [s]", dt)
+        margin = float(margin)
+        if not np.isfinite(margin) or margin < 0.0:
+            raise InputError("margin", "a finite number >= 0", margin)
+        if np.isposinf(lo).any() or np.isneginf(hi).any():
+            raise InputError("position limits", "q_min < inf and q_max > -inf",
+                             f"q_min {lo.tolist()}, q_max {hi.tolist()}")
+        lo, hi = lo + margin, hi - margin
+        if (lo > hi).any():
+            i = int(np.argmax(lo > hi))
+            raise InputError("position limits", "q_min + margin <= q_max - margin",
+                             f"joint {i}: [{lo[i]}, {hi[i]}] (margin {margin})")
+        v = _vector(v_max, n, "v_max")
+        if (v <= 0.0).any():
+            raise InputError("v_max", "values > 0 (inf allowed)", v.tolist())
+        self.n, self.dt, self.margin = n, dt, margin
+        self.q_lo, self.q_hi, self.v_max = lo, hi, v
+        # every rule is a (2, n) array: row 0 its lower bounds, row 1 its upper bounds
+        self._limits = np.vstack((lo, hi))
+        self._inv_dt = 1.0 / dt
+        self._neg_v, self._v = -v, v.copy()
+        self.a_max: np.ndarray | None = None
+        self._use_braking = False
+        if a_max is not None:
+            a = _vector(a_max, n, "a_max")
+            if (a <= 0.0).any():
+                raise InputError("a_max", "values > 0 (inf allowed)", a.tolist())
+            self.a_max = a
+            # braking rule only where A and that limit are finite (never inf * 0)
+            free = ~(np.isfinite(a) & np.isfinite(self._limits))
+            self._brake_free = free
+            self._brake_ref = np.where(free, 0.0, self._limits)
+            two_a = np.where(free, 0.0, 2.0 * a)
+            self._brake_scale = two_a * np.array([[1.0], [-1.0]])  # row 1: 2A (q_hi - q)
+            self._brake_sign = np.array([[-1.0], [1.0]])
+            self._brake_fill = np.where(free, np.array([[-np.inf], [np.inf]]), 0.0)
+            self._use_braking = not bool(free.all())
+            self._any_free = bool(free.any())
+            self._a_dt = np.vstack((-a * dt, a * dt))
+        self._bounds = np.vstack((-v, v))
+        self._box = Box(-v, v)
+        self._box.lower, self._box.upper = self._bounds[0], self._bounds[1]  # views, filled in place
+        self._rule = np.empty((2, n))
+        self._shape = (n,)
+
+    @classmethod
+    def from_robot(cls, robot: Any, *, dt: float, margin: float = 0.0,
+                   use_acceleration: bool = True) -> "CycleBounds":
+        """From a Robot's limits (its acceleration limits unless ``use_acceleration`` is False)."""
+        acc = robot.acceleration_limits if use_acceleration else None
+        if acc is not None and not np.isfinite(acc).any():
+            acc = None
+        return cls(robot.lower_position_limits, robot.upper_position_limits,
+                   robot.velocity_limits, dt=dt, a_max=acc, margin=margin)
+
+    def _check(self, value: Any, what: str) -> np.ndarray:
+        arr = np.asarray(value, dtype=float)
+        if arr.shape != self._shape:
+            raise InputError(what, f"shape ({self.n},)", f"shape {arr.shape}")
+        if not math.isfinite(np.dot(arr, arr)):  # NaN / inf propagate (or overflow): check then
+            if not np.isfinite(arr).all():
+                raise InputError(what, "finite values", arr.tolist())
+        return arr
+
+    def _apply(self, rule: np.ndarray) -> None:
+        """Clip ``rule`` (2, n) into the current box and make it the box (lower priority)."""
+        bounds = self._bounds
+        np.maximum(rule, bounds[0], out=rule)
+        np.minimum(rule, bounds[1], out=rule)
+        np.copyto(bounds, rule)
+
+    def box(self, q: Any, qdot_prev: Any = None) -> Box:
+        """The box of this cycle at position ``q`` after command ``qdot_prev``.
+
+        Args:
+            q: (n,) joint positions [rad or m].
+            qdot_prev: (n,) previous joint-velocity command [rad/s or m/s], or None (no
+                acceleration rule this cycle).
+
+        Returns:
+            The same :class:`Box` object every call, overwritten in place (copy it to keep it).
+
+        Raises:
+            InputError: wrong shape or non-finite ``q`` / ``qdot_prev``.
+        """
+        q = self._check(q, "q")
+        bounds, rule = self._bounds, self._rule
+        np.subtract(self._limits, q, out=rule)  # 2. position, one period ahead ...
+        rule *= self._inv_dt
+        np.maximum(rule, self._neg_v, out=bounds)  # ... clipped into 1. velocity
+        np.minimum(bounds, self._v, out=bounds)
+        if self._use_braking:  # 3. braking distance
+            np.subtract(q, self._brake_ref, out=rule)
+            rule *= self._brake_scale
+            np.maximum(rule, 0.0, out=rule)
+            np.sqrt(rule, out=rule)
+            rule *= self._brake_sign
+            if self._any_free:
+                np.copyto(rule, self._brake_fill, where=self._brake_free)
+            self._apply(rule)
+        if qdot_prev is not None and self.a_max is not None:  # 4. acceleration
+            np.add(self._check(qdot_prev, "qdot_prev"), self._a_dt, out=rule)
+            self._apply(rule)
+        return self._box
+
+
+def cycle_box(q: Any, *, dt: float, q_min: Any, q_max: Any, v_max: Any, a_max: Any = None,
+              qdot_prev: Any = None, margin: float = 0.0) -> Box:
+    """The joint-velocity box of one cycle (see the module doc for the rules and priorities).
+
+    Args:
+        q: (n,) joint positions [rad or m].
+        dt: control period [s].
+        q_min, q_max: (n,) position limits [rad or m] (inf allowed).
+        v_max: velocity limits [rad/s or m/s], number or (n,).
+        a_max: acceleration limits [rad/s^2 or m/s^2], number or (n,), or None.
+        qdot_prev: (n,) previous command [rad/s or m/s], or None.
+        margin: distance kept from the position limits [rad or m].
+
+    Returns:
+        A new :class:`Box` (``lower <= upper`` always). For the hot path build a
+        :class:`CycleBounds` once instead.
+    """
+    box = CycleBounds(q_min, q_max, v_max, dt=dt, a_max=a_max, margin=margin).box(q, qdot_prev)
+    return Box(box.lower, box.upper)

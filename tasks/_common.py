@@ -1,0 +1,186 @@
+"""Validation and small kinematic helpers shared by the task and objective modules.
+
+Every validator raises :class:`~controller.errors.InputError` whose ``what`` is the name of the
+constructor parameter (``"target_position"``, ``"terms[1].fn"``), so the YAML loader can prefix
+it with the path of the task in the file.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from controller.errors import InputError, UnknownNameError
+
+#: pinocchio's world-aligned reference frame, the one every task Jacobian is expressed in
+WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+#: axis name -> row of a world-aligned frame Jacobian ``[v_x v_y v_z w_x w_y w_z]``
+FRAME_AXES: dict[str, int] = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
+LINEAR_AXES: dict[str, int] = {"x": 0, "y": 1, "z": 2}
+
+
+def number(value: Any, what: str, *, minimum: float | None = None, strict: bool = False) -> float:
+    """A finite float, optionally ``>= minimum`` (``> minimum`` when ``strict``)."""
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    out = float(value) if ok else math.nan
+    if not ok or not math.isfinite(out):
+        raise InputError(what, "a finite number", repr(value))
+    if minimum is not None and (out <= minimum if strict else out < minimum):
+        raise InputError(what, f"a number {'>' if strict else '>='} {minimum}", out)
+    return out
+
+
+def vector(value: Any, size: int, what: str) -> np.ndarray:
+    """A finite float vector of length ``size`` (a fresh array)."""
+    if isinstance(value, (str, bytes)) or value is None:
+        raise InputError(what, f"{size} numbers", repr(value))
+    try:
+        arr = np.array(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(what, f"{size} numbers", repr(value)) from None
+    if arr.shape != (size,):
+        raise InputError(what, f"{size} numbers", f"{arr.size} values")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(what, "finite numbers", arr.tolist())
+    return arr
+
+
+def per_joint(value: Any, size: int, what: str) -> np.ndarray:
+    """A number broadcast to ``size`` joints, or a vector of length ``size``."""
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        return np.full(size, number(value, what))
+    return vector(value, size, what)
+
+
+def unit_vector(value: Any, what: str) -> np.ndarray:
+    """A 3-vector normalised to unit length (refuses a zero vector)."""
+    arr = vector(value, 3, what)
+    norm = float(np.linalg.norm(arr))
+    if norm < 1e-9:
+        raise InputError(what, "a non-zero 3-vector", arr.tolist())
+    return arr / norm
+
+
+def quaternion_matrix(value: Any, what: str) -> np.ndarray:
+    """Rotation matrix of a quaternion given as ``[x, y, z, w]`` (normalised; refuses zero)."""
+    xyzw = vector(value, 4, what)
+    norm = float(np.linalg.norm(xyzw))
+    if norm < 1e-9:
+        raise InputError(what, "a non-zero quaternion [x, y, z, w]", xyzw.tolist())
+    x, y, z, w = xyzw / norm
+    return pin.Quaternion(w, x, y, z).toRotationMatrix()
+
+
+def axes_rows(axes: Any, allowed: dict[str, int], what: str = "axes") -> np.ndarray:
+    """Row indices of a list of distinct axis names (in the order given)."""
+    if isinstance(axes, str) or not isinstance(axes, Sequence) or len(axes) == 0:
+        raise InputError(what, f"a non-empty list of {list(allowed)}", repr(axes))
+    rows = []
+    for k, name in enumerate(axes):
+        if name not in allowed:
+            raise InputError(f"{what}[{k}]", f"one of {list(allowed)}", repr(name))
+        if allowed[name] in rows:
+            raise InputError(what, "distinct axis names", list(axes))
+        rows.append(allowed[name])
+    return np.array(rows, dtype=np.intp)
+
+
+def frame_id(robot: Any, frame: Any, what: str = "frame") -> tuple[str, int]:
+    """(name, pinocchio id) of a frame; ``None`` means ``robot.default_frame``.
+
+    Raises:
+        UnknownNameError: the robot has no frame of that name (the known ones are listed).
+    """
+    if frame is None:
+        frame = robot.default_frame
+    if not isinstance(frame, str):
+        raise InputError(what, "a frame name", repr(frame))
+    return frame, robot.frame_id(frame)
+
+
+def joint_index(robot: Any, joint: Any, what: str) -> int:
+    """0-based index of a joint given by name or by 1-based number (``2`` is q2)."""
+    if isinstance(joint, str):
+        if joint not in robot.joint_names:
+            raise UnknownNameError("joint", joint, robot.joint_names)
+        return robot.joint_names.index(joint)
+    if isinstance(joint, numbers.Integral) and not isinstance(joint, bool):
+        if not 1 <= int(joint) <= robot.n:
+            raise InputError(what, f"a joint number in 1..{robot.n} or a joint name", joint)
+        return int(joint) - 1
+    raise InputError(what, "a joint name or a 1-based joint number", repr(joint))
+
+
+def joint_indices(robot: Any, joints: Any, what: str = "joints") -> np.ndarray:
+    """0-based indices of a list of distinct joints (names or 1-based numbers); None = all."""
+    if joints is None:
+        return np.arange(robot.n, dtype=np.intp)
+    if isinstance(joints, (str, bytes)) or not isinstance(joints, Sequence) or len(joints) == 0:
+        raise InputError(what, "a non-empty list of joint names or 1-based numbers", repr(joints))
+    idx = [joint_index(robot, j, f"{what}[{k}]") for k, j in enumerate(joints)]
+    if len(set(idx)) != len(idx):
+        raise InputError(what, "distinct joints", list(joints))
+    return np.array(idx, dtype=np.intp)
+
+
+def limited_joints(robot: Any, joints: Any, what: str = "joints") -> np.ndarray:
+    """Like :func:`joint_indices`, but every joint must have finite position limits.
+
+    ``None`` selects every joint with finite limits (InputError when there is none).
+    """
+    lo, hi = robot.lower_position_limits, robot.upper_position_limits
+    finite = np.isfinite(lo) & np.isfinite(hi) & (hi > lo)
+    if joints is None:
+        idx = np.flatnonzero(finite).astype(np.intp)
+        if idx.size == 0:
+            raise InputError(what, "a robot with finite position limits on some joint",
+                             "no joint with finite limits")
+        return idx
+    idx = joint_indices(robot, joints, what)
+    for k, i in enumerate(idx):
+        if not finite[i]:
+            raise InputError(f"{what}[{k}]", "a joint with finite position limits",
+                             f"{robot.joint_names[i]!r} limits ({lo[i]}, {hi[i]})")
+    return idx
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """(3, 3) cross-product matrix: ``skew(v) @ x == cross(v, x)``."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def point_position(robot: Any, fid: int, offset: np.ndarray | None) -> np.ndarray:
+    """World position (3,) [m] of a point fixed in frame ``fid`` at ``offset`` (frame coords)."""
+    placement = robot.data.oMf[fid]
+    if offset is None:
+        return placement.translation.copy()
+    return placement.translation + placement.rotation @ offset
+
+
+def point_kinematics(robot: Any, fid: int, offset: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """World position (3,) [m] and world-aligned linear Jacobian (3, n) of a point.
+
+    The point is fixed in frame ``fid``, at ``offset`` (frame coordinates, m; None = origin).
+    Reads the robot's cached kinematics (``robot.update(q)`` first).
+    """
+    placement = robot.data.oMf[fid]
+    jac = pin.getFrameJacobian(robot.model, robot.data, fid, WORLD_ALIGNED)
+    if offset is None:
+        return placement.translation.copy(), jac[:3].copy()
+    r = placement.rotation @ offset
+    return placement.translation + r, jac[:3] - skew(r) @ jac[3:]
+
+
+def check_gain(value: Any) -> float:
+    """A feedback gain [1/s]: finite and >= 0."""
+    return number(value, "gain", minimum=0.0)
+
+
+def check_weight(value: Any) -> float:
+    """An objective weight: finite and > 0."""
+    return number(value, "weight", minimum=0.0, strict=True)

@@ -1,0 +1,46 @@
+"""Mid-range objective: ``H(q) = -1/(2k) sum_i ((q_i - qbar_i) / (q_max_i - q_min_i))^2``.
+
+``qbar_i`` is the middle of joint i's position limits; the sum runs over the k selected joints.
+``H <= 0``, and ``H = 0`` at mid-range. Gradient ``-(q_i - qbar_i) / (k (q_max_i - q_min_i)^2)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from tasks import _common as c
+from tasks.base import Objective
+
+
+class MidRangeObjective(Objective):
+    """Distance from mid-range of the joint limits (to maximise), dimensionless.
+
+    Args:
+        name: label.
+        robot: the robot.
+        joints: joints with finite position limits, names or 1-based numbers; None = every
+            joint with finite limits.
+        weight: scale of value and gradient, > 0.
+    """
+
+    def __init__(self, name: str, robot: Any, *, joints: Sequence[str | int] | None = None,
+                 weight: float = 1.0) -> None:
+        super().__init__(name, weight=c.check_weight(weight))
+        self.joints = c.limited_joints(robot, joints)
+        lo = robot.lower_position_limits[self.joints]
+        hi = robot.upper_position_limits[self.joints]
+        self.middle = 0.5 * (lo + hi)
+        self._inv_range = 1.0 / (hi - lo)
+        self._n = robot.n
+        self._scale = self.weight / self.joints.size
+
+    def value(self, robot: Any) -> float:
+        z = (robot.q[self.joints] - self.middle) * self._inv_range
+        return -0.5 * self._scale * float(z @ z)
+
+    def gradient(self, robot: Any) -> np.ndarray:
+        g = np.zeros(self._n)
+        g[self.joints] = -self._scale * (robot.q[self.joints] - self.middle) * self._inv_range ** 2
+        return g

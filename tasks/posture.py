@@ -1,0 +1,83 @@
+"""Posture task: drive all or some joints toward a target configuration.
+
+Rows (one per selected joint): ``qdot_i = velocity_i + gain * (target_i - q_i)`` [rad/s or m/s].
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from tasks import _common as c
+from tasks.base import Task
+
+
+class PostureTask(Task):
+    """Joint-space posture: selected joints toward ``target``.
+
+    Args:
+        name: task name.
+        robot: the robot.
+        joints: joints to control, names or 1-based numbers (``2`` is q2); None = all, in q order.
+        target: target positions of the selected joints [rad or m], a number (every joint) or
+            one per joint; None holds the configuration of the first evaluation.
+        velocity: feedforward joint velocities [rad/s or m/s], number or one per joint; default 0.
+        gain: gain on the joint error [1/s], >= 0.
+
+    Run-time targets: ``position`` (one float per selected joint, rad or m), ``velocity`` (one per
+    selected joint). ``reset_target()`` zeroes the velocity and keeps the position target.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        robot: Any,
+        *,
+        joints: Sequence[str | int] | None = None,
+        target: float | Sequence[float] | None = None,
+        velocity: float | Sequence[float] | None = None,
+        gain: float = 1.0,
+    ) -> None:
+        super().__init__(name, gain=c.check_gain(gain))
+        self.joints = c.joint_indices(robot, joints)
+        self._n = robot.n
+        k = self.joints.size
+        self.target_fields = {"position": k, "velocity": k}
+        self._target = None if target is None else c.per_joint(target, k, "target")
+        self._velocity = np.zeros(k) if velocity is None else c.per_joint(velocity, k, "velocity")
+        self._S = np.zeros((k, robot.n))
+        self._S[np.arange(k), self.joints] = 1.0
+
+    @property
+    def dim(self) -> int:
+        return int(self.joints.size)
+
+    @property
+    def target(self) -> np.ndarray | None:
+        """Target of the selected joints [rad or m], or None before the first evaluation."""
+        return None if self._target is None else self._target.copy()
+
+    def error(self, robot: Any) -> np.ndarray:
+        """``target - q`` on the selected joints [rad or m]."""
+        q = robot.q[self.joints]
+        if self._target is None:
+            self._target = q.copy()
+        return self._target - q
+
+    def jacobian(self, robot: Any) -> np.ndarray:
+        """(k, n) selection matrix of the chosen joints."""
+        return self._S.copy()
+
+    def feedforward(self) -> np.ndarray:
+        return self._velocity.copy()
+
+    def _apply_target(self, key: str, value: np.ndarray) -> None:
+        if key == "velocity":
+            self._velocity[:] = value
+        else:
+            self._target = value.copy()
+
+    def reset_target(self) -> None:
+        """Zero the velocity; the position target is kept."""
+        self._velocity[:] = 0.0
