@@ -181,17 +181,15 @@ def _from_svd(u: np.ndarray, s: np.ndarray, vt: np.ndarray, r: int, lam2: float)
 def _decompose(J: np.ndarray, rcond: float, atol: float, damping: float, eps: float | None,
                basis: bool) -> Decomposition:
     m, n = J.shape
-    if not basis:
-        # fast path: undamped (or away from the singular region when eps is given)
-        if damping == 0.0 or eps is not None:
-            P = _cholesky_pinv(J, rcond, atol)
-            if P is not None:
-                if eps is None:
-                    return Decomposition(P, None, m, 0.0, None)
-                # sigma_min >= 1/||L^-1||_F; recompute that bound cheaply from P: ||P||_2 = 1/sigma_min
-                sigma_low = 1.0 / math.sqrt(float(np.vdot(P, P)))
-                if sigma_low >= eps:
-                    return Decomposition(P, None, m, 0.0, None)
+    # fast path: undamped, or scheduled damping away from the singular region (then lambda = 0)
+    if not basis and (damping == 0.0 or eps is not None):
+        P = _cholesky_pinv(J, rcond, atol)
+        if P is not None:
+            if eps is None:
+                return Decomposition(P, None, m, 0.0, None)
+            # ||P||_2 = 1/sigma_min <= ||P||_F: a lower bound on sigma_min
+            if 1.0 / math.sqrt(float(np.vdot(P, P))) >= eps:
+                return Decomposition(P, None, m, 0.0, None)
     u, s, vt = _svd(J, full=basis)
     r = _count(s, rcond, atol)
     sigma_min = float(s[-1]) if (s.size and s.size == min(m, n)) else 0.0

@@ -1,5 +1,7 @@
 """controller.linalg: pseudoinverses, rank, damping schedule, null-space projector and basis."""
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -76,7 +78,7 @@ def test_damped_pinv_tends_to_pinv_as_damping_goes_to_zero_on_full_rank_J():
     J = rng.standard_normal((3, 6))
     ref = np.linalg.pinv(J)
     errs = [np.abs(la.damped_pinv(J, lam) - ref).max() for lam in (1e-1, 1e-2, 1e-3, 1e-4)]
-    assert all(b < a / 50 for a, b in zip(errs, errs[1:]))  # O(lambda^2)
+    assert all(b < a / 50 for a, b in itertools.pairwise(errs))  # O(lambda^2)
     assert errs[-1] < 1e-6
     np.testing.assert_allclose(la.damped_pinv(J, 0.0), ref, atol=1e-12)
 

@@ -110,14 +110,14 @@ def test_an_inequality_level_is_a_method_error_naming_it():
 @pytest.mark.parametrize(
     "options, needle",
     [
-        (dict(dampin=0.1), "'dampin'"),
-        (dict(damping=-1.0), "'damping'"),
-        (dict(damping=np.nan), "'damping'"),
-        (dict(eps=0.0), "'eps'"),
-        (dict(step="big"), "'step'"),
-        (dict(rcond=2.0), "'rcond'"),
-        (dict(weights=np.diag([1.0, -1.0])), "'weights'"),
-        (dict(weights=np.ones(3)), "'weights'"),
+        ({"dampin": 0.1}, "'dampin'"),
+        ({"damping": -1.0}, "'damping'"),
+        ({"damping": np.nan}, "'damping'"),
+        ({"eps": 0.0}, "'eps'"),
+        ({"step": "big"}, "'step'"),
+        ({"rcond": 2.0}, "'rcond'"),
+        ({"weights": np.diag([1.0, -1.0])}, "'weights'"),
+        ({"weights": np.ones(3)}, "'weights'"),
     ],
 )
 def test_bad_options_raise_input_error_naming_them(options, needle):

@@ -137,14 +137,14 @@ def test_too_many_minors_is_refused():
 @pytest.mark.parametrize(
     "options, needle",
     [
-        (dict(minor=(0, 0)), "'minor'"),
-        (dict(minor=(0, 5)), "'minor'"),
-        (dict(minor=(0,)), "'minor'"),
-        (dict(previous_minor="ab"), "'previous_minor'"),
-        (dict(hysteresis=-0.1), "'hysteresis'"),
-        (dict(step=np.inf), "'step'"),
-        (dict(max_minors=0), "'max_minors'"),
-        (dict(gain=1.0), "'gain'"),
+        ({"minor": (0, 0)}, "'minor'"),
+        ({"minor": (0, 5)}, "'minor'"),
+        ({"minor": (0,)}, "'minor'"),
+        ({"previous_minor": "ab"}, "'previous_minor'"),
+        ({"hysteresis": -0.1}, "'hysteresis'"),
+        ({"step": np.inf}, "'step'"),
+        ({"max_minors": 0}, "'max_minors'"),
+        ({"gain": 1.0}, "'gain'"),
     ],
 )
 def test_bad_options_raise_input_error_naming_them(options, needle):

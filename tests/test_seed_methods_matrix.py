@@ -11,7 +11,7 @@ from controller import Box, Level
 from controller.linalg import rank
 from controller.methods import get_method
 
-GOLD = dict(atol=5e-5, rtol=0.0)  # the seed prints 4 decimals
+GOLD = {"atol": 5e-5, "rtol": 0.0}  # the seed prints 4 decimals
 
 
 def planar_jacobian(q, link):

@@ -13,15 +13,32 @@ always in ``info["box_violation"]``, so a lower-precedence condition is never hi
 from __future__ import annotations
 
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from controller.linalg import _count, _decompose, _svd
 from controller.methods._common import (
-    equality_rows, finite, nonneg, optional, parse_options, positive, project, stack, unit_interval,
+    equality_rows,
+    finite,
+    nonneg,
+    optional,
+    parse_options,
+    positive,
+    project,
+    stack,
+    unit_interval,
 )
-from controller.problem import ALGORITHMIC_SINGULARITY, SINGULAR, Box, Level, Solution, check_stack, finish
+from controller.problem import (
+    ALGORITHMIC_SINGULARITY,
+    SINGULAR,
+    Box,
+    Level,
+    Solution,
+    check_stack,
+    finish,
+)
 
 _SPEC = {
     "damping": (0.0, nonneg),

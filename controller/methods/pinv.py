@@ -9,13 +9,19 @@ leaves the box (seed Ex. 3: 4R at q = 0 gives qdot_3 = 1.3333 > V_3 = 1).
 from __future__ import annotations
 
 import time
-from typing import Any, Sequence
-
-import numpy as np
+from collections.abc import Sequence
+from typing import Any
 
 from controller.linalg import _decompose, weight_inverse_root
 from controller.methods._common import (
-    equality_rows, finite, nonneg, optional, parse_options, positive, stack, unit_interval,
+    equality_rows,
+    finite,
+    nonneg,
+    optional,
+    parse_options,
+    positive,
+    stack,
+    unit_interval,
 )
 from controller.problem import Box, Level, Solution, check_stack, finish
 

@@ -23,17 +23,22 @@ least-squares pseudoinverse solution ``J^# v`` is returned with status ``singula
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from functools import lru_cache
 from itertools import combinations
 from math import comb
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
 from controller.errors import InputError, MethodError
 from controller.linalg import _decompose, _svd
 from controller.methods._common import (
-    equality_rows, finite, nonneg, parse_options, unit_interval,
+    equality_rows,
+    finite,
+    nonneg,
+    parse_options,
+    unit_interval,
 )
 from controller.problem import SINGULAR, Box, Level, Solution, check_stack, finish
 

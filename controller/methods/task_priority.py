@@ -21,13 +21,22 @@ the last null space: ``qdot += step P_K grad H``. The box is not enforced (``box
 from __future__ import annotations
 
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from controller.linalg import BASIS_ZERO, _decompose
 from controller.methods._common import (
-    choice, equality_rows, finite, nonneg, optional, parse_options, positive, project, unit_interval,
+    choice,
+    equality_rows,
+    finite,
+    nonneg,
+    optional,
+    parse_options,
+    positive,
+    project,
+    unit_interval,
 )
 from controller.problem import Box, Level, Solution, check_stack, finish
 
