@@ -1,9 +1,9 @@
 # Franka Emika Panda (example-robot-data URDF, fingers locked: 7 DoF), 1 kHz.
-# Level 1: hand pose (6 rows, frame task on the TCP). Level 2: elbow height (1 row, point task on
+# Level 1: hand pose (6 rows, frame task on the TCP). Level 2: elbow lateral position (1 row, world y, point task on
 # panda_link4): it fixes the one-dimensional self-motion. Objective: stay mid-range.
 # Joint position / velocity limits come from the URDF; accelerations are set here.
 name: panda
-description: Panda hand pose + elbow height, strict-priority HQP
+description: Panda hand pose + elbow lateral position, strict-priority HQP
 robot:
   model: panda                           # fingers panda_finger_joint1/2 are locked by default
   ee_frame: panda_hand_tcp
@@ -24,7 +24,7 @@ stack:
       - type: point
         name: elbow
         frame: panda_link4
-        axes: [z]
+        axes: [y]
         gain: 2.0
 objectives:
   - type: mid_range

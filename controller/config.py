@@ -29,7 +29,7 @@ TOP_KEYS = ("name", "description", "robot", "control", "limits", "stack", "objec
             "q0", "targets", "node")
 ROBOT_KEYS = ("dh", "urdf", "model", "locked_joints", "ee_frame", "name")
 DH_KEYS = ("alpha", "a", "d", "theta", "type", "mass", "com", "inertia")
-CONTROL_KEYS = ("rate_hz", "dt", "guard_tolerance")
+CONTROL_KEYS = ("rate_hz", "dt", "guard_tolerance", "position_margin")
 LIMIT_KEYS = ("velocity", "acceleration", "position")
 METHOD_KEYS = ("name", "options", "fallback")
 NODE_KEYS = ("namespace", "state_timeout", "target_timeout", "listen", "connect", "zenoh_config",
@@ -189,6 +189,9 @@ class _Builder:
         self.p = problems
         self.robot: Any = None
         self.n: int | None = None
+        self.margin = 0.0
+        self.declared: set[str] = set()  # task names of the stack, built or not
+        self.built: dict[str, Any] = {}  # tasks and objectives built so far, by name
 
     def build(self, file: str) -> RedctlConfig | None:
         raw = check_mapping(self.data, "", self.p, allowed=TOP_KEYS, required=("robot", "stack"))
@@ -311,6 +314,8 @@ class _Builder:
         sec = check_mapping(value, "control", self.p, allowed=CONTROL_KEYS)
         tol = check_number(sec.get("guard_tolerance"), "control.guard_tolerance", self.p,
                            default=1e-9, minimum=0.0)
+        self.margin = check_number(sec.get("position_margin"), "control.position_margin", self.p,
+                                   default=0.0, minimum=0.0)
         if "rate_hz" in sec and "dt" in sec:
             self.p.add("control", "give rate_hz or dt, not both",
                        value={"rate_hz": sec["rate_hz"], "dt": sec["dt"]})
@@ -487,6 +492,7 @@ class _Builder:
             for j, spec in enumerate(tasks):
                 task = self._item(spec, f"{path}.tasks[{j}]", TASK_TYPES, "task type", task_names,
                                   name_required=True)
+                self.declared = set(task_names)
                 built.append(task)
             out.append((lname, built))
         return out if len(self.p) == before else None
@@ -508,6 +514,7 @@ class _Builder:
         if not isinstance(spec, Mapping):
             self.p.add(path, "wrong type", value=spec, expected="a mapping {type, name, ...}")
             return None
+        before = len(self.p)
         ttype = check_str(spec.get("type"), f"{path}.type", self.p, choices=sorted(registry),
                           kind=kind)
         if "type" not in spec:
@@ -533,14 +540,16 @@ class _Builder:
         for key in required:
             if key not in params:
                 self.p.add(join_path(path, key), f"missing required key of {ttype}")
-        if self.robot is None or self.p:
+        if self.robot is None or len(self.p) != before:
             return None
         params = numbers_in(params)
         try:
-            return cls(name, self.robot, **params)
+            item = cls(name, self.robot, **params)
         except (RedctlError, TypeError, ValueError) as exc:
             _problem_from(self.p, _error_path(path, params, allowed, exc), exc)
-        return None
+            return None
+        self.built[item.name] = item
+        return item
 
     def _make_stack(self, levels: list, objectives: list, dt: float, limits: dict,
                     weights: Any) -> Any:
@@ -554,7 +563,8 @@ class _Builder:
         lo, up = limits["position"]
         robot.lower_position_limits, robot.upper_position_limits = lo.copy(), up.copy()
         try:
-            return Stack(robot, levels, objectives, dt=dt, weights=weights)
+            return Stack(robot, levels, objectives, dt=dt, weights=weights,
+                         position_margin=self.margin)
         except RedctlError as exc:
             self.p.add("stack", str(exc))
         return None
@@ -612,13 +622,13 @@ class _Builder:
                     values[key] = [float(val)]
                 check_vector(values[key], join_path(path, key), self.p, n=None)
             out[str(tname)] = values
-            if stack is None:
-                continue
-            if tname not in stack.tasks:
+            if tname not in self.declared:
                 self.p.add(path, "unknown task", value=tname,
-                           expected="one of " + ", ".join(stack.tasks))
+                           expected="one of " + ", ".join(sorted(self.declared)))
                 continue
-            task = stack.tasks[tname]
+            task = stack.tasks[tname] if stack is not None else self.built.get(tname)
+            if task is None:
+                continue
             for key, val in values.items():
                 try:
                     task.set_target(**{key: val})

@@ -54,7 +54,11 @@ def _eval_node(node: ast.AST) -> float:
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) \
             and node.func.id in _FUNCTIONS and not node.keywords:
         return float(_FUNCTIONS[node.func.id](*(_eval_node(a) for a in node.args)))
-    raise ExpressionError(f"not allowed in a number: {ast.dump(node)[:60]}")
+    if isinstance(node, ast.Name):
+        raise ExpressionError(f"unknown name {node.id!r} (known: {', '.join(_CONSTANTS)})")
+    if isinstance(node, ast.Call):
+        raise ExpressionError(f"unknown function (known: {', '.join(_FUNCTIONS)})")
+    raise ExpressionError(f"unsupported syntax {type(node).__name__}")
 
 
 def eval_number(text: str) -> float:

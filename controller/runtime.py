@@ -174,8 +174,9 @@ class Controller:
         Args:
             cfg: a loaded configuration (its one-shot ``targets`` are (re)applied).
             method: override the configured method. The configured options (and weights)
-                belong to the configured method: with another method they are dropped, except
-                the options of a fallback entry of that name.
+                belong to the configured method: another method gets the options of the
+                fallback entry of that name (else none), and the configured method (with its
+                options) becomes the first fallback.
             solver: QP backend (the ``backend`` option), e.g. ``"daqp"``; must be installed.
 
         Raises:
@@ -199,11 +200,18 @@ class Controller:
             if solver not in known:
                 raise UnknownNameError("QP backend (installed)", solver, known)
             options["backend"] = solver
+        fallback = list(cfg.fallback)
+        fb_options = dict(cfg.fallback_options)
+        if name != cfg.method:  # the configured method becomes the first fallback
+            fallback.insert(0, cfg.method)
+            fb_options[cfg.method] = dict(cfg.method_options)
+            if cfg.stack.weights_spec is not None:
+                fb_options[cfg.method]["weights"] = cfg.stack.weights_spec
         for task, fields in cfg.targets.items():
             cfg.stack.tasks[task].set_target(**fields)
         return cls(cfg.stack, name, options=options, weights=weights,
-                   fallback=[f for f in cfg.fallback if f != name],
-                   fallback_options=cfg.fallback_options,
+                   fallback=[f for f in fallback if f != name],
+                   fallback_options=fb_options,
                    guard_tolerance=getattr(cfg, "guard_tolerance", 1e-9))
 
     # ------------------------------------------------------------------ targets

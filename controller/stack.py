@@ -75,7 +75,11 @@ class Stack:
         velocity_limits: (n,) [rad/s or m/s] (default the robot's).
         position_limits: ``(lower (n,), upper (n,))`` [rad or m] (default the robot's).
         acceleration_limits: (n,) [rad/s^2 or m/s^2] (default the robot's; inf = none).
+        position_margin: distance kept from the position limits [rad or m], >= 0.
         weights: None, ``"inertia"`` (W = B(q) each cycle) or a constant (n, n) / (n,) weight.
+
+    The box of each cycle comes from :class:`controller.bounds.CycleBounds` (velocity, position
+    one period ahead, braking distance and acceleration rules; see that module).
 
     Raises:
         InputError: bad dt, limits of the wrong shape, a task of the wrong robot size,
@@ -85,7 +89,8 @@ class Stack:
     def __init__(self, robot: Any, levels: Sequence[tuple[str, Sequence[Any]]],
                  objectives: Sequence[Any] = (), *, dt: float,
                  velocity_limits: Any = None, position_limits: Any = None,
-                 acceleration_limits: Any = None, weights: Any = None) -> None:
+                 acceleration_limits: Any = None, position_margin: float = 0.0,
+                 weights: Any = None) -> None:
         dt = float(dt)
         if not np.isfinite(dt) or dt <= 0.0:
             raise InputError("dt", "a finite number > 0 [s]", dt)
@@ -119,9 +124,9 @@ class Stack:
                              (self.lower_position_limits.tolist(), self.upper_position_limits.tolist()))
         self.acceleration_limits = self._limit(acceleration_limits, robot.acceleration_limits,
                                                "acceleration_limits")
-        self.bounds = CycleBounds(dt=dt, q_min=self.lower_position_limits,
-                                  q_max=self.upper_position_limits, v_max=self.velocity_limits,
-                                  a_max=self.acceleration_limits)
+        acc = self.acceleration_limits if np.isfinite(self.acceleration_limits).any() else None
+        self.bounds = CycleBounds(self.lower_position_limits, self.upper_position_limits,
+                                  self.velocity_limits, dt=dt, a_max=acc, margin=position_margin)
         self.weights_spec = self._weights(weights)
         self._build_levels()
         self._gradient = np.zeros(n) if self.objectives else None
