@@ -4,12 +4,15 @@ Every function takes a task Jacobian ``J`` of shape (m, n) (m task rows, n joint
 whatever units its rows carry. Rank decisions use a tolerance relative to the largest singular
 value: a singular value ``s`` counts when ``s > max(rcond * s_max, atol)``.
 
-Speed: when ``m <= n`` and ``J`` is well conditioned (a Cholesky-based bound on its condition
-number is below 1e3), the pseudoinverse is computed from the Cholesky factor of the small
-``m x m`` matrix ``J J^T`` (about 2x faster than an SVD); this is mathematically the same
-matrix, since then every singular value passes the rank test. Otherwise one SVD is used, and
-:func:`decompose` returns the pseudoinverse, the rank and a null-space basis from that single
-SVD so that callers never factor a matrix twice.
+Speed: for an undamped pseudoinverse (or a scheduled damping far from the singular region)
+with ``m <= n`` and a well-conditioned ``J`` (a Cholesky-based bound on its condition number
+below 1e3), the pseudoinverse is computed from the Cholesky factor of the small ``m x m``
+matrix ``J J^T`` (about 2x faster than an SVD); this is mathematically the same matrix, since
+then every singular value passes the rank test. Otherwise one SVD is used (LAPACK gesdd
+through scipy, without numpy's wrapper overhead), and :func:`decompose` returns the
+pseudoinverse, the rank and a null-space basis from that single SVD, so that callers never
+factor a matrix twice. The underscore kernels (``_decompose``, ``_svd``, ``_count``) skip input
+validation; they are for the method modules, which hold validated :class:`Level` arrays.
 
 Damped least squares (:func:`damped_pinv`): ``J^T (J J^T + lambda^2 I)^-1``. With ``eps`` the
 damping is switched on only near a singularity (the schedule of Nakamura/Maciejewski-Klein,

@@ -9,7 +9,10 @@ from typing import Any
 import numpy as np
 
 from controller.errors import InputError, MethodError
-from controller.problem import Level
+from controller.problem import BOX_VIOLATED, OK, Box, Level, Solution, finish
+
+#: box tolerance of the status, as in :func:`controller.problem.finish` [rad/s]
+BOX_TOL = 1e-7
 
 #: validator: (method, option name, value) -> normalised value, raising InputError
 Validator = Callable[[str, str, Any], Any]
@@ -124,3 +127,21 @@ def stack(rows: Sequence[tuple[np.ndarray, np.ndarray]], n: int) -> tuple[np.nda
 def project(Z: np.ndarray | None, g: np.ndarray) -> np.ndarray:
     """``Z Z^T g``: the orthogonal projection of g on span Z (Z None = identity)."""
     return g.copy() if Z is None else Z @ (Z.T @ g)
+
+
+def box_violation(qdot: np.ndarray, box: Box) -> float:
+    """Largest amount by which qdot leaves the box [rad/s] (0.0 inside); same as Box.violation, faster."""
+    if qdot.size == 0:
+        return 0.0
+    return max(0.0, float(np.maximum(box.lower - qdot, qdot - box.upper).max()))
+
+
+def done(qdot: np.ndarray, levels: Sequence[Level], box: Box, *, method: str, t0: float,
+         info: dict[str, Any], status: str | None = None, **extra: Any) -> Solution:
+    """:func:`controller.problem.finish` with ``info["box_violation"]`` filled in and the status
+    defaulting to ``box_violated`` (violation > BOX_TOL) or ``ok`` (scales are all 1 here)."""
+    viol = box_violation(qdot, box)
+    info["box_violation"] = viol
+    if status is None:
+        status = BOX_VIOLATED if viol > BOX_TOL else OK
+    return finish(qdot, levels, box, method=method, t0=t0, status=status, info=info, **extra)

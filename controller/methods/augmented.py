@@ -20,6 +20,7 @@ import numpy as np
 
 from controller.linalg import _count, _decompose, _svd
 from controller.methods._common import (
+    done,
     equality_rows,
     finite,
     nonneg,
@@ -37,7 +38,6 @@ from controller.problem import (
     Level,
     Solution,
     check_stack,
-    finish,
 )
 
 _SPEC = {
@@ -91,7 +91,6 @@ def augmented(levels: Sequence[Level], box: Box, *, gradient: Any = None, **opti
     algorithmic = dec.rank < sum(level_ranks)
     kinematic = [lev.name or str(k) for k, (lev, r) in enumerate(zip(levels, level_ranks)) if r < lev.m]
     status = ALGORITHMIC_SINGULARITY if algorithmic else (SINGULAR if kinematic else None)
-    info = {"kinematic_singular": kinematic, "exact_inverse": exact, "damping_sq": dec.damping_sq,
-            "box_violation": box.violation(qdot)}
-    return finish(qdot, levels, box, method="augmented", t0=t0, status=status,
+    info = {"kinematic_singular": kinematic, "exact_inverse": exact, "damping_sq": dec.damping_sq}
+    return done(qdot, levels, box, method="augmented", t0=t0, status=status,
                   ranks=(*level_ranks, dec.rank), singular=algorithmic, info=info)

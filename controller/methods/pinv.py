@@ -14,6 +14,7 @@ from typing import Any
 
 from controller.linalg import _decompose, weight_inverse_root
 from controller.methods._common import (
+    done,
     equality_rows,
     finite,
     nonneg,
@@ -23,7 +24,7 @@ from controller.methods._common import (
     stack,
     unit_interval,
 )
-from controller.problem import Box, Level, Solution, check_stack, finish
+from controller.problem import Box, Level, Solution, check_stack
 
 _SPEC = {
     "damping": (0.0, nonneg),
@@ -76,6 +77,6 @@ def pinv(levels: Sequence[Level], box: Box, *, gradient: Any = None, **options: 
     qdot = Jp @ b
     if g is not None and opts["step"] != 0.0:
         qdot += opts["step"] * (g - Jp @ (J @ g))
-    info = {"rank": dec.rank, "damping_sq": dec.damping_sq, "box_violation": box.violation(qdot),
+    info = {"rank": dec.rank, "damping_sq": dec.damping_sq,
             "weighted": S is not None}
-    return finish(qdot, levels, box, method="pinv", t0=t0, info=info)
+    return done(qdot, levels, box, method="pinv", t0=t0, info=info)

@@ -34,13 +34,14 @@ import numpy as np
 from controller.errors import InputError, MethodError
 from controller.linalg import _decompose, _svd
 from controller.methods._common import (
+    done,
     equality_rows,
     finite,
     nonneg,
     parse_options,
     unit_interval,
 )
-from controller.problem import SINGULAR, Box, Level, Solution, check_stack, finish
+from controller.problem import SINGULAR, Box, Level, Solution, check_stack
 
 _SPEC = {
     "minor": (None, None),
@@ -54,9 +55,10 @@ _SPEC = {
 
 
 @lru_cache(maxsize=64)
-def _subsets(n: int, m: int) -> np.ndarray:
-    """All m-column subsets of range(n), lexicographic, as a (C(n, m), m) int array."""
-    return np.array(list(combinations(range(n), m)), dtype=np.intp).reshape(-1, m)
+def _subsets(n: int, m: int) -> tuple[np.ndarray, tuple[tuple[int, ...], ...], dict[tuple[int, ...], int]]:
+    """All m-column subsets of range(n), lexicographic: (C(n, m), m) array, tuples, tuple -> row."""
+    keys = tuple(combinations(range(n), m))
+    return np.array(keys, dtype=np.intp).reshape(-1, m), keys, {k: i for i, k in enumerate(keys)}
 
 
 def _columns(value: Any, name: str, n: int, m: int) -> tuple[int, ...] | None:
@@ -73,11 +75,10 @@ def _columns(value: Any, name: str, n: int, m: int) -> tuple[int, ...] | None:
     return cols
 
 
-def _choose(dets: np.ndarray, subsets: np.ndarray, tol: float, fixed: tuple[int, ...] | None,
-            previous: tuple[int, ...] | None, hysteresis: float) -> int | None:
-    """Row index of the chosen minor in ``subsets``, or None when it is singular / none exists."""
-    index = {tuple(int(c) for c in row): i for i, row in enumerate(subsets)}
-    mag = np.abs(dets)
+def _choose(mag: np.ndarray, index: dict[tuple[int, ...], int], tol: float,
+            fixed: tuple[int, ...] | None, previous: tuple[int, ...] | None,
+            hysteresis: float) -> int | None:
+    """Row of the chosen minor (``mag`` = |det| per subset), or None when it is singular / none is."""
     if fixed is not None:
         i = index[fixed]
         return i if mag[i] > tol else None
@@ -139,24 +140,21 @@ def reduced_gradient(levels: Sequence[Level], box: Box, *, gradient: Any = None,
     fixed = _columns(opts["minor"], "minor", n, m)
     previous = _columns(opts["previous_minor"], "previous_minor", n, m)
 
-    subsets = _subsets(n, m)
+    subsets, keys, index = _subsets(n, m)
     dets = np.linalg.det(np.moveaxis(J[:, subsets], 1, 0))
     sigma_max = float(_svd(J, False)[1][0])
     tol = max(opts["rcond"] * sigma_max**m, opts["atol"] ** m)
-    chosen = _choose(dets, subsets, tol, fixed, previous, opts["hysteresis"])
-    info: dict[str, Any] = {
-        "determinants": {tuple(int(c) for c in row): float(d) for row, d in zip(subsets, dets)},
-    }
+    chosen = _choose(np.abs(dets), index, tol, fixed, previous, opts["hysteresis"])
+    info: dict[str, Any] = {"determinants": dict(zip(keys, dets.tolist()))}
     if chosen is None:
         qdot = _decompose(J, opts["rcond"], opts["atol"], 0.0, None, False).pinv @ v
-        info.update(minor=fixed, free=None, switched=False, reduced_gradient=None, fallback="pinv",
-                    box_violation=box.violation(qdot))
-        return finish(qdot, levels, box, method="reduced_gradient", t0=t0, status=SINGULAR, info=info)
+        info.update(minor=fixed, free=None, switched=False, reduced_gradient=None, fallback="pinv")
+        return done(qdot, levels, box, method="reduced_gradient", t0=t0, status=SINGULAR, info=info)
 
+    minor = keys[chosen]
     a = subsets[chosen]
-    mask = np.ones(n, dtype=bool)
-    mask[a] = False
-    b = np.flatnonzero(mask)
+    free = tuple(c for c in range(n) if c not in minor)
+    b = np.array(free, dtype=np.intp)
     Ja, Jb = J[:, a], J[:, b]
     X = np.linalg.solve(Ja, np.column_stack((v, Jb)))  # [J_a^-1 v, J_a^-1 J_b]
     if g is None or opts["step"] == 0.0:
@@ -166,11 +164,10 @@ def reduced_gradient(levels: Sequence[Level], box: Box, *, gradient: Any = None,
     qdot = np.empty(n)
     qdot[b] = opts["step"] * red
     qdot[a] = X[:, 0] - X[:, 1:] @ qdot[b]
-    minor = tuple(int(c) for c in a)
-    info.update(minor=minor, free=tuple(int(c) for c in b),
+    info.update(minor=minor, free=free,
                 switched=previous is not None and minor != previous, reduced_gradient=red,
-                fallback=None, box_violation=box.violation(qdot))
-    return finish(qdot, levels, box, method="reduced_gradient", t0=t0, info=info)
+                fallback=None)
+    return done(qdot, levels, box, method="reduced_gradient", t0=t0, info=info)
 
 
 class ReducedGradient:

@@ -29,6 +29,7 @@ import numpy as np
 from controller.linalg import BASIS_ZERO, _decompose
 from controller.methods._common import (
     choice,
+    done,
     equality_rows,
     finite,
     nonneg,
@@ -38,7 +39,7 @@ from controller.methods._common import (
     project,
     unit_interval,
 )
-from controller.problem import Box, Level, Solution, check_stack, finish
+from controller.problem import Box, Level, Solution, check_stack
 
 _SPEC = {
     "variant": ("siciliano", choice("siciliano", "chiaverini")),
@@ -107,6 +108,5 @@ def task_priority(levels: Sequence[Level], box: Box, *, gradient: Any = None,
         "variant": opts["variant"],
         "projected_ranks": tuple(ranks),
         "null_dim": n if Z is None else int(Z.shape[1]),
-        "box_violation": box.violation(qdot),
     }
-    return finish(qdot, levels, box, method="task_priority", t0=t0, info=info)
+    return done(qdot, levels, box, method="task_priority", t0=t0, info=info)
