@@ -89,6 +89,8 @@ def test_box_is_checked_not_enforced():
     out = pinv([Level(J, [4.0])], Box.symmetric([1.0, 1.0]))
     np.testing.assert_allclose(out.qdot, [2.0, 2.0])
     assert out.status == "box_violated" and out.info["box_violation"] == pytest.approx(1.0)
+    assert out.info["box_violation"] == Box.symmetric([1.0, 1.0]).violation(out.qdot)
+    assert out.saturated == (0, 1)
     inside = pinv([Level(J, [1.0])], Box.symmetric([1.0, 1.0]))
     assert inside.status == "ok" and inside.info["box_violation"] == 0.0
 

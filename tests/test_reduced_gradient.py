@@ -160,3 +160,16 @@ def test_class_refuses_previous_minor_and_bad_options():
         ReducedGradient(hysteresis=-1.0)
     with pytest.raises(InputError, match="'gain'"):
         ReducedGradient(gain=2.0)
+
+
+def test_zero_jacobian_falls_back_and_the_class_restarts_when_the_task_changes_size():
+    box = Box.unbounded(3)
+    zero = reduced_gradient([Level(np.zeros((1, 3)), [0.0])], box)
+    assert zero.status == "singular" and zero.info["fallback"] == "pinv"
+    np.testing.assert_array_equal(zero.qdot, 0.0)
+    rg = ReducedGradient()
+    rg([Level(np.array([[1.0, 2.0, 0.5], [0.0, 1.0, 3.0]]), [0.0, 0.0])], box)
+    assert rg.minor is not None and len(rg.minor) == 2
+    one = rg([Level(np.array([[0.0, 0.0, 2.0]]), [1.0])], box)  # now a 1-row task
+    assert one.info["minor"] == (2,) and one.info["switched"] is False and rg.switches == 0
+    np.testing.assert_allclose(one.qdot, [0.0, 0.0, 0.5])

@@ -106,8 +106,8 @@ def reduced_gradient(levels: Sequence[Level], box: Box, *, gradient: Any = None,
             hysteresis (float, 0.0): keep ``previous_minor`` unless another |det| is larger by
                 more than this fraction (0.2 = 20 %) or it became singular.
             step (float, 1.0): gain on the reduced gradient.
-            rcond (float, 1e-10), atol (float, 1e-12): singular-minor tolerance
-                ``|det| <= max(rcond * sigma_max^m, atol^m)``.
+            rcond (float, 1e-10), atol (float, 1e-12): a minor is singular when
+                ``|det| <= rcond * sigma_max(J)^m``; every minor is when ``sigma_max <= atol``.
             max_minors (int, 10000): refuse (MethodError) stacks with more m x m minors.
 
     Returns:
@@ -143,8 +143,10 @@ def reduced_gradient(levels: Sequence[Level], box: Box, *, gradient: Any = None,
     subsets, keys, index = _subsets(n, m)
     dets = np.linalg.det(np.moveaxis(J[:, subsets], 1, 0))
     sigma_max = float(_svd(J, False)[1][0])
-    tol = max(opts["rcond"] * sigma_max**m, opts["atol"] ** m)
-    chosen = _choose(np.abs(dets), index, tol, fixed, previous, opts["hysteresis"])
+    tol = opts["rcond"] * sigma_max**m
+    chosen = None
+    if sigma_max > opts["atol"]:
+        chosen = _choose(np.abs(dets), index, tol, fixed, previous, opts["hysteresis"])
     info: dict[str, Any] = {"determinants": dict(zip(keys, dets.tolist()))}
     if chosen is None:
         qdot = _decompose(J, opts["rcond"], opts["atol"], 0.0, None, False).pinv @ v
@@ -201,8 +203,9 @@ class ReducedGradient:
             raise InputError("ReducedGradient option 'previous_minor'", "not given (managed by the "
                              "class)", repr(options["previous_minor"]))
         previous = self.minor
-        if previous is not None and levels and len(previous) != levels[0].m:
-            previous = None  # the task changed size: start afresh
+        if previous is not None and levels and (len(previous) != levels[0].m
+                                                or previous[-1] >= levels[0].n):
+            previous = None  # the task or the robot changed size: start afresh
         sol = reduced_gradient(levels, box, gradient=gradient, previous_minor=previous,
                                **{"hysteresis": self.hysteresis, **self.options, **options})
         if sol.info["switched"]:
