@@ -47,21 +47,32 @@ class MethodRunner:
     """One method with its options, ready to be called on an :class:`EvaluatedStack`.
 
     Args:
-        name: a method name (``controller.methods.method_names()``) or ``"zero"``.
+        name: a method name (``controller.methods.method_names()``), ``"zero"``, or a callable
+            with the method signature ``f(levels, box, *, gradient=None, **options) ->
+            Solution`` (a custom method; its ``__name__`` becomes the name).
         options: keyword options of the method (``weights`` excluded, see ``weights``).
         weights: None; ``"evaluated"`` (pass the stack's per-cycle W); ``"inertia"`` (B(q) of
             the robot each call); or a constant (n, n) matrix.
         robot: needed for ``weights="inertia"``.
     """
 
-    def __init__(self, name: str, options: Mapping[str, Any] | None = None, *,
+    def __init__(self, name: str | Callable[..., Solution],
+                 options: Mapping[str, Any] | None = None, *,
                  weights: Any = None, robot: Any = None) -> None:
-        self.name = name
         self.options = dict(options or {})
         self.weights = weights
         self.robot = robot
-        self.primary_only = name in PRIMARY_LEVEL_ONLY
         self._call: Callable[..., Solution] | None = None
+        self._options_bound = False
+        #: the stateful method object (e.g. a ReducedGradient), or None
+        self.state: Any = None
+        if callable(name):
+            self.name = str(getattr(name, "__name__", "custom"))
+            self.primary_only = False
+            self._call = name
+            return
+        self.name = name
+        self.primary_only = name in PRIMARY_LEVEL_ONLY
         if name == ZERO:
             return
         from controller.methods import METHOD_MODULES, get_method
@@ -71,11 +82,10 @@ class MethodRunner:
         module = importlib.import_module(METHOD_MODULES[name])
         cls = getattr(module, cls_name, None) if cls_name else None
         if cls is not None:
-            self._call = cls(**self.options)
+            self._call = self.state = cls(**self.options)
             self._options_bound = True
         else:
             self._call = func
-            self._options_bound = False
 
     def __call__(self, ev: EvaluatedStack) -> Solution:
         """Solve; the raw method output (no guard)."""
@@ -102,14 +112,15 @@ class MethodRunner:
 
     def reset(self) -> None:
         """Forget the state of a stateful method (e.g. the reduced-gradient minor)."""
-        if self._options_bound and hasattr(self._call, "reset"):
-            self._call.reset()
+        if self.state is not None and hasattr(self.state, "reset"):
+            self.state.reset()
 
     def __repr__(self) -> str:
         return f"MethodRunner({self.name!r}, {self.options})"
 
 
-def _runner_from(name: str, options: Mapping[str, Any], robot: Any) -> MethodRunner:
+def _runner_from(name: str | Callable[..., Solution], options: Mapping[str, Any],
+                 robot: Any) -> MethodRunner:
     """A runner whose ``weights`` option ("inertia", a list, a matrix) is handled per cycle."""
     opts = dict(options)
     weights = opts.pop("weights", None)
@@ -127,7 +138,7 @@ class Controller:
 
     Args:
         stack: the evaluated task stack.
-        method: method name.
+        method: method name, or a callable with the method signature (a custom method).
         options: the method's options (``weights`` handled as in :class:`MethodRunner`).
         weights: per-cycle weights of the primary method: None or ``"evaluated"`` (the stack's).
         fallback: method names tried in order when the primary fails the guard; ``"zero"`` is
@@ -136,7 +147,8 @@ class Controller:
         guard_tolerance: box tolerance before clipping [rad/s], >= 0.
     """
 
-    def __init__(self, stack: Stack, method: str, *, options: Mapping[str, Any] | None = None,
+    def __init__(self, stack: Stack, method: str | Callable[..., Solution], *,
+                 options: Mapping[str, Any] | None = None,
                  weights: Any = None, fallback: Sequence[str] = (ZERO,),
                  fallback_options: Mapping[str, Mapping[str, Any]] | None = None,
                  guard_tolerance: float = 1e-9) -> None:
@@ -148,7 +160,6 @@ class Controller:
         self.n = stack.n
         self.joint_names = list(self.robot.joint_names)
         self.dt = stack.dt
-        self.method = method
         self.guard_tolerance = tol
         opts = dict(options or {})
         if weights is not None:
@@ -156,7 +167,10 @@ class Controller:
             self._primary = MethodRunner(method, opts, weights=weights, robot=self.robot)
         else:
             self._primary = _runner_from(method, opts, self.robot)
-        chain = [f for f in fallback if f != method or f == ZERO]
+        #: the configured method (a MethodRunner; ``runner.state`` for stateful methods)
+        self.runner = self._primary
+        self.method = self._primary.name
+        chain = [f for f in fallback if f != self.method or f == ZERO]
         if ZERO not in chain:
             chain.append(ZERO)
         chain = chain[: chain.index(ZERO) + 1]
@@ -252,7 +266,8 @@ class Controller:
             The Solution of the method that passed the guard; ``info`` adds ``fallback``
             (that method's name when it is not the configured one, else None),
             ``raw_violation`` (box violation of the configured method's raw output [rad/s];
-            inf when non-finite or when it raised), ``errors`` (``"method: reason"`` of each
+            inf when non-finite or when it raised), ``method_fallback`` (a method's own
+            ``info["fallback"]``, e.g. reduced_gradient -> pinv, moved here), ``errors`` (``"method: reason"`` of each
             rejected attempt), ``evaluated`` (the EvaluatedStack), ``levels``, ``box``.
 
         Raises:
@@ -278,6 +293,8 @@ class Controller:
             if good is None:
                 errors.append(f"{runner.name}: {reason}")
                 continue
+            if "fallback" in good.info:  # the method's own internal fallback (e.g. RG -> pinv)
+                good.info["method_fallback"] = good.info.pop("fallback")
             good.info.update(fallback=None if k == 0 else runner.name, raw_violation=raw_violation,
                              errors=errors, evaluated=ev, levels=ev.levels, box=box,
                              cycle_time=time.perf_counter() - t0)
