@@ -23,7 +23,7 @@ class JointCenteringTask(Task):
             joint with finite limits.
         gain: gain on the distance from mid-range [1/s], >= 0.
 
-    No run-time targets; ``reset_target()`` does nothing (mid-range is fixed).
+    The limits are read from the robot at every evaluation. No run-time targets; ``reset_target()`` does nothing (mid-range is fixed).
     """
 
     target_fields: dict[str, int] = {}
@@ -32,9 +32,6 @@ class JointCenteringTask(Task):
                  gain: float = 1.0) -> None:
         super().__init__(name, gain=c.check_gain(gain))
         self.joints = c.limited_joints(robot, joints)
-        lo = robot.lower_position_limits[self.joints]
-        hi = robot.upper_position_limits[self.joints]
-        self.middle = 0.5 * (lo + hi)
         k = self.joints.size
         self._S = np.zeros((k, robot.n))
         self._S[np.arange(k), self.joints] = 1.0
@@ -45,7 +42,9 @@ class JointCenteringTask(Task):
 
     def error(self, robot: Any) -> np.ndarray:
         """``(q_min + q_max) / 2 - q`` on the selected joints [rad or m]."""
-        return self.middle - robot.q[self.joints]
+        lo = robot.lower_position_limits[self.joints]
+        hi = robot.upper_position_limits[self.joints]
+        return 0.5 * (lo + hi) - robot.q[self.joints]
 
     def jacobian(self, robot: Any) -> np.ndarray:
         """(k, n) selection matrix."""

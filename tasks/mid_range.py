@@ -17,6 +17,9 @@ from tasks.base import Objective
 class MidRangeObjective(Objective):
     """Distance from mid-range of the joint limits (to maximise), dimensionless.
 
+    The limits are read from the robot at every evaluation (``robot.lower_position_limits``,
+    ``robot.upper_position_limits``), so limits set after construction are honoured.
+
     Args:
         name: label.
         robot: the robot.
@@ -29,18 +32,22 @@ class MidRangeObjective(Objective):
                  weight: float = 1.0) -> None:
         super().__init__(name, weight=c.check_weight(weight))
         self.joints = c.limited_joints(robot, joints)
-        lo = robot.lower_position_limits[self.joints]
-        hi = robot.upper_position_limits[self.joints]
-        self.middle = 0.5 * (lo + hi)
-        self._inv_range = 1.0 / (hi - lo)
         self._n = robot.n
         self._scale = self.weight / self.joints.size
 
+    def _terms(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
+        """((q - qbar) / range, 1 / range) on the selected joints, from the robot's limits now."""
+        lo = robot.lower_position_limits[self.joints]
+        hi = robot.upper_position_limits[self.joints]
+        inv_range = 1.0 / (hi - lo)
+        return (robot.q[self.joints] - 0.5 * (lo + hi)) * inv_range, inv_range
+
     def value(self, robot: Any) -> float:
-        z = (robot.q[self.joints] - self.middle) * self._inv_range
+        z, _ = self._terms(robot)
         return -0.5 * self._scale * float(z @ z)
 
     def gradient(self, robot: Any) -> np.ndarray:
+        z, inv_range = self._terms(robot)
         g = np.zeros(self._n)
-        g[self.joints] = -self._scale * (robot.q[self.joints] - self.middle) * self._inv_range ** 2
+        g[self.joints] = -self._scale * z * inv_range
         return g
