@@ -95,3 +95,5 @@ def test_bad_input_and_options():
         augmented([eq], box, variant="siciliano")
     with pytest.raises(InputError, match=r"level 0 'x'.*\(1, 3\)"):
         augmented([Level(np.ones((1, 3)), [0.0], name="x")], box)
+    with pytest.raises(InputError, match="gradient"):
+        augmented([eq], box, gradient=[np.inf, 0.0])

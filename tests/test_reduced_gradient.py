@@ -173,3 +173,10 @@ def test_zero_jacobian_falls_back_and_the_class_restarts_when_the_task_changes_s
     one = rg([Level(np.array([[0.0, 0.0, 2.0]]), [1.0])], box)  # now a 1-row task
     assert one.info["minor"] == (2,) and one.info["switched"] is False and rg.switches == 0
     np.testing.assert_allclose(one.qdot, [0.0, 0.0, 0.5])
+
+
+def test_bad_stack_names_level_and_shapes():
+    with pytest.raises(InputError, match=r"level 0 'ee'.*\(1, 4\)"):
+        reduced_gradient([Level(np.ones((1, 4)), [0.0], name="ee")], Box.unbounded(3))
+    with pytest.raises(InputError, match="gradient"):
+        reduced_gradient([Level(np.ones((1, 3)), [0.0])], Box.unbounded(3), gradient=[0.0, np.nan, 1.0])
