@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -117,10 +118,13 @@ def _solve_run(args: argparse.Namespace) -> int:
     from controller.config import load_config
     from controller.runtime import Controller
 
-    cfg = load_config(args.file)
-    ctrl = Controller.from_config(cfg, method=args.method, solver=args.solver)
-    q = _q0(cfg)
-    sol = ctrl.step(q) if args.guarded else ctrl.solve_raw(q)
+    # anything a backend prints (OSQP prints "Polishing ...") goes to stderr: stdout stays
+    # the table or the one JSON object
+    with contextlib.redirect_stdout(sys.stderr):
+        cfg = load_config(args.file)
+        ctrl = Controller.from_config(cfg, method=args.method, solver=args.solver)
+        q = _q0(cfg)
+        sol = ctrl.step(q) if args.guarded else ctrl.solve_raw(q)
     if args.json:
         print(json.dumps(solution_json(sol, ctrl, q)))
     else:

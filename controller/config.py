@@ -514,7 +514,6 @@ class _Builder:
         if not isinstance(spec, Mapping):
             self.p.add(path, "wrong type", value=spec, expected="a mapping {type, name, ...}")
             return None
-        before = len(self.p)
         ttype = check_str(spec.get("type"), f"{path}.type", self.p, choices=sorted(registry),
                           kind=kind)
         if "type" not in spec:
@@ -533,14 +532,15 @@ class _Builder:
         allowed, required, var_kw = parameters_of(cls, skip=2)
         params = {k: v for k, v in spec.items() if k not in ("type", "name")}
         if not var_kw:
-            for key in params:
+            for key in list(params):
                 if key not in allowed:
                     self.p.add(join_path(path, key), "unknown key", value=key,
                                expected=f"one of type, name, {', '.join(allowed)} ({ttype})")
-        for key in required:
-            if key not in params:
-                self.p.add(join_path(path, key), f"missing required key of {ttype}")
-        if self.robot is None or len(self.p) != before:
+                    del params[key]  # still build it from the known keys: more errors found
+        missing = [key for key in required if key not in params]
+        for key in missing:
+            self.p.add(join_path(path, key), f"missing required key of {ttype}")
+        if self.robot is None or missing or name is None:
             return None
         params = numbers_in(params)
         try:
