@@ -7,6 +7,8 @@ an equality level has ``lower == upper == b``.
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -113,7 +115,12 @@ class Level:
     def violation(self, qdot: np.ndarray) -> float:
         """Euclidean norm of the violation of the level's rows by ``qdot``."""
         y = self.A @ qdot
-        return float(np.linalg.norm(np.maximum(self.lower - y, 0.0) + np.maximum(y - self.upper, 0.0)))
+        if self.is_equality:
+            d = y - self.lower
+        else:
+            d = np.maximum(self.lower - y, 0.0)
+            d += np.maximum(y - self.upper, 0.0)
+        return math.sqrt(float(d @ d))
 
     def __repr__(self) -> str:
         kind = "eq" if self.is_equality else "ineq"
@@ -160,7 +167,8 @@ class Box:
 
     def violation(self, qdot: np.ndarray) -> float:
         """Largest amount by which ``qdot`` leaves the box (0.0 when inside)."""
-        return float(max(0.0, np.max(self.lower - qdot, initial=0.0), np.max(qdot - self.upper, initial=0.0)))
+        worst = max((self.lower - qdot).max(), (qdot - self.upper).max())
+        return float(worst) if worst > 0.0 else 0.0
 
     def contains(self, qdot: np.ndarray, tol: float = 1e-9) -> bool:
         """True when ``qdot`` is finite and inside the box within ``tol``."""
@@ -169,7 +177,7 @@ class Box:
     def saturated(self, qdot: np.ndarray, tol: float = 1e-9) -> tuple[int, ...]:
         """Indices of joints at (or beyond) a finite bound, within ``tol``."""
         at = (qdot <= self.lower + tol) | (qdot >= self.upper - tol)
-        return tuple(int(i) for i in np.flatnonzero(at))
+        return tuple(np.flatnonzero(at).tolist())
 
     def __repr__(self) -> str:
         return f"Box(n={self.n})"
@@ -261,8 +269,6 @@ def finish(
     The default status is ``box_violated`` when ``qdot`` leaves the box by more than ``tol``,
     ``scaled`` when a scale is below 1, ``ok`` otherwise.
     """
-    import time
-
     scales_l = [1.0] * len(levels) if scales is None else [float(s) for s in scales]
     residuals = [lev.violation(qdot) for lev in levels]
     if status is None:
