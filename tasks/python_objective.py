@@ -68,25 +68,29 @@ class PythonObjective(Objective):
         self._key: bytes | None = None
         self._value = 0.0
         self._gradient = np.zeros(robot.n)
-        self._evaluate(robot)
+        self._evaluate(robot, what="function")
 
-    def _evaluate(self, robot: Any) -> None:
+    def _evaluate(self, robot: Any, what: str | None = None) -> None:
         key = robot.q.tobytes()
         if key == self._key:
             return
         out = self._fn(robot, robot.q.copy(), **self._params)
-        what = f"objective {self.name!r} ({self.path}) result"
+        what = what or f"objective {self.name!r}"
+        where = f"{self.path} returned"
         if not isinstance(out, (tuple, list)) or len(out) != 2:
-            raise InputError(what, "a pair (value, gradient)", type(out).__name__)
+            raise InputError(what, "a function returning a pair (value, gradient)",
+                             f"{where} {type(out).__name__}")
         try:
             value = float(out[0])
             grad = np.array(out[1], dtype=float).reshape(-1)
         except (TypeError, ValueError) as exc:
-            raise InputError(what, "(float, n floats)", repr(out)[:80], detail=str(exc)) from None
+            raise InputError(what, "a function returning (float, n floats)",
+                             f"{where} {out!r:.80}", detail=str(exc)) from None
         if grad.shape != (self._n,):
-            raise InputError(f"{what} gradient", f"{self._n} floats", f"{grad.size} values")
+            raise InputError(what, f"a gradient of {self._n} floats",
+                             f"{where} {grad.size} values")
         if not (np.isfinite(value) and np.all(np.isfinite(grad))):
-            raise InputError(what, "finite values", "NaN or inf")
+            raise InputError(what, "finite value and gradient", f"{where} NaN or inf")
         self._value, self._gradient, self._key = self.weight * value, self.weight * grad, key
 
     def value(self, robot: Any) -> float:
