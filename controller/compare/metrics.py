@@ -11,7 +11,7 @@ angles [deg], times [us] in the columns ([s] in samples).
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Sequence
 
 import numpy as np
@@ -58,6 +58,7 @@ class Sample:
         objective: H(q) at this sample, when the stack has objectives.
         tracking: per level, norm of the task error (desired minus current) [task units].
         error: exception text when the method raised.
+        q: (n,) configuration of the cycle [rad or m] (trajectories).
     """
 
     t: float
@@ -76,7 +77,7 @@ class Sample:
     objective: float | None = None
     tracking: list[float] | None = None
     error: str | None = None
-    extra: dict[str, float] = field(default_factory=dict)
+    q: np.ndarray | None = None
 
 
 def _minor_key(value: Any) -> Any:
@@ -214,7 +215,7 @@ def series(samples: Sequence[Sample]) -> dict[str, np.ndarray]:
     """Arrays over samples for the plots: ``t``, ``residuals`` (S, L), ``scales`` (S, L),
     ``solve_time_us`` (S,), ``box_violation`` (S,) and, when every sample has the same number of
     joints, ``qdot``, ``qdot_raw``, ``lower``, ``upper`` (S, n); ``tracking`` (S, L) and
-    ``objective`` (S,) when recorded."""
+    ``objective`` (S,), ``q`` (S, n) when recorded."""
     out: dict[str, np.ndarray] = {
         "t": np.array([s.t for s in samples], float),
         "residuals": np.array([s.residuals for s in samples], float),
@@ -227,6 +228,8 @@ def series(samples: Sequence[Sample]) -> dict[str, np.ndarray]:
             out[key] = np.array([getattr(s, key) for s in samples], float)
     if samples and all(s.tracking is not None for s in samples):
         out["tracking"] = np.array([s.tracking for s in samples], float)
+    if samples and all(s.q is not None for s in samples):
+        out["q"] = np.array([s.q for s in samples], float)
     if samples and all(s.objective is not None for s in samples):
         out["objective"] = np.array([s.objective for s in samples], float)
     return out
@@ -235,16 +238,21 @@ def series(samples: Sequence[Sample]) -> dict[str, np.ndarray]:
 def random_columns(scales: Sequence[float], lp_scales: Sequence[float],
                    certificates: Sequence[bool | None], *, tol: float = 1e-6) -> dict[str, Any]:
     """Random-suite columns: the share of problems whose scale is below the LP-optimal one (and
-    the mean / max gap over those), and the share of scale-1 solutions failing the
-    minimum-norm certificate (``certificates[i]`` is None when the check did not apply)."""
+    the mean / max gap over those), the share whose reported scale is above it (a scale no
+    feasible direction-keeping command achieves: the box is left or the task missed), and the
+    share of checked solutions failing the minimum-norm certificate (``certificates[i]`` is
+    None when the check did not apply: it applies when the method reports scale 1 on a problem
+    whose LP-optimal scale is 1)."""
     s = np.asarray(scales, float)
     lp = np.asarray(lp_scales, float)
     gap = lp - s
     valid = np.isfinite(gap)
     below = valid & (gap > tol)
+    above = valid & (gap < -tol)
     checked = [c for c in certificates if c is not None]
     return {
         "lp_below_share": float(np.sum(below) / max(1, np.sum(valid))),
+        "lp_above_share": float(np.sum(above) / max(1, np.sum(valid))),
         "lp_gap_mean": float(np.mean(gap[below])) if np.any(below) else 0.0,
         "lp_gap_max": float(np.max(gap[below])) if np.any(below) else 0.0,
         "lp_scale_mean": _nan_stat(lp, "mean"),

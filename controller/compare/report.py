@@ -20,7 +20,7 @@ CSV_COLUMNS: tuple[str, ...] = (
     "scale_min", "scale_mean", "dir_err_mean_deg", "dir_err_max_deg", "qdot_norm_mean",
     "qdot_norm_max", "box_violation_max", "H_start", "H_end", "H_delta",
     "n_algorithmic_singularity", "n_switches", "time_p50_us", "time_p99_us", "time_max_us",
-    "lp_below_share", "lp_gap_mean", "lp_gap_max", "lp_scale_mean", "cert_checked",
+    "lp_below_share", "lp_above_share", "lp_gap_mean", "lp_gap_max", "lp_scale_mean", "cert_checked",
     "cert_fail_share", "qdot", "expected", "expected_ok", "expected_max_diff", "note",
 )
 LEVEL_METRICS: tuple[str, ...] = ("err_rms", "err_max", "scale_min", "scale_mean",
@@ -40,7 +40,9 @@ def fmt(value: Any, digits: int = 4) -> str:
             return "-"
         if math.isinf(value):
             return "inf" if value > 0 else "-inf"
-        if value != 0.0 and (abs(value) >= 1e5 or abs(value) < 10.0 ** (-digits)):
+        if abs(value) < 1e-12:
+            return f"{0.0:.{digits}f}"
+        if abs(value) >= 1e5 or abs(value) < 10.0 ** (-digits):
             return f"{value:.{max(1, digits - 1)}e}"
         return f"{value:.{digits}f}"
     return str(value)
@@ -125,7 +127,7 @@ SECTIONS: dict[str, tuple[str, list[Column]]] = {
     "trajectory": ("Trajectories (executed motion; box violation of the raw output)", [
         ("scenario", _get("scenario")), ("method", _get("method")),
         ("track err. L1 rms/max", _pair("track_rms", "track_max")),
-        ("task err. L2 max", _get("err_max_2")),
+        ("track err. L2 max", _get("track_max_2")),
         ("scale min/mean", _pair("scale_min", "scale_mean", 3)),
         ("dir. err. max [deg]", _get("dir_err_max_deg", 2)),
         ("|qdot| max", _get("qdot_norm_max", 3)), ("box viol. max", _get("box_violation_max")),
@@ -137,6 +139,7 @@ SECTIONS: dict[str, tuple[str, list[Column]]] = {
         ("scenario", _get("scenario")), ("method", _get("method")),
         ("statuses", _get("status_counts")), ("scale mean", _get("scale_mean", 3)),
         ("below LP", _get("lp_below_share", 3)), ("gap mean/max", _pair("lp_gap_mean", "lp_gap_max", 3)),
+        ("above LP", _get("lp_above_share", 3)),
         ("min-norm fail", _get("cert_fail_share", 3)), ("checked", _get("cert_checked")),
         ("box viol. max", _get("box_violation_max")), ("dir. err. max [deg]", _get("dir_err_max_deg", 2)),
         ("t p50/p99/max [us]", _times),

@@ -32,7 +32,7 @@ from controller.compare.random_suite import (
 )
 from controller.compare.scenario import (
     ConfigScenario, MethodEntry, OneShotScenario, RandomScenario, Scenario, TrajectoryScenario,
-    load_run_config,
+    field_values, load_run_config,
 )
 from controller.errors import InputError, RedctlError
 
@@ -138,18 +138,6 @@ def _apply_targets(stack: Any, targets: dict[str, dict] | None) -> None:
         stack.task(task).set_target(**fields)
 
 
-def field_values(task: Any, name: str, vec: np.ndarray) -> np.ndarray:
-    """``vec`` fitted to the task's target field ``name``: as is when the sizes match, else
-    (a 3-D path for a task on a subset of the x/y/z axes) the components of ``task.axes``."""
-    size = task.target_fields[name]
-    if vec.size == size:
-        return vec
-    axes = getattr(task, "axes", None)
-    if vec.size == 3 and axes is not None and len(axes) == size and all(a in "xyz" for a in axes):
-        return vec[["xyz".index(a) for a in axes]]
-    raise InputError(f"path for task {task.name!r} field {name!r}", f"{size} values", f"{vec.size}")
-
-
 def _solve(ctrl: Any, q: np.ndarray, qdot_prev: np.ndarray | None, *, t: float,
            qdot_applied: Callable[[np.ndarray, Any], np.ndarray] | None = None,
            track: bool = False) -> tuple[mt.Sample, np.ndarray]:
@@ -207,7 +195,7 @@ def run_trajectory(scenario: TrajectoryScenario, entry: MethodEntry) -> UnitOutp
     task = cfg.stack.task(path.task) if path is not None else None
     steps = int(round(scenario.duration / dt))
     samples: list[mt.Sample] = []
-    qdot_prev: np.ndarray | None = None
+    qdot_prev = np.zeros_like(q)  # the robot starts at rest
     for k in range(steps + 1):
         t = k * dt
         if path is not None:
@@ -219,6 +207,7 @@ def run_trajectory(scenario: TrajectoryScenario, entry: MethodEntry) -> UnitOutp
                 fields[path.velocity_field] = field_values(task, path.velocity_field, v)
             task.set_target(**fields)
         sample, applied = _solve(ctrl, q, qdot_prev, t=t, qdot_applied=_clip, track=True)
+        sample.q = q.copy()
         samples.append(sample)
         if k < steps:
             q = q + dt * applied
@@ -257,7 +246,7 @@ def run_random_chunk(scenario: RandomScenario, indices: Sequence[int]) -> UnitOu
             sample = mt.make_sample(levels, box, sol, t=float(i))
             out.samples[entry.label].append(sample)
             cert: bool | None = None
-            if abs(sample.scales[0] - 1.0) <= UNIT_SCALE_TOL:
+            if abs(sample.scales[0] - 1.0) <= UNIT_SCALE_TOL and s_lp >= 1.0 - UNIT_SCALE_TOL:
                 cert = min_norm_certificate(prob.J, prob.v, box, sample.qdot_raw,
                                             tol=scenario.cert_tol).passed
             out.certificates[entry.label].append(cert)

@@ -396,6 +396,28 @@ def _random_spec(r: _Reader, data: Mapping) -> RandomSpec | None:
         return None
 
 
+#: keys whose values may hold number expressions ("pi/2", "-sqrt(3)"), as in redctl configs
+_NUMERIC_KEYS = ("q0", "targets", "path", "duration", "dt", "tolerance", "load", "bound_range",
+                 "rank_deficient", "infeasible", "zero_bound", "cert_tol")
+
+
+def _with_numbers(data: Mapping) -> dict:
+    """A copy with number-expression strings evaluated in the numeric sections (see
+    :func:`controller.config_schema.numbers_in`); invalid expressions stay strings and are
+    reported by the typed readers."""
+    from controller.config_schema import numbers_in
+
+    out = dict(data)
+    for key in _NUMERIC_KEYS:
+        if key in out:
+            out[key] = numbers_in(out[key])
+    if isinstance(out.get("methods"), list):
+        out["methods"] = [
+            {k: (numbers_in(v) if k in ("options", "expected") else v) for k, v in item.items()}
+            if isinstance(item, Mapping) else item for item in out["methods"]]
+    return out
+
+
 _COMMON = ("kind", "name", "description", "methods")
 _CONFIG_KEYS = _COMMON + ("config", "q0", "targets", "tolerance")
 
@@ -406,6 +428,7 @@ def parse_scenario(data: Any, *, file: str) -> Scenario:
     if not isinstance(data, Mapping):
         raise ConfigError(file, [ConfigProblem("<document>", "not a mapping", value=type(data).__name__,
                                                expected="a mapping with kind, methods, ...")])
+    data = _with_numbers(data)
     kind = r.string(data, "kind", "", choices=KINDS)
     name = r.string(data, "name", "", default=Path(file).stem)
     description = data.get("description", "")
@@ -525,11 +548,28 @@ def check_config(scenario: Scenario) -> None:
                 if fname not in tf:
                     r.bad(f"path.fields.{key}", f"task {path.task!r} has no target field {fname!r}",
                           value=fname, expected=f"one of {', '.join(sorted(tf))} or null")
-                elif tf[fname] != path.dim:
-                    r.bad(f"path.fields.{key}", f"field {fname!r} has {tf[fname]} values, the path {path.dim}",
-                          value=fname, expected=f"a path of dimension {tf[fname]}")
+                else:
+                    try:
+                        field_values(tasks[path.task], fname, np.zeros(path.dim))
+                    except InputError:
+                        r.bad(f"path.fields.{key}", f"field {fname!r} has {tf[fname]} values, the "
+                              f"path {path.dim}", value=fname,
+                              expected=f"a path of dimension {tf[fname]} (or 3 for a task on x/y/z axes)")
     if r.problems:
         raise ConfigError(scenario.file, r.problems)
+
+
+def field_values(task: Any, name: str, vec: np.ndarray) -> np.ndarray:
+    """``vec`` fitted to the task's target field ``name``: as is when the sizes match, else
+    (a 3-D path for a task on a subset of the world x/y/z axes) the components of ``task.axes``.
+    Raises :class:`InputError` when neither applies."""
+    size = task.target_fields[name]
+    if vec.size == size:
+        return vec
+    axes = getattr(task, "axes", None)
+    if vec.size == 3 and axes is not None and len(axes) == size and all(a in ("x", "y", "z") for a in axes):
+        return vec[["xyz".index(a) for a in axes]]
+    raise InputError(f"path for task {task.name!r} field {name!r}", f"{size} values", f"{vec.size}")
 
 
 def select_methods(scenario: Scenario, names: Sequence[str]) -> Scenario:
