@@ -123,7 +123,7 @@ class CycleBounds:
 
     @classmethod
     def from_robot(cls, robot: Any, *, dt: float, margin: float = 0.0,
-                   use_acceleration: bool = True) -> "CycleBounds":
+                   use_acceleration: bool = True) -> CycleBounds:
         """From a Robot's limits (its acceleration limits unless ``use_acceleration`` is False)."""
         acc = robot.acceleration_limits if use_acceleration else None
         if acc is not None and not np.isfinite(acc).any():
@@ -135,9 +135,9 @@ class CycleBounds:
         arr = np.asarray(value, dtype=float)
         if arr.shape != self._shape:
             raise InputError(what, f"shape ({self.n},)", f"shape {arr.shape}")
-        if not math.isfinite(np.dot(arr, arr)):  # NaN / inf propagate (or overflow): check then
-            if not np.isfinite(arr).all():
-                raise InputError(what, "finite values", arr.tolist())
+        # NaN / inf propagate through the dot product (so does overflow): only then the exact check
+        if not math.isfinite(np.dot(arr, arr)) and not np.isfinite(arr).all():
+            raise InputError(what, "finite values", arr.tolist())
         return arr
 
     def _apply(self, rule: np.ndarray) -> None:

@@ -56,8 +56,21 @@ def objective_type(name: str) -> type[Objective]:
 
 
 __all__ = [
-    "Task", "Objective", "TASK_TYPES", "OBJECTIVE_TYPES", "task_type", "objective_type",
-    "FrameTask", "PointTask", "ImplicitTask", "PostureTask", "JointCenteringTask",
-    "PlaneSideTask", "JointRangeTask", "ManipulabilityObjective", "MidRangeObjective",
-    "TrigSumObjective", "PythonObjective",
+    "OBJECTIVE_TYPES",
+    "TASK_TYPES",
+    "FrameTask",
+    "ImplicitTask",
+    "JointCenteringTask",
+    "JointRangeTask",
+    "ManipulabilityObjective",
+    "MidRangeObjective",
+    "Objective",
+    "PlaneSideTask",
+    "PointTask",
+    "PostureTask",
+    "PythonObjective",
+    "Task",
+    "TrigSumObjective",
+    "objective_type",
+    "task_type",
 ]

@@ -18,7 +18,8 @@ Quaternions (constructor and wire) are ordered ``[x, y, z, w]``.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import pinocchio as pin

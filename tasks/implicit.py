@@ -18,7 +18,8 @@ Shapes (``c`` = ``center``, ``n`` = unit ``normal``, ``r`` = radius):
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -49,7 +50,7 @@ class ImplicitTask(Task):
     shape where it is (the constraint itself is the safe reference).
     """
 
-    target_fields = {"center": 3}
+    target_fields: ClassVar[Mapping[str, int]] = {"center": 3}
 
     def __init__(
         self,

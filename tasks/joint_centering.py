@@ -5,7 +5,8 @@ Rows (one per selected joint): ``qdot_i = gain * ((q_min_i + q_max_i) / 2 - q_i)
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -26,7 +27,7 @@ class JointCenteringTask(Task):
     The limits are read from the robot at every evaluation. No run-time targets; ``reset_target()`` does nothing (mid-range is fixed).
     """
 
-    target_fields: dict[str, int] = {}
+    target_fields: ClassVar[Mapping[str, int]] = {}
 
     def __init__(self, name: str, robot: Any, *, joints: Sequence[str | int] | None = None,
                  gain: float = 1.0) -> None:

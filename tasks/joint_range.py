@@ -8,7 +8,8 @@ it the joint may only move back (the violated side has the wrong sign).
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -32,7 +33,7 @@ class JointRangeTask(Task):
     """
 
     kind = "inequality"
-    target_fields: dict[str, int] = {}
+    target_fields: ClassVar[Mapping[str, int]] = {}
 
     def __init__(
         self,

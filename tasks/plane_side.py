@@ -8,7 +8,8 @@ the point may approach the plane ``d = margin`` at most exponentially and is pus
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -33,7 +34,7 @@ class PlaneSideTask(Task):
     """
 
     kind = "inequality"
-    target_fields = {"origin": 3}
+    target_fields: ClassVar[Mapping[str, int]] = {"origin": 3}
 
     def __init__(
         self,

@@ -8,7 +8,8 @@ planar DH arm is ``frame: link2, offset: [0, 0, 0]``.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 

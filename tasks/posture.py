@@ -5,7 +5,8 @@ Rows (one per selected joint): ``qdot_i = velocity_i + gain * (target_i - q_i)``
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 

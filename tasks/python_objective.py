@@ -9,7 +9,8 @@ gradient share the call) and once at construction, to check what it returns.
 from __future__ import annotations
 
 import importlib
-from typing import Any, Callable, Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -18,7 +18,7 @@ SETTINGS = settings(derandomize=True, deadline=None, max_examples=300)
 def joint_cases(draw, *, inside: bool | None = None, with_acc: bool = True):
     """(q, q_min, q_max, v_max, a_max, qdot_prev, dt) for n joints, in arbitrary states."""
     n = draw(st.integers(1, 7))
-    fl = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)  # noqa: E731
+    fl = lambda lo, hi: st.floats(lo, hi, allow_nan=False, allow_infinity=False)
     q_min = np.array(draw(st.lists(fl(-3.0, 0.0), min_size=n, max_size=n)))
     width = np.array(draw(st.lists(fl(1e-3, 4.0), min_size=n, max_size=n)))
     q_max = q_min + width
@@ -178,16 +178,16 @@ def test_from_robot_uses_the_robot_limits(planar_arm):
 
 
 @pytest.mark.parametrize("kwargs, what", [
-    (dict(dt=0.0), "dt"),
-    (dict(v_max=[1.0, -1.0]), "v_max"),
-    (dict(a_max=[1.0, 0.0]), "a_max"),
-    (dict(q_min=[0.0, 0.5], q_max=[1.0, 0.4]), "position limits"),
-    (dict(margin=0.6), "position limits"),
-    (dict(margin=-0.1), "margin"),
-    (dict(v_max=[1.0, 1.0, 1.0]), "v_max"),
+    ({"dt": 0.0}, "dt"),
+    ({"v_max": [1.0, -1.0]}, "v_max"),
+    ({"a_max": [1.0, 0.0]}, "a_max"),
+    ({"q_min": [0.0, 0.5], "q_max": [1.0, 0.4]}, "position limits"),
+    ({"margin": 0.6}, "position limits"),
+    ({"margin": -0.1}, "margin"),
+    ({"v_max": [1.0, 1.0, 1.0]}, "v_max"),
 ])
 def test_bad_limits_are_rejected_with_the_name(kwargs, what):
-    args = dict(dt=0.01, q_min=[-0.5, -0.5], q_max=[0.5, 0.5], v_max=[1.0, 1.0]) | kwargs
+    args = {"dt": 0.01, "q_min": [-0.5, -0.5], "q_max": [0.5, 0.5], "v_max": [1.0, 1.0]} | kwargs
     with pytest.raises(InputError) as err:
         CycleBounds(args.pop("q_min"), args.pop("q_max"), args.pop("v_max"), **args)
     assert err.value.what == what

@@ -121,17 +121,17 @@ def test_python_objective_path_and_result_are_validated(panda, path, needle):
 
 
 @pytest.mark.parametrize("otype, params, what", [
-    ("manipulability", dict(weight=0.0), "weight"),
-    ("manipulability", dict(axes=["x", "y", "z"]), "axes"),  # 3 rows on a 2R arm
-    ("manipulability", dict(axes=["w"]), "axes[0]"),
-    ("mid_range", dict(joints=[5]), "joints[0]"),
-    ("trig_sum", dict(terms=[]), "terms"),
-    ("trig_sum", dict(terms=[{"joint": 1, "fn": "tan"}]), "terms[0].fn"),
-    ("trig_sum", dict(terms=[{"joint": 1}]), "terms[0].fn"),
-    ("trig_sum", dict(terms=[{"joint": 1, "fn": "sin2", "gain": 1}]), "terms[0].gain"),
-    ("trig_sum", dict(terms=[{"joint": 1, "fn": "sin2"}, {"joint": 9, "fn": "sin2"}]),
+    ("manipulability", {"weight": 0.0}, "weight"),
+    ("manipulability", {"axes": ["x", "y", "z"]}, "axes"),  # 3 rows on a 2R arm
+    ("manipulability", {"axes": ["w"]}, "axes[0]"),
+    ("mid_range", {"joints": [5]}, "joints[0]"),
+    ("trig_sum", {"terms": []}, "terms"),
+    ("trig_sum", {"terms": [{"joint": 1, "fn": "tan"}]}, "terms[0].fn"),
+    ("trig_sum", {"terms": [{"joint": 1}]}, "terms[0].fn"),
+    ("trig_sum", {"terms": [{"joint": 1, "fn": "sin2", "gain": 1}]}, "terms[0].gain"),
+    ("trig_sum", {"terms": [{"joint": 1, "fn": "sin2"}, {"joint": 9, "fn": "sin2"}]},
      "terms[1].joint"),
-    ("python", dict(function="math:sqrt", params=[1]), "params"),
+    ("python", {"function": "math:sqrt", "params": [1]}, "params"),
 ])
 def test_bad_parameters_raise_input_error_naming_the_parameter(planar_arm, otype, params, what):
     robot = planar_arm(2, position_limits=[[-1.0, 1.0]] * 2)

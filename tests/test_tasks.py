@@ -20,8 +20,8 @@ Q0 = np.array([np.pi / 2, np.pi / 3, -2 * np.pi / 3])  # seed Ex. 4
 
 
 def _circle(robot, **kw):
-    params = dict(shape="circle", planar=True, frame="link2", center=[0.0, 1.5, 0.0],
-                  radius_squared=0.75) | kw
+    params = {"shape": "circle", "planar": True, "frame": "link2", "center": [0.0, 1.5, 0.0],
+                  "radius_squared": 0.75} | kw
     return ImplicitTask("circle", robot, **params)
 
 
@@ -214,30 +214,30 @@ def test_inequality_tasks_are_velocity_dampers(planar_arm):
 
 # --------------------------------------------------------------------------- validation
 @pytest.mark.parametrize("ttype, params, what", [
-    ("frame", dict(gain=-1.0), "gain"),
-    ("frame", dict(axes=["x", "q"]), "axes[1]"),
-    ("frame", dict(axes=["x", "x"]), "axes"),
-    ("frame", dict(axes=[]), "axes"),
-    ("frame", dict(target_position=[0.0, 1.0]), "target_position"),
-    ("frame", dict(target_orientation=[0.0, 0.0, 0.0, 0.0]), "target_orientation"),
-    ("frame", dict(axes=["x", "y"], twist=[1.0, 2.0, 3.0]), "twist"),
-    ("point", dict(offset=[0.0, float("nan"), 0.0]), "offset"),
-    ("point", dict(axes=["rx"]), "axes[0]"),
-    ("implicit", dict(shape="torus"), "shape"),
-    ("implicit", dict(shape="sphere"), "radius"),
-    ("implicit", dict(shape="sphere", radius=1.0, radius_squared=1.0), "radius"),
-    ("implicit", dict(shape="circle", radius=-1.0), "radius"),
-    ("implicit", dict(shape="plane", normal=[0.0, 0.0, 0.0]), "normal"),
-    ("implicit", dict(shape="plane", radius=1.0), "radius"),
-    ("implicit", dict(shape="sphere", radius=1.0, planar=True), "planar"),
-    ("posture", dict(joints=[0]), "joints[0]"),
-    ("posture", dict(joints=[1, 1]), "joints"),
-    ("posture", dict(target=[0.0, 1.0]), "target"),
-    ("plane_side", dict(normal=[0.0, 0.0]), "normal"),
-    ("plane_side", dict(normal=[0, 0, 1], margin="big"), "margin"),
-    ("joint_range", dict(lower=1.0, upper=0.0), "lower"),
-    ("joint_range", dict(lower=-1.0, upper=1.0, gain=0.0), "gain"),
-    ("joint_centering", dict(joints="joint1"), "joints"),
+    ("frame", {"gain": -1.0}, "gain"),
+    ("frame", {"axes": ["x", "q"]}, "axes[1]"),
+    ("frame", {"axes": ["x", "x"]}, "axes"),
+    ("frame", {"axes": []}, "axes"),
+    ("frame", {"target_position": [0.0, 1.0]}, "target_position"),
+    ("frame", {"target_orientation": [0.0, 0.0, 0.0, 0.0]}, "target_orientation"),
+    ("frame", {"axes": ["x", "y"], "twist": [1.0, 2.0, 3.0]}, "twist"),
+    ("point", {"offset": [0.0, float("nan"), 0.0]}, "offset"),
+    ("point", {"axes": ["rx"]}, "axes[0]"),
+    ("implicit", {"shape": "torus"}, "shape"),
+    ("implicit", {"shape": "sphere"}, "radius"),
+    ("implicit", {"shape": "sphere", "radius": 1.0, "radius_squared": 1.0}, "radius"),
+    ("implicit", {"shape": "circle", "radius": -1.0}, "radius"),
+    ("implicit", {"shape": "plane", "normal": [0.0, 0.0, 0.0]}, "normal"),
+    ("implicit", {"shape": "plane", "radius": 1.0}, "radius"),
+    ("implicit", {"shape": "sphere", "radius": 1.0, "planar": True}, "planar"),
+    ("posture", {"joints": [0]}, "joints[0]"),
+    ("posture", {"joints": [1, 1]}, "joints"),
+    ("posture", {"target": [0.0, 1.0]}, "target"),
+    ("plane_side", {"normal": [0.0, 0.0]}, "normal"),
+    ("plane_side", {"normal": [0, 0, 1], "margin": "big"}, "margin"),
+    ("joint_range", {"lower": 1.0, "upper": 0.0}, "lower"),
+    ("joint_range", {"lower": -1.0, "upper": 1.0, "gain": 0.0}, "gain"),
+    ("joint_centering", {"joints": "joint1"}, "joints"),
 ])
 def test_bad_parameters_raise_input_error_naming_the_parameter(planar_arm, ttype, params, what):
     robot = planar_arm(3, position_limits=[[-1.0, 1.0]] * 3)
@@ -247,9 +247,9 @@ def test_bad_parameters_raise_input_error_naming_the_parameter(planar_arm, ttype
 
 
 @pytest.mark.parametrize("ttype, params, kind", [
-    ("frame", dict(frame="hand"), "frame"),
-    ("point", dict(frame="link9"), "frame"),
-    ("posture", dict(joints=["joint1", "elbow"]), "joint"),
+    ("frame", {"frame": "hand"}, "frame"),
+    ("point", {"frame": "link9"}, "frame"),
+    ("posture", {"joints": ["joint1", "elbow"]}, "joint"),
 ])
 def test_unknown_names_list_the_known_ones(planar_arm, ttype, params, kind):
     robot = planar_arm(3)
