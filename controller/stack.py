@@ -8,8 +8,8 @@ No dict or YAML work happens per cycle.
 Mixed levels: a level that holds both equality and inequality tasks becomes ONE inequality
 :class:`Level`; the equality rows have ``lower == upper == b``. The priority order is kept
 (the level is not split); methods that only take equality levels (pinv, task priority,
-augmented, reduced gradient) reject such a level with a :class:`MethodError`, the QP methods
-(hqp, and sns where supported) take it as is.
+augmented, reduced gradient, sns) reject such a level with a :class:`MethodError`, hqp takes
+it as is.
 
 Reuse: the :class:`Level` objects (and their arrays) of an :class:`EvaluatedStack` are filled in
 place by the next ``evaluate``; call :meth:`EvaluatedStack.copy` to keep one.
@@ -17,6 +17,7 @@ place by the next ``evaluate``; call :meth:`EvaluatedStack.copy` to keep one.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 
@@ -222,19 +223,32 @@ class Stack:
                 lo, up = task.bounds(robot)
                 lower[rows] = lo
                 upper[rows] = up
-            if not (np.isfinite(A).all() and not np.isnan(lower).any() and not np.isnan(upper).any()):
-                raise InputError(f"level {level.name!r}", "finite rows", "NaN or inf",
-                                 detail=f"at q = {robot.q.tolist()}")
+            # one reduction per array; the exact check runs only when a sum is suspicious
+            # (a NaN, or +inf and -inf bounds of an inequality level in one sum)
+            a_sum, l_sum, u_sum = float(A.sum()), float(lower.sum()), float(upper.sum())
+            if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (
+                    level.is_equality and not math.isfinite(l_sum)):
+                self._check_rows(level)
         box = self.bounds.box(robot.q, qdot_prev)
         gradient = self._gradient
         if gradient is not None:
             gradient[:] = 0.0
             for objective in self.objectives:
                 gradient += objective.gradient(robot)
-            if not np.isfinite(gradient).all():
+            if not math.isfinite(float(gradient.sum())):
                 raise InputError("objective gradient", "finite values", gradient.tolist())
         return EvaluatedStack(levels=self._levels, box=box, gradient=gradient,
                               weights=self.weights(), q=robot.q)
+
+    def _check_rows(self, level: Level) -> None:
+        """Raise InputError naming the level when its rows are not usable."""
+        bad = not np.isfinite(level.A).all() or np.isnan(level.lower).any() \
+            or np.isnan(level.upper).any()
+        if level.is_equality:
+            bad = bad or not np.isfinite(level.lower).all()
+        if bad:
+            raise InputError(f"level {level.name!r}", "finite rows", "NaN or inf",
+                             detail=f"at q = {self.robot.q.tolist()}")
 
     def objective_value(self) -> float:
         """Sum of the objectives' (weighted) values at the last evaluated configuration."""

@@ -316,3 +316,11 @@ def test_input_mapping_is_not_modified():
     before = copy.deepcopy(raw)
     load_config(raw)
     assert raw == before
+
+
+def test_the_annotated_example_of_the_docs_loads():
+    text = (ROOT / "docs" / "yaml.md").read_text()
+    block = text.split("```yaml\n", 1)[1].split("```", 1)[0]
+    cfg = load_config(yaml.safe_load(block))
+    assert cfg.method == "reduced_gradient" and cfg.stack.level_names == ["primary", "auxiliary"]
+    assert cfg.node["listen"] == ["tcp/127.0.0.1:7447"] and cfg.node["wire"] == "zenoh-ext"
