@@ -35,6 +35,10 @@ def not_a_pair(robot, q):
 NOT_CALLABLE = 3
 
 
+def nan_beyond_one(robot, q):
+    return (float("nan") if q[0] > 1.0 else 0.0), np.zeros(robot.n)
+
+
 def test_trig_sum_reproduces_seed_gradient_at_q0(planar_arm):
     robot = planar_arm(3)
     h = TrigSumObjective("H", robot, terms=[{"joint": 2, "fn": "sin2"},
@@ -101,6 +105,15 @@ def test_python_objective_is_called_once_per_configuration(panda):
     assert h.value(panda) == pytest.approx(2.0 * 0.7)
     np.testing.assert_allclose(h.gradient(panda), np.full(7, 2.0))
     assert len(CALLS) == 2
+
+
+def test_python_objective_bad_result_at_run_time_names_the_objective(panda):
+    panda.update(np.zeros(7))
+    h = PythonObjective("u", panda, function=f"{__name__}:nan_beyond_one")
+    panda.update(np.full(7, 1.5))
+    with pytest.raises(InputError) as err:
+        h.gradient(panda)
+    assert err.value.what == "objective 'u'" and "nan_beyond_one" in str(err.value)
 
 
 @pytest.mark.parametrize("path, needle", [
