@@ -200,3 +200,22 @@ def test_method_runner_names():
 def test_guard_tolerance_is_validated():
     with pytest.raises(InputError, match="guard_tolerance"):
         Controller(ex3_stack(), "sns", guard_tolerance=-1.0)
+
+
+def test_mixed_level_with_hqp_and_refused_by_sns():
+    from tasks import JointRangeTask
+
+    robot = Robot.from_dh([{"alpha": 0, "a": 0.5, "d": 0}] * 4, velocity_limits=[4, 2, 1, 1])
+    ee = FrameTask("ee", robot, axes=["x", "y"], gain=0.0, twist=[0.0, 0.2])
+    keep = JointRangeTask("keep", robot, lower=-0.001, upper=0.001, joints=[1])
+    stack = Stack(robot, [("mixed", [ee, keep])], dt=0.01)
+    ctrl = Controller(stack, "hqp", fallback=["sns", "zero"])
+    q = np.array([0.0, 0.3, -0.3, 0.2])
+    sol = ctrl.step(q)
+    assert sol.info["fallback"] is None and sol.method == "hqp"
+    assert sol.residuals[0] < 1e-6
+    lev = sol.info["levels"][0]
+    assert not lev.is_equality and lev.lower[:2] == pytest.approx([0.0, 0.2])
+    assert abs(sol.qdot[0]) <= 0.001 + 1e-9  # the inequality row of the same level holds
+    refused = Controller(stack, "sns", fallback=["zero"]).step(q)
+    assert refused.info["fallback"] == "zero" and "inequality" in refused.info["errors"][0]
