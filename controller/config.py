@@ -33,14 +33,15 @@ CONTROL_KEYS = ("rate_hz", "dt", "guard_tolerance", "position_margin")
 LIMIT_KEYS = ("velocity", "acceleration", "position")
 METHOD_KEYS = ("name", "options", "fallback")
 NODE_KEYS = ("namespace", "state_timeout", "target_timeout", "listen", "connect", "zenoh_config",
-             "wire")
+             "wire", "mode")
+NODE_MODES = ("peer", "client", "router")
 #: the last resort of every fallback chain: hold still (the box point closest to 0)
 ZERO = "zero"
 DEFAULT_RATE_HZ = 100.0
 DEFAULT_METHOD = "hqp"
 DEFAULT_NODE: dict[str, Any] = {"namespace": "redctl", "state_timeout": 0.1, "target_timeout": 0.5,
                                 "listen": [], "connect": [], "zenoh_config": None,
-                                "wire": "zenoh-ext"}
+                                "wire": "zenoh-ext", "mode": "peer"}
 
 
 @dataclass
@@ -352,8 +353,15 @@ class _Builder:
     def _node(self, value: Any) -> dict[str, Any]:
         sec = check_mapping(value, "node", self.p, allowed=NODE_KEYS)
         node = dict(DEFAULT_NODE)
-        node["namespace"] = check_str(sec.get("namespace"), "node.namespace", self.p,
-                                      default=node["namespace"])
+        if self.robot is not None:  # the node's default: redctl/<robot name>
+            safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in self.robot.name)
+            node["namespace"] = f"redctl/{safe or 'robot'}"
+        ns = check_str(sec.get("namespace"), "node.namespace", self.p, default=node["namespace"])
+        if ns is not None and (any(c in ns for c in "*$?# ") or ns.startswith("/")
+                               or ns.endswith("/") or "//" in ns):
+            self.p.add("node.namespace", "not a zenoh key prefix", value=ns,
+                       expected="chunks separated by '/', without * $ ? # or spaces")
+        node["namespace"] = ns
         for key in ("state_timeout", "target_timeout"):
             node[key] = check_number(sec.get(key), f"node.{key}", self.p, default=node[key],
                                      positive=True)
@@ -375,11 +383,15 @@ class _Builder:
             if not path.is_file():
                 self.p.add("node.zenoh_config", "file not found", value=str(path))
             node["zenoh_config"] = str(path)
+        elif isinstance(zc, Mapping):
+            node["zenoh_config"] = dict(zc)
         elif zc is not None:
             self.p.add("node.zenoh_config", "wrong type", value=zc,
-                       expected="the path of a zenoh JSON5 config file")
+                       expected="the path of a zenoh JSON5 config file, or a mapping of settings")
         node["wire"] = check_str(sec.get("wire"), "node.wire", self.p, default=node["wire"],
                                  choices=_wire_formats(), kind="wire format")
+        node["mode"] = check_str(sec.get("mode"), "node.mode", self.p, default=node["mode"],
+                                 choices=NODE_MODES, kind="zenoh mode")
         return node
 
     # ---------------------------------------------------------------- method

@@ -74,7 +74,8 @@ def test_seed_ex4_loads_with_expressions():
     assert cfg.stack.level_names == ["primary", "auxiliary"]
     assert cfg.stack.tasks["ee"].feedforward() == pytest.approx([1.0, -math.sqrt(3)])
     assert [o.name for o in cfg.stack.objectives] == ["H"]
-    assert cfg.node["namespace"] == "redctl" and cfg.node["wire"] == "zenoh-ext"
+    assert cfg.node["namespace"] == "redctl/planar_3r" and cfg.node["wire"] == "zenoh-ext"
+    assert cfg.node["mode"] == "peer"
     assert cfg.raw["robot"]["dh"][0]["a"] == 1
 
 
@@ -269,10 +270,23 @@ def test_targets_problems():
 def test_node_problems():
     raw = planar()
     raw["node"] = {"state_timeout": -1, "listen": "localhost", "wire": "xml", "lisen": 1,
-                   "zenoh_config": "missing.json5"}
+                   "zenoh_config": "missing.json5", "mode": "server", "namespace": "a/*/b"}
     probs = problems_of(raw)
     assert {"node.state_timeout", "node.listen[0]", "node.wire", "node.lisen",
-            "node.zenoh_config"} <= set(probs)
+            "node.zenoh_config", "node.mode", "node.namespace"} <= set(probs)
+
+
+def test_node_settings():
+    raw = planar()
+    raw["robot"]["name"] = "my arm"
+    cfg = load_config(raw)
+    assert cfg.node["namespace"] == "redctl/my_arm"
+    raw["node"] = {"namespace": "lab/arm1", "mode": "client", "connect": "tcp/127.0.0.1:7447",
+                   "zenoh_config": {"transport/auth/usrpwd/user": "u"}, "wire": "json"}
+    node = load_config(raw).node
+    assert node["namespace"] == "lab/arm1" and node["mode"] == "client"
+    assert node["connect"] == ["tcp/127.0.0.1:7447"] and node["listen"] == []
+    assert node["zenoh_config"] == {"transport/auth/usrpwd/user": "u"} and node["wire"] == "json"
 
 
 def test_several_errors_are_all_reported_with_lines(tmp_path):
