@@ -15,11 +15,17 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 from controller._version import __version__
 from controller.errors import (
-    ConfigError, InputError, ModelError, RedctlError, UnknownNameError, WireError,
+    ConfigError,
+    InputError,
+    ModelError,
+    RedctlError,
+    UnknownNameError,
+    WireError,
 )
 
 #: subcommand name -> "module" or "module:attribute" exposing add_arguments / run

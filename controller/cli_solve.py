@@ -69,8 +69,8 @@ def _fmt(x: float) -> str:
 def solution_table(sol: Any, ctrl: Any, q: np.ndarray, file: str) -> str:
     """A readable table of a solution."""
     ev = sol.info.get("evaluated") or ctrl.last
-    lines = [f"{file}: method {sol.method}, status {sol.status}, "
-             f"solve time {sol.solve_time * 1e3:.3f} ms"]
+    head = f"{file}: method {sol.method}, status {sol.status}, "
+    lines = [head + f"solve time {sol.solve_time * 1e3:.3f} ms"]
     width = max(5, *(len(n) for n in ctrl.joint_names))
     lines.append(f"  {'joint':<{width}}  {'q':>9}  {'qdot':>9}  {'lower':>9}  {'upper':>9}")
     for i, name in enumerate(ctrl.joint_names):
@@ -201,7 +201,7 @@ methods = SimpleNamespace(
     HELP="list the methods and the installed QP backends",
     add_arguments=_methods_arguments, run=_methods_run)
 
-__all__ = ["solve", "validate", "methods", "solution_json", "solution_table"]
+__all__ = ["methods", "solution_json", "solution_table", "solve", "validate"]
 
 if __name__ == "__main__":  # pragma: no cover
     from controller.cli import main

@@ -10,18 +10,33 @@ from __future__ import annotations
 import copy
 import inspect
 import os
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 import numpy as np
 
 from controller.config_schema import (
-    Problems, check_list, check_mapping, check_number, check_str, check_vector, join_path,
-    numbers_in, parse_yaml, with_lines,
+    Problems,
+    check_list,
+    check_mapping,
+    check_number,
+    check_str,
+    check_vector,
+    join_path,
+    numbers_in,
+    parse_yaml,
+    with_lines,
 )
 from controller.errors import (
-    ConfigError, ConfigProblem, InputError, MethodError, ModelError, RedctlError, SolverError,
+    ConfigError,
+    ConfigProblem,
+    InputError,
+    MethodError,
+    ModelError,
+    RedctlError,
+    SolverError,
     UnknownNameError,
 )
 
@@ -665,5 +680,11 @@ def _wire_formats() -> list[str] | None:
     return list(WIRE_FORMATS)
 
 
-__all__ = ["RedctlConfig", "load_config", "read_source", "parameters_of", "installed_backends",
-           "ZERO"]
+__all__ = [
+    "ZERO",
+    "RedctlConfig",
+    "installed_backends",
+    "load_config",
+    "parameters_of",
+    "read_source",
+]

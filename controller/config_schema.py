@@ -16,7 +16,8 @@ from __future__ import annotations
 import ast
 import math
 import operator
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -256,7 +257,7 @@ def check_bool(value: Any, path: str, problems: Problems, *, default: bool) -> b
 
 
 # ---------------------------------------------------------------------- reading YAML
-def _yaml_lines(node: Any, base: str, out: dict[str, int], problems: "Problems") -> None:
+def _yaml_lines(node: Any, base: str, out: dict[str, int], problems: Problems) -> None:
     """Record the 1-based line of every YAML path under ``node``; flag duplicate keys."""
     import yaml
 

@@ -19,7 +19,8 @@ from __future__ import annotations
 import importlib
 import math
 import time
-from typing import Any, Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -182,7 +183,7 @@ class Controller:
 
     @classmethod
     def from_config(cls, cfg: Any, *, method: str | None = None,
-                    solver: str | None = None) -> "Controller":
+                    solver: str | None = None) -> Controller:
         """The controller a :class:`~controller.config.RedctlConfig` describes.
 
         Args:

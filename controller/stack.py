@@ -18,8 +18,9 @@ place by the next ``evaluate``; call :meth:`EvaluatedStack.copy` to keep one.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -49,7 +50,7 @@ class EvaluatedStack:
     weights: np.ndarray | None
     q: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
-    def copy(self) -> "EvaluatedStack":
+    def copy(self) -> EvaluatedStack:
         """A deep copy that the next :meth:`Stack.evaluate` will not overwrite."""
         levels = []
         for lev in self.levels:

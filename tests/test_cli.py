@@ -167,17 +167,17 @@ def test_other_redctl_errors_exit_1(monkeypatch, capsys):
 def test_installed_console_script():
     assert REDCTL.exists(), "the lead installs the package editable into .venv"
     res = subprocess.run([str(REDCTL), "solve", str(SEED / "ex3_4r.yaml"), "--method", "pinv",
-                          "--json"], capture_output=True, text=True, timeout=120)
+                          "--json"], check=False, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     data = json.loads(res.stdout)
     assert data["status"] == "box_violated"
     assert data["qdot"] == pytest.approx([2.6667, 2.0, 1.3333, 0.6667], abs=1e-4)
     res = subprocess.run([str(REDCTL), "validate", str(ROOT / "config" / "nope.yaml")],
-                         capture_output=True, text=True, timeout=120)
+                         check=False, capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "Traceback" not in res.stderr and "nope.yaml" in res.stderr
 
 
 def test_module_entry_point():
     res = subprocess.run([sys.executable, "-m", "controller.cli", "methods", "--json"],
-                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+                         check=False, capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert res.returncode == 0 and "hqp" in json.loads(res.stdout)["methods"]

@@ -56,7 +56,7 @@ def test_ex3_hqp_matches_sns(backend):
 
 def test_ex3_through_the_installed_console_script():
     res = subprocess.run([str(REDCTL), "solve", str(SEED / "ex3_4r.yaml"), "--json"],
-                         capture_output=True, text=True, timeout=120)
+                         check=False, capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["qdot"] == pytest.approx([2.8235, 2.0, 1.0, 0.7059], abs=5e-5)
 
