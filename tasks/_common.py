@@ -155,14 +155,6 @@ def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
-def point_position(robot: Any, fid: int, offset: np.ndarray | None) -> np.ndarray:
-    """World position (3,) [m] of a point fixed in frame ``fid`` at ``offset`` (frame coords)."""
-    placement = robot.data.oMf[fid]
-    if offset is None:
-        return placement.translation.copy()
-    return placement.translation + placement.rotation @ offset
-
-
 def point_kinematics(robot: Any, fid: int, offset: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """World position (3,) [m] and world-aligned linear Jacobian (3, n) of a point.
 
@@ -175,6 +167,30 @@ def point_kinematics(robot: Any, fid: int, offset: np.ndarray | None) -> tuple[n
         return placement.translation.copy(), jac[:3].copy()
     r = placement.rotation @ offset
     return placement.translation + r, jac[:3] - skew(r) @ jac[3:]
+
+
+class PointKinematics:
+    """Position and linear Jacobian of a point fixed on a link, computed once per configuration.
+
+    ``kin(robot)`` returns ``(p (3,), J_p (3, n))`` (world, world-aligned; see
+    :func:`point_kinematics`), cached on the robot's ``q``: error and Jacobian of a task in the
+    same cycle share one evaluation. The returned arrays are shared: do not modify them.
+    """
+
+    __slots__ = ("_jac", "_key", "_p", "_robot", "fid", "offset")
+
+    def __init__(self, fid: int, offset: np.ndarray | None) -> None:
+        self.fid, self.offset = fid, offset
+        self._key: bytes | None = None
+        self._robot: Any = None
+        self._p = self._jac = np.zeros(0)
+
+    def __call__(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
+        key = robot.q.tobytes()
+        if key != self._key or robot is not self._robot:
+            self._p, self._jac = point_kinematics(robot, self.fid, self.offset)
+            self._key, self._robot = key, robot
+        return self._p, self._jac
 
 
 def check_gain(value: Any) -> float:

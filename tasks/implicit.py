@@ -76,6 +76,7 @@ class ImplicitTask(Task):
         self.frame, self._fid = c.frame_id(robot, frame)
         off = c.vector(offset, 3, "offset")
         self._offset = off if np.any(off != 0.0) else None
+        self._kin = c.PointKinematics(self._fid, self._offset)
         self.center = c.vector(center, 3, "center")
         self.normal = c.unit_vector(normal, "normal")
         self.r2 = 0.0
@@ -118,7 +119,7 @@ class ImplicitTask(Task):
 
     def value(self, robot: Any) -> np.ndarray:
         """Constraint values ``f(p)`` (dim,) [m^2 for sphere/circle rows, m for plane rows]."""
-        return self._f_and_grad(c.point_position(robot, self._fid, self._offset))[0]
+        return self._f_and_grad(self._kin(robot)[0])[0]
 
     def error(self, robot: Any) -> np.ndarray:
         """``-f(p)`` (so the rows' right-hand side is ``gain * error = -gain f``)."""
@@ -126,7 +127,7 @@ class ImplicitTask(Task):
 
     def jacobian(self, robot: Any) -> np.ndarray:
         """(dim, n) rows ``grad f(p)^T J_p(q)``."""
-        p, jac = c.point_kinematics(robot, self._fid, self._offset)
+        p, jac = self._kin(robot)
         return self._f_and_grad(p)[1] @ jac
 
     def _apply_target(self, key: str, value: np.ndarray) -> None:

@@ -52,6 +52,7 @@ class PlaneSideTask(Task):
         self.frame, self._fid = c.frame_id(robot, frame)
         off = c.vector(offset, 3, "offset")
         self._offset = off if np.any(off != 0.0) else None
+        self._kin = c.PointKinematics(self._fid, self._offset)
         self.normal = c.unit_vector(normal, "normal")
         self.origin = c.vector(origin, 3, "origin")
         self.margin = c.number(margin, "margin")
@@ -62,7 +63,7 @@ class PlaneSideTask(Task):
 
     def distance(self, robot: Any) -> float:
         """Signed distance of the point to the plane [m] (positive on the allowed side)."""
-        return float(self.normal @ (c.point_position(robot, self._fid, self._offset) - self.origin))
+        return float(self.normal @ (self._kin(robot)[0] - self.origin))
 
     def error(self, robot: Any) -> np.ndarray:
         """``margin - d`` [m]: positive when the point is closer than the margin."""
@@ -70,8 +71,7 @@ class PlaneSideTask(Task):
 
     def jacobian(self, robot: Any) -> np.ndarray:
         """(1, n) row ``n^T J_p``."""
-        _, jac = c.point_kinematics(robot, self._fid, self._offset)
-        return (self.normal @ jac).reshape(1, -1)
+        return (self.normal @ self._kin(robot)[1]).reshape(1, -1)
 
     def bounds(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(gain * (margin - d), +inf)`` [m/s]."""

@@ -54,6 +54,7 @@ class PointTask(Task):
         off = c.vector(offset, 3, "offset")
         self.offset = off
         self._offset = off if np.any(off != 0.0) else None
+        self._kin = c.PointKinematics(self._fid, self._offset)
         self._rows = c.axes_rows(axes, c.LINEAR_AXES)
         self.axes = tuple(axes)
         self._all = self._rows.size == 3 and bool(np.all(self._rows == np.arange(3)))
@@ -81,7 +82,7 @@ class PointTask(Task):
 
     def position(self, robot: Any) -> np.ndarray:
         """(3,) world position of the point [m]."""
-        return c.point_position(robot, self._fid, self._offset)
+        return self._kin(robot)[0].copy()
 
     def error(self, robot: Any) -> np.ndarray:
         """``p_target - p`` on the selected axes [m] (zero without a target)."""
@@ -89,17 +90,24 @@ class PointTask(Task):
             self._p_target, self._latched, self._latch = self.position(robot), True, False
         if self._p_target is None:
             return np.zeros(self.dim)
-        e = self._p_target - self.position(robot)
+        e = self._p_target - self._kin(robot)[0]
         return e if self._all else e[self._rows]
 
     def jacobian(self, robot: Any) -> np.ndarray:
         """(len(axes), n) world-aligned linear Jacobian of the point."""
-        _, jac = c.point_kinematics(robot, self._fid, self._offset)
-        return jac if self._all else jac[self._rows]
+        jac = self._kin(robot)[1]
+        return jac.copy() if self._all else jac[self._rows]
 
     def feedforward(self) -> np.ndarray:
         """Commanded linear velocity on the selected axes [m/s, world]."""
         return self._velocity.copy()
+
+    def bounds(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
+        """Both sides ``velocity + gain * error`` [m/s]."""
+        b = self.error(robot)
+        b *= self.gain
+        b += self._velocity
+        return b, b
 
     def _apply_target(self, key: str, value: np.ndarray) -> None:
         if key == "velocity":
