@@ -1,0 +1,390 @@
+"""The HQP cascade: its state and the loop that solves the levels one after the other.
+
+The freedom left by the levels solved so far is ``x = x0 + Z z`` (``Z`` orthonormal, n x r;
+``None`` stands for the identity) intersected with the box and the inequality rows fixed so
+far (``cl <= C x <= cu``). Equality rows of a level (and inequality rows that end up pinned)
+shrink ``Z`` to the null space of their rows; the other inequality rows join ``C``. Every QP
+is posed in ``z``, so the QPs shrink level after level and no equality is ever handed to a
+solver (fixing ``A1 x = A1 x1*`` as an equality made solvers report thin sets infeasible).
+
+Fast path (exact): a level's unconstrained optimum in the current parametrisation (the
+minimum-norm least-squares step) that is feasible *is* its constrained optimum. Feasibility
+is checked once, after a run of such levels: if the last point is feasible, every level of
+the run had a feasible unconstrained optimum (the last point is one of them), so the run is
+exactly what level-by-level checking gives. Otherwise the first level of the run whose point
+is infeasible is solved again, by its QP, and the cascade goes on checking level by level.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+import numpy as np
+
+from controller.errors import SolverError
+from controller.methods._hqp_linalg import ZERO_ENTRY, RowSpace
+from controller.problem import Level
+from controller.qp.base import QPBackend
+
+
+class Cascade:
+    """Current point, freedom and fixed inequality rows of the cascade.
+
+    Args:
+        lower, upper: (n,) the box [rad/s].
+        x: (n,) starting point, inside the box.
+        backend: the QP backend.
+        fast: take a level's closed-form optimum when it is feasible (skip its QP).
+        reg: Tikhonov weight on ``z`` added to the Hessian of every level QP.
+        rank_tol: rank threshold of the pivoted QRs (relative to max(1, largest pivot)).
+        box_tol: relaxation of the box inside the cascade (QP bounds, feasibility) [rad/s].
+        ineq_tol: slack below which an inequality row counts as met; relaxation of fixed rows.
+    """
+
+    __slots__ = ("x", "Z", "lower", "upper", "box_tol", "_lb", "_ub", "C", "cl", "cu",
+                 "backend", "fast", "reg", "rank_tol", "ineq_tol", "qp_levels", "iterations",
+                 "n", "at_origin")
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, x: np.ndarray, backend: QPBackend,
+                 *, fast: bool, reg: float, rank_tol: float, box_tol: float,
+                 ineq_tol: float) -> None:
+        self.n = lower.shape[0]
+        self.lower, self.upper, self.box_tol = lower, upper, box_tol
+        self._lb = self._ub = None
+        self.x = x
+        self.Z: np.ndarray | None = None
+        self.C: np.ndarray | None = None
+        self.cl = self.cu = None
+        self.backend = backend
+        self.fast, self.reg, self.rank_tol, self.ineq_tol = fast, reg, rank_tol, ineq_tol
+        self.qp_levels: list[Any] = []
+        self.iterations: list[int | None] = []
+        #: True while ``x`` is exactly the origin (saves two products per level)
+        self.at_origin = not x.any()
+
+    # --- the freedom ---------------------------------------------------------------------
+    @property
+    def dim(self) -> int:
+        """Dimension ``r`` of the remaining freedom."""
+        return self.n if self.Z is None else self.Z.shape[1]
+
+    def lift(self, z: np.ndarray) -> np.ndarray:
+        """``Z z`` (a move in the freedom, as joint velocities)."""
+        return z if self.Z is None else self.Z @ z
+
+    def commit(self, x: np.ndarray, rs: RowSpace) -> None:
+        """Move to ``x`` and keep only the null space of the rows factored in ``rs``."""
+        self.x = x
+        self.at_origin = False
+        if rs.rank:
+            N = rs.Q[:, rs.rank:]
+            self.Z = N if self.Z is None else self.Z @ N
+
+    # --- feasibility and QPs ---------------------------------------------------------------
+    def relaxed_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """The box widened by ``box_tol`` (computed on first use)."""
+        if self._lb is None:
+            self._lb = self.lower - self.box_tol
+            self._ub = self.upper + self.box_tol
+        return self._lb, self._ub
+
+    def feasible(self, x: np.ndarray) -> bool:
+        """``x`` inside the box (relaxed by ``box_tol``) and the fixed inequality rows."""
+        if not ((x >= self.lower).all() and (x <= self.upper).all()):
+            lb, ub = self.relaxed_box()
+            if not ((x >= lb).all() and (x <= ub).all()):
+                return False
+        if self.C is not None:
+            y = self.C @ x
+            return bool((y >= self.cl).all() and (y <= self.cu).all())
+        return True
+
+    def fix_rows(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Add rows ``lo <= A x <= hi`` (relaxed by ``ineq_tol``) to the fixed inequalities."""
+        if A.shape[0] == 0:
+            return
+        lo = lo - self.ineq_tol
+        hi = hi + self.ineq_tol
+        if self.C is None:
+            self.C, self.cl, self.cu = A, lo, hi
+        else:
+            self.C = np.vstack((self.C, A))
+            self.cl = np.concatenate((self.cl, lo))
+            self.cu = np.concatenate((self.cu, hi))
+
+    def qp(self, H: np.ndarray, f: np.ndarray, level: Any, *, extra: int = 0,
+           rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+           base: np.ndarray | None = None, D: np.ndarray | None = None) -> np.ndarray:
+        """Solve ``min 1/2 v'Hv + f'v`` over ``v = (z, extra variables)``.
+
+        The constraints are the box and the fixed rows on ``x = base + D z`` (defaults: the
+        current point and ``Z``), plus optional level ``rows`` ``(G, lo, hi)`` on all of ``v``.
+        """
+        x = self.x if base is None else base
+        D = self.Z if D is None else D
+        lbox, ubox = self.relaxed_box()
+        r = self.n if D is None else D.shape[1]
+        nv = r + extra
+        blocks, los, his = [], [], []
+        lb = ub = None
+        if D is None:
+            lb, ub = lbox - x, ubox - x
+            if extra:
+                lb = np.concatenate((lb, np.full(extra, -np.inf)))
+                ub = np.concatenate((ub, np.full(extra, np.inf)))
+            if self.C is not None:
+                blocks.append(self.C)
+        else:
+            D = D.copy()
+            D[np.abs(D) < ZERO_ENTRY] = 0.0  # ~1e-16 entries caused spurious failures
+            blocks.append(D)
+            los.append(lbox - x)
+            his.append(ubox - x)
+            if self.C is not None:
+                blocks.append(self.C @ D)
+        if self.C is not None:
+            y = self.C @ x
+            los.append(self.cl - y)
+            his.append(self.cu - y)
+        if blocks:
+            G = np.vstack(blocks) if len(blocks) > 1 else blocks[0]
+            if extra:
+                G = np.hstack((G, np.zeros((G.shape[0], extra))))
+        else:
+            G = np.zeros((0, nv))
+        if rows is not None:
+            G = np.vstack((G, rows[0]))
+            los.append(rows[1])
+            his.append(rows[2])
+        lo = np.concatenate(los) if los else np.zeros(0)
+        hi = np.concatenate(his) if his else np.zeros(0)
+        res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=level)
+        self.qp_levels.append(level)
+        self.iterations.append(res.iterations)
+        return res.x
+
+    # --- the steps of one level ----------------------------------------------------------
+    def factor(self, A: np.ndarray, b: np.ndarray) -> tuple[RowSpace, np.ndarray]:
+        """QR of the level's rows in the freedom, and the right-hand side there."""
+        M = A if self.Z is None else A @ self.Z
+        rhs = b if self.at_origin else b - A @ self.x
+        return RowSpace(M, self.rank_tol), rhs
+
+    def ls_point(self, rs: RowSpace, rhs: np.ndarray) -> np.ndarray:
+        """The level's unconstrained optimum: the min-norm least-squares step from ``x``."""
+        step = self.lift(rs.lstsq(rhs))
+        return step if self.at_origin else self.x + step
+
+    def qp_point(self, rs: RowSpace, rhs: np.ndarray, level: Any) -> np.ndarray:
+        """The level's constrained optimum ``min ||M z - rhs||^2 + reg ||z||^2``, by QP."""
+        M = rs.M
+        H = M.T @ M
+        H.flat[:: M.shape[1] + 1] += self.reg
+        return self.x + self.lift(self.qp(H, -(M.T @ rhs), level))
+
+    def inequality(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> None:
+        """Minimise the slack of ``lo <= A x <= hi``; fix met rows, pin violated/equal ones."""
+        keep = np.isfinite(lo) | np.isfinite(hi)
+        if not keep.all():
+            A, lo, hi = A[keep], lo[keep], hi[keep]
+        m = A.shape[0]
+        if m == 0:
+            return
+        y = A @ self.x
+        w = y - np.clip(y, lo, hi)
+        if not (self.fast and np.max(np.abs(w)) <= self.ineq_tol):
+            M = A if self.Z is None else A @ self.Z
+            r = M.shape[1]
+            H = np.diag(np.concatenate((np.full(r, self.reg), np.ones(m))))
+            G = np.hstack((M, -np.eye(m)))
+            v = self.qp(H, np.zeros(r + m), level, extra=m, rows=(G, lo - y, hi - y))
+            self.x = self.x + self.lift(v[:r])
+            self.at_origin = False
+            y = A @ self.x
+            w = y - np.clip(y, lo, hi)
+        pinned = (np.abs(w) > self.ineq_tol) | (hi - lo <= self.ineq_tol)
+        if pinned.any():
+            Ap = A[pinned]
+            rs = RowSpace(Ap if self.Z is None else Ap @ self.Z, self.rank_tol)
+            self.commit(self.x, rs)
+            A, lo, hi = A[~pinned], lo[~pinned], hi[~pinned]
+        self.fix_rows(A, lo, hi)
+
+    def final_point(self, target: np.ndarray | None) -> np.ndarray:
+        """Closest point to ``target`` (the origin when None) in the freedom, unconstrained."""
+        d = -self.x if target is None else target - self.x
+        return self.x + (d if self.Z is None else self.Z @ (self.Z.T @ d))
+
+    def final_qp(self, target: np.ndarray | None, level: Any) -> np.ndarray:
+        d = -self.x if target is None else target - self.x
+        z0 = d if self.Z is None else self.Z.T @ d
+        return self.x + self.lift(self.qp(np.eye(z0.shape[0]), -z0, level))
+
+
+def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np.ndarray | None,
+        tol: float) -> tuple[list[float], list[int]]:
+    """Solve ``levels`` (then the final min-norm level) in ``cas``; scales and scale fallbacks.
+
+    Equality levels without scaling run optimistically (closed form, one feasibility check
+    for the whole run, see the module docstring); a failed run is redone from its first
+    infeasible level with QPs, checking level by level from then on.
+    """
+    scales = [1.0] * len(levels)
+    fallback: list[int] = []
+    optimistic = cas.fast
+    pending: list[tuple] = []  # (level, (x, Z, at_origin) before it, rs, rhs, point after it)
+    redo: tuple | None = None  # (rs, rhs) of a level whose least-squares point is infeasible
+    final_done = False
+    k, L = 0, len(levels)
+    while True:
+        if k < L and cas.dim > 0:
+            lev = levels[k]
+            if lev.m == 0:
+                k += 1
+                continue
+            if optimistic and lev.is_equality and not flags[k]:
+                snap = (cas.x, cas.Z, cas.at_origin)
+                rs, rhs = cas.factor(lev.A, lev.lower)
+                x = cas.ls_point(rs, rhs)
+                pending.append((k, snap, rs, rhs, x))
+                cas.commit(x, rs)
+                k += 1
+                continue
+        at_end = k >= L or cas.dim == 0
+        if at_end and optimistic and cas.dim > 0 and not final_done:
+            snap = (cas.x, cas.Z, cas.at_origin)
+            x = cas.final_point(target)
+            pending.append(("final", snap, None, None, x))
+            cas.x, cas.at_origin, final_done = x, False, True
+        if pending:  # confirm the run of unchecked levels
+            bad = _verify(cas, pending)
+            pending = []
+            if bad is not None:
+                optimistic, final_done = False, False
+                k, (cas.x, cas.Z, cas.at_origin), rs, rhs = bad
+                if k == "final":
+                    cas.x, cas.at_origin = cas.final_qp(target, "final"), False
+                    return scales, fallback
+                redo = (rs, rhs)
+                continue
+        if at_end:
+            if cas.dim > 0 and not final_done:
+                x = cas.final_point(target) if cas.fast else None
+                if x is None or not cas.feasible(x):
+                    x = cas.final_qp(target, "final")
+                cas.x, cas.at_origin = x, False
+            return scales, fallback
+        lev = levels[k]
+        if not lev.is_equality:
+            cas.inequality(lev.A, lev.lower, lev.upper, k)
+            k += 1
+            continue
+        # a checked equality level (scaled, after a failed run, or with fast=False)
+        if redo is not None:
+            rs, rhs = redo
+            x = cas.qp_point(rs, rhs, k)
+            redo = None
+        else:
+            rs, rhs = cas.factor(lev.A, lev.lower)
+            x = cas.ls_point(rs, rhs) if cas.fast else None
+            if x is None or not cas.feasible(x):
+                x = cas.qp_point(rs, rhs, k)
+        if flags[k]:
+            w = lev.A @ x - lev.lower
+            if float(w @ w) > tol * tol:
+                scaled = scale_level(cas, lev.A, lev.lower, rs, ("scale", k), tol)
+                if scaled is None:
+                    fallback.append(k)
+                else:
+                    x, scales[k] = scaled
+        cas.commit(x, rs)
+        k += 1
+
+
+def _verify(cas: Cascade, pending: list) -> tuple | None:
+    """None when the last pending point is feasible, else the first infeasible entry."""
+    if cas.feasible(pending[-1][4]):
+        return None
+    for entry in pending:
+        if not cas.feasible(entry[4]):
+            return entry[:4]
+    return pending[-1][:4]  # unreachable in exact arithmetic; be safe
+
+
+def scale_level(cas: Cascade, A: np.ndarray, b: np.ndarray, rs: RowSpace, level: Any,
+                tol: float) -> tuple[np.ndarray, float] | None:
+    """Largest ``s`` in [0, 1] with ``A x = s b`` in the freedom; the point and ``s``, or None.
+
+    With ``M = A Z`` factored by ``rs``: ``x = xc + s d + N t`` where ``t`` spans the null
+    space of ``M``; the dependent rows of ``M`` impose ``s beta + gamma = 0``. The LP
+    ``max s`` is solved as the QP ``min 1/2 (s - 1)^2 + reg/2 ||t||^2`` (same maximiser: the
+    objective decreases in ``s`` up to 1), or by a ratio test when ``t`` is empty.
+    Returns None when no ``s`` in [0, 1] is feasible (the direction of ``b`` cannot be kept).
+    """
+    c = -(A @ cas.x)
+    s_fixed: float | None = None
+    beta = rs.consistency(b)
+    if beta.size:
+        gamma = rs.consistency(c)
+        nb = float(beta @ beta)
+        if nb <= tol * tol:
+            if float(np.linalg.norm(gamma)) > tol:
+                return None
+        else:
+            s_fixed = -float(beta @ gamma) / nb
+            if np.linalg.norm(s_fixed * beta + gamma) > tol or not (-tol <= s_fixed <= 1 + tol):
+                return None
+            s_fixed = min(max(s_fixed, 0.0), 1.0)
+    xc = cas.x + cas.lift(rs.exact_particular(c))
+    d = cas.lift(rs.exact_particular(b))
+    N = rs.Q[:, rs.rank:]
+    N = N if cas.Z is None else cas.Z @ N
+    q = N.shape[1]
+    if s_fixed is not None:
+        base = xc + s_fixed * d
+        if q == 0:
+            return (base, s_fixed) if cas.feasible(base) else None
+        try:
+            t = cas.qp(np.eye(q), np.zeros(q), level, base=base, D=N)
+        except SolverError:
+            return None
+        return base + N @ t, s_fixed
+    if q == 0 and cas.fast:
+        s = _ratio(cas, xc, d)
+        return None if s is None else (xc + s * d, s)
+    D = np.hstack((d[:, None], N))
+    H = np.zeros((q + 1, q + 1))
+    H[0, 0] = 1.0
+    H.flat[q + 2:: q + 2] = cas.reg
+    f = np.zeros(q + 1)
+    f[0] = -1.0
+    srow = (np.eye(1, q + 1), np.zeros(1), np.ones(1))
+    try:
+        v = cas.qp(H, f, level, rows=srow, base=xc, D=D)
+    except SolverError:
+        return None
+    s = min(max(float(v[0]), 0.0), 1.0)
+    return xc + D @ v, s
+
+
+def _ratio(cas: Cascade, xc: np.ndarray, d: np.ndarray) -> float | None:
+    """Largest ``s`` in [0, 1] with ``xc + s d`` feasible (an interval: convex constraints)."""
+    lb, ub = cas.relaxed_box()
+    rows = [(np.eye(cas.n), lb, ub)]
+    if cas.C is not None:
+        rows.append((cas.C, cas.cl, cas.cu))
+    s_lo, s_hi = 0.0, 1.0
+    for G, lo, hi in rows:
+        y0 = G @ xc
+        dy = G @ d
+        with np.errstate(divide="ignore", invalid="ignore"):
+            up = np.where(dy > 0, (hi - y0) / dy, np.where(dy < 0, (lo - y0) / dy, np.inf))
+            dn = np.where(dy > 0, (lo - y0) / dy, np.where(dy < 0, (hi - y0) / dy, -np.inf))
+        still = dy == 0
+        if np.any(still & ((y0 < lo) | (y0 > hi))):
+            return None
+        s_hi = min(s_hi, float(np.min(up, initial=np.inf)))
+        s_lo = max(s_lo, float(np.max(dn, initial=-np.inf)))
+    if s_lo > s_hi:
+        return None
+    return s_hi

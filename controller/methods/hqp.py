@@ -1,0 +1,182 @@
+r"""Hierarchical QP (HQP): strict priorities by a lexicographic cascade of small QPs.
+
+Kanoun, Lamiraux, Wieber (2011). Level 0 is the hard box ``lower <= qdot <= upper``. Each
+level k, in priority order, minimises the norm of its slack ``w_k``
+
+* equality level ``A_k qdot = b_k``: ``w_k = A_k qdot - b_k``,
+* inequality level ``l_k <= A_k qdot <= u_k``: ``l_k <= A_k qdot - w_k <= u_k``,
+
+while the optimal slacks of all higher levels stay fixed. A last level makes ``qdot`` unique:
+the minimum ``||qdot||``, or, with a ``gradient``, the ``qdot`` closest to ``step * gradient``
+in the freedom left (the HQP counterpart of the projected gradient).
+
+How the slacks are fixed (see :mod:`controller.methods._hqp_cascade`): an equality level's
+optimal slack is unique, so its optimal set is ``{x: A_k x = A_k x_k*}``; it is imposed by
+parametrising the null space ``x = x_k* + Z z`` (pivoted QR; no equality is handed to a
+solver). An inequality row met at the optimum stays as ``l - tol <= a x <= u + tol``; a row
+violated at the optimum (or with ``l == u``) is pinned at its value the same way as an
+equality. A level whose optimum is found in closed form (the least-squares optimum in the
+current parametrisation is inside the box and the fixed rows) skips its QP: it *is* the
+constrained optimum (``fast=True``).
+
+``scaling``: a scaled equality level that cannot be met first maximises ``s in [0, 1]`` with
+``A_k qdot = s b_k`` (higher levels fixed, box) so the task keeps its direction (SNS-like);
+then the lower levels and the min-norm level act at that scale. ``Solution.scales[k]`` is s.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+from controller.errors import InputError, SolverError, UnknownNameError
+from controller.methods._hqp_cascade import Cascade, run
+from controller.problem import (INFEASIBLE, OK, SCALED, SOLVER_FAILED, Box, Level, Solution,
+                                check_stack)
+from controller.qp import QPBackend, get_backend
+
+_INF = float("inf")
+_OPTIONS = ("step", "fast", "tol", "rank_tol", "box_tol", "ineq_tol")
+
+
+def hqp(
+    levels: Sequence[Level],
+    box: Box,
+    *,
+    gradient: Any = None,
+    backend: str | QPBackend | None = None,
+    scaling: bool | Sequence[bool] = False,
+    regularization: float = 1e-9,
+    step: float = 1.0,
+    fast: bool = True,
+    tol: float = 1e-6,
+    rank_tol: float = 1e-10,
+    box_tol: float = 1e-10,
+    ineq_tol: float = 1e-9,
+    **options: Any,
+) -> Solution:
+    """Strict-priority joint velocity by the HQP cascade.
+
+    Args:
+        levels: priority levels, highest first (equality or inequality rows in qdot).
+        box: the hard joint-velocity bounds [rad/s or m/s].
+        gradient: (n,) gradient of an objective to ascend; the last level then seeks the
+            qdot closest to ``step * gradient`` (else the minimum-norm qdot).
+        backend: QP backend name (see :func:`controller.qp.installed_backends`) or instance;
+            None for :data:`controller.qp.DEFAULT_BACKEND`.
+        scaling: True to scale every unmet equality level, or one bool per level.
+        regularization: weight of ``||z||^2`` in every level QP [1/(rad/s)^2 relative to the
+            task's squared units]; makes the QP definite, biases the level optimum by O(it).
+        step: gain on ``gradient`` [s, or the objective's units per rad/s].
+        fast: skip a level's QP when its closed-form optimum is feasible (exact shortcut).
+        tol: slack norm above which a level counts as unmet (status ``infeasible``).
+        rank_tol: rank threshold of the QRs, times ``max(1, largest row norm of A Z)``.
+        box_tol: relaxation of the box inside the cascade [rad/s]; the output is clipped.
+        ineq_tol: slack under which an inequality row counts as met; relaxation of fixed rows.
+
+    Returns:
+        A :class:`Solution`; ``info`` holds ``backend``, ``slacks`` (per level, against the
+        scaled target), ``qp_levels`` (levels that needed a QP), ``iterations``,
+        ``box_violation_raw`` (before clipping), ``free_dims`` (freedom left at the end).
+    """
+    t0 = time.perf_counter()
+    if options:
+        name = sorted(options)[0]
+        raise UnknownNameError("hqp option", name, ("gradient", "backend", "scaling",
+                                                    "regularization") + _OPTIONS)
+    g = check_stack(levels, box, gradient, method="hqp")
+    be = backend if isinstance(backend, QPBackend) else get_backend(backend)
+    flags = _scaling_flags(scaling, levels)
+    if not (0.0 <= regularization < _INF and 0.0 <= tol < _INF and 0.0 <= rank_tol < _INF
+            and 0.0 <= box_tol < _INF and 0.0 <= ineq_tol < _INF and abs(step) < _INF):
+        _bad_option(regularization=regularization, tol=tol, rank_tol=rank_tol, box_tol=box_tol,
+                    ineq_tol=ineq_tol, step=step)
+    lower, upper = box.lower, box.upper
+    x0 = np.minimum(np.maximum(lower, 0.0), upper)
+    cas = Cascade(lower, upper, x0, be, fast=fast, reg=regularization, rank_tol=rank_tol,
+                  box_tol=box_tol, ineq_tol=ineq_tol)
+    try:
+        scales, fallback = run(cas, levels, flags, None if g is None else step * g, tol)
+    except SolverError as err:
+        return _failed(cas, levels, box, be, err, t0)
+    return _solution(cas, levels, box, be, scales, fallback, tol, t0)
+
+
+def _bad_option(**values: float) -> None:
+    for what, value in values.items():
+        ok = abs(value) < _INF if what == "step" else 0.0 <= value < _INF
+        if not ok:
+            raise InputError(f"hqp {what}", "a finite number" + ("" if what == "step" else " >= 0"),
+                             value)
+
+
+def _scaling_flags(scaling: bool | Sequence[bool], levels: Sequence[Level]) -> list[bool]:
+    if isinstance(scaling, (bool, np.bool_)):
+        return [bool(scaling) and lev.is_equality for lev in levels]
+    flags = list(scaling)
+    if len(flags) != len(levels):
+        raise InputError("hqp scaling", f"a bool or {len(levels)} bools (one per level)",
+                         f"{len(flags)} values")
+    for k, (flag, lev) in enumerate(zip(flags, levels)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise InputError(f"hqp scaling[{k}]", "a bool", repr(flag))
+        if flag and not lev.is_equality:
+            raise InputError(f"hqp scaling[{k}] (level {lev.name!r})",
+                             "False for an inequality level", True)
+    return [bool(f) for f in flags]
+
+
+def _slack(lev: Level, qdot: np.ndarray, scale: float) -> float:
+    """Norm of the level's violation by ``qdot`` against its (scaled) target."""
+    y = lev.A @ qdot
+    if lev.is_equality:
+        w = y - (lev.lower if scale == 1.0 else scale * lev.lower)
+    else:
+        w = np.maximum(lev.lower - y, 0.0) + np.maximum(y - lev.upper, 0.0)
+    return math.sqrt(float(w @ w))
+
+
+def _solution(cas: Cascade, levels: Sequence[Level], box: Box, be: QPBackend,
+              scales: list[float], fallback: list[int], tol: float, t0: float) -> Solution:
+    qdot = cas.x
+    lower, upper = box.lower, box.upper
+    margin = np.minimum(qdot - lower, upper - qdot)
+    raw = -float(margin.min(initial=0.0))
+    if raw > 0.0:  # only by the cascade's box tolerance (or the backend's): project
+        qdot = np.minimum(np.maximum(qdot, lower), upper)
+        margin = np.minimum(qdot - lower, upper - qdot)
+    else:
+        raw = 0.0
+    slacks = [_slack(lev, qdot, s) for lev, s in zip(levels, scales)]
+    residuals = [sl if s == 1.0 else _slack(lev, qdot, 1.0)
+                 for lev, s, sl in zip(levels, scales, slacks)]
+    unmet = [k for k, sl in enumerate(slacks) if sl > tol]
+    if unmet:
+        status = INFEASIBLE
+    elif any(s < 1.0 - 1e-9 for s in scales):
+        status = SCALED
+    else:
+        status = OK
+    # the rule of Box.saturated (tolerance 1e-9), without its per-element Python loop
+    saturated = tuple((margin <= 1e-9).nonzero()[0].tolist())
+    info = {"backend": be.name, "slacks": slacks, "qp_levels": cas.qp_levels,
+            "iterations": cas.iterations, "box_violation_raw": raw, "free_dims": cas.dim,
+            "unmet_levels": unmet}
+    if fallback:
+        info["scale_fallback"] = fallback
+    return Solution(qdot=qdot, scales=scales, residuals=residuals, saturated=saturated,
+                    status=status, solve_time=time.perf_counter() - t0, method="hqp", info=info)
+
+
+def _failed(cas: Cascade, levels: Sequence[Level], box: Box, be: QPBackend, err: SolverError,
+            t0: float) -> Solution:
+    qdot = cas.x
+    info = {"backend": be.name, "error": str(err), "failed_level": err.level,
+            "solver_status": err.status, "qp_levels": cas.qp_levels, "iterations": cas.iterations}
+    return Solution(qdot=qdot, scales=[1.0] * len(levels),
+                    residuals=[lev.violation(qdot) for lev in levels],
+                    saturated=box.saturated(qdot), status=SOLVER_FAILED,
+                    solve_time=time.perf_counter() - t0, method="hqp", info=info)

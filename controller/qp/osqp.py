@@ -1,0 +1,86 @@
+"""OSQP backend: one OSQP workspace per shape with a dense sparsity pattern, updated in place.
+
+The matrices are stored with every entry of the pattern (explicit zeros kept), so ``update``
+with new ``Px``/``Ax`` values is always legal. Tolerances are tightened (``eps_abs`` and
+``eps_rel`` 1e-9) and solution polishing is on, so OSQP agrees with the active-set backends.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from controller.errors import SolverError
+from controller.qp.base import QPBackend, QPResult
+
+
+class _Workspace:
+    """An OSQP solver and the index arrays that map dense data to its CSC values."""
+
+    __slots__ = ("solver", "p_rows", "p_cols", "has_bounds")
+
+    def __init__(self, solver: Any, p_rows: np.ndarray, p_cols: np.ndarray, has_bounds: bool):
+        self.solver = solver
+        self.p_rows = p_rows
+        self.p_cols = p_cols
+        self.has_bounds = has_bounds
+
+
+def _csc(dense_values: np.ndarray, rows: np.ndarray, col_counts: np.ndarray, shape: tuple[int, int]):
+    import scipy.sparse as sp
+
+    indptr = np.concatenate(([0], np.cumsum(col_counts))).astype(np.int64)
+    return sp.csc_matrix((dense_values, rows.astype(np.int64), indptr), shape=shape)
+
+
+def _constraint_values(C: np.ndarray, has_bounds: bool) -> np.ndarray:
+    """CSC values of ``[C; I]`` (or ``C``), column by column, with the full dense pattern."""
+    if has_bounds:
+        return np.vstack((C, np.ones((1, C.shape[1])))).ravel(order="F")
+    return C.ravel(order="F")
+
+
+class OsqpBackend(QPBackend):
+    """OSQP (ADMM) built once per shape; ``update`` + warm start on later solves."""
+
+    name = "osqp"
+    package = "osqp"
+    defaults = {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 20000,
+                "polish_refine_iter": 10}
+
+    def _build(self, key, H, f, C, lo, hi) -> _Workspace:
+        import osqp
+
+        n, m, has_bounds = key
+        # P: upper triangle, column by column
+        cols = np.repeat(np.arange(n), np.arange(1, n + 1))
+        rows = np.concatenate([np.arange(j + 1) for j in range(n)]) if n else np.zeros(0, int)
+        P = _csc(H[rows, cols], rows, np.arange(1, n + 1), (n, n))
+        mm = m + (n if has_bounds else 0)
+        a_rows = np.concatenate([
+            np.concatenate((np.arange(m), [m + j] if has_bounds else [])) for j in range(n)
+        ]) if n else np.zeros(0, int)
+        counts = np.full(n, m + (1 if has_bounds else 0))
+        A = _csc(_constraint_values(C, has_bounds), a_rows, counts, (mm, n))
+        solver = osqp.OSQP()
+        solver.setup(P, f, A, np.zeros(mm), np.zeros(mm), verbose=False, warm_starting=True,
+                     **self.settings)
+        return _Workspace(solver, rows, cols, has_bounds)
+
+    def _solve(self, key, H, f, C, lo, hi, lb, ub, level: Any) -> QPResult:
+        ws = self._cache.get(key)
+        l = np.concatenate((lo, lb)) if lb is not None else lo
+        u = np.concatenate((hi, ub)) if ub is not None else hi
+        if ws is None:
+            ws = self._cache[key] = self._build(key, H, f, C, lo, hi)
+            ws.solver.update(l=l, u=u)
+        else:
+            ws.solver.update(q=f, l=l, u=u, Px=H[ws.p_rows, ws.p_cols],
+                             Ax=_constraint_values(C, ws.has_bounds))
+        res = ws.solver.solve(raise_error=False)
+        status = str(res.info.status)
+        if res.info.status_val != 1:  # OSQP_SOLVED
+            self._cache.pop(key, None)
+            raise SolverError(self.name, "no solution", level=level, status=status)
+        return QPResult(x=np.array(res.x, dtype=float), status=status, iterations=int(res.info.iter))
