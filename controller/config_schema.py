@@ -220,6 +220,8 @@ def check_vector(value: Any, path: str, problems: Problems, *, n: int | None,
     """
     if value is None:
         return None
+    if isinstance(value, (tuple, np.ndarray)):  # programmatic mappings
+        value = np.asarray(value).tolist() if isinstance(value, np.ndarray) else list(value)
     scalar = isinstance(value, (int, float, str)) and not isinstance(value, bool)
     if scalar and allow_scalar:
         x = check_number(value, path, problems, positive=positive, minimum=minimum,
