@@ -1,0 +1,372 @@
+r"""Building blocks of the SNS family: small rank-revealing least squares and the task scaling.
+
+Everything here is matrix-level and unit-agnostic: joint increments ``delta`` are in rad/s (or
+m/s), task rows in whatever the task is in. Coordinates: a level acts in the span of an
+orthonormal basis ``Z`` (n, d) of the null space of the levels above (``Z is None`` = all of
+R^n); saturated joints are pinned at a bound, the rest (the *free* space) is spanned by
+``Zf``.
+
+Least squares use one column-pivoted Householder QR (LAPACK ``dgeqp3``) of ``M^T`` for an
+(m, d) matrix ``M``: ``M^T Pi = Q R``. It gives the numerical rank (pivoted ``|R_ii|`` are
+non-increasing), the minimum-norm least-squares solution ``M^# t = Q_1 z`` with
+``R_1^T z = Pi^T t`` (one triangular solve when ``M`` has full row rank), and a null-space
+basis ``Q[:, r:]`` of ``M`` -- no SVD on the hot path.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.linalg import lapack
+
+_geqp3 = lapack.dgeqp3
+_geqrf = lapack.dgeqrf
+_orgqr = lapack.dorgqr
+_trtrs = lapack.dtrtrs
+_posv = lapack.dposv
+
+
+class QRFactor(NamedTuple):
+    """Column-pivoted QR of ``M^T`` for an (m, d) matrix ``M``.
+
+    Attributes:
+        rank: numerical rank of ``M``.
+        Q1: (d, rank) orthonormal basis of the row space of ``M``.
+        qr: LAPACK output: ``R`` in its upper triangle (pivoted columns), reflectors below.
+        piv: (m,) 0-based pivot order of the rows of ``M``.
+        null: (d, d - rank) orthonormal basis of ker ``M``, or None when not asked for.
+        thr: the pivot threshold the rank was decided with (reused for saturated sub-matrices).
+    """
+
+    rank: int
+    Q1: np.ndarray
+    qr: np.ndarray
+    piv: np.ndarray
+    null: np.ndarray | None
+    thr: float
+
+
+def factor(M: np.ndarray, threshold: float | None, rcond: float, *, null: bool = False) -> QRFactor:
+    """Rank-revealing QR of ``M^T``.
+
+    Args:
+        M: (m, d) matrix, m >= 1, d >= 1.
+        threshold: a pivot ``|R_ii|`` counts when above it; None means ``rcond * |R_00|``.
+        rcond: relative rank tolerance (used when ``threshold`` is None).
+        null: also return an orthonormal basis of ker ``M``.
+    """
+    m, d = M.shape
+    qr, jpvt, tau, _, _ = _geqp3(M.T)
+    k = m if m < d else d
+    thr = rcond * abs(qr[0, 0]) if threshold is None else threshold
+    if abs(qr[k - 1, k - 1]) > thr:  # pivots are non-increasing: full rank
+        rank = k
+    else:
+        rank = int(np.count_nonzero(np.abs(qr.diagonal()) > thr))
+    if null:
+        if k < d:
+            full = np.zeros((d, d), order="F")
+            full[:, :k] = qr
+            Q = _orgqr(full, tau)[0]
+        else:
+            Q = _orgqr(qr[:, :d], tau)[0]
+        return QRFactor(rank, Q[:, :rank], qr, jpvt - 1, Q[:, rank:], thr)
+    if rank == 0:
+        return QRFactor(0, np.zeros((d, 0)), qr, jpvt - 1, None, thr)
+    Q = _orgqr(qr if k == m else qr[:, :k], tau)[0]
+    return QRFactor(rank, Q if rank == k else Q[:, :rank], qr, jpvt - 1, None, thr)
+
+
+def level_factor(J: np.ndarray, Z: np.ndarray | None, rcond: float, *, null: bool = False) -> QRFactor:
+    """Factor of a level's ``M = J Z``; with ``Z`` the rank is judged against ``rcond |J|_F``.
+
+    (Relative to ``J`` itself, not to ``J Z``: a task lying in the row space of the levels above
+    gives ``J Z`` of round-off size, which must count as rank 0, not be inverted.)
+    """
+    if Z is None:
+        return factor(J, None, rcond, null=null)
+    return factor(J @ Z, rcond * float(np.sqrt(np.einsum("ij,ij->", J, J))), rcond, null=null)
+
+
+def coords(f: QRFactor, t: np.ndarray) -> np.ndarray:
+    """``z`` (rank,) with ``M^# t = Q1 z``: least squares of ``R_1^T z = Pi^T t``, t of shape (m,)."""
+    r = f.rank
+    tp = t[f.piv]
+    if r == tp.shape[0]:  # full row rank: one triangular solve R_11^T z = tp
+        return _trtrs(f.qr[:r, :r], tp, trans=1)[0]
+    # rank-deficient rows: normal equations of the full-column-rank (m, r) matrix R_1^T
+    R1 = f.qr[:r, :].copy()
+    for i in range(1, r):  # keep the upper trapezoid (LAPACK stores reflectors below it)
+        R1[i, :i] = 0.0
+    return _posv(R1 @ R1.T, R1 @ tp)[1]
+
+
+def lstsq(f: QRFactor, t: np.ndarray) -> np.ndarray:
+    """Minimum-norm least-squares solution ``M^# t`` (d,); zeros when the rank is 0."""
+    if f.rank == 0:
+        return np.zeros(f.Q1.shape[0])
+    return f.Q1 @ coords(f, t)
+
+
+class FreeSpace(NamedTuple):
+    """The motions left to a level once joints in ``S`` are pinned.
+
+    Attributes:
+        Zf: (n, d_f) orthonormal basis of ``{Z y : (Z y)_S = 0}``; None when ``Z`` is None
+            (then the free space is the coordinate axes of the free joints ``F``).
+        F: (n,) bool mask of the free (not saturated) joints.
+        delta_n: (n,) smallest motion in span Z that puts the saturated joints at their values.
+        movable: (n,) bool, joints the free space can still move (row of ``Zf`` non-zero).
+    """
+
+    Zf: np.ndarray | None
+    F: np.ndarray
+    delta_n: np.ndarray
+    movable: np.ndarray
+
+
+def free_space(Z: np.ndarray | None, n: int, S: list[int], c: list[float]) -> FreeSpace:
+    """Free space and saturation motion for the saturated joints ``S`` pinned at increments ``c``.
+
+    With ``E = Z[S]`` (independent rows by construction of the saturation order), the pinning
+    motion is ``Z E^# c`` and the free space ``Z ker(E)`` (one QR of ``E^T``).
+    """
+    F = np.ones(n, dtype=bool)
+    delta_n = np.zeros(n)
+    if S:
+        F[S] = False
+    if Z is None:
+        if S:
+            delta_n[S] = c
+        return FreeSpace(None, F, delta_n, F.copy())
+    d = Z.shape[1]
+    if not S:
+        return FreeSpace(Z, F, delta_n, np.einsum("ij,ij->i", Z, Z) > 1e-20)
+    ns = len(S)
+    qr, tau, _, _ = _geqrf(Z[S].T)  # E^T = Q R, (d, ns)
+    full = np.zeros((d, d))
+    full[:, :ns] = qr
+    Q = _orgqr(full, tau)[0]
+    y_n = Q[:, :ns] @ _trtrs(qr[:ns, :ns], np.asarray(c, dtype=float), trans=1)[0]
+    delta_n = Z @ y_n
+    Zf = Z @ Q[:, ns:]
+    movable = np.einsum("ij,ij->i", Zf, Zf) > 1e-20
+    movable &= F
+    return FreeSpace(Zf, F, delta_n, movable)
+
+
+class Scaling(NamedTuple):
+    """Outcome of the task scaling factor computation for ``delta(s) = beta + s a``.
+
+    Attributes:
+        scale: largest s in [0, 1] keeping ``lo <= delta(s) <= hi``; -1.0 when none does.
+        joint: the joint to saturate next (-1: none can be), chosen as described in
+            :func:`task_scaling`.
+        side: +1 to pin it at its upper bound, -1 at its lower bound.
+    """
+
+    scale: float
+    joint: int
+    side: int
+
+
+def task_scaling(a: np.ndarray, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 free: np.ndarray, movable: np.ndarray, tol: float) -> Scaling:
+    """Task scaling factor and most critical joint (Flacco et al. 2015, getTaskScalingFactor).
+
+    Per joint, ``beta_i + s a_i`` stays in ``[lo_i, hi_i]`` for s in an interval; the scale is
+    ``min(1, min_i s_max_i)`` provided it is ``>= max(0, max_i s_min_i)`` and joints with
+    ``a_i = 0`` already fit. The most critical joint is the one attaining ``min_i s_max_i``
+    (pinned at the bound it reaches). When no s in [0, 1] fits (possible when the box excludes
+    the motion of the levels above, or 0), the joint that is most out of the box at s = 1
+    among those the free space can move is pinned at the bound it violates.
+
+    Args:
+        a: task-dependent part of the increment (n,).
+        beta: the rest (saturation motion and compensation of the levels above) (n,).
+        lo, hi: bounds on the increment (n,) (box minus the velocity of the levels above).
+        free: joints not yet saturated; movable: free joints the free space can move.
+        tol: slack on the bounds [rad/s].
+    """
+    amax = float(np.max(np.abs(a)))
+    moving = free & (np.abs(a) > 1e-12 * amax) if amax > 0.0 else np.zeros_like(free)
+    still = ~moving
+    fits_still = bool(np.all(beta[still] >= lo[still] - tol) and np.all(beta[still] <= hi[still] + tol))
+    s_hi, s_lo, j_hi = np.inf, -np.inf, -1
+    if moving.any():
+        idx = np.flatnonzero(moving)
+        am, bm = a[idx], beta[idx]
+        pos = am > 0.0
+        num = np.where(pos, hi[idx] - bm, lo[idx] - bm)  # exact: the pinned joint lands on it
+        num = np.where((num * am < 0.0) & (np.abs(num) <= tol), 0.0, num)  # within the slack
+        up = num / am
+        dn = np.where(pos, lo[idx] - tol - bm, hi[idx] + tol - bm) / am
+        k = int(np.argmin(up))
+        s_hi, s_lo, j_hi = float(up[k]), float(np.max(dn)), int(idx[k])
+    s = min(s_hi, 1.0)
+    feasible = fits_still and s >= max(s_lo, 0.0) - 1e-12
+    if feasible:
+        s = max(s, 0.0)
+        if s >= 1.0:
+            return Scaling(1.0, -1, 0)
+        return Scaling(s, j_hi, 1 if a[j_hi] > 0.0 else -1)
+    # no scale fits: pin the worst offender of the unscaled increment
+    full = beta + a
+    over = np.where(movable, np.maximum(full - hi, lo - full), -np.inf)
+    j = int(np.argmax(over))
+    if not np.isfinite(over[j]) or over[j] <= tol:
+        return Scaling(-1.0, -1, 0)
+    return Scaling(-1.0, j, 1 if full[j] > hi[j] else -1)
+
+
+class LevelResult(NamedTuple):
+    """What one SNS level returns.
+
+    Attributes:
+        delta: (n,) increment of the joint velocity produced by the level.
+        scale: the scale applied to the level's right-hand side (0.0 when none fits).
+        saturated: joints pinned by the level, in the order they were pinned.
+        sides: +1 / -1 (upper / lower bound) for each of ``saturated``.
+        iterations: number of solutions computed.
+        feasible: False when no scale in [0, 1] fitted the box (the level then does nothing).
+        rank: rank of the level's Jacobian in the space left by the levels above.
+        base: QR factor of ``J Z`` (unsaturated), reused by Opt-SNS and the next null space;
+            None when the fast one-dimensional path did without it.
+    """
+
+    delta: np.ndarray
+    scale: float
+    saturated: list[int]
+    sides: list[int]
+    iterations: int
+    feasible: bool
+    rank: int
+    base: QRFactor | None
+
+
+def _increment(f: QRFactor, Z: np.ndarray | None, F: np.ndarray | None, n: int,
+               t: np.ndarray) -> np.ndarray:
+    """``Zf (J Zf)^# t`` as an (n,) joint increment (``F``: free joints when ``Z`` is None)."""
+    if f.rank == 0:
+        return np.zeros(n)
+    x = f.Q1 @ coords(f, t)
+    if Z is not None:
+        return Z @ x
+    if F is None:
+        return x
+    out = np.zeros(n)
+    out[F] = x
+    return out
+
+
+def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None,
+              lo: np.ndarray, hi: np.ndarray, *, rcond: float, tol: float,
+              null: bool, at_rest: bool = False) -> LevelResult:
+    r"""One SNS level (Flacco, De Luca, Khatib 2015, Alg. 3 with task scaling).
+
+    Iterates: with the saturated joints ``S`` pinned, the increment is
+    ``delta(s) = delta_N + Zf (J Zf)^# (s b - J (qd + delta_N))``; if it leaves the box, the
+    task scaling factor is computed, the best scale seen (with its ``S``) is kept, the most
+    critical joint is pinned, and the loop repeats until ``delta(1)`` fits or pinning one more
+    joint would lower ``rank(J Zf)`` below ``rank(J Z)`` (then the best scale seen is used).
+
+    ``J is None`` is the gradient level: ``b`` is then the desired increment (``step * grad``),
+    projected on the free space, ``delta(s) = delta_N + s Zf Zf^T b``, with no rank stop.
+
+    Args:
+        J: (m, n) task Jacobian, or None for the gradient level.
+        b: (m,) task right-hand side, or (n,) desired increment for the gradient level.
+        qd: (n,) joint velocity produced by the levels above (inside the box).
+        Z: (n, d) orthonormal basis of the null space of the levels above (None: identity).
+        lo, hi: (n,) box [rad/s].
+        rcond: relative rank tolerance; tol: box slack [rad/s].
+        null: also compute the null space of ``J Z`` (stored in ``base.null``).
+        at_rest: ``qd`` is known to be zero (first level): skips ``J qd``.
+    """
+    n = qd.shape[0]
+    task = J is not None
+    base = None
+    r0 = 0
+    Jqd = None
+    if task:
+        if J.shape[0] == 0 or (Z is not None and Z.shape[1] == 0):
+            return LevelResult(np.zeros(n), 1.0, [], [], 0, True, 0, None)
+        Jqd = None if at_rest else J @ qd
+        t = b if at_rest else b - Jqd
+        if Z is not None and Z.shape[1] == 1 and not null:  # one-dimensional null space
+            z = Z[:, 0]
+            Mv = J @ z
+            nn = float(Mv @ Mv)
+            r0 = int(nn > (rcond * rcond) * float(np.einsum("ij,ij->", J, J)))
+            full = z * (float(Mv @ t) / nn) if r0 else None
+        else:
+            base = level_factor(J, Z, rcond, null=null)
+            r0 = base.rank
+            full = _increment(base, Z, None, n, t) if r0 else None
+        if full is None:
+            return LevelResult(np.zeros(n), 1.0, [], [], 0, True, 0, base)
+    else:
+        full = b if Z is None else Z @ (Z.T @ b)
+    new = qd + full
+    if (new <= hi + tol).all() and (new >= lo - tol).all():  # the common case: nothing to pin
+        return LevelResult(full, 1.0, [], [], 1, True, r0, base)
+    if task and base is None:
+        base = level_factor(J, Z, rcond)
+    return _saturate(J, b, qd, Z, lo - qd, hi - qd, base, r0, rcond, tol,
+                     np.zeros(J.shape[0]) if task and at_rest else Jqd)
+
+
+def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None,
+              lo_d: np.ndarray, hi_d: np.ndarray, base: QRFactor | None, r0: int,
+              rcond: float, tol: float, Jqd: np.ndarray | None) -> LevelResult:
+    """The saturation loop of :func:`sns_level` once the unsaturated increment left the box."""
+    n = qd.shape[0]
+    task = J is not None
+    thr = base.thr if task else 0.0
+    S: list[int] = []
+    sides: list[int] = []
+    c: list[float] = []
+    best = (-1.0, None, 0)  # scale, delta, number of pinned joints
+    it = 0
+    while True:
+        it += 1
+        fs = free_space(Z, n, S, c)
+        d_free = int(np.count_nonzero(fs.F)) if Z is None else fs.Zf.shape[1]
+        if task:
+            if not S:
+                f = base
+            else:
+                if d_free == 0:  # every joint pinned: no task rank left
+                    break
+                Mf = J[:, fs.F] if Z is None else J @ fs.Zf
+                f = factor(Mf, thr, rcond)
+                if f.rank < r0:  # pinning the last joint lost task rank: stop
+                    break
+            F = fs.F if (Z is None and S) else None
+            Zf = fs.Zf
+            a = _increment(f, Zf, F, n, b)
+            beta = fs.delta_n - _increment(f, Zf, F, n, Jqd + J @ fs.delta_n if S else Jqd)
+        else:
+            if Z is None:
+                a = np.where(fs.F, b, 0.0)
+            else:
+                a = fs.Zf @ (fs.Zf.T @ b) if d_free else np.zeros(n)
+            beta = fs.delta_n
+        full = beta + a
+        if (full <= hi_d + tol).all() and (full >= lo_d - tol).all():
+            return LevelResult(full, 1.0, S, sides, it, True, r0, base)
+        sc = task_scaling(a, beta, lo_d, hi_d, fs.F, fs.movable, tol)
+        if sc.scale >= 1.0:  # fits within the slack of the scaling test
+            return LevelResult(full, 1.0, S, sides, it, True, r0, base)
+        if sc.scale > best[0]:
+            best = (sc.scale, beta + sc.scale * a, len(S))
+        if sc.joint < 0 or len(S) >= n:
+            break
+        S = S + [sc.joint]
+        sides = sides + [sc.side]
+        c = c + [float(hi_d[sc.joint] if sc.side > 0 else lo_d[sc.joint])]
+    s_best, d_best, k = best
+    if d_best is None:  # nothing fitted: keep the levels above (for level 1: nearest box point)
+        return LevelResult(np.clip(0.0, lo_d, hi_d), 0.0, [], [], it, False, r0, base)
+    return LevelResult(d_best, s_best, S[:k], sides[:k], it, True, r0, base)
