@@ -71,6 +71,20 @@ def test_lp_scale_is_feasible_and_maximal():
                 np.linalg.norm(p.J @ bigger - (s + 1e-4) * p.v) > 1e-7
 
 
+def test_shifted_boxes_may_exclude_zero_and_then_the_lp_scale_is_undefined():
+    probs = rs.make_suite(rs.RandomSpec(count=200, seed=4, shifted_box=0.5))
+    outside = [p for p in probs if np.any(p.lower > 0.0) or np.any(p.upper < 0.0)]
+    assert len(outside) >= 20
+    scales = [rs.lp_optimal_scale(p.J, p.v, p.box())[0] for p in outside]
+    assert any(np.isnan(s) for s in scales) and any(s > 0.0 for s in scales)
+    for p, s in zip(outside, scales):
+        if np.isnan(s):  # then no qdot in the box has J qdot = 0
+            n = p.n
+            x = qpsolvers.solve_qp(np.eye(n), np.zeros(n), A=p.J, b=np.zeros(p.m), lb=p.lower,
+                                   ub=p.upper, solver="daqp")
+            assert x is None or p.box().violation(x) > 1e-7 or np.linalg.norm(p.J @ x) > 1e-7
+
+
 def test_infeasible_problems_have_zero_lp_scale():
     probs = [p for p in rs.make_suite(rs.RandomSpec(count=200, seed=5)) if p.kind == "infeasible"]
     assert len(probs) >= 5
@@ -118,15 +132,18 @@ def test_seed_ex3_sns_solution_is_certified_and_the_alternative_is_not():
 
 def test_lp_oracle_agrees_with_hqp_scaling_on_every_problem():
     hqp = get_method("hqp")
-    spec = rs.RandomSpec(count=100, seed=2017)
-    worst = 0.0
+    spec = rs.RandomSpec(count=100, seed=2017, shifted_box=0.2)
+    worst, compared = 0.0, 0
     for p in rs.make_suite(spec):
         box = p.box()
         s_lp, _ = rs.lp_optimal_scale(p.J, p.v, box)
+        if np.isnan(s_lp):  # not even s = 0 is feasible: no scale to agree on
+            continue
+        compared += 1
         sol = hqp(p.levels(), box, scaling=True)
         worst = max(worst, abs(sol.scales[0] - s_lp))
         assert sol.scales[0] == pytest.approx(s_lp, abs=1e-6), (p.index, p.kind, sol.status)
-    assert worst <= 1e-6
+    assert worst <= 1e-6 and compared >= 90
 
 
 @settings(derandomize=True, deadline=None, max_examples=40)

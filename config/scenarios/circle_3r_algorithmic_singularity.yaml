@@ -60,6 +60,9 @@ path:
 methods:
   - reduced_gradient
   - augmented
+  - name: augmented
+    label: augmented_rcond
+    options: {rcond: 1.0e-3}   # singular values below 1e-3 sigma_max count as lost rank
   - hqp
   - task_priority
   - name: task_priority

@@ -1,5 +1,5 @@
 # The 4R planar arm of seed Ex. 3 (l = 0.5 m, |qdot| <= (4, 2, 1, 1) rad/s) tracks a fast straight
-# line with its end effector: 1.3 m in 0.8 s (about 1.6 m/s), then holds the end point for 0.4 s.
+# line with its end effector: 1.3 m in 0.4 s (about 3.2 m/s), then holds the end point for 0.4 s.
 # The pseudoinverse needs more than the bounds allow: it leaves the box (the guard clips it and
 # the tracking error grows); SNS and HQP saturate joints and, when that is not enough, scale the
 # task while keeping its direction.
@@ -34,7 +34,7 @@ path:
   type: line
   start: [0.6732816, 1.0649133, 0.0]   # m, world
   end: [-0.6, 1.3, 0.0]                # m
-  travel_time: 0.5                     # s
+  travel_time: 0.4                     # s
   fields: {position: position, velocity: velocity}
 methods:
   - pinv

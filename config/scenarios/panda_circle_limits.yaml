@@ -44,8 +44,14 @@ path:
   phase: 0.0                     # rad: start at center + radius * u = the TCP at q0
   axes: [[0.51550137, 0.85688875, 0.0], [-0.85688875, 0.51550137, 0.0]]   # horizontal circle
 methods:
-  - pinv
+  - pinv                       # both levels flattened into one least-squares system
   - task_priority
-  - reduced_gradient
+  - reduced_gradient           # TCP level + mid-range gradient only
   - sns
+  - name: sns
+    label: sns_optimal
+    options: {optimal: true}
   - hqp
+  - name: hqp
+    label: hqp_scaling
+    options: {scaling: true}

@@ -65,6 +65,9 @@ class RandomSpec:
             log-uniformly (below 1 the pseudoinverse is feasible, far above 1 scaling is needed).
         bound_range: (min, max) of each box side [rad/s], drawn uniformly.
         zero_bound: probability that one side of a joint's box is 0 (a joint at a position limit).
+        shifted_box: probability that the whole box is shifted by up to half its width per joint,
+            so that it may exclude 0 (as acceleration bounds do around a previous command);
+            when not even ``s = 0`` is feasible the LP-optimal scale is undefined (NaN).
     """
 
     count: int
@@ -76,6 +79,7 @@ class RandomSpec:
     load: tuple[float, float] = (0.3, 5.0)
     bound_range: tuple[float, float] = (0.2, 2.0)
     zero_bound: float = 0.05
+    shifted_box: float = 0.0
 
     def __post_init__(self) -> None:
         if self.count < 1:
@@ -85,7 +89,7 @@ class RandomSpec:
         lo, hi = self.n_range
         if lo < 1 or hi < lo:
             raise InputError("random n", "[min, max] with 1 <= min <= max", self.n_range)
-        for name in ("rank_deficient", "infeasible", "zero_bound"):
+        for name in ("rank_deficient", "infeasible", "zero_bound", "shifted_box"):
             p = getattr(self, name)
             if not 0.0 <= p <= 1.0:
                 raise InputError(f"random {name}", "a probability in [0, 1]", p)
@@ -167,6 +171,9 @@ def make_problem(spec: RandomSpec, index: int) -> RandomProblem:
     lower = -rng.uniform(*spec.bound_range, size=n)
     upper[rng.random(n) < spec.zero_bound] = 0.0
     lower[rng.random(n) < spec.zero_bound] = 0.0
+    if spec.shifted_box and rng.random() < spec.shifted_box:
+        shift = rng.uniform(-0.5, 0.5, size=n) * (upper - lower)
+        lower, upper = lower + shift, upper + shift
     rng_basis, null_basis = _range_basis(J)
     v = rng_basis @ rng.standard_normal(rng_basis.shape[1]) if rng_basis.shape[1] else np.zeros(m)
     x = np.linalg.pinv(J) @ v

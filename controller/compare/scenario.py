@@ -373,7 +373,7 @@ def _random_spec(r: _Reader, data: Mapping) -> RandomSpec | None:
         r.bad("n", "not an inclusive range", value=n_raw, expected="[min, max] joints, 1 <= min <= max")
         n_raw = None
     kw: dict[str, Any] = {}
-    for key in ("rank_deficient", "infeasible", "zero_bound"):
+    for key in ("rank_deficient", "infeasible", "zero_bound", "shifted_box"):
         if key in data:
             val = r.number(data, key, "", minimum=0.0)
             if val is not None and val > 1.0:
@@ -398,7 +398,7 @@ def _random_spec(r: _Reader, data: Mapping) -> RandomSpec | None:
 
 #: keys whose values may hold number expressions ("pi/2", "-sqrt(3)"), as in redctl configs
 _NUMERIC_KEYS = ("q0", "targets", "path", "duration", "dt", "tolerance", "load", "bound_range",
-                 "rank_deficient", "infeasible", "zero_bound", "cert_tol")
+                 "rank_deficient", "infeasible", "zero_bound", "shifted_box", "cert_tol")
 
 
 def _with_numbers(data: Mapping) -> dict:
@@ -458,7 +458,8 @@ def parse_scenario(data: Any, *, file: str) -> Scenario:
                 scenario = TrajectoryScenario(**common, **cfg, duration=duration, dt=dt, path=path)
     elif kind == "random":
         r.unknown_keys(data, _COMMON + ("count", "seed", "m", "n", "rank_deficient", "infeasible",
-                                        "load", "bound_range", "zero_bound", "chunk", "cert_tol"), "")
+                                        "load", "bound_range", "zero_bound", "shifted_box", "chunk",
+                                        "cert_tol"), "")
         spec = _random_spec(r, data)
         chunk = r.integer(data, "chunk", "", default=50, minimum=1)
         cert_tol = r.number(data, "cert_tol", "", default=1e-6, positive=True)
