@@ -119,16 +119,21 @@ class Cascade:
 
         The constraints are the box and the fixed rows on ``x = base + D z`` (defaults: the
         current point and ``Z``), plus optional level ``rows`` ``(G, lo, hi)`` on all of ``v``.
+        At the current point the box and fixed rows are widened just enough to contain it
+        (``z = 0`` is feasible), so a solver's tolerance never makes a later level infeasible.
         """
-        x = self.x if base is None else base
+        at_x = base is None
+        x = self.x if at_x else base
         D = self.Z if D is None else D
-        lbox, ubox = self.relaxed_box()
         r = self.n if D is None else D.shape[1]
         nv = r + extra
         blocks, los, his = [], [], []
         lb = ub = None
+        box_lo, box_hi = self.lower - x, self.upper - x
+        if at_x:  # the current point stays feasible: solver tolerance cannot accumulate
+            box_lo, box_hi = np.minimum(box_lo, 0.0), np.maximum(box_hi, 0.0)
         if D is None:
-            lb, ub = lbox - x, ubox - x
+            lb, ub = box_lo, box_hi
             if extra:
                 lb = np.concatenate((lb, np.full(extra, -np.inf)))
                 ub = np.concatenate((ub, np.full(extra, np.inf)))
@@ -138,14 +143,17 @@ class Cascade:
             D = D.copy()
             D[np.abs(D) < ZERO_ENTRY] = 0.0  # ~1e-16 entries caused spurious failures
             blocks.append(D)
-            los.append(lbox - x)
-            his.append(ubox - x)
+            los.append(box_lo)
+            his.append(box_hi)
             if self.C is not None:
                 blocks.append(self.C @ D)
         if self.C is not None:
             y = self.C @ x
-            los.append(self.cl - y)
-            his.append(self.cu - y)
+            c_lo, c_hi = self.cl - y, self.cu - y
+            if at_x:
+                c_lo, c_hi = np.minimum(c_lo, 0.0), np.maximum(c_hi, 0.0)
+            los.append(c_lo)
+            his.append(c_hi)
         if blocks:
             G = np.vstack(blocks) if len(blocks) > 1 else blocks[0]
             if extra:
@@ -158,6 +166,11 @@ class Cascade:
             his.append(rows[2])
         lo = np.concatenate(los) if los else np.zeros(0)
         hi = np.concatenate(his) if his else np.zeros(0)
+        if nv == 1:  # one variable: exact, and immune to the thin sets that trip solvers
+            z = _interval_qp(float(H[0, 0]), float(f[0]), G[:, 0], lo, hi, lb, ub, level)
+            self.qp_levels.append(level)
+            self.iterations.append(0)
+            return z
         res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=level)
         self.qp_levels.append(level)
         self.iterations.append(res.iterations)
@@ -365,6 +378,33 @@ def scale_level(cas: Cascade, A: np.ndarray, b: np.ndarray, rs: RowSpace, level:
         return None
     s = min(max(float(v[0]), 0.0), 1.0)
     return xc + D @ v, s
+
+
+def _interval_qp(h: float, f: float, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 lb: np.ndarray | None, ub: np.ndarray | None, level: Any) -> np.ndarray:
+    """``min 1/2 h z^2 + f z`` s.t. ``lo <= g z <= hi`` (and ``lb <= z <= ub``), z scalar."""
+    z_lo, z_hi = -np.inf, np.inf
+    if lb is not None:
+        z_lo, z_hi = float(lb[0]), float(ub[0])
+    pos, neg, zero = g > 0.0, g < 0.0, g == 0.0
+    if pos.any():
+        z_lo = max(z_lo, float(np.max(lo[pos] / g[pos])))
+        z_hi = min(z_hi, float(np.min(hi[pos] / g[pos])))
+    if neg.any():
+        z_lo = max(z_lo, float(np.max(hi[neg] / g[neg])))
+        z_hi = min(z_hi, float(np.min(lo[neg] / g[neg])))
+    if (zero.any() and (np.any(lo[zero] > 0.0) or np.any(hi[zero] < 0.0))) or z_lo > z_hi:
+        raise SolverError("interval", "infeasible one-dimensional level QP", level=level,
+                          status="infeasible")
+    if h > 0.0:
+        z = -f / h
+    else:  # linear (or zero) objective: the bound it decreases towards, else 0
+        z = np.inf if f < 0.0 else (-np.inf if f > 0.0 else 0.0)
+    z = min(max(z, z_lo), z_hi)
+    if not np.isfinite(z):
+        raise SolverError("interval", "unbounded one-dimensional level QP", level=level,
+                          status="unbounded")
+    return np.array([z])
 
 
 def _ratio(cas: Cascade, xc: np.ndarray, d: np.ndarray) -> float | None:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from controller.errors import SolverError
-from controller.qp.base import QPBackend, QPResult
+from controller.qp.base import BIG, QPBackend, QPResult
 
 _EXITFLAGS = {
     1: "optimal", 2: "soft_optimal", -1: "infeasible", -2: "cycling", -3: "unbounded",
@@ -37,6 +37,9 @@ class DaqpBackend(QPBackend):
             lower = np.concatenate((lb, lo))
         else:
             upper, lower = hi, lo
+        # DAQP's own infinity; a raw inf passed to Model.update gave NaN solutions
+        upper = np.minimum(upper, BIG)
+        lower = np.maximum(lower, -BIG)
         model = self._cache.get(key)
         if model is None:
             model = daqp.Model()

@@ -1,0 +1,164 @@
+"""QP backends: the registry, agreement with an exact active-set oracle, reuse, failures."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from controller.errors import InputError, SolverError, UnknownNameError
+from controller.qp import (BACKENDS, DEFAULT_BACKEND, QPBackend, backend_class, get_backend,
+                           installed_backends)
+from controller.qp.base import definite
+
+INSTALLED = installed_backends()
+
+
+def oracle(H, f, C, lo, hi):
+    """Exact minimiser of a strictly convex QP by enumerating active sets (tiny problems).
+
+    The minimiser lies on some face; on that face's affine hull the unconstrained minimiser
+    is the minimiser itself, so the best feasible face minimiser is the optimum.
+    """
+    n, m = H.shape[0], C.shape[0]
+    best, best_val = None, np.inf
+    for sides in itertools.product((0, 1, 2), repeat=m):  # 0 free, 1 at lo, 2 at hi
+        rows = [i for i in range(m) if sides[i]]
+        if any(not np.isfinite(lo[i] if sides[i] == 1 else hi[i]) for i in rows):
+            continue
+        E = C[rows]
+        e = np.array([lo[i] if sides[i] == 1 else hi[i] for i in rows])
+        K = np.block([[H, E.T], [E, np.zeros((len(rows), len(rows)))]])
+        sol, *_ = np.linalg.lstsq(K, np.concatenate((-f, e)), rcond=None)
+        x = sol[:n]
+        if not np.allclose(E @ x, e, atol=1e-9):
+            continue
+        y = C @ x
+        if np.all(y >= lo - 1e-9) and np.all(y <= hi + 1e-9):
+            val = 0.5 * x @ H @ x + f @ x
+            if val < best_val - 1e-12:
+                best, best_val = x, val
+    return best
+
+
+def random_qp(rng, n=3, m=2, *, bounds=True):
+    R = rng.standard_normal((n, n))
+    H = R.T @ R + 0.1 * np.eye(n)
+    f = 3.0 * rng.standard_normal(n)
+    C = rng.standard_normal((m, n))
+    lo = -rng.uniform(0.2, 1.0, m)
+    hi = rng.uniform(0.2, 1.0, m)
+    lo[rng.random(m) < 0.3] = -np.inf
+    if m:
+        hi[0] = np.inf if rng.random() < 0.3 else hi[0]
+    lb = -rng.uniform(0.3, 1.0, n) if bounds else None
+    ub = rng.uniform(0.3, 1.0, n) if bounds else None
+    return H, f, C, lo, hi, lb, ub
+
+
+def stacked(C, lo, hi, lb, ub):
+    if lb is None:
+        return C, lo, hi
+    n = C.shape[1]
+    return np.vstack((C, np.eye(n))), np.concatenate((lo, lb)), np.concatenate((hi, ub))
+
+
+def test_all_four_backends_are_registered_and_installed_here():
+    assert set(BACKENDS) == {"proxqp", "osqp", "daqp", "quadprog"}
+    assert INSTALLED == [b for b in BACKENDS if b in INSTALLED] and len(INSTALLED) == 4
+    assert DEFAULT_BACKEND in INSTALLED
+
+
+def test_unknown_backend_lists_the_installed_ones():
+    with pytest.raises(UnknownNameError) as err:
+        get_backend("mosek")
+    assert err.value.known == sorted(INSTALLED)
+    assert "mosek" in str(err.value) and all(b in str(err.value) for b in INSTALLED)
+    with pytest.raises(UnknownNameError):
+        backend_class("cplex")
+
+
+def test_unknown_setting_is_refused_with_the_known_ones():
+    with pytest.raises(UnknownNameError) as err:
+        get_backend("daqp", primal_tolerance=1e-9)
+    assert "primal_tol" in err.value.known
+
+
+def test_get_backend_is_a_singleton_per_name_and_settings_make_a_private_one():
+    assert get_backend("daqp") is get_backend("daqp") is get_backend(None) or DEFAULT_BACKEND != "daqp"
+    private = get_backend("daqp", iter_limit=50)
+    assert private is not get_backend("daqp") and private.settings["iter_limit"] == 50
+    assert isinstance(private, QPBackend) and private.name == "daqp"
+
+
+@pytest.mark.parametrize("backend", INSTALLED)
+@pytest.mark.parametrize("bounds", [True, False])
+def test_backend_matches_the_active_set_oracle(backend, bounds):
+    be = get_backend(backend)
+    rng = np.random.default_rng(7 if bounds else 8)
+    worst = 0.0
+    for _ in range(12):
+        H, f, C, lo, hi, lb, ub = random_qp(rng, bounds=bounds)
+        ref = oracle(H, f, *stacked(C, lo, hi, lb, ub))
+        res = be.solve(H, f, C, lo, hi, lb, ub, level="t")
+        worst = max(worst, float(np.max(np.abs(res.x - ref))))
+        Ca, la, ha = stacked(C, lo, hi, lb, ub)
+        assert np.all(Ca @ res.x >= la - 1e-8) and np.all(Ca @ res.x <= ha + 1e-8)
+    assert worst < 1e-6, f"{backend}: max deviation {worst:.2e} from the oracle"
+
+
+@pytest.mark.parametrize("backend", INSTALLED)
+def test_equal_sides_and_infinite_sides_and_no_constraints(backend):
+    be = get_backend(backend)
+    H = np.diag([1.0, 2.0, 3.0])
+    f = np.array([-1.0, -4.0, 3.0])
+    # row 0 is an equality (lo == hi), row 1 one-sided
+    C = np.array([[1.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    lo = np.array([0.5, -np.inf])
+    hi = np.array([0.5, -2.0])
+    res = be.solve(H, f, C, lo, hi, level=0)
+    ref = oracle(H, f, C, lo, hi)
+    np.testing.assert_allclose(res.x, ref, atol=1e-6)
+    free = be.solve(H, f)
+    np.testing.assert_allclose(free.x, -f / np.diag(H), atol=1e-7)
+
+
+@pytest.mark.parametrize("backend", INSTALLED)
+def test_solver_objects_are_built_once_per_shape_and_reused(backend):
+    be = backend_class(backend)()  # private instance: an empty cache
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        be.solve(*random_qp(rng, n=3, m=2))
+    if backend != "quadprog":  # quadprog is stateless: nothing to keep
+        assert len(be._cache) == 1
+        be.solve(*random_qp(rng, n=4, m=1))
+        assert len(be._cache) == 2
+    be.reset()
+    assert len(be._cache) == 0
+
+
+@pytest.mark.parametrize("backend", INSTALLED)
+def test_infeasible_problem_raises_solver_error_with_backend_level_status(backend):
+    be = get_backend(backend)
+    H, f = np.eye(2), np.zeros(2)
+    C = np.array([[1.0, 1.0]])
+    with pytest.raises(SolverError) as err:  # x1 + x2 >= 3 with |x| <= 1
+        be.solve(H, f, C, np.array([3.0]), np.array([np.inf]), -np.ones(2), np.ones(2), level=2)
+    assert err.value.backend == backend and err.value.level == 2 and err.value.status
+    # the backend still works afterwards (a failure must not poison the warm start)
+    ok = be.solve(H, f, C, np.array([0.5]), np.array([np.inf]), -np.ones(2), np.ones(2))
+    np.testing.assert_allclose(ok.x, [0.25, 0.25], atol=1e-6)
+
+
+def test_shape_errors_are_input_errors():
+    be = get_backend(DEFAULT_BACKEND)
+    with pytest.raises(InputError):
+        be.solve(np.eye(3), np.zeros(2))
+    with pytest.raises(InputError):
+        be.solve(np.eye(2), np.zeros(2), lb=np.zeros(3), ub=np.ones(3))
+
+
+def test_definite_shift_is_minimal_and_only_when_needed():
+    H = np.diag([1.0, 0.0])
+    Hd = definite(H, floor=1e-12)
+    assert np.linalg.eigvalsh(Hd).min() > 0 and np.abs(Hd - H).max() <= 1e-8
+    np.testing.assert_array_equal(definite(np.eye(2)), np.eye(2))
