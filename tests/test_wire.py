@@ -228,3 +228,38 @@ def test_unknown_wire_format():
         JointState(1, [0.0]).encode("cdr")
     with pytest.raises(WireError):
         JointState.decode(b"", "cdr")
+
+
+# ---------------------------------------------------------------- hostile bytes
+@pytest.mark.parametrize("cls", [JointState, Target, Command, Status])
+@pytest.mark.parametrize("tail", ["ffffffffffffffff7f", "ffffffffffffffffff01", "01ffffffffffffffff7f",
+                                  "8080808080808080808001"])
+def test_huge_declared_lengths_are_refused_before_z_deserialize(cls, tail):
+    # zenoh 1.10's z_deserialize allocates a string's declared length up front: 2**63 bytes
+    # aborts the process. The walker must refuse these before z_deserialize sees them.
+    for head in (b"", bytes(8), bytes(16)):
+        with pytest.raises(PayloadError) as info:
+            cls.decode(head + bytes.fromhex(tail))
+        assert info.value.reason == "malformed"
+
+
+def _valid_payloads():
+    return [JointState(1, [0.5] * 7, [0.1] * 7).encode(),
+            Target(2, {"position": np.ones(3), "quaternion": np.array([0, 0, 0, 1.0])}).encode(),
+            Command(3, 4, [0.1] * 7, "ok", [1.0, 0.5], 5).encode(),
+            Status(1, 2, "ok", "hqp", "", 1e-4, 2e-4, 1e-3, 1e3, [1.0], [0.0], [3], ["hand"],
+                   {"cycles": 7}).encode()]
+
+
+@settings(derandomize=True, deadline=None, max_examples=400)
+@given(base=st.sampled_from(range(4)), cls=st.sampled_from([JointState, Target, Command, Status]),
+       cut=st.integers(0, 200), junk=st.binary(max_size=24), where=st.integers(0, 200))
+def test_mutated_payloads_decode_or_raise_payload_error(base, cls, cut, junk, where):
+    data = _valid_payloads()[base]
+    where = min(where, len(data))
+    mutated = data[:where] + junk + data[where + len(junk) // 2:][: max(cut, 0)]
+    try:
+        msg = cls.decode(mutated)
+    except PayloadError:
+        return
+    assert isinstance(msg, cls)  # decoded: a well-formed message of that type

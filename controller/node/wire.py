@@ -19,8 +19,9 @@ kind           zenoh-ext bytes                             JSON
 ``map<f64[]>`` LEB128 count + count x (``str``, ``f64[]``)  object of number arrays
 =============  ==========================================  =========================
 
-Decoding is strict: a zenoh-ext payload must re-encode to exactly the bytes received
-(no trailing bytes, canonical lengths), a JSON payload must be an object with exactly the
+Decoding is strict: a zenoh-ext payload is first walked field by field (every declared
+length must fit in the bytes received, canonical LEB128, no trailing bytes) and only then
+handed to ``z_deserialize``; a JSON payload must be an object with exactly the
 known keys and the right types. Every failure raises :class:`PayloadError` with a short
 ``reason`` used by the node's drop counters.
 """
@@ -107,23 +108,50 @@ def _to_z(kind: str, value: Any) -> Any:
     raise KeyError(kind)
 
 
-def _leb128_size(n: int) -> int:
-    return max(1, (n.bit_length() + 6) // 7)
+def _leb128(data: bytes, pos: int) -> tuple[int, int]:
+    """(value, next position) of the canonical unsigned LEB128 at ``data[pos:]``."""
+    value = shift = 0
+    for i in range(pos, min(pos + 10, len(data))):
+        byte = data[i]
+        value |= (byte & 0x7F) << shift
+        if not byte & 0x80:
+            if byte == 0 and i > pos:
+                raise PayloadError(MALFORMED, "non-canonical LEB128 length")
+            return value, i + 1
+        shift += 7
+    raise PayloadError(MALFORMED, "truncated or over-long LEB128 length")
 
 
-def _zsize(kind: str, value: Any) -> int:
-    """Size in bytes of the canonical zenoh-ext encoding of a deserialized ``value``."""
+def _walk(kind: str, data: bytes, pos: int) -> int:
+    """Check that a ``kind`` value fits in ``data[pos:]``; returns the position after it.
+
+    Run before ``z_deserialize``, which trusts the declared lengths: a string declaring 2**63
+    bytes makes it abort the whole process on allocation (zenoh 1.10), a huge sequence count
+    raises a PanicException. Every count is checked against the bytes actually left here.
+    """
+    end = len(data)
     if kind in ("i64", "f64"):
-        return 8
-    if kind == "str":
-        size = len(value.encode())
-        return _leb128_size(size) + size
-    if kind in ("f64[]", "i64[]"):
-        return _leb128_size(len(value)) + 8 * len(value)
-    if kind == "str[]":
-        return _leb128_size(len(value)) + sum(_zsize("str", v) for v in value)
-    inner = "i64" if kind == "map<i64>" else "f64[]"
-    return _leb128_size(len(value)) + sum(_zsize("str", k) + _zsize(inner, v) for k, v in value.items())
+        pos += 8
+    elif kind == "str":
+        size, pos = _leb128(data, pos)
+        pos += size
+    elif kind in ("f64[]", "i64[]"):
+        count, pos = _leb128(data, pos)
+        pos += 8 * count
+    else:
+        count, pos = _leb128(data, pos)
+        if count > end - pos:  # every element takes at least one byte
+            raise PayloadError(MALFORMED, f"{count} elements declared, {end - pos} bytes left")
+        for _ in range(count):
+            if kind == "str[]":
+                pos = _walk("str", data, pos)
+            else:
+                pos = _walk("i64" if kind == "map<i64>" else "f64[]", data, _walk("str", data, pos))
+            if pos > end:
+                break
+    if pos > end:
+        raise PayloadError(MALFORMED, f"a {kind} runs past the end of the payload")
+    return pos
 
 
 def _from_z(kind: str, value: Any) -> Any:
@@ -253,14 +281,16 @@ class Message:
 
     @classmethod
     def _decode_zext(cls, data: bytes) -> dict[str, Any]:
+        # structure first (z_deserialize trusts declared lengths and ignores trailing bytes)
+        pos = 0
+        for _, kind in cls.SCHEMA:
+            pos = _walk(kind, data, pos)
+        if pos != len(data):
+            raise PayloadError(MALFORMED, f"{cls.__name__}: {len(data) - pos} trailing bytes")
         try:
             raw = zext.z_deserialize(cls._ztype(), zenoh.ZBytes(data))
         except zext.ZDeserializeError:
             raise PayloadError(MALFORMED, f"not a zenoh-ext {cls.__name__}") from None
-        # z_deserialize ignores trailing bytes: require the canonical encoding's exact size
-        size = sum(_zsize(kind, v) for (_, kind), v in zip(cls.SCHEMA, raw))
-        if size != len(data):
-            raise PayloadError(MALFORMED, f"{cls.__name__}: {len(data)} bytes, canonical size {size}")
         return {name: _from_z(kind, v) for (name, kind), v in zip(cls.SCHEMA, raw)}
 
     @classmethod
