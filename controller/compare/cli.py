@@ -22,6 +22,8 @@ from controller.compare.scenario import check_config, load_scenario, select_meth
 from controller.errors import ConfigError, UnknownNameError
 
 EXIT_OK, EXIT_MISMATCH, EXIT_SCENARIO_ERROR = 0, 1, 2
+#: one-line help of the subcommand (``redctl --help``)
+HELP = "compare methods side by side on scenario files: table, results.md, results.csv, PNG plots"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

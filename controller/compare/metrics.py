@@ -27,8 +27,9 @@ def direction_error_deg(achieved: np.ndarray, desired: np.ndarray, *, eps: float
     na, nd = float(np.linalg.norm(achieved)), float(np.linalg.norm(desired))
     if na <= eps or nd <= eps:
         return float("nan")
-    c = float(np.dot(achieved, desired)) / (na * nd)
-    return float(np.degrees(np.arccos(min(1.0, max(-1.0, c)))))
+    a, d = np.asarray(achieved, float) / na, np.asarray(desired, float) / nd
+    # 2 atan2(|a - d|, |a + d|): accurate near 0 and 180 deg, unlike arccos of the dot product
+    return float(np.degrees(2.0 * np.arctan2(np.linalg.norm(a - d), np.linalg.norm(a + d))))
 
 
 def box_point_nearest(box: Box, qdot: np.ndarray) -> np.ndarray:

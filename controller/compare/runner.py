@@ -4,8 +4,9 @@ Work units: one per (scenario, method) for ``oneshot`` and ``trajectory`` scenar
 its own config, so no state is shared between methods); one per chunk of problems for
 ``random`` scenarios (the LP oracle is solved once per problem, then every method). With
 ``jobs > 1`` units run in a ``ProcessPoolExecutor`` (spawned workers); results are merged in
-scenario and method order, random samples in problem order, so the output does not depend
-on ``jobs``. A progress bar goes to stderr.
+scenario and method order, random samples in problem order, and the QP backends' cached solver
+objects (warm starts) are dropped before every unit and every random problem, so the output
+does not depend on ``jobs`` or on which worker ran what. A progress bar goes to stderr.
 
 Rows of a trajectory describe the executed motion: the raw method output
 (``Controller.solve_raw``) is clipped into the cycle's box (non-finite: the box point nearest
@@ -165,6 +166,15 @@ def _solve(ctrl: Any, q: np.ndarray, qdot_prev: np.ndarray | None, *, t: float,
     return sample, applied
 
 
+def reset_solver_caches() -> None:
+    """Drop the QP backends' cached solver objects (and so their warm starts), so that a unit
+    or a random problem does not depend on what the worker process solved before."""
+    from controller.qp import get_backend, installed_backends
+
+    for name in installed_backends():
+        get_backend(name).reset()
+
+
 def _clip(raw: np.ndarray, box: Any) -> np.ndarray:
     return mt.box_point_nearest(box, raw)
 
@@ -229,6 +239,7 @@ def run_random_chunk(scenario: RandomScenario, indices: Sequence[int]) -> UnitOu
                      joint_names=[], certificates={e.label: [] for e in scenario.methods},
                      indices=list(indices))
     for i in indices:
+        reset_solver_caches()  # problems are independent: every one starts cold
         prob = make_problem(scenario.spec, i)
         levels, box = prob.levels(), prob.box()
         s_lp, _ = lp_optimal_scale(prob.J, prob.v, box)
@@ -255,6 +266,7 @@ def run_random_chunk(scenario: RandomScenario, indices: Sequence[int]) -> UnitOu
 
 def run_unit(unit: Unit) -> UnitOutput:
     """Run one work unit (the function worker processes execute)."""
+    reset_solver_caches()
     sc = unit.scenario
     if isinstance(sc, RandomScenario):
         return run_random_chunk(sc, unit.indices)
