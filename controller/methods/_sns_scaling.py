@@ -189,32 +189,29 @@ def task_scaling(a: np.ndarray, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray
         free: joints not yet saturated; movable: free joints the free space can move.
         tol: slack on the bounds [rad/s].
     """
-    amax = float(np.max(np.abs(a)))
-    moving = free & (np.abs(a) > 1e-12 * amax) if amax > 0.0 else np.zeros_like(free)
-    still = ~moving
-    fits_still = bool(np.all(beta[still] >= lo[still] - tol) and np.all(beta[still] <= hi[still] + tol))
-    s_hi, s_lo, j_hi = np.inf, -np.inf, -1
-    if moving.any():
-        idx = np.flatnonzero(moving)
-        am, bm = a[idx], beta[idx]
-        pos = am > 0.0
-        num = np.where(pos, hi[idx] - bm, lo[idx] - bm)  # exact: the pinned joint lands on it
-        num = np.where((num * am < 0.0) & (np.abs(num) <= tol), 0.0, num)  # within the slack
-        up = num / am
-        dn = np.where(pos, lo[idx] - tol - bm, hi[idx] + tol - bm) / am
-        k = int(np.argmin(up))
-        s_hi, s_lo, j_hi = float(up[k]), float(np.max(dn)), int(idx[k])
-    s = min(s_hi, 1.0)
-    feasible = fits_still and s >= max(s_lo, 0.0) - 1e-12
-    if feasible:
-        s = max(s, 0.0)
-        if s >= 1.0:
-            return Scaling(1.0, -1, 0)
-        return Scaling(s, j_hi, 1 if a[j_hi] > 0.0 else -1)
+    absa = np.abs(a)
+    moving = absa > 1e-12 * absa.max()  # all False when a == 0
+    moving &= free
+    hb = hi - beta + tol  # room left above, with the slack
+    lb = lo - beta - tol  # room left below (<= 0 when inside)
+    pos = a > 0.0
+    n = a.shape[0]
+    # joints that do not move must fit already
+    fits = (~((hb < 0.0) | (lb > 0.0)) | moving).all()
+    up = np.divide(np.where(pos, hb, lb), a, out=np.full(n, np.inf), where=moving)
+    dn = np.divide(np.where(pos, lb, hb), a, out=np.full(n, -np.inf), where=moving)
+    k = int(up.argmin())
+    s_hi, s_lo = float(up[k]), float(dn.max())
+    if fits and s_hi >= 1.0 and s_lo <= 1.0 + 1e-12:
+        return Scaling(1.0, -1, 0)
+    if fits and min(s_hi, 1.0) >= max(s_lo, 0.0) - 1e-12:  # a scale in [0, 1) fits
+        # exact landing of the critical joint on its bound (the slack only decided feasibility)
+        s = max(((hb[k] - tol) if pos[k] else (lb[k] + tol)) / a[k], 0.0)
+        return Scaling(min(float(s), s_hi, 1.0), k, 1 if pos[k] else -1)
     # no scale fits: pin the worst offender of the unscaled increment
     full = beta + a
     over = np.where(movable, np.maximum(full - hi, lo - full), -np.inf)
-    j = int(np.argmax(over))
+    j = int(over.argmax())
     if not np.isfinite(over[j]) or over[j] <= tol:
         return Scaling(-1.0, -1, 0)
     return Scaling(-1.0, j, 1 if full[j] > hi[j] else -1)
@@ -233,6 +230,9 @@ class LevelResult(NamedTuple):
         rank: rank of the level's Jacobian in the space left by the levels above.
         base: QR factor of ``J Z`` (unsaturated), reused by Opt-SNS and the next null space;
             None when the fast one-dimensional path did without it.
+        partial: when no scale fitted (``feasible`` False): the fraction ``sigma`` of the
+            unsaturated increment ``delta(1)`` that was applied instead (largest fitting one,
+            so the level still moves towards its target); 0.0 otherwise.
     """
 
     delta: np.ndarray
@@ -243,6 +243,7 @@ class LevelResult(NamedTuple):
     feasible: bool
     rank: int
     base: QRFactor | None
+    partial: float = 0.0
 
 
 def _increment(f: QRFactor, Z: np.ndarray | None, F: np.ndarray | None, n: int,
@@ -354,6 +355,8 @@ def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
                 a = fs.Zf @ (fs.Zf.T @ b) if d_free else np.zeros(n)
             beta = fs.delta_n
         full = beta + a
+        if it == 1:
+            first = full
         if (full <= hi_d + tol).all() and (full >= lo_d - tol).all():
             return LevelResult(full, 1.0, S, sides, it, True, r0, base)
         sc = task_scaling(a, beta, lo_d, hi_d, fs.F, fs.movable, tol)
@@ -367,6 +370,10 @@ def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         sides = sides + [sc.side]
         c = c + [float(hi_d[sc.joint] if sc.side > 0 else lo_d[sc.joint])]
     s_best, d_best, k = best
-    if d_best is None:  # nothing fitted: keep the levels above (for level 1: nearest box point)
+    if d_best is None:  # nothing fitted: move part of the way, or to the nearest box point
+        if (lo_d <= tol).all() and (hi_d >= -tol).all():
+            sigma = max(task_scaling(first, np.zeros(n), lo_d, hi_d, np.ones(n, dtype=bool),
+                                     np.ones(n, dtype=bool), tol).scale, 0.0)
+            return LevelResult(sigma * first, 0.0, [], [], it, False, r0, base, sigma)
         return LevelResult(np.clip(0.0, lo_d, hi_d), 0.0, [], [], it, False, r0, base)
     return LevelResult(d_best, s_best, S[:k], sides[:k], it, True, r0, base)

@@ -248,7 +248,7 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
         Solution: ``scales`` one per level; status ``ok``, ``scaled`` (a scale < 1) or
         ``infeasible`` (a level got scale 0 or no scale fitted). ``info``: ``iterations``
         (total), ``levels`` (per level: ``name``, ``scale``, ``saturated``, ``sides``,
-        ``iterations``, ``rank``, ``feasible``),
+        ``iterations``, ``rank``, ``feasible``, ``partial``),
         ``saturated_sets``, ``gradient_scale``, ``box_correction``, ``optimal``.
 
     Raises:
@@ -288,7 +288,8 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
         feasible_all &= res.feasible
         scales.append(s)
         per_level.append({"name": lev.name, "scale": s, "saturated": sat, "sides": sides,
-                          "iterations": it, "rank": res.rank, "feasible": res.feasible})
+                          "iterations": it, "rank": res.rank, "feasible": res.feasible,
+                          "partial": res.partial})
     grad_scale = None
     if want_grad and (Z is None or Z.shape[1] > 0):
         res = sns_level(None, opts["step"] * g, qd, Z, lo, hi, rcond=rcond, tol=tol, null=False)
