@@ -1,0 +1,94 @@
+"""``redctl bench [--cycles N] [--warmup W] [--only NAME[,NAME]] [--json]``.
+
+Times closed control loops (one cycle = target in, FK + Jacobians, stack evaluation, solve,
+guard, integration) and prints one table per bench, the redctl / pink ratios and the growth
+laws; with ``--json`` one JSON object per row and line instead (keys: bench, name, method,
+backend, n, levels, cycle_us_p50, cycle_us_p99, cycle_us_max, cycle_us_mean, cycles, warmup,
+na, and the loop's statuses / fallbacks / tracking error). Progress goes to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+from typing import Any
+
+from controller.bench.harness import DEFAULT_WARMUP, MIN_CYCLES
+from controller.bench.report import format_report
+from controller.bench.run import BENCHES, run_benches, select
+
+HELP = "time the control cycle of every method, backend, size and the pink peer"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``bench`` arguments to ``parser``."""
+    parser.add_argument("--cycles", type=int, default=MIN_CYCLES, metavar="N",
+                        help="timed cycles per case (default %(default)s; fewer is a smoke run, "
+                             "not a measurement)")
+    parser.add_argument("--warmup", type=int, default=DEFAULT_WARMUP, metavar="W",
+                        help="untimed warm-up cycles per case (default %(default)s)")
+    parser.add_argument("--only", default=None, metavar="NAME",
+                        help="comma-separated benches to run: " + ", ".join(BENCHES))
+    parser.add_argument("--json", action="store_true",
+                        help="one JSON object per row and line on stdout instead of the tables")
+    parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def machine() -> dict[str, Any]:
+    """Where the numbers were measured: cores, CPU model, Python."""
+    cpu = platform.processor() or ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f
+                        if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
+            "date": time.strftime("%Y-%m-%d %H:%M")}
+
+
+def _finite(value: Any) -> Any:
+    """JSON-safe copy: NaN / inf floats become None, numpy scalars plain numbers."""
+    if isinstance(value, dict):
+        return {str(k): _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``redctl bench``; exit code 0, or 2 for bad arguments (raised as InputError)."""
+    from controller.errors import InputError
+
+    if args.cycles < 1:
+        raise InputError("--cycles", "an integer >= 1", args.cycles)
+    if args.warmup < 0:
+        raise InputError("--warmup", "an integer >= 0", args.warmup)
+    names = select(args.only)
+    progress = None if args.quiet else (lambda msg: print(f"  {msg}", file=sys.stderr,
+                                                          flush=True))
+    t0 = time.perf_counter()
+    rows = run_benches(names, cycles=args.cycles, warmup=args.warmup, progress=progress)
+    wall = time.perf_counter() - t0
+    if args.json:
+        for row in rows:
+            print(json.dumps(_finite(row.as_dict()), allow_nan=False))
+        return 0
+    info = machine()
+    print(f"redctl bench {info['date']}: {info['nproc']} cores, {info['cpu']}, "
+          f"Python {info['python']}; {wall:.1f} s")
+    if args.cycles < MIN_CYCLES:
+        print(f"note: {args.cycles} cycles per case (< {MIN_CYCLES}): a smoke run, not a "
+              "measurement")
+    print()
+    print(format_report(rows))
+    return 0

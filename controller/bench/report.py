@@ -1,0 +1,127 @@
+"""Tables and growth laws of benchmark rows (plain text, one table per bench).
+
+Growth laws: ``p50 = c * x^k`` fitted by least squares on ``log p50`` against ``log x`` (x = the
+number of joints n, or of levels L), per method.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+
+from controller.bench.harness import BenchRow
+
+TITLES = {
+    "panda_pose": "Panda 7 DoF, 1 level (6-D pose) + mid-range objective + box, 1 kHz closed loop",
+    "panda_3level": "Panda 7 DoF, 3 levels (pose, elbow position, posture) + box, 1 kHz closed loop",
+    "hqp_backends": "hqp on the 3-level Panda, every installed QP backend",
+    "scaling_n": "planar nR chains, 3 levels (tip x/y, link n/2 x/y, posture)",
+    "scaling_levels": "planar 20R chain, 1 to 5 levels",
+    "peer_pink": "peer: pink (weighted QP) on the same Panda closed loop",
+}
+
+
+def _num(x: float, width: int = 9) -> str:
+    return f"{x:{width}.1f}" if math.isfinite(x) else f"{'-':>{width}}"
+
+
+def _statuses(row: BenchRow) -> str:
+    st = row.extra.get("statuses") or {}
+    total = sum(st.values()) or 1
+    return ", ".join(f"{k} {100.0 * v / total:.0f}%" for k, v in sorted(st.items(),
+                                                                     key=lambda kv: -kv[1]))
+
+
+def format_table(bench: str, rows: Sequence[BenchRow]) -> str:
+    """One bench's rows as an aligned text table (times in us)."""
+    if not rows:
+        return ""
+    t = next((r.timing for r in rows if r.timing is not None), None)
+    runs = f" ({t.cycles} cycles after {t.warmup} warm-up)" if t is not None else ""
+    lines = [f"== {bench}: {TITLES.get(bench, bench)}{runs}"]
+    head = (f"{'case':<15} {'method':<17} {'backend':<9} {'n':>4} {'L':>2} {'p50 us':>9} "
+            f"{'p99 us':>9} {'max us':>9} {'fallb':>5} {'err um':>7}  statuses / note")
+    lines += [head, "-" * len(head)]
+    for r in rows:
+        lead = (f"{r.name:<15} {r.method:<17} {r.backend or '-':<9} {r.n:>4} {r.levels:>2}")
+        if r.timing is None:
+            lines.append(f"{lead} n/a: {r.na}")
+            continue
+        err = 1e6 * float(r.extra.get("max_tracking_error_m", math.nan))
+        note = r.extra.get("note", "")
+        tail = _statuses(r) + (f"; {note}" if note else "")
+        lines.append(f"{lead} {_num(r.p50)} {_num(r.p99)} {_num(r.timing.max_us)} "
+                     f"{int(r.extra.get('fallbacks', 0)):>5} {err:>7.1f}  {tail}")
+    return "\n".join(lines)
+
+
+def format_pink_ratios(rows: Sequence[BenchRow]) -> str:
+    """The redctl / pink ratio matrix of p50 (and p99) of the Panda rows, or ''."""
+    pinks = [r for r in rows if r.method == "pink" and r.timing is not None]
+    mine = [r for r in rows if "pink_ratio_p50" in r.extra]
+    if not pinks or not mine:
+        return ""
+    labels = list(mine[0].extra["pink_ratio_p50"])
+    lines = ["redctl / pink cycle time, p50 (p99), same run:"]
+    head = f"{'redctl row':<40}" + "".join(f"{lab:>22}" for lab in labels)
+    lines += [head, "-" * len(head)]
+    seen = set()
+    for r in mine:
+        key = (r.name, r.method, r.backend)
+        if key in seen:
+            continue
+        seen.add(key)
+        label = f"{r.method}{f'[{r.backend}]' if r.backend else ''} {r.name} ({r.p50:.0f} us)"
+        cells = "".join(f"{r.extra['pink_ratio_p50'][lab]:>13.2f} ({r.extra['pink_ratio_p99'][lab]:.2f})"
+                        for lab in labels)
+        lines.append(f"{label:<40}{cells}")
+    return "\n".join(lines)
+
+
+def fit_power_law(xs: Iterable[float], ys: Iterable[float]) -> tuple[float, float]:
+    """(c, k) of ``y = c * x^k``, least squares in log-log; NaNs when fewer than 2 points."""
+    x = np.asarray(list(xs), dtype=float)
+    y = np.asarray(list(ys), dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
+    if ok.sum() < 2:
+        return math.nan, math.nan
+    k, logc = np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)
+    return float(math.exp(logc)), float(k)
+
+
+def growth_laws(rows: Sequence[BenchRow]) -> list[dict[str, float | str]]:
+    """Power laws of p50 against n (``scaling_n``) and against L (``scaling_levels``)."""
+    out: list[dict[str, float | str]] = []
+    for bench, var in (("scaling_n", "n"), ("scaling_levels", "levels")):
+        sel = [r for r in rows if r.bench == bench and r.timing is not None]
+        for method in dict.fromkeys(r.method for r in sel):
+            pts = [(getattr(r, var), r.p50) for r in sel if r.method == method]
+            c, k = fit_power_law([p[0] for p in pts], [p[1] for p in pts])
+            out.append({"bench": bench, "method": method, "variable": var, "c_us": c,
+                        "exponent": k, "points": len(pts)})
+    return out
+
+
+def format_growth(laws: Sequence[dict[str, float | str]]) -> str:
+    """Growth laws as text lines, or ''."""
+    if not laws:
+        return ""
+    lines = ["growth of the p50 cycle time (least-squares fit in log-log):"]
+    for law in laws:
+        var = "n" if law["variable"] == "n" else "L"
+        lines.append(f"  {law['bench']:<15} {law['method']:<6} p50 ~ {law['c_us']:.3g} us * "
+                     f"{var}^{law['exponent']:.2f}   ({law['points']} points)")
+    return "\n".join(lines)
+
+
+def format_report(rows: Sequence[BenchRow]) -> str:
+    """Every bench's table, the pink ratios and the growth laws."""
+    parts = []
+    for bench in dict.fromkeys(r.bench for r in rows):
+        parts.append(format_table(bench, [r for r in rows if r.bench == bench]))
+    for extra in (format_pink_ratios(rows), format_growth(growth_laws(rows))):
+        if extra:
+            parts.append(extra)
+    return "\n\n".join(parts)
