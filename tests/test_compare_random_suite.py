@@ -44,7 +44,7 @@ def test_sizes_kinds_and_ranks_follow_the_spec():
     assert {p.n for p in probs} == set(range(3, 11))
     for p in probs:
         assert np.all(p.lower <= 0.0) and np.all(p.upper >= 0.0)
-        U, s, _ = np.linalg.svd(p.J)
+        U, _s, _ = np.linalg.svd(p.J)
         resid = p.v - U[:, : p.rank] @ (U[:, : p.rank].T @ p.v)
         if p.kind == "regular":
             assert p.rank == min(p.m, p.n) and p.m <= p.n
@@ -157,9 +157,9 @@ def test_any_problem_is_valid_input(seed, index):
 
 
 @pytest.mark.parametrize("kwargs, what", [
-    (dict(count=0), "count"), (dict(count=5, n_range=(4, 3)), "n"),
-    (dict(count=5, rank_deficient=0.7, infeasible=0.5), "rank_deficient + infeasible"),
-    (dict(count=5, load=(0.0, 1.0)), "load"), (dict(count=5, m_values=()), "m"),
+    ({"count": 0}, "count"), ({"count": 5, "n_range": (4, 3)}, "n"),
+    ({"count": 5, "rank_deficient": 0.7, "infeasible": 0.5}, "rank_deficient + infeasible"),
+    ({"count": 5, "load": (0.0, 1.0)}, "load"), ({"count": 5, "m_values": ()}, "m"),
 ])
 def test_bad_specs_are_refused(kwargs, what):
     with pytest.raises(InputError) as info:

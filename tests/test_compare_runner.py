@@ -2,6 +2,7 @@
 
 import dataclasses
 import io
+import math
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,7 @@ def line_results():
 
 
 def test_trajectory_rows_describe_the_executed_motion(line_results):
-    steps = int(round(1.2 / 0.01)) + 1
+    steps = round(1.2 / 0.01) + 1
     for res in line_results.values():
         s = res.series
         assert res.row["samples"] == steps and s["t"].shape == (steps,)
@@ -90,7 +91,8 @@ def test_random_rows_do_not_depend_on_jobs_or_chunks():
         assert a.label == b.label
         for key, value in a.row.items():
             if key not in TIMING_COLUMNS:
-                assert value == b.row[key] or (value != value and b.row[key] != b.row[key]), key
+                both_nan = isinstance(value, float) and math.isnan(value) and math.isnan(b.row[key])
+                assert value == b.row[key] or both_nan, key
         np.testing.assert_array_equal(a.series["lp_scale"], b.series["lp_scale"])
     hqp = next(r for r in one.results if r.label == "hqp_scaling").row
     assert hqp["lp_below_share"] == 0.0 and hqp["cert_fail_share"] == 0.0 and hqp["cert_checked"] > 10

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from controller.compare import report
 from controller.compare.scenario import check_config, load_scenario, select_methods, with_overrides

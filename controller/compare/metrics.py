@@ -10,9 +10,11 @@ angles [deg], times [us] in the columns ([s] in samples).
 
 from __future__ import annotations
 
+import itertools
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -150,7 +152,7 @@ def count_switches(samples: Sequence[Sample]) -> int:
     if flagged:
         return flagged
     minors = [s.minor for s in samples if s.minor is not None]
-    return sum(1 for a, b in zip(minors, minors[1:]) if a != b)
+    return sum(1 for a, b in itertools.pairwise(minors) if a != b)
 
 
 def status_counts(samples: Sequence[Sample]) -> dict[str, int]:

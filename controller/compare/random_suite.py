@@ -16,8 +16,9 @@ conditions of ``min ||qdot|| s.t. J qdot = b, box``).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 CSV_COLUMNS: tuple[str, ...] = (
     "scenario", "kind", "method", "method_name", "options", "levels", "samples", "errors",

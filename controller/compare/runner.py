@@ -20,20 +20,28 @@ import math
 import sys
 import time
 import traceback
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from multiprocessing import get_context
-from typing import Any, Callable, Sequence, TextIO
+from typing import Any, TextIO
 
 import numpy as np
 
 from controller.compare import metrics as mt
 from controller.compare.random_suite import (
-    lp_optimal_scale, make_problem, min_norm_certificate,
+    lp_optimal_scale,
+    make_problem,
+    min_norm_certificate,
 )
 from controller.compare.scenario import (
-    ConfigScenario, MethodEntry, OneShotScenario, RandomScenario, Scenario, TrajectoryScenario,
-    field_values, load_run_config,
+    MethodEntry,
+    OneShotScenario,
+    RandomScenario,
+    Scenario,
+    TrajectoryScenario,
+    field_values,
+    load_run_config,
 )
 from controller.errors import InputError, RedctlError
 
@@ -203,7 +211,7 @@ def run_trajectory(scenario: TrajectoryScenario, entry: MethodEntry) -> UnitOutp
     ctrl = _controller(cfg, entry)
     path = scenario.path
     task = cfg.stack.task(path.task) if path is not None else None
-    steps = int(round(scenario.duration / dt))
+    steps = round(scenario.duration / dt)
     samples: list[mt.Sample] = []
     qdot_prev = np.zeros_like(q)  # the robot starts at rest
     for k in range(steps + 1):
@@ -297,7 +305,7 @@ class Progress:
 
     def line(self, note: str = "") -> str:
         frac = self.done / self.total
-        filled = int(round(frac * self.width))
+        filled = round(frac * self.width)
         elapsed = time.perf_counter() - self.t0
         eta = elapsed / frac - elapsed if frac > 0 else float("nan")
         eta_txt = f"eta {eta:5.1f} s" if math.isfinite(eta) and self.done < self.total else "done     "
@@ -386,7 +394,8 @@ def run_all(scenarios: Sequence[Scenario], *, jobs: int = 1, progress: bool = Tr
     def record(key: tuple[int, int], unit: Unit, fn: Callable[[], UnitOutput]) -> None:
         try:
             outputs[key] = fn()
-        except Exception as exc:  # reported with its traceback, and the run goes on
+        except Exception as exc:  # noqa: BLE001 -- reported with its traceback; the run goes on
+            # (a batch run must finish the other scenarios; the exit code says it failed)
             failures.append(f"{unit.label}: {type(exc).__name__}: {exc}")
             err.write(f"\nerror in {unit.label} ({unit.scenario.file}):\n"
                       + "".join(traceback.format_exception(exc)))

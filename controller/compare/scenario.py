@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import yaml
@@ -336,14 +337,14 @@ def _path(r: _Reader, raw: Any) -> PathSpec | None:
         r.unknown_keys(raw, common + ("start", "end", "travel_time"), "path.")
         start = r.vector(raw, "start", "path.")
         end = r.vector(raw, "end", "path.", size=len(start) if start else None)
-        kw = dict(start=start, end=end, travel_time=r.number(raw, "travel_time", "path.", default=None,
-                                                             positive=True))
+        travel = r.number(raw, "travel_time", "path.", default=None, positive=True)
+        kw = {"start": start, "end": end, "travel_time": travel}
     elif typ == "circle":
         r.unknown_keys(raw, common + ("center", "radius", "period", "phase", "axes"), "path.")
         center = r.vector(raw, "center", "path.")
-        kw = dict(center=center, radius=r.number(raw, "radius", "path.", positive=True),
-                  period=r.number(raw, "period", "path.", positive=True),
-                  phase=r.number(raw, "phase", "path.", default=0.0))
+        kw = {"center": center, "radius": r.number(raw, "radius", "path.", positive=True),
+              "period": r.number(raw, "period", "path.", positive=True),
+              "phase": r.number(raw, "phase", "path.", default=0.0)}
         axes = raw.get("axes")
         if axes is not None:
             ok = (isinstance(axes, list) and len(axes) == 2 and center is not None
@@ -437,15 +438,15 @@ def parse_scenario(data: Any, *, file: str) -> Scenario:
         description = ""
     methods = _methods(r, data)
     base = Path(file).resolve().parent
-    common: dict[str, Any] = dict(name=name, kind=kind, file=str(file), methods=methods,
-                                  description=description.strip())
+    common: dict[str, Any] = {"name": name, "kind": kind, "file": str(file), "methods": methods,
+                              "description": description.strip()}
     scenario: Scenario | None = None
     if kind in ("oneshot", "trajectory"):
         extra = ("repeat",) if kind == "oneshot" else ("duration", "dt", "path")
         r.unknown_keys(data, _CONFIG_KEYS + extra, "")
-        cfg = dict(config=_config_source(r, data, base), base_dir=str(base),
-                   q0=r.vector(data, "q0", "", default=None), targets=_targets(r, data),
-                   tolerance=r.number(data, "tolerance", "", default=1e-3, positive=True))
+        cfg = {"config": _config_source(r, data, base), "base_dir": str(base),
+               "q0": r.vector(data, "q0", "", default=None), "targets": _targets(r, data),
+               "tolerance": r.number(data, "tolerance", "", default=1e-3, positive=True)}
         if kind == "oneshot":
             repeat = r.integer(data, "repeat", "", default=20, minimum=1)
             if not r.problems:
