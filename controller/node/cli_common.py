@@ -1,0 +1,112 @@
+"""Plumbing shared by ``redctl serve``, ``redctl sim`` and ``redctl demo``.
+
+Configuration loading with a rate override, the node's namespace and options from the YAML
+``node:`` block and the command line, the common zenoh arguments, and SIGINT/SIGTERM handling.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import signal
+import threading
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Iterator
+
+from controller.node import WIRE_FORMATS
+
+
+def add_session_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--namespace --wire --listen --connect --zenoh-config --rate --duration``."""
+    parser.add_argument("--rate", type=float, default=None, metavar="HZ",
+                        help="loop rate [Hz] (default: the YAML's control.rate_hz)")
+    parser.add_argument("--namespace", default=None, metavar="NS",
+                        help="key prefix (default: YAML node.namespace, else redctl/<robot name>)")
+    parser.add_argument("--wire", choices=WIRE_FORMATS, default=None,
+                        help="payload format (default: YAML node.wire, else zenoh-ext)")
+    parser.add_argument("--listen", action="append", default=None, metavar="EP",
+                        help="zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable)")
+    parser.add_argument("--connect", action="append", default=None, metavar="EP",
+                        help="zenoh endpoint to connect to (repeatable)")
+    parser.add_argument("--zenoh-config", default=None, metavar="FILE",
+                        help="zenoh JSON5 config file (router mode, TLS, user/password, ...)")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="stop after S seconds (default: run until SIGINT/SIGTERM)")
+
+
+def load_node_config(path: str, *, rate_hz: float | None = None) -> Any:
+    """Load a YAML configuration; with ``rate_hz``, rebuild it at that control rate.
+
+    The controller's per-cycle bounds (position and acceleration limits over one period)
+    depend on the rate, so a new rate means a new stack, not just a faster loop.
+    """
+    from controller.config import load_config
+
+    cfg = load_config(path)
+    if rate_hz is None or abs(rate_hz * cfg.dt - 1.0) < 1e-9:
+        return cfg
+    raw = copy.deepcopy(cfg.raw)
+    control = dict(raw.get("control") or {})
+    control.pop("dt", None)
+    control["rate_hz"] = float(rate_hz)
+    raw["control"] = control
+    return load_config(raw, base_dir=Path(path).resolve().parent)
+
+
+def namespace_of(cfg: Any, override: str | None = None) -> str:
+    """``override``, else the YAML's ``node.namespace``, else ``redctl/<robot name>``."""
+    from controller.node.node import default_namespace
+
+    if override:
+        return override
+    explicit = (cfg.raw.get("node") or {}).get("namespace")
+    return explicit or default_namespace(cfg.robot.name)
+
+
+def node_options(cfg: Any, args: argparse.Namespace) -> Any:
+    """:class:`~controller.node.node.NodeOptions` from the YAML ``node:`` block and ``args``."""
+    from controller.node.node import NodeOptions
+
+    node = cfg.node
+    return NodeOptions(
+        namespace=namespace_of(cfg, getattr(args, "namespace", None)),
+        wire=_first(getattr(args, "wire", None), node.get("wire"), "zenoh-ext"),
+        state_timeout=_first(getattr(args, "state_timeout", None), node.get("state_timeout"), 0.1),
+        target_timeout=_first(getattr(args, "target_timeout", None), node.get("target_timeout"), 0.5),
+        status_every=_first(getattr(args, "status_every", None), 1),
+    )
+
+
+def _first(*values: Any) -> Any:
+    """The first value that is not None."""
+    return next(v for v in values if v is not None)
+
+
+def session_settings(cfg: Any, args: argparse.Namespace, *, role: str) -> Any:
+    """Zenoh settings from the YAML ``node:`` block and the CLI endpoints / config file."""
+    from controller.node.session import SessionSettings
+
+    return SessionSettings.from_sources(cfg.node, listen=args.listen, connect=args.connect,
+                                        zenoh_config=args.zenoh_config, role=role)
+
+
+@contextmanager
+def stop_on_signals() -> Iterator[threading.Event]:
+    """An event set by SIGINT or SIGTERM while the block runs (main thread only)."""
+    stop = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def handler(signum: int, frame: Any) -> None:
+        stop.set()
+
+    for sig in previous:
+        signal.signal(sig, handler)
+    try:
+        yield stop
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)

@@ -1,0 +1,60 @@
+"""``redctl sim CONFIG``: a kinematic simulator node for the robot of a configuration."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from controller.node.cli_common import (
+    add_session_arguments, load_node_config, namespace_of, session_settings, stop_on_signals,
+)
+
+HELP = "Kinematic simulator: integrates joint velocity commands, publishes joint states."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``redctl sim``."""
+    parser.add_argument("config", help="YAML configuration (its robot, limits, q0 and node keys)")
+    add_session_arguments(parser)
+    parser.add_argument("--latency", type=float, default=0.0, metavar="S",
+                        help="delay before each joint state is published [s]")
+    parser.add_argument("--noise", type=float, default=0.0, metavar="STD",
+                        help="std of Gaussian noise on the published positions [rad or m]")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the noise")
+    parser.add_argument("--quiet", action="store_true", help="no start/stop lines on stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Simulate until SIGINT/SIGTERM or ``--duration``; 0 on a clean stop."""
+    from controller.node.sim import simulator_for
+
+    cfg = load_node_config(args.config, rate_hz=args.rate)
+    namespace = namespace_of(cfg, args.namespace)
+    wire = args.wire or cfg.node.get("wire") or "zenoh-ext"
+    settings = session_settings(cfg, args, role="client")
+    with stop_on_signals() as stop, settings.open() as session:
+        sim = simulator_for(cfg, session, namespace=namespace, wire=wire, latency=args.latency,
+                            noise=args.noise, seed=args.seed)
+        if not args.quiet:
+            print(f"redctl sim: {namespace} at {1.0 / sim.dt:g} Hz, {sim.n} joints, connect "
+                  f"{list(settings.connect) or 'default'}", file=sys.stderr)
+        try:
+            sim.run(duration=args.duration, stop=stop)
+        finally:
+            sim.close()
+    if not args.quiet:
+        c = sim.counters.snapshot()
+        print(f"redctl sim: stopped after {c['states']} states, {c['cmd_received']} commands "
+              f"({c['cmd_dropped']} dropped, {c['cmd_clipped']} clipped)", file=sys.stderr)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m controller.node.cli_sim CONFIG ...`` (same as ``redctl sim``)."""
+    from controller.cli import main as redctl_main
+
+    return redctl_main(["sim", *(sys.argv[1:] if argv is None else argv)])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

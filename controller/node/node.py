@@ -1,0 +1,401 @@
+"""The control node: joint states and targets in over zenoh, joint velocity commands out.
+
+One :class:`ControlNode` wraps a :class:`controller.runtime.Controller` and a zenoh session.
+Zenoh callbacks decode and validate every input on arrival (counting drops) and keep only the
+latest joint state and the latest fields of each task target; the fixed-rate loop reads them,
+steps the controller, re-checks the command (finite, inside the box) and publishes it. Keys
+(``<ns>`` = namespace, default ``redctl/<robot name>``):
+
+- in  ``<ns>/state/joints``        :class:`~controller.node.wire.JointState`
+- in  ``<ns>/target/<task name>``  :class:`~controller.node.wire.Target`
+- out ``<ns>/cmd/joint_velocity``  :class:`~controller.node.wire.Command`, every cycle
+- out ``<ns>/status``              :class:`~controller.node.wire.Status`, every N cycles
+- queryable ``<ns>/config``        the running stack and method as JSON
+- liveliness token ``<ns>/alive``
+
+Watchdogs: a joint state older than ``state_timeout`` (or none yet) makes the node ramp the
+command to zero within the acceleration bounds (status ``stale_state``); a streamed target
+older than ``target_timeout`` is reset (``Controller.reset_target``: zero feedforward).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+import zenoh
+
+from controller.errors import InputError, RedctlError, UnknownNameError
+from controller.node import WIRE_FORMATS
+from controller.node.clock import RateClock
+from controller.node.safety import Counters, InputChecker, StopRamp, Watchdog, command_is_safe, \
+    drop_counter_names
+from controller.node.wire import ENCODINGS, Command, Status, finite_or
+
+#: command status while the joint state is stale or missing (the stop ramp runs)
+STALE_STATE = "stale_state"
+#: command status when the controller's command failed the node's final check (stop ramp)
+GUARD_REJECTED = "guard_rejected"
+#: command status when ``Controller.step`` raised a RedctlError (stop ramp)
+STEP_ERROR = "step_error"
+#: counters of the node besides the input drop counters
+NODE_COUNTERS: tuple[str, ...] = (
+    "cycles", "commands", "stale_cycles", "target_applied", "target_timeouts", "fallbacks",
+    "guard_rejected", "step_errors", "publish_errors", "deadline_misses", "skipped_cycles",
+)
+
+
+@dataclass(frozen=True)
+class Keys:
+    """The key expressions of one node under ``namespace``."""
+
+    namespace: str
+
+    @property
+    def state(self) -> str:
+        return f"{self.namespace}/state/joints"
+
+    @property
+    def target_prefix(self) -> str:
+        return f"{self.namespace}/target/"
+
+    def target(self, task: str) -> str:
+        return f"{self.namespace}/target/{task}"
+
+    @property
+    def cmd(self) -> str:
+        return f"{self.namespace}/cmd/joint_velocity"
+
+    @property
+    def status(self) -> str:
+        return f"{self.namespace}/status"
+
+    @property
+    def config(self) -> str:
+        return f"{self.namespace}/config"
+
+    @property
+    def alive(self) -> str:
+        return f"{self.namespace}/alive"
+
+
+def default_namespace(robot_name: str) -> str:
+    """``redctl/<robot name>`` (characters zenoh keys do not allow become ``_``)."""
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in robot_name) or "robot"
+    return f"redctl/{safe}"
+
+
+@dataclass(frozen=True)
+class NodeOptions:
+    """Run-time options of a :class:`ControlNode` (validated at construction).
+
+    Attributes:
+        namespace: key prefix ``<ns>``.
+        wire: payload format, ``"zenoh-ext"`` or ``"json"``.
+        state_timeout: joint states older than this are stale [s].
+        target_timeout: streamed targets older than this are reset [s].
+        status_every: publish the status every N cycles (1: every cycle).
+        spin_s: the loop spins this long before each deadline instead of sleeping [s].
+    """
+
+    namespace: str
+    wire: str = "zenoh-ext"
+    state_timeout: float = 0.1
+    target_timeout: float = 0.5
+    status_every: int = 1
+    spin_s: float = 2e-4
+
+    def __post_init__(self) -> None:
+        bad_chars = set("*$?#") & set(self.namespace)
+        if not self.namespace or self.namespace.startswith("/") or self.namespace.endswith("/") \
+                or bad_chars:
+            raise InputError("namespace", "a zenoh key without leading/trailing '/' or * $ ? #",
+                             self.namespace)
+        if self.wire not in WIRE_FORMATS:
+            raise UnknownNameError("wire format", self.wire, WIRE_FORMATS)
+        for name in ("state_timeout", "target_timeout"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise InputError(name, "a finite number > 0 [s]", value)
+        if isinstance(self.status_every, bool) or not isinstance(self.status_every, int) \
+                or self.status_every < 1:
+            raise InputError("status_every", "an integer >= 1", self.status_every)
+
+
+class ControlNode:
+    """The streaming controller: declares its zenoh entities at construction.
+
+    Args:
+        controller: a :class:`controller.runtime.Controller` (``n``, ``dt``, ``stack``,
+            ``step``, ``set_target``, ``reset_target``).
+        session: an open zenoh session (not closed by the node).
+        options: keys, wire format, timeouts.
+        description: extra JSON-ready data served on ``<ns>/config`` (e.g. the raw YAML).
+        record: number of cycle compute times kept for :meth:`stats` (0: none).
+
+    The loop rate is ``1 / controller.dt``: the controller's acceleration-shaped bounds and
+    the node's stop ramp both assume that period.
+    """
+
+    def __init__(self, controller: Any, session: zenoh.Session, options: NodeOptions, *,
+                 description: Mapping[str, Any] | None = None, record: int = 0) -> None:
+        self.controller = controller
+        self.session = session
+        self.options = options
+        self.keys = Keys(options.namespace)
+        stack = controller.stack
+        self.n = int(controller.n)
+        self.dt = float(controller.dt)
+        self.rate_hz = 1.0 / self.dt
+        self.ramp = StopRamp(stack.acceleration_limits, self.dt)
+        v = np.abs(np.asarray(stack.velocity_limits, dtype=float))
+        self._v_lo, self._v_hi = -v, v
+        self.state_watchdog = Watchdog(options.state_timeout)
+        self.target_watchdog = Watchdog(options.target_timeout)
+        self.counters = Counters([*drop_counter_names(), *NODE_COUNTERS])
+        fields = {name: dict(task.target_fields) for name, task in stack.tasks.items()}
+        self.checker = InputChecker(self.n, fields, wire=options.wire, counters=self.counters)
+        self.clock = RateClock(self.rate_hz, spin_s=options.spin_s)
+        self._lock = threading.Lock()  # inputs, shared with the zenoh callbacks
+        self._pub_lock = threading.Lock()  # publishing vs close()
+        self._state: tuple[Any, float] | None = None  # (JointState, arrival [perf_counter s])
+        self._pending: dict[str, dict[str, np.ndarray]] = {}
+        self._target_arrival: dict[str, float] = {}
+        self._timed_out: set[str] = set()
+        self._last_qdot = np.zeros(self.n)
+        self._seq = -1
+        self._last_error = ""
+        self._times = np.zeros(max(int(record), 0))  # cycle compute times [s]
+        self._n_times = 0
+        self._latency = np.zeros(max(int(record), 0))  # state arrival -> command publish [s]
+        self._n_latency = 0
+        self._used_stamp: int | None = None
+        self._description = self._describe(description)
+        self._closed = False
+        encoding = zenoh.Encoding(ENCODINGS[options.wire])
+        drop = zenoh.CongestionControl.DROP
+        self._pub_cmd = session.declare_publisher(self.keys.cmd, encoding=encoding,
+                                                  congestion_control=drop, express=False)
+        self._pub_status = session.declare_publisher(self.keys.status, encoding=encoding,
+                                                     congestion_control=drop, express=False)
+        self._subs = [
+            session.declare_subscriber(self.keys.state, self._on_state),
+            session.declare_subscriber(self.keys.target_prefix + "**", self._on_target),
+        ]
+        self._queryable = session.declare_queryable(self.keys.config, self._on_config_query)
+        self._token = session.liveliness().declare_token(self.keys.alive)
+
+    # ------------------------------------------------------------------ zenoh callbacks
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        arrival = time.perf_counter()
+        state = self.checker.state(sample.payload.to_bytes())
+        if state is not None:
+            with self._lock:
+                self._state = (state, arrival)
+
+    def _on_target(self, sample: zenoh.Sample) -> None:
+        arrival = time.perf_counter()
+        task = str(sample.key_expr)[len(self.keys.target_prefix):]
+        target = self.checker.target(task, sample.payload.to_bytes())
+        if target is not None:
+            with self._lock:
+                self._pending.setdefault(task, {}).update(target.fields)
+                self._target_arrival[task] = arrival
+
+    def _on_config_query(self, query: zenoh.Query) -> None:
+        query.reply(self.keys.config, self._description,
+                    encoding=zenoh.Encoding(ENCODINGS["json"]))
+
+    def _describe(self, extra: Mapping[str, Any] | None) -> bytes:
+        stack = self.controller.stack
+        doc: dict[str, Any] = {
+            "namespace": self.options.namespace,
+            "robot": getattr(stack.robot, "name", ""),
+            "joint_names": list(self.controller.joint_names),
+            "method": self.controller.method,
+            "fallback": list(getattr(self.controller, "fallback", []) or []),
+            "rate_hz": self.rate_hz,
+            "wire": self.options.wire,
+            "state_timeout": self.options.state_timeout,
+            "target_timeout": self.options.target_timeout,
+            "velocity_limits": self._v_hi.tolist(),
+            "acceleration_limits": [finite_or(a, -1.0) for a in self.ramp.acceleration_limits],
+            "levels": [{"name": name, "tasks": [t.name for t in tasks]} for name, tasks in stack.levels],
+            "tasks": {name: {"type": type(t).__name__, "target_fields": dict(t.target_fields)}
+                      for name, t in stack.tasks.items()},
+            "keys": {"state": self.keys.state, "target": self.keys.target("<task>"),
+                     "cmd": self.keys.cmd, "status": self.keys.status,
+                     "config": self.keys.config, "alive": self.keys.alive},
+        }
+        if extra:
+            doc.update(extra)
+        return json.dumps(doc, default=str).encode()
+
+    # ------------------------------------------------------------------ one cycle
+    def _apply_targets(self, now: float) -> None:
+        with self._lock:
+            pending, self._pending = self._pending, {}
+            arrivals = dict(self._target_arrival)
+        for task, fields in pending.items():
+            try:
+                self.controller.set_target(task, **fields)
+            except (InputError, UnknownNameError):
+                self.checker.rejected_target()
+                continue
+            self.counters.inc("target_applied")
+            self._timed_out.discard(task)
+        for task, arrival in arrivals.items():
+            if task not in self._timed_out and self.target_watchdog.stale(arrival, now):
+                self.controller.reset_target(task)
+                self._timed_out.add(task)
+                self.counters.inc("target_timeouts")
+
+    def cycle(self) -> tuple[Command, Any]:
+        """Run one control cycle now: targets, watchdog, step, guard, publish.
+
+        Returns the published command and the controller's Solution (None when no solve ran).
+        """
+        t0 = time.perf_counter()
+        self.counters.inc("cycles")
+        self._apply_targets(t0)
+        with self._lock:
+            latest = self._state
+        sol, status, state_stamp, age = None, STALE_STATE, 0, -1.0
+        lo, hi = self._v_lo, self._v_hi
+        if latest is not None:
+            age = t0 - latest[1]
+        if latest is None or self.state_watchdog.stale(latest[1], t0):
+            qdot = self.ramp.next(self._last_qdot)
+            self.counters.inc("stale_cycles")
+        else:
+            state = latest[0]
+            state_stamp = state.stamp_ns
+            try:
+                sol = self.controller.step(state.position, qdot_prev=self._last_qdot)
+            except RedctlError as exc:
+                self.counters.inc("step_errors")
+                self._last_error = str(exc)
+                qdot, status = self.ramp.next(self._last_qdot), STEP_ERROR
+            else:
+                qdot, status = np.asarray(sol.qdot, dtype=float), sol.status
+                box = _box_of(sol)
+                if box is not None:
+                    lo, hi = np.maximum(lo, box.lower), np.minimum(hi, box.upper)
+                if sol.info.get("fallback"):
+                    self.counters.inc("fallbacks")
+        if not command_is_safe(qdot, lo, hi):
+            self.counters.inc("guard_rejected")
+            qdot, status = self.ramp.next(self._last_qdot), GUARD_REJECTED
+            if not command_is_safe(qdot, self._v_lo, self._v_hi):
+                qdot = np.zeros(self.n)  # unreachable while the last command was safe
+        self._seq += 1
+        scales = np.asarray(sol.scales, dtype=float) if sol is not None else np.zeros(0)
+        cmd = Command(seq=self._seq, stamp_ns=time.time_ns(), qdot=qdot, status=status,
+                      scales=scales, state_stamp_ns=state_stamp)
+        self._put(self._pub_cmd, cmd)
+        self.counters.inc("commands")
+        self._last_qdot = qdot
+        t1 = time.perf_counter()
+        elapsed = t1 - t0
+        if self._n_times < self._times.size:
+            self._times[self._n_times] = elapsed
+            self._n_times += 1
+            if state_stamp and state_stamp != self._used_stamp:  # first command from this state
+                self._latency[self._n_latency] = t1 - latest[1]
+                self._n_latency += 1
+        self._used_stamp = state_stamp
+        if self._seq % self.options.status_every == 0:
+            self._put(self._pub_status, self._status(cmd, sol, age, elapsed))
+        return cmd, sol
+
+    def _put(self, publisher: zenoh.Publisher, message: Any) -> None:
+        payload = message.encode(self.options.wire)
+        with self._pub_lock:  # close() may run in another thread
+            if self._closed:
+                return
+            try:
+                publisher.put(payload)
+            except zenoh.ZError:
+                self.counters.inc("publish_errors")
+
+    def _status(self, cmd: Command, sol: Any, age: float, elapsed: float) -> Status:
+        counters = self.counters.snapshot()
+        counters["deadline_misses"] = self.clock.deadline_misses
+        counters["skipped_cycles"] = self.clock.skipped_cycles
+        fallback = (sol.info.get("fallback") or "") if sol is not None else ""
+        return Status(
+            seq=cmd.seq, stamp_ns=cmd.stamp_ns, status=cmd.status,
+            method=sol.method if sol is not None else "", fallback=str(fallback),
+            solve_time_s=finite_or(float(sol.solve_time), -1.0) if sol is not None else 0.0,
+            cycle_time_s=elapsed, state_age_s=finite_or(age, -1.0),
+            rate_hz=self.clock.achieved_rate(), scales=cmd.scales,
+            residuals=np.array([finite_or(float(r), -1.0) for r in sol.residuals])
+            if sol is not None else np.zeros(0),
+            saturated=[int(i) for i in sol.saturated] if sol is not None else [],
+            timed_out_targets=sorted(self._timed_out), counters=counters,
+        )
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, *, duration: float | None = None, stop: threading.Event | None = None) -> None:
+        """Run cycles at ``1 / dt`` until ``stop`` is set or ``duration`` [s] has passed."""
+        stop = stop if stop is not None else threading.Event()
+        t_start = self.clock.start()
+        while not stop.is_set():
+            self.cycle()
+            if duration is not None and time.perf_counter() - t_start >= duration:
+                break
+            self.clock.wait()
+
+    def stats(self) -> dict[str, float]:
+        """Loop statistics: cycles, deadline misses, and when recorded: cycle compute time and
+        state-to-command latency (arrival of a new state to the publication of the first command
+        computed from it) p50 / p99 / max [s]."""
+        out: dict[str, float] = {
+            "cycles": float(self.counters["cycles"]),
+            "deadline_misses": float(self.clock.deadline_misses),
+            "skipped_cycles": float(self.clock.skipped_cycles),
+        }
+        if self._n_times:
+            t = self._times[: self._n_times]
+            out["compute_p50_s"] = float(np.percentile(t, 50))
+            out["compute_p99_s"] = float(np.percentile(t, 99))
+            out["compute_max_s"] = float(t.max())
+        if self._n_latency:
+            t = self._latency[: self._n_latency]
+            out["latency_p50_s"] = float(np.percentile(t, 50))
+            out["latency_p99_s"] = float(np.percentile(t, 99))
+            out["latency_max_s"] = float(t.max())
+        return out
+
+    # ------------------------------------------------------------------ shutdown
+    def close(self) -> None:
+        """Undeclare every zenoh entity (idempotent, safe while the loop runs: later cycles
+        publish nothing); the session stays open."""
+        with self._pub_lock:
+            if self._closed:
+                return
+            self._closed = True
+        for entity in (self._token, self._queryable, *self._subs, self._pub_cmd, self._pub_status):
+            try:
+                entity.undeclare()
+            except zenoh.ZError:
+                pass  # the session was closed first: nothing left to undeclare
+
+    def __enter__(self) -> "ControlNode":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def _box_of(sol: Any) -> Any:
+    """The cycle box a Solution was computed in (``info["box"]``: a Box or an EvaluatedStack)."""
+    box = sol.info.get("box")
+    if box is not None and hasattr(box, "box"):
+        box = box.box
+    return box if box is not None and hasattr(box, "lower") else None

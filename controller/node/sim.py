@@ -1,0 +1,202 @@
+"""A kinematic simulator node: integrates commanded joint velocities, publishes joint states.
+
+Each cycle (period ``dt``): ``q <- clip(q + dt * qdot_cmd, q_min, q_max)`` with the latest
+command (zero when none arrived within ``cmd_timeout``, as a robot driver's own watchdog would
+do), then the state is published on ``<ns>/state/joints``, after an optional transport
+``latency`` and with optional Gaussian position ``noise``. Commands outside the velocity
+limits are counted and clipped. The simulator also measures the state-to-command latency: for
+each state, the time from its publication to the arrival of the first command computed from
+it (``Command.state_stamp_ns``).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from controller.errors import InputError
+from controller.node.clock import RateClock
+from controller.node.node import Keys
+from controller.node.safety import Counters, Watchdog
+from controller.node.wire import ENCODINGS, Command, JointState, PayloadError
+
+
+class Simulator:
+    """Kinematic joint-velocity integrator on zenoh.
+
+    Args:
+        session: an open zenoh session (not closed by the simulator).
+        namespace: key prefix ``<ns>`` of the node it serves.
+        q0: (n,) initial joint positions [rad or m].
+        dt: integration and publication period [s].
+        velocity_limits: (n,) [rad/s or m/s]; commands beyond them are clipped and counted.
+        position_limits: ``(lower, upper)`` (n,) each [rad or m], ``inf`` allowed.
+        wire: payload format, ``"zenoh-ext"`` or ``"json"``.
+        latency: delay between integration and publication of a state [s], >= 0.
+        noise: standard deviation of the Gaussian noise on published positions [rad or m].
+        seed: seed of the noise generator.
+        cmd_timeout: commands older than this are replaced by zero [s].
+        record: how many latency samples to keep (0: none).
+    """
+
+    def __init__(self, session: zenoh.Session, *, namespace: str, q0: Any, dt: float,
+                 velocity_limits: Any, position_limits: tuple[Any, Any] | None = None,
+                 wire: str = "zenoh-ext", latency: float = 0.0, noise: float = 0.0, seed: int = 0,
+                 cmd_timeout: float = 0.1, record: int = 0) -> None:
+        self.q = np.array(q0, dtype=float).reshape(-1)
+        n = self.q.size
+        if n == 0 or not np.isfinite(self.q).all():
+            raise InputError("q0", "finite joint positions", self.q.tolist())
+        self.n = n
+        self.v_max = np.abs(np.asarray(velocity_limits, dtype=float).reshape(-1))
+        if self.v_max.shape != (n,):
+            raise InputError("velocity_limits", f"shape ({n},)", self.v_max.shape)
+        lo, hi = position_limits if position_limits is not None else (np.full(n, -np.inf),
+                                                                      np.full(n, np.inf))
+        self.q_min = np.asarray(lo, dtype=float).reshape(-1)
+        self.q_max = np.asarray(hi, dtype=float).reshape(-1)
+        if self.q_min.shape != (n,) or self.q_max.shape != (n,):
+            raise InputError("position_limits", f"two arrays of shape ({n},)",
+                             (self.q_min.shape, self.q_max.shape))
+        for name, value in (("latency", latency), ("noise", noise)):
+            if not (np.isfinite(value) and value >= 0.0):
+                raise InputError(name, "a finite number >= 0", value)
+        self.dt = float(dt)
+        self.clock = RateClock(1.0 / self.dt)
+        self.wire = wire
+        self.latency = float(latency)
+        self.noise = float(noise)
+        self.rng = np.random.default_rng(seed)
+        self.cmd_watchdog = Watchdog(cmd_timeout)
+        self.keys = Keys(namespace)
+        self.counters = Counters(["cmd_received", "cmd_dropped", "cmd_clipped", "states"])
+        self.qdot = np.zeros(n)
+        self.last_command: Command | None = None
+        self.last_publish: float | None = None  # perf_counter time of the last state published [s]
+        self._lock = threading.Lock()
+        self._pub_lock = threading.Lock()
+        self._closed = False
+        self._cmd: tuple[Command, float] | None = None
+        self._outbox: deque[tuple[float, JointState]] = deque()
+        self._published: dict[int, int] = {}  # state stamp -> publication time [ns]
+        self._latency = np.zeros(max(int(record), 0))
+        self._n_latency = 0
+        self._pub = session.declare_publisher(
+            self.keys.state, encoding=zenoh.Encoding(ENCODINGS[wire]),
+            congestion_control=zenoh.CongestionControl.DROP, express=False)
+        self._sub = session.declare_subscriber(self.keys.cmd, self._on_command)
+
+    def _on_command(self, sample: zenoh.Sample) -> None:
+        now_ns = time.time_ns()
+        arrival = time.perf_counter()
+        self.counters.inc("cmd_received")
+        try:
+            cmd = Command.decode(sample.payload.to_bytes(), self.wire)
+        except PayloadError:
+            self.counters.inc("cmd_dropped")
+            return
+        if cmd.qdot.shape != (self.n,) or not np.isfinite(cmd.qdot).all():
+            self.counters.inc("cmd_dropped")
+            return
+        with self._lock:
+            self._cmd = (cmd, arrival)
+            sent = self._published.pop(cmd.state_stamp_ns, None)
+            if sent is not None and self._n_latency < self._latency.size:
+                self._latency[self._n_latency] = (now_ns - sent) * 1e-9
+                self._n_latency += 1
+
+    def step(self) -> JointState:
+        """Integrate one period with the latest command and publish (or queue) the state."""
+        now = time.perf_counter()
+        with self._lock:
+            latest = self._cmd
+        if latest is None or self.cmd_watchdog.stale(latest[1], now):
+            qdot = np.zeros(self.n)
+        else:
+            self.last_command = latest[0]
+            qdot = latest[0].qdot
+            if np.any(np.abs(qdot) > self.v_max):
+                self.counters.inc("cmd_clipped")
+                qdot = np.clip(qdot, -self.v_max, self.v_max)
+        self.qdot = qdot
+        self.q = np.clip(self.q + self.dt * qdot, self.q_min, self.q_max)
+        position = self.q + self.rng.normal(0.0, self.noise, self.n) if self.noise else self.q.copy()
+        state = JointState(stamp_ns=time.time_ns(), position=position, velocity=qdot.copy())
+        self._outbox.append((now + self.latency, state))
+        while self._outbox and self._outbox[0][0] <= now:
+            _, due = self._outbox.popleft()
+            self._publish(due)
+        return state
+
+    def _publish(self, state: JointState) -> None:
+        with self._lock:
+            if self._latency.size:
+                self._published[state.stamp_ns] = time.time_ns()
+                if len(self._published) > 1000:  # states no command ever answered
+                    self._published.pop(next(iter(self._published)))
+        payload = state.encode(self.wire)
+        with self._pub_lock:  # close() may run in another thread
+            if self._closed:
+                return
+            self._pub.put(payload)
+        self.last_publish = time.perf_counter()
+        self.counters.inc("states")
+
+    def run(self, *, duration: float | None = None, stop: threading.Event | None = None) -> None:
+        """Step at ``1 / dt`` until ``stop`` is set or ``duration`` [s] has passed."""
+        stop = stop if stop is not None else threading.Event()
+        t_start = self.clock.start()
+        while not stop.is_set():
+            self.step()
+            if duration is not None and time.perf_counter() - t_start >= duration:
+                break
+            self.clock.wait()
+
+    def latencies(self) -> np.ndarray:
+        """Recorded state-to-command latencies [s] (state publication to command arrival)."""
+        with self._lock:
+            return self._latency[: self._n_latency].copy()
+
+    def close(self) -> None:
+        """Undeclare the publisher and the subscriber (idempotent)."""
+        with self._pub_lock:
+            if self._closed:
+                return
+            self._closed = True
+        for entity in (self._sub, self._pub):
+            try:
+                entity.undeclare()
+            except zenoh.ZError:
+                pass  # session already closed
+
+    def __enter__(self) -> "Simulator":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def initial_configuration(cfg: Any) -> np.ndarray:
+    """``cfg.q0``, else the middle of the finite position limits (0 where unlimited) [rad or m]."""
+    if cfg.q0 is not None:
+        return np.array(cfg.q0, dtype=float)
+    lo = np.asarray(cfg.stack.lower_position_limits, dtype=float)
+    hi = np.asarray(cfg.stack.upper_position_limits, dtype=float)
+    mid = 0.5 * (lo + hi)
+    return np.where(np.isfinite(mid), mid, 0.0)
+
+
+def simulator_for(cfg: Any, session: zenoh.Session, *, namespace: str, wire: str,
+                  rate_hz: float | None = None, **kwargs: Any) -> Simulator:
+    """A :class:`Simulator` for a loaded configuration (its robot limits and ``q0``)."""
+    dt = 1.0 / rate_hz if rate_hz else cfg.dt
+    stack = cfg.stack
+    return Simulator(session, namespace=namespace, q0=initial_configuration(cfg), dt=dt,
+                     velocity_limits=stack.velocity_limits,
+                     position_limits=(stack.lower_position_limits, stack.upper_position_limits),
+                     wire=wire, **kwargs)

@@ -1,0 +1,281 @@
+"""The control node over real zenoh sessions on 127.0.0.1: end to end, keys, config, CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller.config import load_config
+from controller.errors import ConfigError, InputError, UnknownNameError
+from controller.node.cli_common import load_node_config, namespace_of
+from controller.node.client import Background, NodeClient
+from controller.node.clock import RateClock
+from controller.node.node import ControlNode, Keys, NodeOptions, default_namespace
+from controller.node.session import (
+    DEFAULT_NODE_ENDPOINT, SessionSettings, client_settings, free_tcp_port, node_settings,
+)
+from controller.runtime import Controller
+
+ROOT = Path(__file__).resolve().parents[1]
+PANDA = str(ROOT / "config" / "panda.yaml")
+NS = "redctl/panda"
+
+
+@contextmanager
+def running_node(*, wire="zenoh-ext", status_every=1, node_extra=None, client_extra=None,
+                 record=0, **option_kwargs):
+    """A Panda node (config/panda.yaml) in a thread, and a client, on a free loopback port."""
+    port = free_tcp_port()
+    cfg = load_config(PANDA)
+    controller = Controller.from_config(cfg)
+    with node_settings(port, extra=node_extra).open() as s_node, \
+            client_settings(port, extra=client_extra).open() as s_client:
+        node = ControlNode(controller, s_node, NodeOptions(namespace=NS, wire=wire,
+                                                           status_every=status_every,
+                                                           **option_kwargs), record=record)
+        client = NodeClient(s_client, NS, wire=wire, block=True)
+        bg = Background(node).start()
+        try:
+            yield node, client, port
+        finally:
+            bg.stop()
+            node.close()
+            client.close()
+
+
+def wait_connected(client: NodeClient, timeout: float = 5.0) -> None:
+    assert client.wait_for(lambda: client.last_command() is not None, timeout), "no command arrived"
+
+
+def command_for(client: NodeClient, stamp: int):
+    """(arrival time, the first command computed from the state stamped ``stamp``, the one before)."""
+    cmds, _ = client.snapshot()
+    for k, (t, cmd) in enumerate(cmds):
+        if cmd.state_stamp_ns == stamp:
+            return t, cmd, (cmds[k - 1][1] if k > 0 else None)
+    return None
+
+
+@pytest.mark.parametrize("wire", ["zenoh-ext", "json"])
+def test_state_in_command_out_equals_controller_step(wire):
+    """Every command computed from a state equals ``Controller.step`` replayed on the same
+    history (the state it names and the command before it), and it arrives within one period
+    plus scheduling slack."""
+    ref = Controller.from_config(load_config(PANDA))  # its own stack: same YAML, same targets
+    cfg = load_config(PANDA)
+    rng = np.random.default_rng(7)
+    target = {"position": [0.45, 0.1, 0.45], "quaternion": [1.0, 0.0, 0.0, 0.0],
+              "twist": [0.02, 0.0, 0.0, 0.0, 0.0, 0.0]}
+    ref.set_target("hand", **target)
+    states: dict[int, np.ndarray] = {}
+    latencies = []
+    with running_node(wire=wire, target_timeout=60.0, record=10_000) as (node, client, _):
+        wait_connected(client)
+        client.send_target("hand", **target)
+        assert client.wait_for(lambda: node.counters["target_applied"] >= 1, 2.0)
+        for _ in range(15):
+            q = cfg.q0 + rng.normal(0.0, 0.05, 7)
+            sent = time.perf_counter()
+            stamp = client.send_state(q)
+            states[stamp] = q
+            assert client.wait_for(lambda: command_for(client, stamp) is not None, 2.0)
+            latencies.append(command_for(client, stamp)[0] - sent)
+            time.sleep(0.01)
+        stats = node.stats()
+    cmds = [c for _, c in client.snapshot()[0]]
+    first = next(k for k, c in enumerate(cmds) if c.state_stamp_ns)
+    assert first > 0 and [c.seq for c in cmds[first - 1:]] == list(
+        range(cmds[first - 1].seq, cmds[-1].seq + 1))  # nothing lost from there on
+    stepped = 0
+    for prev, cmd in zip(cmds[first - 1:], cmds[first:]):
+        if cmd.status == "stale_state":
+            continue  # the node did not step: the stop ramp ran
+        expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot)
+        np.testing.assert_allclose(cmd.qdot, expected.qdot, rtol=0, atol=1e-9)
+        assert cmd.status == expected.status
+        np.testing.assert_allclose(cmd.scales, expected.scales, atol=1e-12)
+        stepped += 1
+    assert stepped >= 15
+    period = node.dt
+    # node side: a new state is used by the next cycle (wait <= one period, plus compute)
+    assert stats["latency_p50_s"] < period + 0.002, stats
+    # end to end (publish -> command received, same process): one period plus slack
+    assert np.median(latencies) < period + 0.010, latencies
+    assert max(latencies) < period + 0.25, latencies
+
+
+def test_status_reports_solution_and_counters():
+    with running_node(status_every=1) as (node, client, _):
+        wait_connected(client)
+        cfg = load_config(PANDA)
+        stamp = client.send_state(cfg.q0)
+        assert client.wait_for(lambda: command_for(client, stamp) is not None, 2.0)
+        assert client.wait_for(lambda: client.last_status().status != "stale_state", 2.0)
+        status = client.last_status()
+        assert status.method == "hqp" and status.fallback == ""
+        assert len(status.scales) == 2 and len(status.residuals) == 2
+        assert 0.0 < status.solve_time_s <= status.cycle_time_s < 0.1
+        assert 0.0 <= status.state_age_s < 0.1
+        assert status.counters["state_received"] >= 1 and status.counters["state_dropped"] == 0
+        assert status.counters["cycles"] >= status.seq
+
+
+def test_status_decimation():
+    with running_node(status_every=5) as (node, client, _):
+        wait_connected(client)
+        assert client.wait_for(lambda: len(client.snapshot()[1]) >= 10, 3.0)
+        cmds, statuses = client.snapshot()
+        assert all(s.seq % 5 == 0 for _, s in statuses)
+        assert len(statuses) <= len(cmds) // 5 + 2
+
+
+def test_config_queryable_and_liveliness():
+    with running_node() as (node, client, _):
+        wait_connected(client)
+        doc = client.query_config()
+        assert doc is not None
+        assert doc["method"] == "hqp" and doc["fallback"] == ["sns", "zero"]
+        assert doc["namespace"] == NS and doc["rate_hz"] == pytest.approx(1000.0)
+        assert doc["tasks"]["hand"]["target_fields"] == {"twist": 6, "position": 3, "quaternion": 4}
+        assert doc["keys"]["cmd"] == f"{NS}/cmd/joint_velocity"
+        assert len(doc["joint_names"]) == 7
+        assert client.node_alive()
+        node.close()
+        assert client.wait_for(lambda: not client.node_alive(timeout=0.3), 3.0)
+
+
+def test_usrpwd_authentication_on_loopback(tmp_path):
+    users = tmp_path / "users.txt"
+    users.write_text("robot:s3cret\n")
+    auth = {"transport/auth/usrpwd/user": "node", "transport/auth/usrpwd/password": "nodepw",
+            "transport/auth/usrpwd/dictionary_file": str(users)}
+    good = {"transport/auth/usrpwd/user": "robot", "transport/auth/usrpwd/password": "s3cret"}
+    with running_node(node_extra=auth, client_extra=good) as (node, client, port):
+        wait_connected(client)
+        bad = {"transport/auth/usrpwd/user": "robot", "transport/auth/usrpwd/password": "wrong"}
+        with client_settings(port, extra=bad).open() as s_bad:
+            intruder = NodeClient(s_bad, NS)
+            time.sleep(0.5)
+            assert intruder.last_command() is None  # never connected: nothing received
+            intruder.close()
+        assert client.last_command().seq > 0
+
+
+def test_keys_and_namespace():
+    keys = Keys("redctl/panda")
+    assert (keys.state, keys.cmd, keys.status, keys.config, keys.alive) == (
+        "redctl/panda/state/joints", "redctl/panda/cmd/joint_velocity", "redctl/panda/status",
+        "redctl/panda/config", "redctl/panda/alive")
+    assert keys.target("hand") == "redctl/panda/target/hand"
+    assert default_namespace("panda") == "redctl/panda"
+    assert default_namespace("my robot*") == "redctl/my_robot_"
+    cfg = load_config(PANDA)
+    assert namespace_of(cfg) == "redctl/panda" and namespace_of(cfg, "x/y") == "x/y"
+    seed = load_config(str(ROOT / "config" / "seed" / "ex3_4r.yaml"))
+    assert namespace_of(seed) == "redctl/planar_4r"  # no node.namespace in that YAML
+
+
+@pytest.mark.parametrize("kwargs, error", [
+    ({"namespace": "/bad"}, InputError), ({"namespace": "a/*"}, InputError),
+    ({"namespace": "ok", "wire": "cdr"}, UnknownNameError),
+    ({"namespace": "ok", "state_timeout": 0.0}, InputError),
+    ({"namespace": "ok", "status_every": 0}, InputError),
+])
+def test_node_options_validated(kwargs, error):
+    with pytest.raises(error):
+        NodeOptions(**kwargs)
+
+
+def test_rate_override_rebuilds_the_stack():
+    cfg = load_node_config(PANDA, rate_hz=500.0)
+    assert cfg.dt == pytest.approx(0.002) and cfg.stack.dt == pytest.approx(0.002)
+    assert load_node_config(PANDA).dt == pytest.approx(0.001)
+
+
+def test_session_settings_defaults_and_overrides(tmp_path):
+    node = SessionSettings.from_sources({}).zenoh_config_object()
+    assert json.loads(node.get_json("mode")) == "peer"
+    assert json.loads(node.get_json("scouting/multicast/enabled")) is False
+    assert json.loads(node.get_json("listen/endpoints")) == [DEFAULT_NODE_ENDPOINT]
+    client = SessionSettings.from_sources({"listen": ["tcp/127.0.0.1:7000"]}, role="client")
+    cfg = client.zenoh_config_object()
+    assert json.loads(cfg.get_json("connect/endpoints")) == ["tcp/127.0.0.1:7000"]
+    assert json.loads(cfg.get_json("listen/endpoints")) == ["tcp/127.0.0.1:0"]
+    cli = SessionSettings.from_sources({"listen": ["tcp/127.0.0.1:7000"]},
+                                       listen=["tcp/127.0.0.1:7001"])
+    assert cli.listen == ("tcp/127.0.0.1:7001",)
+    file = tmp_path / "z.json5"
+    file.write_text('{ mode: "router", listen: { endpoints: ["tcp/127.0.0.1:7002"] } }')
+    from_file = SessionSettings.from_sources({}, zenoh_config=str(file)).zenoh_config_object()
+    assert json.loads(from_file.get_json("mode")) == "router"
+    assert json.loads(from_file.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7002"]
+    with pytest.raises(ConfigError) as info:
+        SessionSettings.from_sources({"listen": ["nowhere"], "mode": "satellite"},
+                                     zenoh_config=str(tmp_path / "missing.json5"))
+    assert len(info.value.problems) == 3
+
+
+def test_rate_clock_absolute_deadlines_and_skips():
+    clock = RateClock(500.0)
+    t0 = clock.start()
+    deadlines = [clock.wait() for _ in range(50)]
+    slots = np.diff([t0, *deadlines]) / 0.002  # whole periods apart: absolute, no drift
+    np.testing.assert_allclose(slots, np.round(slots), rtol=0, atol=1e-6)
+    assert round(sum(slots)) == 50 + clock.skipped_cycles
+    assert time.perf_counter() >= deadlines[-1]
+    misses, skipped = clock.deadline_misses, clock.skipped_cycles
+    time.sleep(0.0075)  # overrun: the next deadline is missed by more than two periods
+    late = clock.wait()
+    now = time.perf_counter()
+    assert clock.deadline_misses == misses + 1 and clock.skipped_cycles >= skipped + 2
+    assert late <= now < late + 0.002 + 0.001  # the slot run is the last one already due
+    assert (late - t0) / 0.002 == pytest.approx(round((late - t0) / 0.002), abs=1e-6)
+    span = time.perf_counter() - t0
+    assert 0.0 < clock.achieved_rate() <= 1.2 * 500.0
+    assert clock.cycles / span == pytest.approx(clock.achieved_rate(), rel=0.3)
+
+
+def _redctl() -> list[str]:
+    exe = Path(sys.executable).with_name("redctl")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "controller.node.cli_serve"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_serve_subprocess_clean_shutdown(sig):
+    port = free_tcp_port()
+    cmd = [*_redctl(), "serve", PANDA, "--listen", f"tcp/127.0.0.1:{port}", "--rate", "500"]
+    if cmd[1] == "-m":
+        cmd.remove("serve")
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        with client_settings(port).open() as session:
+            client = NodeClient(session, NS)
+            assert client.wait_for(lambda: client.last_command() is not None, 30.0), \
+                proc.stderr.read1().decode() if proc.poll() is not None else "no command"
+            assert client.query_config()["rate_hz"] == pytest.approx(500.0)
+            t0 = time.perf_counter()
+            proc.send_signal(sig)
+            rc = proc.wait(timeout=5.0)
+            elapsed = time.perf_counter() - t0
+            n = client.last_command().seq
+            time.sleep(0.1)
+            assert client.last_command().seq == n  # nothing published after the stop
+            client.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    err = proc.stderr.read().decode()
+    assert rc == 0, err
+    assert elapsed < 2.0, elapsed
+    assert "stopped after" in err
