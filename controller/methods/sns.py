@@ -277,7 +277,7 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
         res = sns_level(lev.A, b, qd, Z, lo, hi, rcond=rcond, tol=tol, null=need_null,
                         at_rest=k == 0)
         delta, s, sat, sides, it = res.delta, res.scale, res.saturated, res.sides, res.iterations
-        if optimal and res.feasible and res.rank > 0:
+        if optimal and res.feasible and res.rank > 0 and (sat or s < 1.0):  # else: pinv is optimal
             base = res.base if res.base is not None else level_factor(lev.A, Z, rcond)
             opt = optimal_level(lev.A, b, qd, Z, lo, hi, res, base, max_iter=max_iter)
             delta, s, sat, sides, it = opt.delta, opt.scale, opt.saturated, opt.sides, it + opt.iterations
