@@ -106,7 +106,8 @@ def test_box_excluding_zero_with_an_impossible_task_is_infeasible_but_in_the_box
 def _two_tasks(limit=2.0):
     rng = np.random.default_rng(4)
     J1, J2 = rng.standard_normal((2, 6)), rng.standard_normal((3, 6))
-    return J1, np.array([0.8, -1.5]), J2, np.array([1.0, 2.0, -1.0]), Box.symmetric(np.full(6, limit))
+    box = Box.symmetric(np.full(6, limit))
+    return J1, np.array([0.8, -1.5]), J2, np.array([1.0, 2.0, -1.0]), box
 
 
 @pytest.mark.parametrize("optimal", [False, True])
@@ -153,6 +154,16 @@ def test_task_in_the_row_space_of_a_higher_one_has_rank_zero_and_does_nothing():
     two = sns([Level(J, [1.0]), Level(2.0 * J, [5.0], name="dup")], box)
     np.testing.assert_allclose(two.qdot, one.qdot, atol=1e-12)
     assert two.info["levels"][1]["rank"] == 0 and np.all(np.isfinite(two.qdot))
+
+
+def test_numerically_zero_jacobian_has_rank_zero_not_a_huge_inverse():
+    J = np.array([[1e-17, -3e-17, 2e-17]])  # e.g. a trigonometric zero
+    sol = sns([Level(J, [1.0])], Box.symmetric([1.0, 1.0, 1.0]))
+    np.testing.assert_array_equal(sol.qdot, np.zeros(3))
+    assert sol.info["levels"][0]["rank"] == 0
+    loose = sns([Level(J, [1.0])], Box.symmetric([1.0, 1.0, 1.0]), atol=0.0)
+    assert loose.info["levels"][0]["rank"] == 1  # without atol it would be inverted ...
+    assert Box.symmetric([1.0, 1.0, 1.0]).contains(loose.qdot)  # ... and then saturated
 
 
 def test_gradient_alone_is_the_box_clipped_step():

@@ -15,7 +15,7 @@ from scipy.optimize import linprog, nnls
 from controller import Box, Level
 from controller.methods.sns import sns
 
-SETTINGS = dict(derandomize=True, deadline=None, max_examples=200)
+SETTINGS = {"derandomize": True, "deadline": None, "max_examples": 200}
 N_BATCH = 600
 
 
@@ -115,7 +115,8 @@ def test_second_task_never_changes_what_the_first_realises(prob, seed, optimal):
     m2 = int(rng.integers(1, J1.shape[1] + 1))
     J2, v2 = rng.standard_normal((m2, J1.shape[1])), rng.standard_normal(m2)
     alone = sns([Level(J1, v1)], box, optimal=optimal)
-    both = sns([Level(J1, v1), Level(J2, v2)], box, optimal=optimal, gradient=rng.standard_normal(J1.shape[1]))
+    both = sns([Level(J1, v1), Level(J2, v2)], box, optimal=optimal,
+               gradient=rng.standard_normal(J1.shape[1]))
     np.testing.assert_allclose(J1 @ both.qdot, J1 @ alone.qdot, atol=1e-9 * (1 + np.abs(v1).max()))
     assert both.scales[0] == alone.scales[0]
     assert box.violation(both.qdot) <= 1e-9 and np.all(np.isfinite(both.qdot))

@@ -47,19 +47,21 @@ class QRFactor(NamedTuple):
     thr: float
 
 
-def factor(M: np.ndarray, threshold: float | None, rcond: float, *, null: bool = False) -> QRFactor:
+def factor(M: np.ndarray, threshold: float | None, rcond: float, atol: float = 0.0, *,
+           null: bool = False) -> QRFactor:
     """Rank-revealing QR of ``M^T``.
 
     Args:
         M: (m, d) matrix, m >= 1, d >= 1.
-        threshold: a pivot ``|R_ii|`` counts when above it; None means ``rcond * |R_00|``.
-        rcond: relative rank tolerance (used when ``threshold`` is None).
+        threshold: a pivot ``|R_ii|`` counts when above it; None means
+            ``max(rcond * |R_00|, atol)``.
+        rcond, atol: relative and absolute rank tolerances (used when ``threshold`` is None).
         null: also return an orthonormal basis of ker ``M``.
     """
     m, d = M.shape
     qr, jpvt, tau, _, _ = _geqp3(M.T)
-    k = m if m < d else d
-    thr = rcond * abs(qr[0, 0]) if threshold is None else threshold
+    k = min(m, d)
+    thr = max(rcond * abs(qr[0, 0]), atol) if threshold is None else threshold
     if abs(qr[k - 1, k - 1]) > thr:  # pivots are non-increasing: full rank
         rank = k
     else:
@@ -78,19 +80,25 @@ def factor(M: np.ndarray, threshold: float | None, rcond: float, *, null: bool =
     return QRFactor(rank, Q if rank == k else Q[:, :rank], qr, jpvt - 1, None, thr)
 
 
-def level_factor(J: np.ndarray, Z: np.ndarray | None, rcond: float, *, null: bool = False) -> QRFactor:
+def level_factor(J: np.ndarray, Z: np.ndarray | None, rcond: float, atol: float, *,
+                 null: bool = False) -> QRFactor:
     """Factor of a level's ``M = J Z``; with ``Z`` the rank is judged against ``rcond |J|_F``.
+
+    The pivot threshold is ``max(rcond * |R_00|, atol)`` without ``Z`` and
+    ``max(rcond * |J|_F, atol)`` with it; ``atol`` gives a numerically zero Jacobian (entries of
+    ~1e-16 from trigonometry) rank 0 instead of a pseudoinverse of ~1e16.
 
     (Relative to ``J`` itself, not to ``J Z``: a task lying in the row space of the levels above
     gives ``J Z`` of round-off size, which must count as rank 0, not be inverted.)
     """
     if Z is None:
-        return factor(J, None, rcond, null=null)
-    return factor(J @ Z, rcond * float(np.sqrt(np.einsum("ij,ij->", J, J))), rcond, null=null)
+        return factor(J, None, rcond, atol, null=null)
+    thr = max(rcond * float(np.sqrt(np.einsum("ij,ij->", J, J))), atol)
+    return factor(J @ Z, thr, rcond, null=null)
 
 
 def coords(f: QRFactor, t: np.ndarray) -> np.ndarray:
-    """``z`` (rank,) with ``M^# t = Q1 z``: least squares of ``R_1^T z = Pi^T t``, t of shape (m,)."""
+    """``z`` (rank,) with ``M^# t = Q1 z``: least squares of ``R_1^T z = Pi^T t``; t is (m,)."""
     r = f.rank
     tp = t[f.piv]
     if r == tp.shape[0]:  # full row rank: one triangular solve R_11^T z = tp
@@ -262,8 +270,9 @@ def _increment(f: QRFactor, Z: np.ndarray | None, F: np.ndarray | None, n: int,
 
 
 def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None,
-              lo: np.ndarray, hi: np.ndarray, *, rcond: float, tol: float,
-              null: bool, at_rest: bool = False) -> LevelResult:
+              lo: np.ndarray, hi: np.ndarray, *, rcond: float, atol: float, tol: float,
+              null: bool, at_rest: bool = False,
+              box_slack: tuple[np.ndarray, np.ndarray] | None = None) -> LevelResult:
     r"""One SNS level (Flacco, De Luca, Khatib 2015, Alg. 3 with task scaling).
 
     Iterates: with the saturated joints ``S`` pinned, the increment is
@@ -281,9 +290,11 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         qd: (n,) joint velocity produced by the levels above (inside the box).
         Z: (n, d) orthonormal basis of the null space of the levels above (None: identity).
         lo, hi: (n,) box [rad/s].
-        rcond: relative rank tolerance; tol: box slack [rad/s].
+        rcond, atol: relative and absolute rank tolerances (see :func:`level_factor`).
+        tol: box slack [rad/s].
         null: also compute the null space of ``J Z`` (stored in ``base.null``).
         at_rest: ``qd`` is known to be zero (first level): skips ``J qd``.
+        box_slack: ``(lo - tol, hi + tol)`` when the caller has them already.
     """
     n = qd.shape[0]
     task = J is not None
@@ -299,21 +310,22 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
             z = Z[:, 0]
             Mv = J @ z
             nn = float(Mv @ Mv)
-            r0 = int(nn > (rcond * rcond) * float(np.einsum("ij,ij->", J, J)))
+            r0 = int(nn > max((rcond * rcond) * float(np.einsum("ij,ij->", J, J)), atol * atol))
             full = z * (float(Mv @ t) / nn) if r0 else None
         else:
-            base = level_factor(J, Z, rcond, null=null)
+            base = level_factor(J, Z, rcond, atol, null=null)
             r0 = base.rank
             full = _increment(base, Z, None, n, t) if r0 else None
         if full is None:
             return LevelResult(np.zeros(n), 1.0, [], [], 0, True, 0, base)
     else:
         full = b if Z is None else Z @ (Z.T @ b)
-    new = qd + full
-    if (new <= hi + tol).all() and (new >= lo - tol).all():  # the common case: nothing to pin
+    new = full if at_rest else qd + full
+    lo_t, hi_t = (lo - tol, hi + tol) if box_slack is None else box_slack
+    if (new <= hi_t).all() and (new >= lo_t).all():  # the common case: nothing to pin
         return LevelResult(full, 1.0, [], [], 1, True, r0, base)
     if task and base is None:
-        base = level_factor(J, Z, rcond)
+        base = level_factor(J, Z, rcond, atol)
     return _saturate(J, b, qd, Z, lo - qd, hi - qd, base, r0, rcond, tol,
                      np.zeros(J.shape[0]) if task and at_rest else Jqd)
 
@@ -331,6 +343,8 @@ def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
     best = (-1.0, None, 0)  # scale, delta, number of pinned joints
     it = 0
     while True:
+        if Z is not None and len(S) >= Z.shape[1]:  # the pinned joints use up the null space
+            break
         it += 1
         fs = free_space(Z, n, S, c)
         d_free = int(np.count_nonzero(fs.F)) if Z is None else fs.Zf.shape[1]

@@ -29,26 +29,39 @@ Opt-SNS (``optimal=True``), per level, starting from the SNS result:
 from __future__ import annotations
 
 import time
-from typing import Any, NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.linalg import lapack
 
 from controller.errors import InputError, MethodError
 from controller.methods._sns_scaling import LevelResult, QRFactor, coords, level_factor, sns_level
-from controller.problem import BOX_VIOLATED, INFEASIBLE, OK, SCALED, Box, Level, Solution, check_stack, finish
+from controller.problem import (
+    BOX_VIOLATED,
+    INFEASIBLE,
+    OK,
+    SCALED,
+    Box,
+    Level,
+    Solution,
+    check_stack,
+    finish,
+)
 
-_DEFAULTS: dict[str, Any] = {"step": 1.0, "tol": 1e-10, "rcond": 1e-9, "max_iter": None}
+_DEFAULTS: dict[str, Any] = {"step": 1.0, "tol": 1e-10, "rcond": 1e-9, "atol": 1e-12,
+                             "max_iter": None}
 
 
 def _options(options: dict[str, Any]) -> dict[str, Any]:
     out = dict(_DEFAULTS)
     for name, value in options.items():
         if name not in _DEFAULTS:
-            raise InputError(f"sns option {name!r}", f"one of {sorted(_DEFAULTS)}", "unknown option")
+            raise InputError(f"sns option {name!r}", f"one of {sorted(_DEFAULTS)}",
+                             "unknown option")
         if name == "max_iter":
-            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer))
-                                      or value < 1):
+            bad = isinstance(value, bool) or not isinstance(value, (int, np.integer))
+            if value is not None and (bad or value < 1):
                 raise InputError("sns option 'max_iter'", "an integer >= 1 or None", repr(value))
             out[name] = None if value is None else int(value)
             continue
@@ -58,8 +71,8 @@ def _options(options: dict[str, Any]) -> dict[str, Any]:
             raise InputError(f"sns option {name!r}", "a finite number", repr(value)) from None
         if isinstance(value, bool) or not np.isfinite(x):
             raise InputError(f"sns option {name!r}", "a finite number", repr(value))
-        if name == "tol" and x < 0.0:
-            raise InputError("sns option 'tol'", "a number >= 0 [rad/s]", repr(value))
+        if name in ("tol", "atol") and x < 0.0:
+            raise InputError(f"sns option {name!r}", "a number >= 0", repr(value))
         if name == "rcond" and not 0.0 < x < 1.0:
             raise InputError("sns option 'rcond'", "a number in (0, 1)", repr(value))
         out[name] = x
@@ -92,7 +105,7 @@ class _Working:
         return self.Q @ lapack.dtrtrs(self.R, rhs, trans=1)[0]
 
     def nu(self, rhs: np.ndarray) -> np.ndarray:
-        """Multipliers ``nu`` with ``A A^T nu = rhs``: the solution of ``A y = rhs`` is ``A^T nu``."""
+        """Multipliers ``nu`` with ``A A^T nu = rhs`` (``A^T nu`` solves ``A y = rhs``)."""
         w = lapack.dtrtrs(self.R, rhs, trans=1)[0]
         return lapack.dtrtrs(self.R, w)[0]
 
@@ -105,7 +118,7 @@ class _Working:
 
 def _ratio(free: np.ndarray, x: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
            limit: float) -> tuple[float, int, int]:
-    """Largest step t <= limit keeping the free entries of ``x + t g`` in [lo, hi]: (t, joint, side)."""
+    """Largest t <= limit keeping the free entries of ``x + t g`` in [lo, hi]: (t, joint, side)."""
     eps = 1e-10 * (1.0 + float(np.max(np.abs(g))))
     best, who, side = limit, -1, 0
     for sign, bound in ((1, hi), (-1, lo)):
@@ -241,7 +254,10 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
             step (float, 1.0): gain on the gradient (negative descends).
             tol (float, 1e-10): slack on the box in the saturation tests [rad/s]; the output
                 is finally clipped to the box (the clip size is ``info["box_correction"]``).
-            rcond (float, 1e-9): relative rank tolerance (QR pivots below ``rcond * |R_00|``).
+            rcond (float, 1e-9), atol (float, 1e-12): rank tolerances: a pivot of the QR of
+                ``(J Z)^T`` counts when above ``max(rcond * scale, atol)``, scale ``|R_00|``
+                for the first level and ``|J|_F`` below it (a task in the row space of the
+                levels above has rank 0, it is not inverted).
             max_iter (int | None): Opt-SNS active-set steps per level (default ``10 n + 10``).
 
     Returns:
@@ -263,9 +279,10 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
                               "equality levels only (use hqp)", level=lev.name or str(k))
     n = box.n
     lo, hi = box.lower, box.upper
-    tol, rcond = opts["tol"], opts["rcond"]
+    tol, rcond, atol = opts["tol"], opts["rcond"], opts["atol"]
     max_iter = opts["max_iter"] or 10 * n + 10
     want_grad = g is not None and opts["step"] != 0.0
+    slack = (lo - tol, hi + tol)
     qd = np.zeros(n)
     Z: np.ndarray | None = None
     scales: list[float] = []
@@ -274,14 +291,15 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
     for k, lev in enumerate(levels):
         need_null = k < len(levels) - 1 or want_grad
         b = lev.lower
-        res = sns_level(lev.A, b, qd, Z, lo, hi, rcond=rcond, tol=tol, null=need_null,
-                        at_rest=k == 0)
+        res = sns_level(lev.A, b, qd, Z, lo, hi, rcond=rcond, atol=atol, tol=tol, null=need_null,
+                        at_rest=k == 0, box_slack=slack)
         delta, s, sat, sides, it = res.delta, res.scale, res.saturated, res.sides, res.iterations
         if optimal and res.feasible and res.rank > 0 and (sat or s < 1.0):  # else: pinv is optimal
-            base = res.base if res.base is not None else level_factor(lev.A, Z, rcond)
+            base = res.base if res.base is not None else level_factor(lev.A, Z, rcond, atol)
             opt = optimal_level(lev.A, b, qd, Z, lo, hi, res, base, max_iter=max_iter)
-            delta, s, sat, sides, it = opt.delta, opt.scale, opt.saturated, opt.sides, it + opt.iterations
-        qd = qd + delta
+            delta, s, sat, sides = opt.delta, opt.scale, opt.saturated, opt.sides
+            it += opt.iterations
+        qd = delta if k == 0 else qd + delta
         if need_null and res.base is not None and res.rank > 0:
             Z = res.base.null if Z is None else Z @ res.base.null
         total_it += it
@@ -292,7 +310,9 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
                           "partial": res.partial})
     grad_scale = None
     if want_grad and (Z is None or Z.shape[1] > 0):
-        res = sns_level(None, opts["step"] * g, qd, Z, lo, hi, rcond=rcond, tol=tol, null=False)
+        res = sns_level(None, opts["step"] * g, qd, Z, lo, hi, rcond=rcond, atol=atol, tol=tol,
+                        null=False,
+                        box_slack=slack)
         qd = qd + res.delta
         grad_scale, total_it = res.scale, total_it + res.iterations
     correction = 0.0
