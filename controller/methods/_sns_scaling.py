@@ -200,16 +200,24 @@ def task_scaling(a: np.ndarray, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray
     absa = np.abs(a)
     moving = absa > 1e-12 * absa.max()  # all False when a == 0
     moving &= free
+    still = ~moving
     hb = hi - beta + tol  # room left above, with the slack
     lb = lo - beta - tol  # room left below (<= 0 when inside)
     pos = a > 0.0
-    n = a.shape[0]
-    # joints that do not move must fit already
-    fits = (~((hb < 0.0) | (lb > 0.0)) | moving).all()
-    up = np.divide(np.where(pos, hb, lb), a, out=np.full(n, np.inf), where=moving)
-    dn = np.divide(np.where(pos, lb, hb), a, out=np.full(n, -np.inf), where=moving)
+    up_room = np.where(pos, hb, lb)  # the bound each moving joint runs into as s grows
+    a_safe = a + still  # no division by 0 (those entries are overwritten)
+    up = up_room / a_safe
+    up[still] = np.inf
     k = int(up.argmin())
-    s_hi, s_lo = float(up[k]), float(dn.max())
+    s_hi = float(up[k])
+    inside = (hb >= 0.0) & (lb <= 0.0)
+    if inside.all():  # beta fits: s = 0 fits, every lower limit on s is <= 0
+        s_lo, fits = 0.0, True
+    else:
+        dn = (hb + lb - up_room) / a_safe
+        dn[still] = -np.inf
+        s_lo = float(dn.max())
+        fits = bool((inside | moving).all())  # joints that do not move must fit already
     if fits and s_hi >= 1.0 and s_lo <= 1.0 + 1e-12:
         return Scaling(1.0, -1, 0)
     if fits and min(s_hi, 1.0) >= max(s_lo, 0.0) - 1e-12:  # a scale in [0, 1) fits
