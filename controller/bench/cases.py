@@ -13,7 +13,7 @@ Problems (each built fresh per case: tasks keep state):
   the tip and the loop stays well conditioned.
 
 Benches (tables): ``panda_pose``, ``panda_3level`` (every method), ``hqp_backends`` (hqp on
-the 3-level Panda, every installed QP backend), ``scaling_n`` (planar n = 7, 20, 50, 100, 3
+the 3-level Panda with a tight box, |qdot| <= 0.3 rad/s, every installed QP backend), ``scaling_n`` (planar n = 7, 20, 50, 100, 3
 levels), ``scaling_levels`` (planar n = 20, 1 to 5 levels); ``peer_pink`` lives in
 :mod:`controller.bench.peer_pink`.
 """
@@ -39,6 +39,8 @@ PANDA_Q0 = np.array([0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2,
 RADIUS, PLANAR_RADIUS, PERIOD = 0.05, 0.02, 2.0
 #: task gains [1/s] and the weight of the mid-range objective
 POSE_GAIN, POINT_GAIN, POSTURE_GAIN, MID_RANGE_WEIGHT = 50.0, 10.0, 1.0, 0.1
+#: Panda joint velocity limit of the box-active case [rad/s]
+TIGHT_VELOCITY = 0.3
 #: planar chains: joint velocity limit [rad/s], position limit [rad]
 PLANAR_VMAX, PLANAR_QMAX = 2.0, 2.8
 #: planar stacks by number of levels: what each level holds, after the tip
@@ -117,8 +119,13 @@ def _circle(robot: Any, frame: str, axes_rows: np.ndarray, radius: float
     return pos, twist[:, axes_rows]
 
 
-def panda_problem(levels: int) -> Problem:
-    """The Panda tracking problem with 1 level (+ mid-range objective) or 3 levels."""
+def panda_problem(levels: int, *, velocity_limit: float | None = None) -> Problem:
+    """The Panda tracking problem with 1 level (+ mid-range objective) or 3 levels.
+
+    ``velocity_limit`` [rad/s] replaces the URDF's joint velocity limits (2.2-2.6 rad/s, never
+    reached on the circle): with :data:`TIGHT_VELOCITY` the box is active in about 90 % of the
+    cycles (case ``panda_3level_box``), so hqp solves QPs instead of its closed-form shortcut.
+    """
     from controller.robot import Robot
     from controller.stack import Stack
     from tasks import MidRangeObjective, PostureTask
@@ -137,9 +144,11 @@ def panda_problem(levels: int) -> Problem:
         stack_levels.append(("elbow", [_hold_point(robot, "elbow", "panda_link4", ("x", "y", "z"))]))
         stack_levels.append(("posture", [PostureTask("posture", robot, target=PANDA_Q0,
                                                      gain=POSTURE_GAIN)]))
-    stack = Stack(robot, stack_levels, objectives, dt=DT)
+    stack = Stack(robot, stack_levels, objectives, dt=DT, velocity_limits=velocity_limit)
     pos, ff = _circle(robot, frame, np.arange(6), RADIUS)
     name = "panda_pose" if levels == 1 else "panda_3level"
+    if velocity_limit is not None:
+        name += "_box"
     return Problem(name, stack, PANDA_Q0.copy(), "hand", pos, ff, levels)
 
 
@@ -248,8 +257,10 @@ def bench_cases(bench: str) -> list[Case]:
         return _method_cases(bench, tuple(method_names()), lambda: panda_problem(3),
                              name="panda_3level", n=7, levels=3)
     if bench == "hqp_backends":
-        return [Case(bench, "panda_3level", "hqp", b, 7, 3, lambda: panda_problem(3),
-                     options={"backend": b}) for b in installed_backends()]
+        return [Case(bench, "panda_3level_box", "hqp", b, 7, 3,
+                     lambda: panda_problem(3, velocity_limit=TIGHT_VELOCITY),
+                     options={"backend": b}, note=f"|qdot| <= {TIGHT_VELOCITY} rad/s")
+                for b in installed_backends()]
     if bench == "scaling_n":
         return [c for n in SCALING_N for c in _method_cases(
             bench, SCALING_METHODS, lambda n=n: planar_problem(n, 3), name=f"planar_n{n}_L3",

@@ -10,17 +10,21 @@ na, and the loop's statuses / fallbacks / tracking error). Progress goes to stde
 from __future__ import annotations
 
 import argparse
+import contextlib
+import ctypes
 import json
 import math
 import os
 import platform
 import sys
 import time
+from collections.abc import Iterator
 from typing import Any
 
 from controller.bench.harness import DEFAULT_WARMUP, MIN_CYCLES
 from controller.bench.report import format_report
 from controller.bench.run import BENCHES, run_benches, select
+from controller.bench.threads import blas_threads, limit_blas_threads
 
 HELP = "time the control cycle of every method, backend, size and the pink peer"
 
@@ -36,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="comma-separated benches to run: " + ", ".join(BENCHES))
     parser.add_argument("--json", action="store_true",
                         help="one JSON object per row and line on stdout instead of the tables")
+    parser.add_argument("--blas-threads", type=int, default=1, metavar="T",
+                        help="OpenBLAS threads while timing (default %(default)s, as a control "
+                             "loop runs; 0 leaves the libraries' default)")
     parser.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
@@ -48,8 +55,33 @@ def machine() -> dict[str, Any]:
                         if line.startswith("model name")), cpu)
     except OSError:
         pass
+    threads = sorted(set(blas_threads().values()))
     return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
-            "date": time.strftime("%Y-%m-%d %H:%M")}
+            "date": time.strftime("%Y-%m-%d %H:%M"),
+            "blas_threads": ",".join(map(str, threads)) or "?"}
+
+
+@contextlib.contextmanager
+def stdout_to_stderr() -> Iterator[None]:
+    """Send file descriptor 1 to stderr for the duration (solver libraries that print from C,
+    e.g. OSQP's polishing notes, must not mix with the tables or the JSON lines)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        os.dup2(2, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        _flush_c_stdio()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _flush_c_stdio() -> None:
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):
+        pass
 
 
 def _finite(value: Any) -> Any:
@@ -73,11 +105,16 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--cycles", "an integer >= 1", args.cycles)
     if args.warmup < 0:
         raise InputError("--warmup", "an integer >= 0", args.warmup)
+    if args.blas_threads < 0:
+        raise InputError("--blas-threads", "an integer >= 0", args.blas_threads)
     names = select(args.only)
+    if args.blas_threads > 0:
+        limit_blas_threads(args.blas_threads)
     progress = None if args.quiet else (lambda msg: print(f"  {msg}", file=sys.stderr,
                                                           flush=True))
     t0 = time.perf_counter()
-    rows = run_benches(names, cycles=args.cycles, warmup=args.warmup, progress=progress)
+    with stdout_to_stderr():
+        rows = run_benches(names, cycles=args.cycles, warmup=args.warmup, progress=progress)
     wall = time.perf_counter() - t0
     if args.json:
         for row in rows:
@@ -85,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     info = machine()
     print(f"redctl bench {info['date']}: {info['nproc']} cores, {info['cpu']}, "
-          f"Python {info['python']}; {wall:.1f} s")
+          f"Python {info['python']}, BLAS threads {info['blas_threads']}; {wall:.1f} s")
     if args.cycles < MIN_CYCLES:
         print(f"note: {args.cycles} cycles per case (< {MIN_CYCLES}): a smoke run, not a "
               "measurement")

@@ -16,7 +16,7 @@ from controller.bench.harness import BenchRow
 TITLES = {
     "panda_pose": "Panda 7 DoF, 1 level (6-D pose) + mid-range objective + box, 1 kHz closed loop",
     "panda_3level": "Panda 7 DoF, 3 levels (pose, elbow position, posture) + box, 1 kHz closed loop",
-    "hqp_backends": "hqp on the 3-level Panda, every installed QP backend",
+    "hqp_backends": "hqp on the 3-level Panda, box active (|qdot| <= 0.3 rad/s), every installed QP backend",
     "scaling_n": "planar nR chains, 3 levels (tip x/y, link n/2 x/y, posture)",
     "scaling_levels": "planar 20R chain, 1 to 5 levels",
     "peer_pink": "peer: pink (weighted QP) on the same Panda closed loop",
@@ -41,11 +41,11 @@ def format_table(bench: str, rows: Sequence[BenchRow]) -> str:
     t = next((r.timing for r in rows if r.timing is not None), None)
     runs = f" ({t.cycles} cycles after {t.warmup} warm-up)" if t is not None else ""
     lines = [f"== {bench}: {TITLES.get(bench, bench)}{runs}"]
-    head = (f"{'case':<15} {'method':<17} {'backend':<9} {'n':>4} {'L':>2} {'p50 us':>9} "
+    head = (f"{'case':<17} {'method':<17} {'backend':<9} {'n':>4} {'L':>2} {'p50 us':>9} "
             f"{'p99 us':>9} {'max us':>9} {'fallb':>5} {'err um':>7}  statuses / note")
     lines += [head, "-" * len(head)]
     for r in rows:
-        lead = (f"{r.name:<15} {r.method:<17} {r.backend or '-':<9} {r.n:>4} {r.levels:>2}")
+        lead = (f"{r.name:<17} {r.method:<17} {r.backend or '-':<9} {r.n:>4} {r.levels:>2}")
         if r.timing is None:
             lines.append(f"{lead} n/a: {r.na}")
             continue
