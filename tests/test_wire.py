@@ -86,13 +86,15 @@ def test_hand_built_command_matches_encoder():
 def test_hand_built_status_matches_encoder():
     data = (i64(3) + i64(4) + text("ok") + text("hqp") + text("") + f64(1e-4) + f64(2e-4)
             + f64(0.003) + f64(999.5) + f64s([1.0]) + f64s([0.0]) + leb128(2) + i64(0) + i64(6)
-            + leb128(1) + text("ee") + leb128(1) + text("state_malformed") + i64(17))
+            + leb128(1) + text("ee") + leb128(1) + text("state_malformed") + i64(17)
+            + text("hqp: infeasible"))
     msg = Status.decode(data)
     assert msg.saturated == [0, 6] and msg.timed_out_targets == ["ee"]
     assert msg.counters == {"state_malformed": 17}
     assert msg.rate_hz == 999.5 and msg.fallback == ""
+    assert msg.detail == "hqp: infeasible"
     again = Status(3, 4, "ok", "hqp", "", 1e-4, 2e-4, 0.003, 999.5, [1.0], [0.0], [0, 6], ["ee"],
-                   {"state_malformed": 17})
+                   {"state_malformed": 17}, "hqp: infeasible")
     assert again.encode() == data
 
 
@@ -155,10 +157,11 @@ def test_command_round_trip(seq, stamp, qdot, status, scales, sstamp, wire):
        sat=st.lists(st.integers(0, 30), max_size=7), timed=st.lists(names, max_size=3),
        x=floats, wire=st.sampled_from(FMT))
 def test_status_round_trip(counters, sat, timed, x, wire):
-    msg = Status(1, 2, "ok", "sns", "zero", x, x, x, x, [x], [x], sat, timed, counters)
+    msg = Status(1, 2, "ok", "sns", "zero", x, x, x, x, [x], [x], sat, timed, counters, "why")
     back = Status.decode(msg.encode(wire), wire)
     assert back.counters == counters and back.saturated == sat and back.timed_out_targets == timed
     assert back.solve_time_s == x and back.residuals.tolist() == [x] and back.fallback == "zero"
+    assert back.detail == "why"
 
 
 # ---------------------------------------------------------------- strictness
@@ -248,7 +251,7 @@ def _valid_payloads():
             Target(2, {"position": np.ones(3), "quaternion": np.array([0, 0, 0, 1.0])}).encode(),
             Command(3, 4, [0.1] * 7, "ok", [1.0, 0.5], 5).encode(),
             Status(1, 2, "ok", "hqp", "", 1e-4, 2e-4, 1e-3, 1e3, [1.0], [0.0], [3], ["hand"],
-                   {"cycles": 7}).encode()]
+                   {"cycles": 7}, "").encode()]
 
 
 @settings(derandomize=True, deadline=None, max_examples=400)

@@ -338,7 +338,20 @@ class ControlNode:
             if sol is not None else np.zeros(0),
             saturated=[int(i) for i in sol.saturated] if sol is not None else [],
             timed_out_targets=sorted(self._timed_out), counters=counters,
+            detail=self._detail(cmd, sol),
         )
+
+    def _detail(self, cmd: Command, sol: Any) -> str:
+        """The reasons behind a fallback or a stop this cycle (bounded length)."""
+        if cmd.status == STEP_ERROR:
+            text = self._last_error
+        elif cmd.status == GUARD_REJECTED:
+            text = "the command failed the node's final check (finite, inside the box)"
+        elif sol is not None and sol.info.get("fallback"):
+            text = "; ".join(str(e) for e in sol.info.get("errors", ()))
+        else:
+            return ""
+        return text[:500]
 
     # ------------------------------------------------------------------ the loop
     def run(self, *, duration: float | None = None, stop: threading.Event | None = None) -> None:

@@ -437,6 +437,8 @@ class Status(Message):
         timed_out_targets: tasks whose streamed target timed out (reset to zero feedforward).
         counters: cumulative counters (received inputs, dropped inputs by reason, deadline
             misses, fallbacks, ...); see docs/node.md.
+        detail: why this cycle fell back or stopped (the rejected methods' reasons, the step
+            error), ``""`` otherwise.
     """
 
     SCHEMA: ClassVar = (
@@ -444,6 +446,7 @@ class Status(Message):
         ("fallback", "str"), ("solve_time_s", "f64"), ("cycle_time_s", "f64"),
         ("state_age_s", "f64"), ("rate_hz", "f64"), ("scales", "f64[]"), ("residuals", "f64[]"),
         ("saturated", "i64[]"), ("timed_out_targets", "str[]"), ("counters", "map<i64>"),
+        ("detail", "str"),
     )
 
     seq: int
@@ -460,6 +463,7 @@ class Status(Message):
     saturated: list[int]
     timed_out_targets: list[str]
     counters: dict[str, int]
+    detail: str = ""
 
 
 def finite_or(value: float, default: float) -> float:
