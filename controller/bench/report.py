@@ -1,7 +1,8 @@
 """Tables and growth laws of benchmark rows (plain text, one table per bench).
 
 Growth laws: ``p50 = c * x^k`` fitted by least squares on ``log p50`` against ``log x`` (x = the
-number of joints n, or of levels L), per method.
+number of joints n, or of levels L), per method; with a fixed per-cycle cost the global fit
+underestimates the asymptotic growth, so the slope between the two largest sizes is given too.
 """
 
 from __future__ import annotations
@@ -97,10 +98,11 @@ def growth_laws(rows: Sequence[BenchRow]) -> list[dict[str, float | str]]:
     for bench, var in (("scaling_n", "n"), ("scaling_levels", "levels")):
         sel = [r for r in rows if r.bench == bench and r.timing is not None]
         for method in dict.fromkeys(r.method for r in sel):
-            pts = [(getattr(r, var), r.p50) for r in sel if r.method == method]
+            pts = sorted((getattr(r, var), r.p50) for r in sel if r.method == method)
             c, k = fit_power_law([p[0] for p in pts], [p[1] for p in pts])
+            _, k_last = fit_power_law([p[0] for p in pts[-2:]], [p[1] for p in pts[-2:]])
             out.append({"bench": bench, "method": method, "variable": var, "c_us": c,
-                        "exponent": k, "points": len(pts)})
+                        "exponent": k, "exponent_last": k_last, "points": len(pts)})
     return out
 
 
@@ -108,11 +110,14 @@ def format_growth(laws: Sequence[dict[str, float | str]]) -> str:
     """Growth laws as text lines, or ''."""
     if not laws:
         return ""
-    lines = ["growth of the p50 cycle time (least-squares fit in log-log):"]
+    head = ("growth of the p50 cycle time (least-squares fit in log-log; 'last': the slope "
+            "between the two largest sizes):")
+    lines = [head]
     for law in laws:
         var = "n" if law["variable"] == "n" else "L"
         lines.append(f"  {law['bench']:<15} {law['method']:<6} p50 ~ {law['c_us']:.3g} us * "
-                     f"{var}^{law['exponent']:.2f}   ({law['points']} points)")
+                     f"{var}^{law['exponent']:.2f}   last {var}^{law['exponent_last']:.2f}   "
+                     f"({law['points']} points)")
     return "\n".join(lines)
 
 

@@ -1,0 +1,95 @@
+"""Where a control cycle's time goes: each stage timed on its own at a steady-state point.
+
+The closed loop is run ``settle`` cycles first; then, at the configuration reached, each stage
+is called ``repeat`` times (:func:`controller.bench.harness.time_call`): the target update,
+``Robot.update`` (FK + joint Jacobians + frame placements), each task's ``jacobian`` and
+``bounds``, the cycle box, the whole ``Stack.evaluate``, the method alone on the evaluated
+stack, the whole ``Controller.step`` and the whole loop cycle. The sum of the parts is not the
+total: the totals also hold the glue (shape / finiteness checks, the guard, result objects).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from controller.bench.cases import Problem, panda_problem, planar_problem
+from controller.bench.harness import Timing, time_call
+from controller.errors import InputError
+
+
+def problem_named(case: str) -> Problem:
+    """``panda_pose``, ``panda_3level``, ``panda_3level_box`` or ``planar_n<N>_L<L>``."""
+    from controller.bench.cases import TIGHT_VELOCITY
+
+    if case == "panda_pose":
+        return panda_problem(1)
+    if case == "panda_3level":
+        return panda_problem(3)
+    if case == "panda_3level_box":
+        return panda_problem(3, velocity_limit=TIGHT_VELOCITY)
+    if case.startswith("planar_n") and "_L" in case:
+        n, levels = case.removeprefix("planar_n").split("_L", 1)
+        if n.isdigit() and levels.isdigit():
+            return planar_problem(int(n), int(levels))
+    raise InputError("case", "panda_pose, panda_3level, panda_3level_box or planar_n<N>_L<L>",
+                     repr(case))
+
+
+def breakdown(problem: Problem, method: str, options: dict[str, Any] | None = None, *,
+              settle: int = 300, repeat: int = 3000, rounds: int = 3
+              ) -> list[tuple[str, Timing]]:
+    """(stage label, per-call timing) of every stage of one cycle of ``problem`` with
+    ``method`` (see the module docstring).
+
+    Each stage is timed ``rounds`` times (interleaved with the other stages) and the round
+    with the lowest median is kept: on a shared machine that filters other processes out.
+    """
+    from controller.methods import get_method
+
+    loop = problem.loop(method, options)
+    for _ in range(settle):
+        loop.cycle()
+    controller, stack = loop.controller, problem.stack
+    robot = stack.robot
+    q, qd = loop.q.copy(), loop.qdot.copy()
+    target = loop._targets[loop._k]
+    func = get_method(method)
+    opts = dict(options or {})
+
+    stages: list[tuple[str, Any]] = []
+
+    def add(label: str, fn: Any) -> None:
+        stages.append((label, fn))
+
+    add("task.set_target (moving target)", lambda: loop.task.set_target(**target))
+    add("Robot.update (FK + Jacobians)", lambda: robot.update(q))
+    for task in stack.tasks.values():
+        add(f"  {task.name}.jacobian", lambda t=task: t.jacobian(robot))
+        add(f"  {task.name}.bounds", lambda t=task: t.bounds(robot))
+    for obj in stack.objectives:
+        add(f"  {obj.name}.gradient", lambda o=obj: o.gradient(robot))
+    add("CycleBounds.box", lambda: stack.bounds.box(q, qd))
+    add("Stack.evaluate (total)", lambda: stack.evaluate(q, qdot_prev=qd))
+    ev = stack.evaluate(q, qdot_prev=qd).copy()
+    add(f"{method} alone", lambda: func(ev.levels, ev.box, gradient=ev.gradient, **opts))
+    runner = controller._primary
+    sol = runner(ev)
+    add("  runtime MethodRunner call", lambda: runner(ev))
+    add("  runtime guard", lambda: controller._guarded(sol, ev.box))
+    add("Controller.step (total)", lambda: controller.step(q, qdot_prev=qd))
+    add("loop cycle (total)", loop.cycle)
+    best: dict[str, Timing] = {}
+    for _ in range(max(1, int(rounds))):
+        for label, fn in stages:
+            t = time_call(fn, repeat=repeat)
+            if label not in best or t.p50_us < best[label].p50_us:
+                best[label] = t
+    out = [(label, best[label]) for label, _ in stages]
+    return out
+
+
+def format_breakdown(title: str, stages: list[tuple[str, Timing]]) -> str:
+    """The stages as a text table: p50 and p99 per call [us]."""
+    lines = [title, f"{'stage':<40} {'p50 us':>8} {'p99 us':>8}"]
+    lines += [f"{label:<40} {t.p50_us:>8.2f} {t.p99_us:>8.2f}" for label, t in stages]
+    return "\n".join(lines)
