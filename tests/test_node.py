@@ -21,7 +21,11 @@ from controller.node.client import Background, NodeClient
 from controller.node.clock import RateClock
 from controller.node.node import ControlNode, Keys, NodeOptions, default_namespace
 from controller.node.session import (
-    DEFAULT_NODE_ENDPOINT, SessionSettings, client_settings, free_tcp_port, node_settings,
+    DEFAULT_NODE_ENDPOINT,
+    SessionSettings,
+    client_settings,
+    free_tcp_port,
+    node_settings,
 )
 from controller.runtime import Controller
 
@@ -87,7 +91,7 @@ def test_state_in_command_out_equals_controller_step(wire):
             sent = time.perf_counter()
             stamp = client.send_state(q)
             states[stamp] = q
-            assert client.wait_for(lambda: command_for(client, stamp) is not None, 2.0)
+            assert client.wait_for(lambda s=stamp: command_for(client, s) is not None, 2.0)
             latencies.append(command_for(client, stamp)[0] - sent)
             time.sleep(0.01)
         stats = node.stats()
@@ -114,7 +118,7 @@ def test_state_in_command_out_equals_controller_step(wire):
 
 
 def test_status_reports_solution_and_counters():
-    with running_node(status_every=1) as (node, client, _):
+    with running_node(status_every=1) as (_, client, _):
         wait_connected(client)
         cfg = load_config(PANDA)
         stamp = client.send_state(cfg.q0)
@@ -130,7 +134,7 @@ def test_status_reports_solution_and_counters():
 
 
 def test_status_decimation():
-    with running_node(status_every=5) as (node, client, _):
+    with running_node(status_every=5) as (_, client, _):
         wait_connected(client)
         assert client.wait_for(lambda: len(client.snapshot()[1]) >= 10, 3.0)
         cmds, statuses = client.snapshot()
@@ -159,7 +163,7 @@ def test_usrpwd_authentication_on_loopback(tmp_path):
     auth = {"transport/auth/usrpwd/user": "node", "transport/auth/usrpwd/password": "nodepw",
             "transport/auth/usrpwd/dictionary_file": str(users)}
     good = {"transport/auth/usrpwd/user": "robot", "transport/auth/usrpwd/password": "s3cret"}
-    with running_node(node_extra=auth, client_extra=good) as (node, client, port):
+    with running_node(node_extra=auth, client_extra=good) as (_, client, port):
         wait_connected(client)
         bad = {"transport/auth/usrpwd/user": "robot", "transport/auth/usrpwd/password": "wrong"}
         with client_settings(port, extra=bad).open() as s_bad:

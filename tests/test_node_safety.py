@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 import threading
@@ -17,7 +18,7 @@ import zenoh.ext as zext
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import controller.methods as methods
+from controller import methods
 from controller.config import load_config
 from controller.errors import InputError, SolverError
 from controller.node.client import Background, NodeClient
@@ -299,7 +300,7 @@ def bad_json_target():
         lambda f: st.integers(0, 9).filter(lambda n: n != sizes[f]).map(lambda n: (f, n)))
     return st.one_of(
         bad_json(),
-        wrong.map(lambda fn: ('{"stamp_ns": 1, "%s": [' % fn[0] + ",".join(["0"] * fn[1])
+        wrong.map(lambda fn: (f'{{"stamp_ns": 1, "{fn[0]}": [' + ",".join(["0"] * fn[1])
                               + "]}").encode()),
         st.just(b'{"stamp_ns": 1}'), st.just(b'{"stamp_ns": 1, "force": [0, 0, 0]}'),
         st.just(b'{"stamp_ns": 1, "position": [0, NaN, 0]}'),
@@ -385,7 +386,8 @@ def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
             q = cfg.q0 + rng.normal(0.0, 0.05, 7)
             stamp = client.send_state(q)
             states[stamp] = q
-            assert client.wait_for(lambda: any(c.state_stamp_ns == stamp for c in commands(client)), 2.0)
+            assert client.wait_for(
+                lambda s=stamp: any(c.state_stamp_ns == s for c in commands(client)), 2.0)
             time.sleep(0.005)
         assert client.wait_for(lambda: client.last_status().counters["fallbacks"] >= 10, 2.0)
         status = client.last_status()
@@ -397,7 +399,7 @@ def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
     tail = cmds[first - 1:]
     assert [c.seq for c in tail] == list(range(tail[0].seq, tail[-1].seq + 1))
     checked = 0
-    for prev, cmd in zip(tail, tail[1:]):
+    for prev, cmd in itertools.pairwise(tail):
         if cmd.status == STALE_STATE:
             continue
         expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot)

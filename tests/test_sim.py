@@ -59,8 +59,8 @@ def sim_and_node(*, answer=False, **sim_kwargs):
     port = free_tcp_port()
     with node_settings(port).open() as s_node, client_settings(port).open() as s_sim:
         fake = FakeNode(s_node, answer=answer)
-        kwargs = dict(q0=[0.0, 0.0, 0.0], dt=0.01, velocity_limits=[1.0, 1.0, 1.0],
-                      position_limits=([-1.0, -1.0, -0.05], [1.0, 1.0, 0.05]))
+        kwargs = {"q0": [0.0, 0.0, 0.0], "dt": 0.01, "velocity_limits": [1.0, 1.0, 1.0],
+                  "position_limits": ([-1.0, -1.0, -0.05], [1.0, 1.0, 0.05])}
         kwargs.update(sim_kwargs)
         sim = Simulator(s_sim, namespace=NS, **kwargs)
         try:
@@ -138,7 +138,7 @@ def test_latency_delays_publication():
 def test_noise_is_seeded_and_only_on_the_published_positions():
     runs = []
     for _ in range(2):
-        with sim_and_node(noise=0.01, seed=4, position_limits=None) as (sim, fake):
+        with sim_and_node(noise=0.01, seed=4, position_limits=None) as (sim, _):
             published = np.array([sim.step().position for _ in range(400)])
             assert not sim.q.any()  # the true state does not move: no command
             runs.append(published)
@@ -147,7 +147,7 @@ def test_noise_is_seeded_and_only_on_the_published_positions():
 
 
 def test_state_to_command_latency_is_measured():
-    with sim_and_node(answer=True, record=1000) as (sim, fake):
+    with sim_and_node(answer=True, record=1000) as (sim, _):
         with Background(sim):
             assert wait(lambda: sim.latencies().size >= 50, 5.0)
         lat = sim.latencies()
@@ -159,7 +159,7 @@ def test_validation_and_initial_configuration():
     with node_settings(port).open() as session:
         for kwargs in ({"q0": [np.nan]}, {"q0": [0.0], "velocity_limits": [1.0, 1.0]},
                        {"q0": [0.0], "latency": -1.0}):
-            args = dict(q0=[0.0], dt=0.01, velocity_limits=[1.0])
+            args = {"q0": [0.0], "dt": 0.01, "velocity_limits": [1.0]}
             args.update(kwargs)
             with pytest.raises(InputError):
                 Simulator(session, namespace=NS, **args)
@@ -182,7 +182,7 @@ def test_sim_cli_publishes_states_and_stops():
         proc = subprocess.run(
             [sys.executable, "-m", "controller.node.cli_sim", str(ROOT / "config" / "panda.yaml"),
              "--connect", f"tcp/127.0.0.1:{port}", "--duration", "1.0", "--rate", "200"],
-            capture_output=True, text=True, timeout=60)
+            capture_output=True, text=True, timeout=60, check=False)
         sub.undeclare()
     assert proc.returncode == 0, proc.stderr
     assert "redctl sim: stopped after" in proc.stderr

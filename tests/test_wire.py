@@ -13,7 +13,12 @@ from hypothesis import strategies as st
 
 from controller.errors import WireError
 from controller.node.wire import (
-    MAX_PAYLOAD_BYTES, Command, JointState, PayloadError, Status, Target,
+    MAX_PAYLOAD_BYTES,
+    Command,
+    JointState,
+    PayloadError,
+    Status,
+    Target,
 )
 
 FMT = ("zenoh-ext", "json")

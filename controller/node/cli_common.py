@@ -10,9 +10,10 @@ import argparse
 import copy
 import signal
 import threading
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from controller.node import WIRE_FORMATS
 

@@ -31,7 +31,11 @@ def run(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from controller.node.demo import (
-        DEFAULT_CONFIG, default_circle, format_summary, run_demo, tracking_task,
+        DEFAULT_CONFIG,
+        default_circle,
+        format_summary,
+        run_demo,
+        tracking_task,
     )
 
     circle = None

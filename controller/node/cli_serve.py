@@ -6,7 +6,11 @@ import argparse
 import sys
 
 from controller.node.cli_common import (
-    add_session_arguments, load_node_config, node_options, session_settings, stop_on_signals,
+    add_session_arguments,
+    load_node_config,
+    node_options,
+    session_settings,
+    stop_on_signals,
 )
 
 HELP = "Run the streaming controller node over zenoh (joint states in, joint velocities out)."

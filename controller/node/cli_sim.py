@@ -6,7 +6,11 @@ import argparse
 import sys
 
 from controller.node.cli_common import (
-    add_session_arguments, load_node_config, namespace_of, session_settings, stop_on_signals,
+    add_session_arguments,
+    load_node_config,
+    namespace_of,
+    session_settings,
+    stop_on_signals,
 )
 
 HELP = "Kinematic simulator: integrates joint velocity commands, publishes joint states."

@@ -11,13 +11,17 @@ from __future__ import annotations
 import json
 import threading
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import zenoh
 
 from controller.node.node import Keys
 from controller.node.wire import ENCODINGS, Command, JointState, PayloadError, Status, Target
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 
 class NodeClient:
@@ -138,10 +142,10 @@ class NodeClient:
                 pass  # session already closed
         self._subs, self._pubs = [], {}
 
-    def __enter__(self) -> "NodeClient":
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -162,7 +166,7 @@ class Background:
             self.error = exc
             raise
 
-    def start(self) -> "Background":
+    def start(self) -> Background:
         self._thread.start()
         return self
 
@@ -177,8 +181,8 @@ class Background:
         if self.error is not None:
             raise self.error
 
-    def __enter__(self) -> "Background":
+    def __enter__(self) -> Self:
         return self.start()
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.stop()

@@ -184,18 +184,21 @@ def format_summary(summary: dict[str, Any]) -> str:
     """The human-readable summary block."""
     s = summary
     lines = [
-        f"redctl demo: {s['config']} ({s['method']}, fallback {', '.join(s['fallback'])}), "
-        f"{s['duration_s']:.1f} s",
-        f"  loop: {s['commands']} commands, {s['rate_hz']:.0f} Hz achieved of {s['nominal_rate_hz']:.0f}, "
-        f"{s['deadline_misses']} deadline misses, {s['stale_cycles']} stale cycles, "
-        f"{s['fallbacks']} fallbacks, {s['dropped_inputs']} inputs dropped; node cycle "
-        f"p50 {s['cycle_time_p50_ms']:.2f} ms, p99 {s['cycle_time_p99_ms']:.2f} ms",
-        f"  tracking ({s['task']}): error mean {s['error_mean_mm']:.2f} mm, p95 {s['error_p95_mm']:.2f} mm, "
-        f"max {s['error_max_mm']:.2f} mm (after the {s['approach_s']:.1f} s approach)",
-        f"  bounds: max |qdot_i|/V_i = {s['max_velocity_ratio']:.3f} (joint {s['max_velocity_joint'] + 1}), "
-        f"saturated in {100 * s['saturated_fraction']:.0f} % of cycles, closest position limit "
-        f"{s['min_position_margin_rad']:.3f} rad (joint {s['min_margin_joint'] + 1})",
-        f"  statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(s["statuses"].items())),
+        (f"redctl demo: {s['config']} ({s['method']}, fallback {', '.join(s['fallback'])}), "
+         f"{s['duration_s']:.1f} s"),
+        (f"  loop: {s['commands']} commands, {s['rate_hz']:.0f} Hz achieved of "
+         f"{s['nominal_rate_hz']:.0f}, {s['deadline_misses']} deadline misses, "
+         f"{s['stale_cycles']} stale cycles, {s['fallbacks']} fallbacks, "
+         f"{s['dropped_inputs']} inputs dropped; node cycle p50 {s['cycle_time_p50_ms']:.2f} ms, "
+         f"p99 {s['cycle_time_p99_ms']:.2f} ms"),
+        (f"  tracking ({s['task']}): error mean {s['error_mean_mm']:.2f} mm, "
+         f"p95 {s['error_p95_mm']:.2f} mm, max {s['error_max_mm']:.2f} mm "
+         f"(after the {s['approach_s']:.1f} s approach)"),
+        (f"  bounds: max |qdot_i|/V_i = {s['max_velocity_ratio']:.3f} "
+         f"(joint {s['max_velocity_joint'] + 1}), saturated in "
+         f"{100 * s['saturated_fraction']:.0f} % of cycles, closest position limit "
+         f"{s['min_position_margin_rad']:.3f} rad (joint {s['min_margin_joint'] + 1})"),
+        "  statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(s["statuses"].items())),
         f"  node exit: rc {s['node_rc']} after SIGTERM in {s['node_exit_s']:.2f} s",
     ]
     if s.get("files"):

@@ -24,8 +24,9 @@ import json
 import math
 import threading
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import zenoh
@@ -33,9 +34,18 @@ import zenoh
 from controller.errors import InputError, RedctlError, UnknownNameError
 from controller.node import WIRE_FORMATS
 from controller.node.clock import RateClock
-from controller.node.safety import Counters, InputChecker, StopRamp, Watchdog, command_is_safe, \
-    drop_counter_names
+from controller.node.safety import (
+    Counters,
+    InputChecker,
+    StopRamp,
+    Watchdog,
+    command_is_safe,
+    drop_counter_names,
+)
 from controller.node.wire import ENCODINGS, Command, Status, finite_or
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 #: command status while the joint state is stale or missing (the stop ramp runs)
 STALE_STATE = "stale_state"
@@ -399,10 +409,10 @@ class ControlNode:
             except zenoh.ZError:
                 pass  # the session was closed first: nothing left to undeclare
 
-    def __enter__(self) -> "ControlNode":
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 

@@ -8,12 +8,24 @@ from __future__ import annotations
 
 import math
 import threading
-from typing import Any, Iterable, Mapping
+from collections.abc import Iterable, Mapping
+from typing import Any
 
 import numpy as np
 
 from controller.errors import InputError
-from controller.node.wire import DROP_REASONS, JointState, PayloadError, Target, UNKNOWN_TASK
+from controller.node.wire import (
+    DROP_REASONS,
+    MALFORMED,
+    NON_FINITE,
+    OVERSIZED,
+    UNKNOWN_FIELD,
+    UNKNOWN_TASK,
+    WRONG_LENGTH,
+    JointState,
+    PayloadError,
+    Target,
+)
 
 
 class StopRamp:
@@ -109,11 +121,18 @@ class Counters:
             return dict(self._values)
 
 
-def drop_counter_names(kinds: Iterable[str] = ("state", "target")) -> list[str]:
-    """``<kind>_received``, ``<kind>_dropped`` and ``<kind>_<reason>`` for every drop reason."""
+#: the drop reasons each input kind can have
+INPUT_DROP_REASONS: dict[str, tuple[str, ...]] = {
+    "state": (OVERSIZED, MALFORMED, WRONG_LENGTH, NON_FINITE, UNKNOWN_FIELD),
+    "target": DROP_REASONS,
+}
+
+
+def drop_counter_names() -> list[str]:
+    """``<kind>_received``, ``<kind>_dropped`` and ``<kind>_<reason>`` for states and targets."""
     names = []
-    for kind in kinds:
-        names += [f"{kind}_received", f"{kind}_dropped"] + [f"{kind}_{r}" for r in DROP_REASONS]
+    for kind, reasons in INPUT_DROP_REASONS.items():
+        names += [f"{kind}_received", f"{kind}_dropped"] + [f"{kind}_{r}" for r in reasons]
     return names
 
 

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import json
 import socket
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import zenoh
 
@@ -94,7 +95,7 @@ class SessionSettings:
         connect: Sequence[str] | None = None,
         zenoh_config: str | None = None,
         role: str = "node",
-    ) -> "SessionSettings":
+    ) -> SessionSettings:
         """Merge a YAML ``node:`` block (``RedctlConfig.node``) with CLI values (CLI wins).
 
         A node listens on ``node.listen`` and connects to ``node.connect``. A client (simulator,

@@ -14,7 +14,7 @@ from __future__ import annotations
 import threading
 import time
 from collections import deque
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import zenoh
@@ -24,6 +24,9 @@ from controller.node.clock import RateClock
 from controller.node.node import Keys
 from controller.node.safety import Counters, Watchdog
 from controller.node.wire import ENCODINGS, Command, JointState, PayloadError
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 
 class Simulator:
@@ -174,10 +177,10 @@ class Simulator:
             except zenoh.ZError:
                 pass  # session already closed
 
-    def __enter__(self) -> "Simulator":
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 

@@ -31,8 +31,9 @@ from __future__ import annotations
 import functools
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 import zenoh
@@ -226,7 +227,7 @@ def _to_json(kind: str, value: Any) -> Any:
     return _to_z(kind, value)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _tuple_type(schema: tuple[tuple[str, str], ...]) -> Any:
     """The ``z_deserialize`` target type of a schema: ``tuple[<type of each field>]``."""
     return tuple[tuple(_ZTYPES[kind] for _, kind in schema)]  # type: ignore[misc]
@@ -346,7 +347,7 @@ class JointState(Message):
         self.position = np.asarray(self.position, dtype=float).reshape(-1)
         self.velocity = np.asarray(self.velocity, dtype=float).reshape(-1)
 
-    def validate(self, n: int) -> "JointState":
+    def validate(self, n: int) -> JointState:
         """Check lengths against ``n`` joints and finiteness; returns self."""
         if self.position.shape != (n,):
             raise PayloadError(WRONG_LENGTH, f"position has {self.position.size} values, expected {n}")
@@ -373,7 +374,7 @@ class Target(Message):
     stamp_ns: int
     fields: dict[str, np.ndarray]
 
-    def validate(self, target_fields: Mapping[str, int]) -> "Target":
+    def validate(self, target_fields: Mapping[str, int]) -> Target:
         """Check names, lengths and finiteness against a task's ``target_fields``; returns self."""
         if not self.fields:
             raise PayloadError(WRONG_LENGTH, "no target field")

@@ -1,0 +1,99 @@
+"""The streaming node's closed loop at 1 kHz: Panda stack (config/panda.yaml) + the simulator.
+
+The node runs as ``redctl serve`` in its own process (``python -m controller.node.cli_serve``);
+this process runs the kinematic simulator at the same rate and records every command and
+status over zenoh (loopback, peer mode). Printed at the end:
+
+* achieved loop rate (commands received / time) and the node's deadline misses and skips;
+* state-to-command latency p50 / p99: from the simulator publishing a joint state to the
+  arrival of the first command computed from it (``Command.state_stamp_ns``), so it includes
+  the wait for the node's next cycle (up to one period), the compute and both transports;
+* compute time p50 / p99: the node's whole cycle (``Status.cycle_time_s``: inputs, solve,
+  guard, encode, publish) and the solve alone (``Status.solve_time_s``).
+
+Usage: ``python benchmarks/node_loop.py [--duration 60] [--rate 1000] [--config FILE]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds of closed loop (60)")
+    parser.add_argument("--rate", type=float, default=1000.0, help="loop rate [Hz] (1000)")
+    parser.add_argument("--config", default=str(ROOT / "config" / "panda.yaml"))
+    args = parser.parse_args(argv)
+
+    from controller.node.cli_common import load_node_config, namespace_of
+    from controller.node.client import Background, NodeClient
+    from controller.node.session import client_settings, free_tcp_port, loopback_endpoint
+    from controller.node.sim import simulator_for
+
+    cfg = load_node_config(args.config, rate_hz=args.rate)
+    ns = namespace_of(cfg)
+    port = free_tcp_port()
+    serve = [sys.executable, "-m", "controller.node.cli_serve", args.config, "--rate",
+             str(args.rate), "--listen", loopback_endpoint(port), "--namespace", ns, "--quiet"]
+    node = subprocess.Popen(serve, stderr=subprocess.PIPE)
+    try:
+        with client_settings(port).open() as session:
+            client = NodeClient(session, ns)
+            expected = int(args.duration * args.rate * 1.2) + 1000
+            sim = simulator_for(cfg, session, namespace=ns, wire=cfg.node.get("wire", "zenoh-ext"),
+                                record=expected)
+            if not client.wait_for(lambda: client.last_command() is not None, 60.0):
+                raise SystemExit(f"node did not start: {node.stderr.read().decode()}")
+            with Background(sim):
+                time.sleep(1.0)  # warm-up: not measured
+                cmds0 = len(client.snapshot()[0])
+                lat0 = sim.latencies().size
+                status0 = client.last_status()
+                load0 = os.getloadavg()
+                t0 = time.perf_counter()
+                time.sleep(args.duration)
+                elapsed = time.perf_counter() - t0
+                cmds, statuses = client.snapshot()
+                lat = sim.latencies()[lat0:]
+            client.close()
+            sim.close()
+    finally:
+        node.send_signal(signal.SIGTERM)
+        node.wait(timeout=10)
+    cmds, statuses = cmds[cmds0:], [s for _, s in statuses if s.seq > status0.seq]
+    last = statuses[-1]
+    misses = last.counters["deadline_misses"] - status0.counters["deadline_misses"]
+    skipped = last.counters["skipped_cycles"] - status0.counters["skipped_cycles"]
+    cycle = np.array([s.cycle_time_s for s in statuses])
+    solve = np.array([s.solve_time_s for s in statuses if s.solve_time_s > 0])
+    stale = last.counters["stale_cycles"] - status0.counters["stale_cycles"]
+    fallbacks = last.counters["fallbacks"] - status0.counters["fallbacks"]
+    ms = 1e3
+    print(f"node loop: {cfg.file} ({cfg.method}), {args.rate:.0f} Hz nominal, {elapsed:.1f} s, "
+          f"load average {load0[0]:.2f} / {os.cpu_count()} cores at start")
+    print(f"  achieved rate      {len(cmds) / elapsed:8.1f} Hz ({len(cmds)} commands)")
+    print(f"  deadline misses    {misses:8d} ({100 * misses / max(len(cmds), 1):.2f} % of cycles), "
+          f"{skipped} slots skipped, {stale} stale cycles, {fallbacks} fallbacks")
+    print(f"  state->command     p50 {np.percentile(lat, 50) * ms:6.3f} ms   "
+          f"p99 {np.percentile(lat, 99) * ms:6.3f} ms   ({lat.size} states answered)")
+    print(f"  cycle compute      p50 {np.percentile(cycle, 50) * ms:6.3f} ms   "
+          f"p99 {np.percentile(cycle, 99) * ms:6.3f} ms")
+    print(f"  solve ({last.method:>4})       p50 {np.percentile(solve, 50) * ms:6.3f} ms   "
+          f"p99 {np.percentile(solve, 99) * ms:6.3f} ms")
+    print(f"  node exit rc {node.returncode}")
+    return 0 if node.returncode == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
