@@ -26,6 +26,10 @@ _orgqr = lapack.dorgqr
 _trtrs = lapack.dtrtrs
 _posv = lapack.dposv
 
+#: a joint counts as movable by a free space when its row there is longer than 1e-6: pinning a
+#: joint the free space barely moves would need a huge motion of the others
+MOVABLE_SQ = 1e-12
+
 
 class QRFactor(NamedTuple):
     """Column-pivoted QR of ``M^T`` for an (m, d) matrix ``M``.
@@ -150,7 +154,7 @@ def free_space(Z: np.ndarray | None, n: int, S: list[int], c: list[float]) -> Fr
         return FreeSpace(None, F, delta_n, F.copy())
     d = Z.shape[1]
     if not S:
-        return FreeSpace(Z, F, delta_n, np.einsum("ij,ij->i", Z, Z) > 1e-20)
+        return FreeSpace(Z, F, delta_n, np.einsum("ij,ij->i", Z, Z) > MOVABLE_SQ)
     ns = len(S)
     qr, tau, _, _ = _geqrf(Z[S].T)  # E^T = Q R, (d, ns)
     full = np.zeros((d, d))
@@ -159,7 +163,7 @@ def free_space(Z: np.ndarray | None, n: int, S: list[int], c: list[float]) -> Fr
     y_n = Q[:, :ns] @ _trtrs(qr[:ns, :ns], np.asarray(c, dtype=float), trans=1)[0]
     delta_n = Z @ y_n
     Zf = Z @ Q[:, ns:]
-    movable = np.einsum("ij,ij->i", Zf, Zf) > 1e-20
+    movable = np.einsum("ij,ij->i", Zf, Zf) > MOVABLE_SQ
     movable &= F
     return FreeSpace(Zf, F, delta_n, movable)
 
@@ -180,7 +184,7 @@ class Scaling(NamedTuple):
 
 
 def task_scaling(a: np.ndarray, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                 free: np.ndarray, movable: np.ndarray, tol: float) -> Scaling:
+                 movable: np.ndarray, tol: float) -> Scaling:
     """Task scaling factor and most critical joint (Flacco et al. 2015, getTaskScalingFactor).
 
     Per joint, ``beta_i + s a_i`` stays in ``[lo_i, hi_i]`` for s in an interval; the scale is
@@ -194,12 +198,13 @@ def task_scaling(a: np.ndarray, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray
         a: task-dependent part of the increment (n,).
         beta: the rest (saturation motion and compensation of the levels above) (n,).
         lo, hi: bounds on the increment (n,) (box minus the velocity of the levels above).
-        free: joints not yet saturated; movable: free joints the free space can move.
+        movable: free (not yet saturated) joints the free space can move; the others are
+            treated as not moving and must already fit.
         tol: slack on the bounds [rad/s].
     """
     absa = np.abs(a)
     moving = absa > 1e-12 * absa.max()  # all False when a == 0
-    moving &= free
+    moving &= movable
     still = ~moving
     hb = hi - beta + tol  # room left above, with the slack
     lb = lo - beta - tol  # room left below (<= 0 when inside)
@@ -381,7 +386,7 @@ def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
             first = full
         if (full <= hi_d + tol).all() and (full >= lo_d - tol).all():
             return LevelResult(full, 1.0, S, sides, it, True, r0, base)
-        sc = task_scaling(a, beta, lo_d, hi_d, fs.F, fs.movable, tol)
+        sc = task_scaling(a, beta, lo_d, hi_d, fs.movable, tol)
         if sc.scale >= 1.0:  # fits within the slack of the scaling test
             return LevelResult(full, 1.0, S, sides, it, True, r0, base)
         if sc.scale > best[0]:
@@ -394,7 +399,7 @@ def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
     s_best, d_best, k = best
     if d_best is None:  # nothing fitted: move part of the way, or to the nearest box point
         if (lo_d <= tol).all() and (hi_d >= -tol).all():
-            sigma = max(task_scaling(first, np.zeros(n), lo_d, hi_d, np.ones(n, dtype=bool),
+            sigma = max(task_scaling(first, np.zeros(n), lo_d, hi_d,
                                      np.ones(n, dtype=bool), tol).scale, 0.0)
             return LevelResult(sigma * first, 0.0, [], [], it, False, r0, base, sigma)
         return LevelResult(np.clip(0.0, lo_d, hi_d), 0.0, [], [], it, False, r0, base)

@@ -85,6 +85,7 @@ class _Opt(NamedTuple):
     saturated: list[int]
     sides: list[int]
     iterations: int
+    feasible: bool
 
 
 class _Working:
@@ -94,7 +95,6 @@ class _Working:
         A = np.vstack((C, Zm[W])) if W else C
         qr, tau, _, _ = lapack.dgeqrf(A.T)
         p = A.shape[0]
-        self.A = A
         self.R = qr[:p, :p]
         diag = np.abs(self.R.diagonal())
         self.ok = bool(diag.min() > 1e-7 * diag.max())
@@ -131,111 +131,155 @@ def _ratio(free: np.ndarray, x: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: n
     return best, who, side
 
 
+class _LevelQP:
+    r"""One level as the QP ``min |y|^2 s.t. C y = target, lo <= Z y <= hi`` (y coordinates of Z).
+
+    The working set ``W`` (with ``sides``, +1 upper / -1 lower) lists the pinned joints; with it
+    the solution is ``y = A^T nu``, ``A = [C; Z[W]]``, and ``mu = nu[r:]`` are the pinned-joint
+    multipliers (a joint at its upper bound needs ``mu <= 0``, at its lower bound ``mu >= 0``).
+    """
+
+    def __init__(self, C: np.ndarray, Zm: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 max_iter: int) -> None:
+        self.C, self.Zm, self.lo, self.hi = C, Zm, lo, hi
+        self.r, self.n = C.shape[0], Zm.shape[0]
+        self.budget = max_iter
+        self.it = 0
+
+    def _rhs(self, target: np.ndarray, W: list[int], sides: list[int]) -> np.ndarray:
+        e = [self.hi[j] if sd > 0 else self.lo[j] for j, sd in zip(W, sides)]
+        return np.concatenate((target, e))
+
+    def _free(self, W: list[int]) -> np.ndarray:
+        free = np.ones(self.n, dtype=bool)
+        free[W] = False
+        return free
+
+    def active_set(self, y: np.ndarray, W: list[int], sides: list[int],
+                   target: np.ndarray) -> np.ndarray | None:
+        """Primal active set from a feasible ``y``: the minimum-norm solution (None: failed)."""
+        r = self.r
+        while self.it < self.budget:
+            self.it += 1
+            ws = _Working(self.C, self.Zm, W)
+            if not ws.ok:
+                return None
+            rhs = self._rhs(target, W, sides)
+            y_star = ws.solve(rhs)
+            p = y_star - y
+            if np.max(np.abs(p)) <= 1e-12 * (1.0 + np.max(np.abs(y_star))):
+                y = y_star
+                if not W:
+                    return y
+                nu = ws.nu(rhs)
+                wrong = np.asarray(sides) * nu[r:]  # > 0: wrong sign
+                j = int(np.argmax(wrong))
+                if wrong[j] <= 1e-10 * (1.0 + np.max(np.abs(nu))):
+                    return y
+                del W[j], sides[j]  # the multiplier check: release it
+                continue
+            alpha, who, side = _ratio(self._free(W), self.Zm @ y, self.Zm @ p, self.lo, self.hi, 1.0)
+            y = y + alpha * p
+            if who >= 0:
+                W.append(who)
+                sides.append(side)
+        return y
+
+    def follow(self, W: list[int], sides: list[int], t: float, base: np.ndarray,
+               direction: np.ndarray) -> tuple[float, np.ndarray] | None:
+        """Follow the optimum of ``target = base + t direction`` as t grows from an optimum at
+        ``t`` up to 1 or to the largest feasible t. Returns (t reached, y) or None (failed)."""
+        r = self.r
+        y = np.zeros(self.C.shape[1])
+        while self.it < self.budget:
+            self.it += 1
+            ws = _Working(self.C, self.Zm, W)
+            if not ws.ok:
+                return None
+            rhs = self._rhs(base + t * direction, W, sides)
+            rhs1 = np.concatenate((direction, np.zeros(len(W))))
+            nu, nu1 = ws.nu(rhs), ws.nu(rhs1)
+            y = ws.solve(rhs)
+            if t >= 1.0:
+                return t, y
+            dt, who, side = _ratio(self._free(W), self.Zm @ y, self.Zm @ ws.solve(rhs1),
+                                   self.lo, self.hi, 1.0 - t)
+            kind = "end" if who < 0 else "pin"
+            if W:
+                sg = np.asarray(sides, dtype=float)
+                mu, mu1 = sg * nu[r:], sg * nu1[r:]  # mu <= 0 is the right sign
+                grow = mu1 > 1e-12 * (1.0 + np.max(np.abs(nu1)))
+                if grow.any():
+                    ratio = np.where(grow, -mu / np.where(grow, mu1, 1.0), np.inf)
+                    j = int(np.argmin(ratio))
+                    if ratio[j] < dt:
+                        dt, kind, who = max(float(ratio[j]), 0.0), "release", j
+            t = min(1.0, t + dt)
+            nu = nu + dt * nu1
+            y = ws.solve(self._rhs(base + t * direction, W, sides))
+            if kind == "end":
+                return t, y
+            if kind == "release":
+                del W[who], sides[who]
+                continue
+            alpha, resid = ws.express(self.Zm[who])
+            if resid > 1e-7:  # independent of the working set: pin it
+                W.append(who)
+                sides.append(side)
+                continue
+            # the bound met depends on the working set: swap it for a pinned joint that can give
+            aw = alpha[r:]
+            cand = side * np.asarray(sides) * aw > 1e-7 * max(1.0, float(np.max(np.abs(alpha))))
+            if not cand.any():
+                return t, y  # largest feasible t reached
+            ratio = np.where(cand, np.abs(nu[r:]) / np.where(cand, np.abs(aw), 1.0), np.inf)
+            # Harris-style: among (near-)ties of the ratio test take the largest pivot |alpha_j|
+            tie = float(np.min(ratio)) + 1e-9 * (1.0 + float(np.max(np.abs(nu))))
+            j = int(np.argmax(np.where(cand & (ratio <= tie), np.abs(aw), -1.0)))
+            W[j], sides[j] = who, side
+        return t, y
+
+
 def optimal_level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None,
                   lo: np.ndarray, hi: np.ndarray, res: LevelResult, f: QRFactor, *,
-                  max_iter: int) -> _Opt:
-    r"""Opt-SNS for one level, from the SNS result ``res`` (feasible, rank > 0).
+                  tol: float, max_iter: int) -> _Opt:
+    r"""Opt-SNS for one level (rank > 0), from the SNS result ``res``.
 
     In the coordinates ``y`` of ``Z`` (``delta = Z y``) the level is the QP
     ``min |y|^2  s.t.  C y = s z_b - z_c,  lo - qd <= Z y <= hi - qd`` with ``C`` orthonormal
     rows spanning the range of ``(J Z)^T`` and ``z_b, z_c`` the least-squares coordinates of
-    ``b`` and ``J qd`` (``f`` is the QR factor of ``J Z``). Working set: the pinned joints,
-    rows ``Z[W]``; the equality-constrained solution is ``y = A^T nu`` with ``A = [C; Z[W]]``
-    and ``A A^T nu = [s z_b - z_c; e]``, so the pinned-joint multipliers ``mu = nu[r:]`` come
-    with it. Steps 1 (release wrong-signed multipliers at fixed s) and 2 (continuation in s)
-    are described in the module docstring. Returns the SNS result unchanged if a working set
-    turns out numerically dependent.
+    ``b`` and ``J qd`` (``f`` is the QR factor of ``J Z``). Step 1 (multiplier check / primal
+    active set at the SNS scale) and step 2 (continuation in s) are described in the module
+    docstring. When SNS found no feasible scale and ``qd`` is inside the box, a phase 1 first
+    follows ``C y = -t z_c`` from ``y = 0`` (t: 0 -> 1) to reach the scale 0. Returns the SNS
+    result unchanged if a working set turns out numerically dependent.
     """
-    r = f.rank
     n = qd.shape[0]
     Zm = np.eye(n) if Z is None else Z
-    C = f.Q1.T
     zb, zc = coords(f, b), coords(f, J @ qd)
     lo_d, hi_d = lo - qd, hi - qd
+    qp = _LevelQP(f.Q1.T, Zm, lo_d, hi_d, max_iter)
+    keep = _Opt(res.delta, res.scale, list(res.saturated), list(res.sides), 0, res.feasible)
     W, sides = list(res.saturated), list(res.sides)
-    s = res.scale
-    y = Zm.T @ res.delta
-    it = 0
-    fallback = _Opt(res.delta, res.scale, list(res.saturated), list(res.sides), 0)
-
-    def bounds(W: list[int], sides: list[int]) -> np.ndarray:
-        return np.array([hi_d[j] if sd > 0 else lo_d[j] for j, sd in zip(W, sides)])
-
-    # 1. multiplier check and primal active set at the SNS scale
-    while it < max_iter:
-        it += 1
-        ws = _Working(C, Zm, W)
-        if not ws.ok:
-            return fallback._replace(iterations=it)
-        rhs = np.concatenate((s * zb - zc, bounds(W, sides)))
-        y_star = ws.solve(rhs)
-        p = y_star - y
-        if np.max(np.abs(p)) <= 1e-12 * (1.0 + np.max(np.abs(y_star))):
-            y = y_star
-            if not W:
-                break
-            nu = ws.nu(rhs)
-            wrong = np.asarray(sides) * nu[r:]  # > 0: wrong sign (upper needs mu <= 0)
-            j = int(np.argmax(wrong))
-            if wrong[j] <= 1e-10 * (1.0 + np.max(np.abs(nu))):
-                break
-            del W[j], sides[j]
-            continue
-        free = np.ones(n, dtype=bool)
-        free[W] = False
-        alpha, who, side = _ratio(free, Zm @ y, Zm @ p, lo_d, hi_d, 1.0)
-        y = y + alpha * p
-        if who >= 0:
-            W.append(who)
-            sides.append(side)
-    # 2. follow the minimum-norm solution as the scale grows
-    while s < 1.0 and it < max_iter:
-        it += 1
-        ws = _Working(C, Zm, W)
-        if not ws.ok:
-            return fallback._replace(iterations=it)
-        e = bounds(W, sides)
-        rhs1 = np.concatenate((zb, np.zeros(len(W))))
-        nu1 = ws.nu(rhs1)
-        nu = ws.nu(np.concatenate((s * zb - zc, e)))
-        y = ws.solve(np.concatenate((s * zb - zc, e)))
-        free = np.ones(n, dtype=bool)
-        free[W] = False
-        ds, who, side = _ratio(free, Zm @ y, Zm @ ws.solve(rhs1), lo_d, hi_d, 1.0 - s)
-        kind = "end" if who < 0 else "pin"
-        if W:
-            sg = np.asarray(sides, dtype=float)
-            mu, mu1 = sg * nu[r:], sg * nu1[r:]  # mu <= 0 is the right sign
-            grow = mu1 > 1e-12 * (1.0 + np.max(np.abs(nu1)))
-            if grow.any():
-                ratio = np.where(grow, -mu / np.where(grow, mu1, 1.0), np.inf)
-                j = int(np.argmin(ratio))
-                if ratio[j] < ds:
-                    ds, kind, who = max(float(ratio[j]), 0.0), "release", j
-        s = min(1.0, s + ds)
-        nu = nu + ds * nu1
-        y = ws.solve(np.concatenate((s * zb - zc, e)))
-        if kind == "end":
-            break
-        if kind == "release":
-            del W[who], sides[who]
-            continue
-        alpha, resid = ws.express(Zm[who])
-        if resid > 1e-7:  # independent of the working set: pin it
-            W.append(who)
-            sides.append(side)
-            continue
-        # the bound met depends on the working set: swap it for a pinned joint that can give
-        aw = alpha[r:]
-        cand = side * np.asarray(sides) * aw > 1e-7 * max(1.0, float(np.max(np.abs(alpha))))
-        if not cand.any():
-            break  # largest feasible scale reached
-        ratio = np.where(cand, np.abs(nu[r:]) / np.where(cand, np.abs(aw), 1.0), np.inf)
-        # Harris-style: among (near-)ties of the ratio test take the largest pivot |alpha_j|
-        ties = cand & (ratio <= float(np.min(ratio)) + 1e-9 * (1.0 + float(np.max(np.abs(nu)))))
-        j = int(np.argmax(np.where(ties, np.abs(aw), -1.0)))
-        W[j], sides[j] = who, side
-    return _Opt(Zm @ y, s, W, sides, it)
+    if res.feasible:
+        s = res.scale
+        y = qp.active_set(Zm.T @ res.delta, W, sides, s * zb - zc)
+        if y is None:
+            return keep._replace(iterations=qp.it)
+    else:
+        if not ((lo_d <= tol).all() and (hi_d >= -tol).all()):
+            return keep  # no feasible start (first level with a box excluding 0)
+        W, sides = [], []
+        out = qp.follow(W, sides, 0.0, np.zeros_like(zc), -zc)  # phase 1: reach scale 0
+        if out is None or out[0] < 1.0:
+            return keep._replace(iterations=qp.it)
+        s, y = 0.0, out[1]
+    if s < 1.0:
+        out = qp.follow(W, sides, s, -zc, zb)
+        if out is None:
+            return keep._replace(iterations=qp.it)
+        s, y = out
+    return _Opt(Zm @ y, s, W, sides, qp.it, True)
 
 
 def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: bool = False,
@@ -294,20 +338,23 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
         res = sns_level(lev.A, b, qd, Z, lo, hi, rcond=rcond, atol=atol, tol=tol, null=need_null,
                         at_rest=k == 0, box_slack=slack)
         delta, s, sat, sides, it = res.delta, res.scale, res.saturated, res.sides, res.iterations
-        if optimal and res.feasible and res.rank > 0 and (sat or s < 1.0):  # else: pinv is optimal
+        feasible, partial = res.feasible, res.partial
+        if optimal and res.rank > 0 and (sat or s < 1.0):  # else the pinv is already optimal
             base = res.base if res.base is not None else level_factor(lev.A, Z, rcond, atol)
-            opt = optimal_level(lev.A, b, qd, Z, lo, hi, res, base, max_iter=max_iter)
+            opt = optimal_level(lev.A, b, qd, Z, lo, hi, res, base, tol=tol, max_iter=max_iter)
             delta, s, sat, sides = opt.delta, opt.scale, opt.saturated, opt.sides
             it += opt.iterations
+            if opt.feasible and not feasible:
+                feasible, partial = True, 0.0
         qd = delta if k == 0 else qd + delta
         if need_null and res.base is not None and res.rank > 0:
             Z = res.base.null if Z is None else Z @ res.base.null
         total_it += it
-        feasible_all &= res.feasible
+        feasible_all &= feasible
         scales.append(s)
         per_level.append({"name": lev.name, "scale": s, "saturated": sat, "sides": sides,
-                          "iterations": it, "rank": res.rank, "feasible": res.feasible,
-                          "partial": res.partial})
+                          "iterations": it, "rank": res.rank, "feasible": feasible,
+                          "partial": partial})
     grad_scale = None
     if want_grad and (Z is None or Z.shape[1] > 0):
         res = sns_level(None, opts["step"] * g, qd, Z, lo, hi, rcond=rcond, atol=atol, tol=tol,
