@@ -123,10 +123,11 @@ def test_lower_level_never_disturbs_the_higher_one(optimal):
     assert box.contains(both.qdot, tol=1e-12)
 
 
-def test_lower_level_that_fits_at_no_scale_moves_part_way_and_reports_infeasible():
+@pytest.mark.parametrize("optimal", [False, True])
+def test_lower_level_that_fits_at_no_scale_moves_part_way_and_reports_infeasible(optimal):
     J1, b1, J2, b2, box = _two_tasks(limit=0.9)  # J2 qdot = s b2 has no solution in the box
-    alone = sns([Level(J1, b1)], box)
-    both = sns([Level(J1, b1), Level(J2, b2)], box)
+    alone = sns([Level(J1, b1)], box, optimal=optimal)
+    both = sns([Level(J1, b1), Level(J2, b2)], box, optimal=optimal)
     np.testing.assert_allclose(J1 @ both.qdot, J1 @ alone.qdot, atol=1e-10)
     lev = both.info["levels"][1]
     assert both.status == "infeasible" and both.scales[1] == 0.0 and lev["feasible"] is False

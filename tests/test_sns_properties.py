@@ -153,6 +153,44 @@ def test_scales_against_the_lp_optimum(prob):
     assert s_sns <= s_opt + 1e-9
 
 
+def lp_scale_below(J1, q1, J2, v2, box):
+    """Largest s with J1 dq = 0, J2 (q1 + dq) = s v2 in the box, or None when none exists."""
+    m1, n = J1.shape
+    m2 = J2.shape[0]
+    A = np.vstack([np.hstack([J1, np.zeros((m1, 1))]), np.hstack([J2, -v2[:, None]])])
+    bounds = [(lo - x, hi - x) for lo, hi, x in zip(box.lower, box.upper, q1)] + [(0.0, 1.0)]
+    c = np.zeros(n + 1)
+    c[-1] = -1.0
+    res = linprog(c, A_eq=A, b_eq=np.concatenate([np.zeros(m1), -J2 @ q1]), bounds=bounds,
+                  method="highs", options={"primal_feasibility_tolerance": 1e-10,
+                                           "dual_feasibility_tolerance": 1e-10})
+    assert m2 >= 1 and res.status in (0, 2), res.message
+    return float(res.x[-1]) if res.status == 0 else None
+
+
+@settings(**SETTINGS)
+@given(st.integers(0, 2**32 - 1), st.integers(3, 8))
+def test_second_level_scale_against_its_lp(seed, n):
+    """Given what level 1 produced, level 2's scale vs the LP over the null space of level 1."""
+    rng = np.random.default_rng(seed)
+    m1 = int(rng.integers(1, n))
+    m2 = int(rng.integers(1, n - m1 + 1))
+    J1, J2 = rng.standard_normal((m1, n)), rng.standard_normal((m2, n))
+    v1, v2 = rng.standard_normal(m1), rng.standard_normal(m2) * rng.choice([0.3, 1.0, 3.0])
+    box = Box(-rng.uniform(0.2, 2.0, n), rng.uniform(0.2, 2.0, n))
+    for optimal in (False, True):
+        q1 = sns([Level(J1, v1)], box, optimal=optimal).qdot
+        sol = sns([Level(J1, v1), Level(J2, v2)], box, optimal=optimal)
+        s_lp = lp_scale_below(J1, q1, J2, v2, box)
+        s2, feasible = sol.scales[1], sol.info["levels"][1]["feasible"]
+        if s_lp is None:  # not even J2 qdot = 0 fits: reported so by both variants
+            assert not feasible and s2 == 0.0 and sol.status == "infeasible"
+        elif optimal:
+            assert feasible and s2 == pytest.approx(s_lp, abs=1e-7)
+        else:
+            assert s2 <= s_lp + 1e-9
+
+
 @settings(**SETTINGS)
 @given(problems(zero_free=True), st.booleans())
 def test_boxes_without_zero_are_respected(prob, optimal):
