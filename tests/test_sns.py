@@ -167,6 +167,14 @@ def test_numerically_zero_jacobian_has_rank_zero_not_a_huge_inverse():
     assert Box.symmetric([1.0, 1.0, 1.0]).contains(loose.qdot)  # ... and then saturated
 
 
+def test_nothing_to_do_with_a_box_excluding_zero_gives_the_nearest_box_point():
+    box = Box([0.5, -1.0], [1.0, 1.0])
+    for levels in ([], [Level(np.zeros((1, 2)), [1.0])]):  # no level, a rank-0 level
+        sol = sns(levels, box)
+        np.testing.assert_array_equal(sol.qdot, [0.5, 0.0])
+        assert sol.info["box_correction"] == 0.0 and sol.status == "ok"
+
+
 def test_gradient_alone_is_the_box_clipped_step():
     box = Box([-1.0, -0.2, 0.1], [1.0, 0.2, 0.5])
     g = np.array([0.5, -3.0, 0.0])

@@ -282,6 +282,12 @@ def _increment(f: QRFactor, Z: np.ndarray | None, F: np.ndarray | None, n: int,
     return out
 
 
+def _stay(qd: np.ndarray, Z: np.ndarray | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """The increment of a level that cannot act: none, or for the first level (``Z`` None) the
+    move to the nearest box point when the box excludes ``qd``."""
+    return np.clip(0.0, lo - qd, hi - qd) if Z is None else np.zeros(qd.shape[0])
+
+
 def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None,
               lo: np.ndarray, hi: np.ndarray, *, rcond: float, atol: float, tol: float,
               null: bool, at_rest: bool = False,
@@ -316,7 +322,7 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
     Jqd = None
     if task:
         if J.shape[0] == 0 or (Z is not None and Z.shape[1] == 0):
-            return LevelResult(np.zeros(n), 1.0, [], [], 0, True, 0, None)
+            return LevelResult(_stay(qd, Z, lo, hi), 1.0, [], [], 0, True, 0, None)
         Jqd = None if at_rest else J @ qd
         t = b if at_rest else b - Jqd
         if Z is not None and Z.shape[1] == 1 and not null:  # one-dimensional null space
@@ -329,8 +335,8 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
             base = level_factor(J, Z, rcond, atol, null=null)
             r0 = base.rank
             full = _increment(base, Z, None, n, t) if r0 else None
-        if full is None:
-            return LevelResult(np.zeros(n), 1.0, [], [], 0, True, 0, base)
+        if full is None:  # rank 0: the level cannot act
+            return LevelResult(_stay(qd, Z, lo, hi), 1.0, [], [], 0, True, 0, base)
     else:
         full = b if Z is None else Z @ (Z.T @ b)
     new = full if at_rest else qd + full

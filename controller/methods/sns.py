@@ -355,11 +355,12 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
         per_level.append({"name": lev.name, "scale": s, "saturated": sat, "sides": sides,
                           "iterations": it, "rank": res.rank, "feasible": feasible,
                           "partial": partial})
+    if not levels and not want_grad:
+        qd = np.clip(0.0, lo, hi)  # nothing asked: the smallest velocity in the box
     grad_scale = None
     if want_grad and (Z is None or Z.shape[1] > 0):
         res = sns_level(None, opts["step"] * g, qd, Z, lo, hi, rcond=rcond, atol=atol, tol=tol,
-                        null=False,
-                        box_slack=slack)
+                        null=False, box_slack=slack)
         qd = qd + res.delta
         grad_scale, total_it = res.scale, total_it + res.iterations
     correction = 0.0
