@@ -247,7 +247,7 @@ class LevelResult(NamedTuple):
         saturated: joints pinned by the level, in the order they were pinned.
         sides: +1 / -1 (upper / lower bound) for each of ``saturated``.
         iterations: number of solutions computed.
-        feasible: False when no scale in [0, 1] fitted the box (the level then does nothing).
+        feasible: False when no scale in [0, 1] fitted the box (see ``partial``).
         rank: rank of the level's Jacobian in the space left by the levels above.
         base: QR factor of ``J Z`` (unsaturated), reused by Opt-SNS and the next null space;
             None when the fast one-dimensional path did without it.
