@@ -224,3 +224,11 @@ def test_c_level_stdout_goes_to_stderr(capfd: pytest.CaptureFixture[str]) -> Non
     os.write(1, b"after\n")
     out, err = capfd.readouterr()
     assert "from C" in err and "from C" not in out and "after" in out
+
+
+def test_markdown_output(capfd: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "--only", "peer_pink", "--cycles", "2", "--warmup", "0", "--quiet",
+                 "--markdown"]) == 0
+    out = capfd.readouterr().out
+    assert "| case | method | backend |" in out
+    assert out.count("| pink |") == 3 and out.count("| hqp |") == 2 and out.count("| sns |") == 2

@@ -1,4 +1,4 @@
-"""``redctl bench [--cycles N] [--warmup W] [--only NAME[,NAME]] [--json]``.
+"""``redctl bench [--cycles N] [--warmup W] [--only NAME[,NAME]] [--json | --markdown]``.
 
 Times closed control loops (one cycle = target in, FK + Jacobians, stack evaluation, solve,
 guard, integration) and prints one table per bench, the redctl / pink ratios and the growth
@@ -22,7 +22,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from controller.bench.harness import DEFAULT_WARMUP, MIN_CYCLES
-from controller.bench.report import format_report
+from controller.bench.report import format_markdown, format_report
 from controller.bench.run import BENCHES, run_benches, select
 from controller.bench.threads import blas_threads, limit_blas_threads
 
@@ -38,8 +38,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="untimed warm-up cycles per case (default %(default)s)")
     parser.add_argument("--only", default=None, metavar="NAME",
                         help="comma-separated benches to run: " + ", ".join(BENCHES))
-    parser.add_argument("--json", action="store_true",
-                        help="one JSON object per row and line on stdout instead of the tables")
+    out = parser.add_mutually_exclusive_group()
+    out.add_argument("--json", action="store_true",
+                     help="one JSON object per row and line on stdout instead of the tables")
+    out.add_argument("--markdown", action="store_true",
+                     help="Markdown tables on stdout (as in docs/performance.md)")
     parser.add_argument("--blas-threads", type=int, default=1, metavar="T",
                         help="OpenBLAS threads while timing (default %(default)s, as a control "
                              "loop runs; 0 leaves the libraries' default)")
@@ -121,6 +124,11 @@ def run(args: argparse.Namespace) -> int:
             print(json.dumps(_finite(row.as_dict()), allow_nan=False))
         return 0
     info = machine()
+    if args.markdown:
+        print(f"Measured {info['date']}: {info['nproc']} cores, {info['cpu']}, Python "
+              f"{info['python']}, BLAS threads {info['blas_threads']}; whole run {wall:.1f} s.\n")
+        print(format_markdown(rows))
+        return 0
     print(f"redctl bench {info['date']}: {info['nproc']} cores, {info['cpu']}, "
           f"Python {info['python']}, BLAS threads {info['blas_threads']}; {wall:.1f} s")
     if args.cycles < MIN_CYCLES:

@@ -130,3 +130,30 @@ def format_report(rows: Sequence[BenchRow]) -> str:
         if extra:
             parts.append(extra)
     return "\n\n".join(parts)
+
+
+def format_markdown(rows: Sequence[BenchRow]) -> str:
+    """Every bench as a Markdown table (p50 / p99 [us], statuses), for docs/performance.md."""
+    parts = []
+    for bench in dict.fromkeys(r.bench for r in rows):
+        sel = [r for r in rows if r.bench == bench]
+        lines = [f"**{bench}**: {TITLES.get(bench, bench)}", "",
+                 "| case | method | backend | n | L | p50 us | p99 us | fallbacks | statuses / note |",
+                 "|---|---|---|---:|---:|---:|---:|---:|---|"]
+        for r in sel:
+            lead = f"| {r.name} | {r.method} | {r.backend or '-'} | {r.n} | {r.levels} |"
+            if r.timing is None:
+                lines.append(f"{lead} n/a | n/a | - | {r.na} |")
+                continue
+            note = r.extra.get("note", "")
+            tail = _statuses(r) + (f"; {note}" if note else "")
+            lines.append(f"{lead} {r.p50:.1f} | {r.p99:.1f} | {int(r.extra.get('fallbacks', 0))} "
+                         f"| {tail} |")
+        parts.append("\n".join(lines))
+    ratios = format_pink_ratios(rows)
+    if ratios:
+        parts.append("```\n" + ratios + "\n```")
+    growth = format_growth(growth_laws(rows))
+    if growth:
+        parts.append("```\n" + growth + "\n```")
+    return "\n\n".join(parts)
