@@ -34,6 +34,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of closed loop (60)")
     parser.add_argument("--rate", type=float, default=1000.0, help="loop rate [Hz] (1000)")
     parser.add_argument("--config", default=str(ROOT / "config" / "panda.yaml"))
+    parser.add_argument("--spin", type=float, default=None, help="node busy-wait [s] (serve's)")
+    parser.add_argument("--status-every", type=int, default=1, help="node status decimation")
     args = parser.parse_args(argv)
 
     from controller.node.cli_common import load_node_config, namespace_of
@@ -45,7 +47,10 @@ def main(argv: list[str] | None = None) -> int:
     ns = namespace_of(cfg)
     port = free_tcp_port()
     serve = [sys.executable, "-m", "controller.node.cli_serve", args.config, "--rate",
-             str(args.rate), "--listen", loopback_endpoint(port), "--namespace", ns, "--quiet"]
+             str(args.rate), "--listen", loopback_endpoint(port), "--namespace", ns, "--quiet",
+             "--status-every", str(args.status_every)]
+    if args.spin is not None:
+        serve += ["--spin", str(args.spin)]
     node = subprocess.Popen(serve, stderr=subprocess.PIPE)
     try:
         with client_settings(port).open() as session:

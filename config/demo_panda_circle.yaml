@@ -2,7 +2,7 @@
 # (panda_joint4) to its upper position limit and joint 3 to its velocity bound.
 # The circle (redctl demo defaults; --center/--radius/--period change it):
 #   center (0.5, 0.1, 0.15) m, radius 0.25 m, horizontal, period 5 s, reached from the start
-#   pose by a 1.5 s smoothstep approach. Targets stream on <ns>/target/hand at 100 Hz:
+#   pose by a 1.5 s smoothstep approach. Targets stream on <ns>/target/hand at ~200 Hz:
 #   position (3) and its feedforward velocity twist (3).
 # Level 1: hand position (3 rows). Level 2: hand pointing down (3 rows). Objective: mid-range.
 name: demo_panda_circle

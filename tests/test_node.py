@@ -283,3 +283,20 @@ def test_serve_subprocess_clean_shutdown(sig):
     assert rc == 0, err
     assert elapsed < 2.0, elapsed
     assert "stopped after" in err
+
+
+def test_session_settings_mapping_applies_over_the_defaults():
+    mapping = {"transport": {"auth": {"usrpwd": {"user": "u", "password": "p"}}},
+               "scouting/gossip/enabled": False}
+    settings = SessionSettings.from_sources({"zenoh_config": mapping, "mode": "peer"},
+                                            listen=["tcp/127.0.0.1:7005"])
+    cfg = settings.zenoh_config_object()
+    assert json.loads(cfg.get_json("transport/auth/usrpwd/user")) == "u"
+    assert json.loads(cfg.get_json("scouting/gossip/enabled")) is False
+    assert json.loads(cfg.get_json("scouting/multicast/enabled")) is False  # the default kept
+    assert json.loads(cfg.get_json("listen/endpoints")) == ["tcp/127.0.0.1:7005"]
+    router = SessionSettings.from_sources({"mode": "client", "connect": ["tcp/10.0.0.1:7447"]})
+    cfg = router.zenoh_config_object()
+    assert json.loads(cfg.get_json("mode")) == "client"
+    assert json.loads(cfg.get_json("listen/endpoints")) == []
+    assert json.loads(cfg.get_json("connect/endpoints")) == ["tcp/10.0.0.1:7447"]

@@ -76,6 +76,7 @@ def node_options(cfg: Any, args: argparse.Namespace) -> Any:
         state_timeout=_first(getattr(args, "state_timeout", None), node.get("state_timeout"), 0.1),
         target_timeout=_first(getattr(args, "target_timeout", None), node.get("target_timeout"), 0.5),
         status_every=_first(getattr(args, "status_every", None), 1),
+        spin_s=_first(getattr(args, "spin", None), 2e-4),
     )
 
 

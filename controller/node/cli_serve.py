@@ -26,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="joint states older than S seconds are stale (default YAML, 0.1)")
     parser.add_argument("--target-timeout", type=float, default=None, metavar="S",
                         help="streamed targets older than S seconds are reset (default YAML, 0.5)")
+    parser.add_argument("--spin", type=float, default=None, metavar="S",
+                        help="busy-wait the last S seconds before each deadline instead of "
+                        "sleeping (default 0.0002; 0 on a loaded machine)")
     parser.add_argument("--method", default=None, help="override the configured method")
     parser.add_argument("--solver", default=None, help="QP backend, e.g. daqp")
     parser.add_argument("--quiet", action="store_true", help="no start/stop lines on stderr")

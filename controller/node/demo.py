@@ -150,7 +150,7 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
                     if node_proc.poll() is not None:
                         raise RedctlError("the node process died: "
                                           + node_proc.stderr.read().decode()[-2000:])
-                    time.sleep(0.01)
+                    time.sleep(0.005)  # targets and samples at ~200 Hz
             finally:
                 sim_loop.stop()
                 sim.close()

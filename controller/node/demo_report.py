@@ -79,7 +79,7 @@ def summarize(cfg: Any, rec: Recorder, cmds: list, statuses: list, *, duration: 
         "rate_hz": (len(cmds) - 1) / span if span > 0 else 0.0,
         "deadline_misses": int(counters.get("deadline_misses", 0)),
         "skipped_cycles": int(counters.get("skipped_cycles", 0)),
-        "stale_cycles": int(counters.get("stale_cycles", 0)),
+        "stale_cycles": _stale_after_start(cmds),
         "cycle_time_p50_ms": float(np.percentile(cycle, 50) * 1e3),
         "cycle_time_p99_ms": float(np.percentile(cycle, 99) * 1e3),
         "fallbacks": int(counters.get("fallbacks", 0)),
@@ -99,6 +99,17 @@ def summarize(cfg: Any, rec: Recorder, cmds: list, statuses: list, *, duration: 
         "statuses": dict(Counter(c.status for _, c in cmds)),
         "node_exit_s": node_exit, "node_rc": node_rc, "sim": sim_counters,
     }
+
+
+def _stale_after_start(cmds: list) -> int:
+    """Commands with status ``stale_state`` after the first one computed from a state (the
+    node runs stale until the simulator's first state arrives)."""
+    started = False
+    count = 0
+    for _, c in cmds:
+        started = started or bool(c.state_stamp_ns)
+        count += started and c.status == "stale_state"
+    return count
 
 
 def write_outputs(summary: dict[str, Any], rec: Recorder, cmds: list, statuses: list, cfg: Any,
@@ -135,7 +146,7 @@ def plot(path: Path, rec: Recorder, cmds: list, statuses: list, cfg: Any,
     ax = fig.add_subplot(grid[0, 1])
     if rec.t:
         tgt, act = np.array(rec.target), np.array(rec.actual)
-        ax.plot(tgt[:, 0], tgt[:, 1], "k--", lw=0.8, label="target")
+        ax.plot(tgt[:, 0], tgt[:, 1], color="0.6", lw=3.0, label="target")
         ax.plot(act[:, 0], act[:, 1], lw=1.0, label="end effector")
         ax.legend(fontsize=8, loc="best")
     ax.set(title="path seen from above", xlabel="x [m]", ylabel="y [m]")

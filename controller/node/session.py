@@ -70,10 +70,11 @@ class SessionSettings:
     Attributes:
         listen: endpoints to listen on (``()``: the role's loopback default).
         connect: endpoints to connect to.
-        zenoh_config: base zenoh configuration: a JSON5 file path or a mapping of the same
-            content (``None``: the built-in defaults: ``mode``, multicast scouting off).
+        zenoh_config: a zenoh JSON5 file path (the whole configuration, replacing the built-in
+            defaults), or a mapping of zenoh settings applied leaf by leaf *over* the defaults
+            (nested ``{"transport": {"auth": ...}}`` or ``{"transport/auth/usrpwd/user": ...}``).
         mode: ``"peer"`` (default), ``"client"`` (needs a router in ``connect``) or
-            ``"router"``; ignored when ``zenoh_config`` is given (the file sets the mode).
+            ``"router"``; ignored with a config file (the file sets the mode).
         role: ``"node"`` (listens on :data:`DEFAULT_NODE_ENDPOINT` by default) or ``"client"``
             (connects to it by default and listens on an ephemeral loopback port).
         extra: zenoh config key -> JSON-encodable value, inserted last (e.g. auth settings).
@@ -138,26 +139,30 @@ class SessionSettings:
         return cls(listen=lis, connect=con, zenoh_config=base, mode=mode, role=role)
 
     def zenoh_config_object(self) -> zenoh.Config:
-        """The :class:`zenoh.Config` these settings describe."""
+        """The :class:`zenoh.Config` these settings describe.
+
+        Precedence, lowest first: the config file (or the built-in loopback defaults, then a
+        ``zenoh_config`` mapping), then the explicit ``listen`` / ``connect`` endpoints, then
+        ``extra``.
+        """
         if isinstance(self.zenoh_config, str):
             cfg = zenoh.Config.from_file(self.zenoh_config)
-        elif self.zenoh_config is not None:
-            cfg = zenoh.Config.from_json5(json.dumps(dict(self.zenoh_config)))
         else:
             cfg = zenoh.Config()
             cfg.insert_json5("mode", json.dumps(self.mode))
             cfg.insert_json5("scouting/multicast/enabled", "false")
-            listen = self.listen
-            if not listen and self.mode != "client":
+            listen: tuple[str, ...] = ()
+            if self.mode != "client":
                 listen = (DEFAULT_NODE_ENDPOINT,) if self.role == "node" else (EPHEMERAL_LOOPBACK,)
-            connect = self.connect or ((DEFAULT_NODE_ENDPOINT,) if self.role == "client" else ())
+            connect = (DEFAULT_NODE_ENDPOINT,) if self.role == "client" else ()
             cfg.insert_json5("listen/endpoints", json.dumps(list(listen)))
             cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
-        if self.zenoh_config is not None:
-            if self.listen:
-                cfg.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
-            if self.connect:
-                cfg.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+            for key, value in _leaves(self.zenoh_config or {}).items():
+                cfg.insert_json5(key, json.dumps(value))
+        if self.listen:
+            cfg.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        if self.connect:
+            cfg.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
         for key, value in self.extra.items():
             cfg.insert_json5(key, json.dumps(value))
         return cfg
@@ -165,6 +170,23 @@ class SessionSettings:
     def open(self) -> zenoh.Session:
         """Open a zenoh session with these settings (close it, or use it in a ``with``)."""
         return zenoh.open(self.zenoh_config_object())
+
+
+def _leaves(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"a": {"b": 1}}`` -> ``{"a/b": 1}`` (lists are values).
+
+    Inserting a whole subtree with ``Config.insert_json5`` resets its other keys to zenoh's
+    defaults (e.g. ``scouting`` would turn multicast back on), so a mapping is applied leaf by
+    leaf over the loopback defaults.
+    """
+    out: dict[str, Any] = {}
+    for key, value in mapping.items():
+        path = f"{prefix}{key}"
+        if isinstance(value, Mapping) and value:
+            out.update(_leaves(value, path + "/"))
+        else:
+            out[path] = value
+    return out
 
 
 def node_settings(port: int, *, extra: Mapping[str, Any] | None = None) -> SessionSettings:

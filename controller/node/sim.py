@@ -113,9 +113,11 @@ class Simulator:
                 self._latency[self._n_latency] = (now_ns - sent) * 1e-9
                 self._n_latency += 1
 
-    def step(self) -> JointState:
-        """Integrate one period with the latest command and publish (or queue) the state."""
+    def step(self, elapsed: float | None = None) -> JointState:
+        """Integrate ``elapsed`` seconds (default one period) with the latest command, then
+        publish (or queue) the state."""
         now = time.perf_counter()
+        elapsed = self.dt if elapsed is None else elapsed
         with self._lock:
             latest = self._cmd
         if latest is None or self.cmd_watchdog.stale(latest[1], now):
@@ -127,7 +129,7 @@ class Simulator:
                 self.counters.inc("cmd_clipped")
                 qdot = np.clip(qdot, -self.v_max, self.v_max)
         self.qdot = qdot
-        self.q = np.clip(self.q + self.dt * qdot, self.q_min, self.q_max)
+        self.q = np.clip(self.q + elapsed * qdot, self.q_min, self.q_max)
         position = self.q + self.rng.normal(0.0, self.noise, self.n) if self.noise else self.q.copy()
         state = JointState(stamp_ns=time.time_ns(), position=position, velocity=qdot.copy())
         self._outbox.append((now + self.latency, state))
@@ -151,14 +153,20 @@ class Simulator:
         self.counters.inc("states")
 
     def run(self, *, duration: float | None = None, stop: threading.Event | None = None) -> None:
-        """Step at ``1 / dt`` until ``stop`` is set or ``duration`` [s] has passed."""
+        """Step at ``1 / dt`` until ``stop`` is set or ``duration`` [s] has passed.
+
+        When the loop falls behind and skips slots, the next step integrates over the time
+        they covered: the simulated robot moves in real time.
+        """
         stop = stop if stop is not None else threading.Event()
-        t_start = self.clock.start()
+        t_start = previous = self.clock.start()
+        elapsed = self.dt
         while not stop.is_set():
-            self.step()
+            self.step(elapsed)
             if duration is not None and time.perf_counter() - t_start >= duration:
                 break
-            self.clock.wait()
+            deadline = self.clock.wait()
+            elapsed, previous = deadline - previous, deadline
 
     def latencies(self) -> np.ndarray:
         """Recorded state-to-command latencies [s] (state publication to command arrival)."""
