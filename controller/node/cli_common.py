@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import copy
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -112,3 +113,10 @@ def stop_on_signals() -> Iterator[threading.Event]:
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old)
+
+
+def run_as_module(command: str, argv: list[str] | None = None) -> int:
+    """``python -m controller.node.cli_<command> ARGS`` = ``redctl <command> ARGS``."""
+    from controller.cli import main as redctl_main
+
+    return redctl_main([command, *(sys.argv[1:] if argv is None else argv)])

@@ -63,12 +63,8 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m controller.node.cli_serve CONFIG ...`` (same as ``redctl serve``)."""
-    from controller.cli import main as redctl_main
-
-    return redctl_main(["serve", *(sys.argv[1:] if argv is None else argv)])
-
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from controller.node.cli_common import run_as_module
+
+    sys.exit(run_as_module("serve"))

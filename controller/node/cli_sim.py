@@ -53,12 +53,8 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m controller.node.cli_sim CONFIG ...`` (same as ``redctl sim``)."""
-    from controller.cli import main as redctl_main
-
-    return redctl_main(["sim", *(sys.argv[1:] if argv is None else argv)])
-
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from controller.node.cli_common import run_as_module
+
+    sys.exit(run_as_module("sim"))

@@ -293,16 +293,15 @@ class ControlNode:
                 qdot, status = self.ramp.next(self._last_qdot), STEP_ERROR
             else:
                 qdot, status = np.asarray(sol.qdot, dtype=float), sol.status
-                box = _box_of(sol)
+                box = sol.info.get("box")  # this cycle's Box (controller.runtime)
                 if box is not None:
                     lo, hi = np.maximum(lo, box.lower), np.minimum(hi, box.upper)
                 if sol.info.get("fallback"):
                     self.counters.inc("fallbacks")
         if not command_is_safe(qdot, lo, hi):
+            # the ramp from the last (safe) command stays between it and 0: inside the limits
             self.counters.inc("guard_rejected")
             qdot, status = self.ramp.next(self._last_qdot), GUARD_REJECTED
-            if not command_is_safe(qdot, self._v_lo, self._v_hi):
-                qdot = np.zeros(self.n)  # unreachable while the last command was safe
         self._seq += 1
         scales = np.asarray(sol.scales, dtype=float) if sol is not None else np.zeros(0)
         cmd = Command(seq=self._seq, stamp_ns=time.time_ns(), qdot=qdot, status=status,
@@ -415,10 +414,3 @@ class ControlNode:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-
-def _box_of(sol: Any) -> Any:
-    """The cycle box a Solution was computed in (``info["box"]``: a Box or an EvaluatedStack)."""
-    box = sol.info.get("box")
-    if box is not None and hasattr(box, "box"):
-        box = box.box
-    return box if box is not None and hasattr(box, "lower") else None
