@@ -53,7 +53,9 @@ def load_node_config(path: str, *, rate_hz: float | None = None) -> Any:
     control.pop("dt", None)
     control["rate_hz"] = float(rate_hz)
     raw["control"] = control
-    return load_config(raw, base_dir=Path(path).resolve().parent)
+    rebuilt = load_config(raw, base_dir=Path(path).resolve().parent)
+    rebuilt.file = cfg.file  # same file, another rate
+    return rebuilt
 
 
 def namespace_of(cfg: Any, override: str | None = None) -> str:
