@@ -199,10 +199,16 @@ def test_node_options_validated(kwargs, error):
         NodeOptions(**kwargs)
 
 
-def test_rate_override_rebuilds_the_stack():
+def test_rate_override_rebuilds_the_stack(tmp_path):
     cfg = load_node_config(PANDA, rate_hz=500.0)
     assert cfg.dt == pytest.approx(0.002) and cfg.stack.dt == pytest.approx(0.002)
-    assert load_node_config(PANDA).dt == pytest.approx(0.001)
+    assert cfg.file == PANDA
+    assert load_node_config(PANDA).dt == pytest.approx(0.001)  # the YAML's 1 kHz
+    raw = dict(load_config(PANDA).raw)
+    raw.pop("control")  # no rate in the YAML: the node runs at 500 Hz
+    no_rate = tmp_path / "no_rate.yaml"
+    no_rate.write_text(json.dumps(raw))  # JSON is YAML
+    assert load_node_config(str(no_rate)).rate_hz == pytest.approx(500.0)
 
 
 def test_session_settings_defaults_and_overrides(tmp_path):

@@ -22,7 +22,7 @@ from controller.node import WIRE_FORMATS
 def add_session_arguments(parser: argparse.ArgumentParser) -> None:
     """``--namespace --wire --listen --connect --zenoh-config --rate --duration``."""
     parser.add_argument("--rate", type=float, default=None, metavar="HZ",
-                        help="loop rate [Hz] (default: the YAML's control.rate_hz)")
+                        help="loop rate [Hz] (default: the YAML's control.rate_hz, else 500)")
     parser.add_argument("--namespace", default=None, metavar="NS",
                         help="key prefix (default: YAML node.namespace, else redctl/<robot name>)")
     parser.add_argument("--wire", choices=WIRE_FORMATS, default=None,
@@ -37,8 +37,13 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop after S seconds (default: run until SIGINT/SIGTERM)")
 
 
+#: loop rate of the node when neither the YAML (``control.rate_hz`` / ``dt``) nor --rate sets one
+NODE_DEFAULT_RATE_HZ = 500.0
+
+
 def load_node_config(path: str, *, rate_hz: float | None = None) -> Any:
-    """Load a YAML configuration; with ``rate_hz``, rebuild it at that control rate.
+    """Load a YAML configuration for the node, at ``rate_hz``, else the YAML's rate, else
+    :data:`NODE_DEFAULT_RATE_HZ`.
 
     The controller's per-cycle bounds (position and acceleration limits over one period)
     depend on the rate, so a new rate means a new stack, not just a faster loop.
@@ -46,6 +51,9 @@ def load_node_config(path: str, *, rate_hz: float | None = None) -> Any:
     from controller.config import load_config
 
     cfg = load_config(path)
+    control = cfg.raw.get("control") or {}
+    if rate_hz is None and "rate_hz" not in control and "dt" not in control:
+        rate_hz = NODE_DEFAULT_RATE_HZ
     if rate_hz is None or abs(rate_hz * cfg.dt - 1.0) < 1e-9:
         return cfg
     raw = copy.deepcopy(cfg.raw)
