@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from controller.bench.breakdown import breakdown, format_breakdown, problem_named
+from controller.bench.breakdown import breakdown, format_breakdown, problem_named, sequence_split
 from controller.bench.threads import limit_blas_threads
 
 
@@ -24,7 +24,10 @@ def main(argv: list[str] | None = None) -> int:
     options = {"backend": args.backend} if args.backend else {}
     stages = breakdown(problem_named(args.case), args.method, options, repeat=args.repeat)
     label = f"{args.method}[{args.backend}]" if args.backend else args.method
-    print(format_breakdown(f"{args.case}, {label}", stages))
+    print(format_breakdown(f"{args.case}, {label}: each stage alone (best of 3 rounds)", stages))
+    print()
+    split = sequence_split(problem_named(args.case), args.method, options, cycles=args.repeat)
+    print(format_breakdown(f"{args.case}, {label}: stages inside closed-loop cycles", split))
     return 0
 
 

@@ -232,3 +232,23 @@ def test_markdown_output(capfd: pytest.CaptureFixture[str]) -> None:
     out = capfd.readouterr().out
     assert "| case | method | backend |" in out
     assert out.count("| pink |") == 3 and out.count("| hqp |") == 2 and out.count("| sns |") == 2
+
+
+def test_cycle_breakdown_stages() -> None:
+    from controller.bench.breakdown import (
+        breakdown,
+        format_breakdown,
+        problem_named,
+        sequence_split,
+    )
+
+    stages = dict(breakdown(problem_named("panda_3level"), "hqp", settle=2, repeat=3, rounds=1))
+    for label in ("Robot.update (FK + Jacobians)", "  hand.bounds", "  posture.jacobian",
+                  "Stack.evaluate (total)", "hqp alone", "Controller.step (total)"):
+        assert stages[label].cycles == 3
+    split = sequence_split(problem_named("planar_n7_L3"), "sns", settle=2, cycles=4)
+    assert [lab for lab, _ in split][-1] == "sum (one cycle)"
+    assert split[-1][1].max_us >= max(t.max_us for _, t in split[:-1]) - 1e-9
+    assert "Stack.evaluate" in format_breakdown("t", split)
+    with pytest.raises(InputError):
+        problem_named("planar_nX_L3")

@@ -88,6 +88,58 @@ def breakdown(problem: Problem, method: str, options: dict[str, Any] | None = No
     return out
 
 
+def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None = None, *,
+                   settle: int = 300, cycles: int = 3000) -> list[tuple[str, Timing]]:
+    """Per-stage times measured *inside* running closed-loop cycles (in sequence, so with the
+    cache state of a real cycle; isolated calls are 20-30 % faster).
+
+    Each cycle runs the stages of ``Controller.step`` by hand, on the controller's own
+    objects: target update, ``Stack.evaluate``, the method runner, the guard (raw violation
+    + ``_guarded``), and the integration of q. The fallback chain is not exercised.
+    """
+    import gc
+    import time
+
+    import numpy as np
+
+    loop = problem.loop(method, options)
+    for _ in range(settle):
+        loop.cycle()
+    controller, stack = loop.controller, problem.stack
+    runner, task = controller._primary, loop.task
+    targets, dt = loop._targets, loop.dt
+    clock = time.perf_counter_ns
+    marks = np.zeros((cycles, 5), dtype=np.int64)
+    q, qdot = loop.q, loop.qdot
+    k = loop._k
+    gc.collect()
+    gc.disable()
+    try:
+        for i in range(cycles):
+            t0 = clock()
+            task.set_target(**targets[k])
+            k = (k + 1) % len(targets)
+            t1 = clock()
+            ev = stack.evaluate(q, qdot_prev=qdot)
+            t2 = clock()
+            sol = runner(ev)
+            t3 = clock()
+            ev.box.violation(sol.qdot)
+            good, _ = controller._guarded(sol, ev.box)
+            t4 = clock()
+            qdot = good.qdot
+            q += qdot * dt
+            t5 = clock()
+            marks[i] = (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
+    finally:
+        gc.enable()
+    labels = ("task.set_target", "Stack.evaluate", f"{method} (MethodRunner)",
+              "guard (violation + _guarded)", "integration q += qdot dt")
+    out = [(lab, Timing.from_ns(marks[:, j], warmup=settle)) for j, lab in enumerate(labels)]
+    out.append(("sum (one cycle)", Timing.from_ns(marks.sum(axis=1), warmup=settle)))
+    return out
+
+
 def format_breakdown(title: str, stages: list[tuple[str, Timing]]) -> str:
     """The stages as a text table: p50 and p99 per call [us]."""
     lines = [title, f"{'stage':<40} {'p50 us':>8} {'p99 us':>8}"]
