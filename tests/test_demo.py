@@ -66,6 +66,7 @@ def test_demo_runs_and_writes_summary_and_plot(tmp_path, capsys):
     assert summary["commands"] > 0.5 * 500 * 3  # at least half the nominal cycles in 3 s
     assert summary["max_velocity_ratio"] <= 1.0 + 1e-9  # no command beyond a bound
     assert summary["sim"]["cmd_clipped"] == 0 and summary["sim"]["cmd_dropped"] == 0
-    assert np.isfinite(summary["error_mean_mm"]) and summary["error_mean_mm"] < 50.0
+    # typically 1-6 mm (the circle's far side reaches the elbow's limit: brief excursions)
+    assert np.isfinite(summary["error_mean_mm"]) and summary["error_mean_mm"] < 50.0, text
     assert summary["dropped_inputs"] == 0
     assert sorted(summary["files"]) == sorted([str(out / "summary.json"), str(out / "demo.png")])

@@ -156,7 +156,7 @@ class Simulator:
         """Step at ``1 / dt`` until ``stop`` is set or ``duration`` [s] has passed.
 
         When the loop falls behind and skips slots, the next step integrates over the time
-        they covered: the simulated robot moves in real time.
+        they covered (at most ``cmd_timeout``): the simulated robot moves in real time.
         """
         stop = stop if stop is not None else threading.Event()
         t_start = previous = self.clock.start()
@@ -166,7 +166,8 @@ class Simulator:
             if duration is not None and time.perf_counter() - t_start >= duration:
                 break
             deadline = self.clock.wait()
-            elapsed, previous = deadline - previous, deadline
+            # a robot driver stops a command older than its timeout: never integrate longer
+            elapsed, previous = min(deadline - previous, self.cmd_watchdog.timeout), deadline
 
     def latencies(self) -> np.ndarray:
         """Recorded state-to-command latencies [s] (state publication to command arrival)."""
