@@ -19,7 +19,8 @@ from controller.errors import ConfigError, InputError, UnknownNameError
 from controller.node.cli_common import load_node_config, namespace_of
 from controller.node.client import Background, NodeClient
 from controller.node.clock import RateClock
-from controller.node.node import ControlNode, Keys, NodeOptions, default_namespace
+from controller.node.keys import Keys, default_namespace
+from controller.node.node import ControlNode, NodeOptions
 from controller.node.session import (
     DEFAULT_NODE_ENDPOINT,
     SessionSettings,

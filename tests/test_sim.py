@@ -16,7 +16,7 @@ import zenoh
 from controller.config import load_config
 from controller.errors import InputError
 from controller.node.client import Background
-from controller.node.node import Keys
+from controller.node.keys import Keys
 from controller.node.session import client_settings, free_tcp_port, node_settings
 from controller.node.sim import Simulator, initial_configuration
 from controller.node.wire import Command, JointState

@@ -68,7 +68,7 @@ def load_node_config(path: str, *, rate_hz: float | None = None) -> Any:
 
 def namespace_of(cfg: Any, override: str | None = None) -> str:
     """``override``, else the YAML's ``node.namespace``, else ``redctl/<robot name>``."""
-    from controller.node.node import default_namespace
+    from controller.node.keys import default_namespace
 
     if override:
         return override

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import zenoh
 
-from controller.node.node import Keys
+from controller.node.keys import Keys
 from controller.node.wire import ENCODINGS, Command, JointState, PayloadError, Status, Target
 
 if TYPE_CHECKING:

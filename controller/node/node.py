@@ -34,6 +34,7 @@ import zenoh
 from controller.errors import InputError, RedctlError, UnknownNameError
 from controller.node import WIRE_FORMATS
 from controller.node.clock import RateClock
+from controller.node.keys import Keys
 from controller.node.safety import (
     Counters,
     InputChecker,
@@ -58,46 +59,6 @@ NODE_COUNTERS: tuple[str, ...] = (
     "cycles", "commands", "stale_cycles", "target_applied", "target_timeouts", "fallbacks",
     "guard_rejected", "step_errors", "publish_errors", "deadline_misses", "skipped_cycles",
 )
-
-
-@dataclass(frozen=True)
-class Keys:
-    """The key expressions of one node under ``namespace``."""
-
-    namespace: str
-
-    @property
-    def state(self) -> str:
-        return f"{self.namespace}/state/joints"
-
-    @property
-    def target_prefix(self) -> str:
-        return f"{self.namespace}/target/"
-
-    def target(self, task: str) -> str:
-        return f"{self.namespace}/target/{task}"
-
-    @property
-    def cmd(self) -> str:
-        return f"{self.namespace}/cmd/joint_velocity"
-
-    @property
-    def status(self) -> str:
-        return f"{self.namespace}/status"
-
-    @property
-    def config(self) -> str:
-        return f"{self.namespace}/config"
-
-    @property
-    def alive(self) -> str:
-        return f"{self.namespace}/alive"
-
-
-def default_namespace(robot_name: str) -> str:
-    """``redctl/<robot name>`` (characters zenoh keys do not allow become ``_``)."""
-    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in robot_name) or "robot"
-    return f"redctl/{safe}"
 
 
 @dataclass(frozen=True)

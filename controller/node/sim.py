@@ -21,7 +21,7 @@ import zenoh
 
 from controller.errors import InputError
 from controller.node.clock import RateClock
-from controller.node.node import Keys
+from controller.node.keys import Keys
 from controller.node.safety import Counters, Watchdog
 from controller.node.wire import ENCODINGS, Command, JointState, PayloadError
 

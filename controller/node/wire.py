@@ -1,324 +1,38 @@
-"""Payloads of the streaming node: one schema per message, two encodings.
+"""The node's messages: joint state and target in, command and status out (docs/node.md).
 
-Every message is a fixed, ordered list of fields, each of one *kind*. The same table drives
-the zenoh-ext encoding (``zenoh.ext.z_serialize`` of a tuple, little-endian, see
-``docs/node.md``) and the JSON encoding (one object, field names as keys).
-
-Kinds and their zenoh-ext form:
-
-=============  ==========================================  =========================
-kind           zenoh-ext bytes                             JSON
-=============  ==========================================  =========================
-``i64``        int64 LE (8 bytes)                          integer
-``f64``        float64 LE (8 bytes)                        number
-``str``        LEB128 byte length + UTF-8 bytes            string
-``f64[]``      LEB128 count + count x float64 LE           array of numbers
-``i64[]``      LEB128 count + count x int64 LE             array of integers
-``str[]``      LEB128 count + count x ``str``              array of strings
-``map<i64>``   LEB128 count + count x (``str``, ``i64``)    object of integers
-``map<f64[]>`` LEB128 count + count x (``str``, ``f64[]``)  object of number arrays
-=============  ==========================================  =========================
-
-Decoding is strict: a zenoh-ext payload is first walked field by field (every declared
-length must fit in the bytes received, canonical LEB128, no trailing bytes) and only then
-handed to ``z_deserialize``; a JSON payload must be an object with exactly the
-known keys and the right types. Every failure raises :class:`PayloadError` with a short
-``reason`` used by the node's drop counters.
+Each message is a dataclass with its ordered ``SCHEMA`` of (field, kind); encoding and strict
+decoding in both wire formats come from :class:`~controller.node.codec.Message`.
 """
 
 from __future__ import annotations
 
-import functools
-import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
-import zenoh
-import zenoh.ext as zext
 
-from controller.errors import WireError
-from controller.node import WIRE_FORMATS
-
-#: payloads larger than this are dropped before any decoding [bytes]
-MAX_PAYLOAD_BYTES = 64 * 1024
-#: zenoh encodings attached to published samples (informative; decoding never relies on them)
-ENCODINGS: dict[str, str] = {"zenoh-ext": "zenoh/serialized", "json": "application/json"}
-
-_INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1
-
-# reasons a payload is dropped (keys of the node's drop counters)
-OVERSIZED = "oversized"
-MALFORMED = "malformed"
-WRONG_LENGTH = "wrong_length"
-NON_FINITE = "non_finite"
-UNKNOWN_FIELD = "unknown_field"
-UNKNOWN_TASK = "unknown_task"
-REJECTED = "rejected"
-DROP_REASONS: tuple[str, ...] = (
-    OVERSIZED, MALFORMED, WRONG_LENGTH, NON_FINITE, UNKNOWN_FIELD, UNKNOWN_TASK, REJECTED,
+from controller.node.codec import (
+    DROP_REASONS,
+    ENCODINGS,
+    MALFORMED,
+    MAX_PAYLOAD_BYTES,
+    NON_FINITE,
+    OVERSIZED,
+    REJECTED,
+    UNKNOWN_FIELD,
+    UNKNOWN_TASK,
+    WRONG_LENGTH,
+    Message,
+    PayloadError,
 )
 
-
-class PayloadError(WireError):
-    """A payload could not be decoded or validated.
-
-    Attributes:
-        reason: one of :data:`DROP_REASONS`.
-        detail: human-readable detail.
-    """
-
-    def __init__(self, reason: str, detail: str) -> None:
-        self.reason = reason
-        self.detail = detail
-        super().__init__(f"{reason}: {detail}")
-
-
-_ZTYPES: dict[str, Any] = {
-    "i64": zext.Int64,
-    "f64": float,
-    "str": str,
-    "f64[]": list[float],
-    "i64[]": list[zext.Int64],
-    "str[]": list[str],
-    "map<i64>": dict[str, zext.Int64],
-    "map<f64[]>": dict[str, list[float]],
-}
-
-
-def _to_z(kind: str, value: Any) -> Any:
-    """Python value -> the object ``z_serialize`` encodes as ``kind``."""
-    if kind == "i64":
-        return zext.Int64(int(value))
-    if kind == "f64":
-        return float(value)
-    if kind == "str":
-        return str(value)
-    if kind == "f64[]":
-        return np.asarray(value, dtype=float).reshape(-1).tolist()
-    if kind == "i64[]":
-        return [zext.Int64(int(v)) for v in value]
-    if kind == "str[]":
-        return [str(v) for v in value]
-    if kind == "map<i64>":
-        return {str(k): zext.Int64(int(v)) for k, v in value.items()}
-    if kind == "map<f64[]>":
-        return {str(k): np.asarray(v, dtype=float).reshape(-1).tolist() for k, v in value.items()}
-    raise KeyError(kind)
-
-
-def _leb128(data: bytes, pos: int) -> tuple[int, int]:
-    """(value, next position) of the canonical unsigned LEB128 at ``data[pos:]``."""
-    value = shift = 0
-    for i in range(pos, min(pos + 10, len(data))):
-        byte = data[i]
-        value |= (byte & 0x7F) << shift
-        if not byte & 0x80:
-            if byte == 0 and i > pos:
-                raise PayloadError(MALFORMED, "non-canonical LEB128 length")
-            return value, i + 1
-        shift += 7
-    raise PayloadError(MALFORMED, "truncated or over-long LEB128 length")
-
-
-def _walk(kind: str, data: bytes, pos: int) -> int:
-    """Check that a ``kind`` value fits in ``data[pos:]``; returns the position after it.
-
-    Run before ``z_deserialize``, which trusts the declared lengths: a string declaring 2**63
-    bytes makes it abort the whole process on allocation (zenoh 1.10), a huge sequence count
-    raises a PanicException. Every count is checked against the bytes actually left here.
-    """
-    end = len(data)
-    if kind in ("i64", "f64"):
-        pos += 8
-    elif kind == "str":
-        size, pos = _leb128(data, pos)
-        pos += size
-    elif kind in ("f64[]", "i64[]"):
-        count, pos = _leb128(data, pos)
-        pos += 8 * count
-    else:
-        count, pos = _leb128(data, pos)
-        if count > end - pos:  # every element takes at least one byte
-            raise PayloadError(MALFORMED, f"{count} elements declared, {end - pos} bytes left")
-        for _ in range(count):
-            if kind == "str[]":
-                pos = _walk("str", data, pos)
-            else:
-                pos = _walk("i64" if kind == "map<i64>" else "f64[]", data, _walk("str", data, pos))
-            if pos > end:
-                break
-    if pos > end:
-        raise PayloadError(MALFORMED, f"a {kind} runs past the end of the payload")
-    return pos
-
-
-def _from_z(kind: str, value: Any) -> Any:
-    """Deserialized zenoh-ext object -> plain Python / numpy value."""
-    if kind == "i64":
-        return int(value)
-    if kind == "f64[]":
-        return np.array(value, dtype=float)
-    if kind == "i64[]":
-        return [int(v) for v in value]
-    if kind == "map<i64>":
-        return {k: int(v) for k, v in value.items()}
-    if kind == "map<f64[]>":
-        return {k: np.array(v, dtype=float) for k, v in value.items()}
-    return value
-
-
-def _json_number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise PayloadError(MALFORMED, f"{where}: expected a number, got {type(value).__name__}")
-    try:
-        return float(value)
-    except OverflowError:
-        raise PayloadError(NON_FINITE, f"{where}: integer too large for a float") from None
-
-
-def _json_int(value: Any, where: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise PayloadError(MALFORMED, f"{where}: expected an integer, got {type(value).__name__}")
-    if not _INT64_MIN <= value <= _INT64_MAX:
-        raise PayloadError(MALFORMED, f"{where}: integer outside int64")
-    return value
-
-
-def _json_list(value: Any, where: str) -> list:
-    if not isinstance(value, list):
-        raise PayloadError(MALFORMED, f"{where}: expected an array, got {type(value).__name__}")
-    return value
-
-
-def _json_str(value: Any, where: str) -> str:
-    if not isinstance(value, str):
-        raise PayloadError(MALFORMED, f"{where}: expected a string, got {type(value).__name__}")
-    return value
-
-
-def _from_json(kind: str, value: Any, where: str) -> Any:
-    """A JSON value -> plain Python / numpy value of ``kind`` (type-checked)."""
-    if kind == "i64":
-        return _json_int(value, where)
-    if kind == "f64":
-        return _json_number(value, where)
-    if kind == "str":
-        return _json_str(value, where)
-    if kind == "f64[]":
-        items = _json_list(value, where)
-        return np.array([_json_number(v, where) for v in items], dtype=float)
-    if kind == "i64[]":
-        return [_json_int(v, where) for v in _json_list(value, where)]
-    if kind == "str[]":
-        return [_json_str(v, where) for v in _json_list(value, where)]
-    if kind in ("map<i64>", "map<f64[]>"):
-        if not isinstance(value, dict):
-            raise PayloadError(MALFORMED, f"{where}: expected an object")
-        inner = "i64" if kind == "map<i64>" else "f64[]"
-        return {k: _from_json(inner, v, f"{where}.{k}") for k, v in value.items()}
-    raise KeyError(kind)
-
-
-def _to_json(kind: str, value: Any) -> Any:
-    """Python value -> JSON-ready value of ``kind`` (``zenoh.ext.Int64`` is an ``int``)."""
-    return _to_z(kind, value)
-
-
-@functools.cache
-def _tuple_type(schema: tuple[tuple[str, str], ...]) -> Any:
-    """The ``z_deserialize`` target type of a schema: ``tuple[<type of each field>]``."""
-    return tuple[tuple(_ZTYPES[kind] for _, kind in schema)]  # type: ignore[misc]
-
-
-class Message:
-    """Base of every wire message: a dataclass plus its ordered ``SCHEMA``.
-
-    ``SCHEMA`` lists ``(field name, kind)`` in wire order; ``OPTIONAL`` names the ``f64[]``
-    fields a JSON sender may leave out (they decode as empty arrays); ``FLAT`` names a
-    ``map<f64[]>`` field whose entries sit at the top level of the JSON object.
-    """
-
-    SCHEMA: ClassVar[tuple[tuple[str, str], ...]] = ()
-    OPTIONAL: ClassVar[frozenset[str]] = frozenset()
-    FLAT: ClassVar[str | None] = None
-
-    @classmethod
-    def _ztype(cls) -> Any:
-        return _tuple_type(cls.SCHEMA)
-
-    def encode(self, wire: str = "zenoh-ext") -> bytes:
-        """The payload bytes of this message in ``wire`` format."""
-        if wire == "zenoh-ext":
-            values = tuple(_to_z(kind, getattr(self, name)) for name, kind in self.SCHEMA)
-            return zext.z_serialize(values).to_bytes()
-        if wire == "json":
-            obj: dict[str, Any] = {}
-            for name, kind in self.SCHEMA:
-                value = _to_json(kind, getattr(self, name))
-                if name == self.FLAT:
-                    obj.update(value)
-                elif name in self.OPTIONAL and len(value) == 0:
-                    continue
-                else:
-                    obj[name] = value
-            return json.dumps(obj, allow_nan=False, separators=(",", ":")).encode()
-        raise WireError(f"unknown wire format {wire!r}; known: {', '.join(WIRE_FORMATS)}")
-
-    @classmethod
-    def decode(cls, data: bytes | bytearray | memoryview, wire: str = "zenoh-ext") -> Any:
-        """Decode ``data`` (``wire`` format) into a message; :class:`PayloadError` on failure."""
-        if len(data) > MAX_PAYLOAD_BYTES:
-            raise PayloadError(OVERSIZED, f"{len(data)} bytes > {MAX_PAYLOAD_BYTES}")
-        if wire == "zenoh-ext":
-            values = cls._decode_zext(bytes(data))
-        elif wire == "json":
-            values = cls._decode_json(bytes(data))
-        else:
-            raise WireError(f"unknown wire format {wire!r}; known: {', '.join(WIRE_FORMATS)}")
-        return cls(**values)
-
-    @classmethod
-    def _decode_zext(cls, data: bytes) -> dict[str, Any]:
-        # structure first (z_deserialize trusts declared lengths and ignores trailing bytes)
-        pos = 0
-        for _, kind in cls.SCHEMA:
-            pos = _walk(kind, data, pos)
-        if pos != len(data):
-            raise PayloadError(MALFORMED, f"{cls.__name__}: {len(data) - pos} trailing bytes")
-        try:
-            raw = zext.z_deserialize(cls._ztype(), zenoh.ZBytes(data))
-        except zext.ZDeserializeError:
-            raise PayloadError(MALFORMED, f"not a zenoh-ext {cls.__name__}") from None
-        return {name: _from_z(kind, v) for (name, kind), v in zip(cls.SCHEMA, raw)}
-
-    @classmethod
-    def _decode_json(cls, data: bytes) -> dict[str, Any]:
-        try:
-            obj = json.loads(data)
-        except (UnicodeDecodeError, ValueError, RecursionError):
-            raise PayloadError(MALFORMED, f"not a JSON {cls.__name__}") from None
-        if not isinstance(obj, dict):
-            raise PayloadError(MALFORMED, f"{cls.__name__}: expected a JSON object")
-        values: dict[str, Any] = {}
-        names = {name for name, _ in cls.SCHEMA}
-        for name, kind in cls.SCHEMA:
-            if name == cls.FLAT:
-                rest = {k: v for k, v in obj.items() if k not in names}
-                values[name] = _from_json(kind, rest, name)
-            elif name in obj:
-                values[name] = _from_json(kind, obj[name], name)
-            elif name in cls.OPTIONAL:
-                values[name] = np.zeros(0)
-            else:
-                raise PayloadError(MALFORMED, f"{cls.__name__}: missing key {name!r}")
-        if cls.FLAT is None:
-            extra = sorted(set(obj) - names)
-            if extra:
-                raise PayloadError(UNKNOWN_FIELD, f"{cls.__name__}: unknown keys {extra}")
-        return values
+__all__ = [
+    "DROP_REASONS", "ENCODINGS", "MALFORMED", "MAX_PAYLOAD_BYTES", "NON_FINITE", "OVERSIZED",
+    "REJECTED", "UNKNOWN_FIELD", "UNKNOWN_TASK", "WRONG_LENGTH", "Command", "JointState",
+    "Message", "PayloadError", "Status", "Target", "finite_or",
+]
 
 
 def _require_finite(arr: np.ndarray, what: str) -> None:
