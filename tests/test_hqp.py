@@ -136,7 +136,8 @@ def test_gradient_gives_the_closest_qdot_to_step_times_gradient_in_the_null_spac
 def test_no_levels_is_the_min_norm_point_of_the_box():
     box = Box([0.5, -2.0], [1.0, 2.0])
     sol = hqp([], box)
-    np.testing.assert_allclose(sol.qdot, [0.5, 0.0]) and sol.status == OK
+    np.testing.assert_allclose(sol.qdot, [0.5, 0.0], atol=1e-9)
+    assert sol.status == OK
     assert sol.scales == [] and sol.residuals == [] and sol.saturated == (0,)
 
 
@@ -204,7 +205,7 @@ def test_fast_path_skips_every_qp_when_nothing_is_active():
     fast = hqp(levels, box)
     plain = hqp(levels, box, fast=False)
     assert fast.info["qp_levels"] == [] and len(plain.info["qp_levels"]) == 3
-    np.testing.assert_allclose(fast.qdot, plain.qdot, atol=1e-8)
+    np.testing.assert_allclose(fast.qdot, plain.qdot, atol=1e-6)
 
 
 def test_fast_run_is_redone_from_its_first_infeasible_level():

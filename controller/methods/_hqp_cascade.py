@@ -26,6 +26,13 @@ from controller.methods._hqp_linalg import ZERO_ENTRY, RowSpace
 from controller.problem import Level
 from controller.qp.base import QPBackend
 
+#: an inequality row whose optimal slack exceeds PIN_FACTOR * ineq_tol is pinned at its value
+#: (solver inexactness below that is absorbed by widening the row instead)
+PIN_FACTOR = 100.0
+#: proximal weight (relative) and step count of the slack phase of an unmet inequality level
+SLACK_PROX = 1e-4
+SLACK_STEPS = 6
+
 
 class Cascade:
     """Current point, freedom and fixed inequality rows of the cascade.
@@ -38,7 +45,8 @@ class Cascade:
         reg: Tikhonov weight on ``z`` added to the Hessian of every level QP.
         rank_tol: rank threshold of the pivoted QRs (relative to max(1, largest pivot)).
         box_tol: relaxation of the box inside the cascade (QP bounds, feasibility) [rad/s].
-        ineq_tol: slack below which an inequality row counts as met; relaxation of fixed rows.
+        ineq_tol: slack below which an inequality row counts as met; relaxation of fixed rows
+            (a row is pinned when its optimal slack exceeds ``PIN_FACTOR * ineq_tol``).
     """
 
     __slots__ = ("x", "Z", "lower", "upper", "box_tol", "_lb", "_ub", "C", "cl", "cu",
@@ -131,7 +139,8 @@ class Cascade:
         lb = ub = None
         box_lo, box_hi = self.lower - x, self.upper - x
         if at_x:  # the current point stays feasible: solver tolerance cannot accumulate
-            box_lo, box_hi = np.minimum(box_lo, 0.0), np.maximum(box_hi, 0.0)
+            t = self.box_tol
+            box_lo, box_hi = np.minimum(box_lo, -t), np.maximum(box_hi, t)
         if D is None:
             lb, ub = box_lo, box_hi
             if extra:
@@ -151,7 +160,7 @@ class Cascade:
             y = self.C @ x
             c_lo, c_hi = self.cl - y, self.cu - y
             if at_x:
-                c_lo, c_hi = np.minimum(c_lo, 0.0), np.maximum(c_hi, 0.0)
+                c_lo, c_hi = np.minimum(c_lo, -self.box_tol), np.maximum(c_hi, self.box_tol)
             los.append(c_lo)
             his.append(c_hi)
         if blocks:
@@ -192,7 +201,8 @@ class Cascade:
         """The level's constrained optimum ``min ||M z - rhs||^2 + reg ||z||^2``, by QP."""
         M = rs.M
         H = M.T @ M
-        H.flat[:: M.shape[1] + 1] += self.reg
+        if self.reg:
+            H.flat[:: M.shape[1] + 1] += self.reg * max(1.0, float(H.diagonal().max()))
         return self.x + self.lift(self.qp(H, -(M.T @ rhs), level))
 
     def inequality(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> None:
@@ -205,23 +215,50 @@ class Cascade:
             return
         y = A @ self.x
         w = y - np.clip(y, lo, hi)
-        if not (self.fast and np.max(np.abs(w)) <= self.ineq_tol):
+        if not (self.fast and np.max(np.abs(w)) <= self.ineq_tol) and self.dim:
             M = A if self.Z is None else A @ self.Z
             r = M.shape[1]
-            H = np.diag(np.concatenate((np.full(r, self.reg), np.ones(m))))
-            G = np.hstack((M, -np.eye(m)))
-            v = self.qp(H, np.zeros(r + m), level, extra=m, rows=(G, lo - y, hi - y))
-            self.x = self.x + self.lift(v[:r])
+            try:
+                # phase 1: the rows as hard constraints, closest point (H = I: well posed)
+                z = self.qp(np.eye(r), np.zeros(r), level, rows=(M, lo - y, hi - y))
+            except SolverError:
+                z = self._slack_phase(M, lo - y, hi - y, level)
+            self.x = self.x + self.lift(z)
             self.at_origin = False
             y = A @ self.x
             w = y - np.clip(y, lo, hi)
-        pinned = (np.abs(w) > self.ineq_tol) | (hi - lo <= self.ineq_tol)
+        # a row violated at the optimum keeps its value (the optimal slack is unique); rows
+        # with lower == upper likewise; the others stay inequalities, widened by their slack
+        pinned = (np.abs(w) > PIN_FACTOR * self.ineq_tol) | (hi - lo <= self.ineq_tol)
         if pinned.any():
             Ap = A[pinned]
             rs = RowSpace(Ap if self.Z is None else Ap @ self.Z, self.rank_tol)
             self.commit(self.x, rs)
-            A, lo, hi = A[~pinned], lo[~pinned], hi[~pinned]
-        self.fix_rows(A, lo, hi)
+            keep = ~pinned
+            A, lo, hi, w = A[keep], lo[keep], hi[keep], w[keep]
+        self.fix_rows(A, lo + np.minimum(w, 0.0), hi + np.maximum(w, 0.0))
+
+    def _slack_phase(self, M: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> np.ndarray:
+        """``min ||w||^2`` s.t. ``lo <= M z - w <= hi`` (the rows cannot all be met).
+
+        A zero weight on ``z`` makes this QP semidefinite, and a tiny one made solvers call
+        it infeasible, so it is solved by proximal-point steps
+        ``min ||w||^2 + eps ||z - z_k||^2`` with a well-conditioned ``eps`` (SLACK_PROX of
+        the rows' scale): each step divides the bias of the slack by ~1/eps.
+        """
+        m, r = M.shape
+        eps = SLACK_PROX * max(1.0, float(np.max(np.sum(M * M, axis=1))))
+        H = np.diag(np.concatenate((np.full(r, eps), np.ones(m))))
+        G = np.hstack((M, -np.eye(m)))
+        zk = np.zeros(r)
+        for _ in range(SLACK_STEPS):
+            f = np.concatenate((-eps * zk, np.zeros(m)))
+            z = self.qp(H, f, ("slack", level), extra=m, rows=(G, lo, hi))[:r]
+            done = float(np.max(np.abs(z - zk), initial=0.0)) <= 1e-12 * (1.0 + float(np.max(np.abs(z), initial=0.0)))
+            zk = z
+            if done:
+                break
+        return zk
 
     def final_point(self, target: np.ndarray | None) -> np.ndarray:
         """Closest point to ``target`` (the origin when None) in the freedom, unconstrained."""

@@ -49,7 +49,7 @@ def hqp(
     gradient: Any = None,
     backend: str | QPBackend | None = None,
     scaling: bool | Sequence[bool] = False,
-    regularization: float = 1e-9,
+    regularization: float = 1e-10,
     step: float = 1.0,
     fast: bool = True,
     tol: float = 1e-6,

@@ -1,9 +1,11 @@
 """DAQP backend: the dual active-set solver's own ``daqp.Model`` (one workspace per shape).
 
 The workspace is set up once per shape and then only updated; DAQP reuses the active set of
-the previous solve of that shape (warm start). Semidefinite Hessians are handled by DAQP's
-automatic proximal regularisation (``eps_prox < 0``), which still converges to an exact
-minimiser. Exit flags > 0 are successes (1 optimal, 2 soft-optimal).
+the previous solve of that shape (warm start). Proximal regularisation is forced
+(``eps_prox = 1e-6``): the level QPs of the cascade have nearly singular Hessians
+(cond ~1e10), on which DAQP's automatic mode returned bound-violating points flagged optimal
+or called feasible problems infeasible; the proximal iterations converge to the exact
+minimiser with well-conditioned subproblems. Exit flags > 0 are successes.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ class DaqpBackend(QPBackend):
 
     name = "daqp"
     package = "daqp"
-    defaults = {"primal_tol": 1e-10, "dual_tol": 1e-12, "iter_limit": 2000}
+    defaults = {"primal_tol": 1e-9, "dual_tol": 1e-12, "iter_limit": 2000, "eps_prox": 1e-6}
 
     def _solve(self, key, H, f, C, lo, hi, lb, ub, level: Any) -> QPResult:
         import daqp
@@ -40,20 +42,29 @@ class DaqpBackend(QPBackend):
         # DAQP's own infinity; a raw inf passed to Model.update gave NaN solutions
         upper = np.minimum(upper, BIG)
         lower = np.maximum(lower, -BIG)
-        model = self._cache.get(key)
-        if model is None:
+        # rows with lower == upper are passed as equalities (sense 5): as two inequalities
+        # they are degenerate and DAQP reported such problems infeasible
+        eq = lower == upper
+        entry = self._cache.get(key)
+        if entry is None:
             model = daqp.Model()
             settings = model.settings
             settings.update(self.settings)
             model.settings = settings
-            sense = np.zeros(upper.shape[0], dtype=np.intc)
+            sense = np.where(eq, 5, 0).astype(np.intc)
             flag = model.setup(H, f, C, upper, lower, sense)
             flag = flag[0] if isinstance(flag, tuple) else flag
             if flag < 0:
                 raise SolverError(self.name, "setup failed", level=level, status=str(flag))
-            self._cache[key] = model
+            self._cache[key] = (model, eq)
         else:
-            flag = model.update(H=H, f=f, A=C if m else None, bupper=upper, blower=lower)
+            model, eq_before = entry
+            same = np.array_equal(eq, eq_before)
+            sense = None if same else np.where(eq, 5, 0).astype(np.intc)
+            flag = model.update(H=H, f=f, A=C if m else None, bupper=upper, blower=lower,
+                                sense=sense)
+            if not same:
+                self._cache[key] = (model, eq)
             if flag < 0:
                 # a degenerate update can leave the workspace unusable: rebuild it once
                 del self._cache[key]

@@ -35,10 +35,18 @@ class QuadprogBackend(QPBackend):
         dn = ~eq & np.isfinite(lo)
         G = np.vstack((C[eq], -C[up], C[dn])).T
         b = np.concatenate((lo[eq], -hi[up], lo[dn]))
-        Hd = definite(H, floor=self.settings["definite_floor"])
         args = (G, b, int(eq.sum())) if b.size else ()
-        try:
-            x, _f, _xu, iters, _lag, _act = quadprog.solve_qp(Hd, -f, *args)
-        except ValueError as exc:  # quadprog reports infeasibility and bad H this way
-            raise SolverError(self.name, str(exc), level=level, status="failed") from None
+        floor = self.settings["definite_floor"]
+        for attempt in range(3):
+            # Goldfarb-Idnani works with the inverse Cholesky factor of H: a nearly singular
+            # H (cond ~1e10) can make it call feasible problems inconsistent; retry with a
+            # larger diagonal shift (1e-12, 1e-9, 1e-6 of the scale of H)
+            Hd = definite(H, floor=floor * 1e3 ** attempt)
+            try:
+                x, _f, _xu, iters, _lag, _act = quadprog.solve_qp(Hd, -f, *args)
+                break
+            except ValueError as exc:  # quadprog reports infeasibility and bad H this way
+                error = str(exc)
+        else:
+            raise SolverError(self.name, error, level=level, status="failed")
         return QPResult(x=np.array(x, dtype=float), status="solved", iterations=int(iters[0]))
