@@ -32,6 +32,9 @@ PIN_FACTOR = 100.0
 #: proximal weight (relative) and step count of the slack phase of an unmet inequality level
 SLACK_PROX = 1e-4
 SLACK_STEPS = 6
+#: closed-form levels checked together (1: each level checked at once, which wastes no work
+#: when an early level needs its QP; larger saves one check per level when none does)
+MAX_RUN = 8
 
 
 class Cascade:
@@ -292,7 +295,7 @@ def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np
             if lev.m == 0:
                 k += 1
                 continue
-            if optimistic and lev.is_equality and not flags[k]:
+            if optimistic and lev.is_equality and not flags[k] and len(pending) < MAX_RUN:
                 snap = (cas.x, cas.Z, cas.at_origin)
                 rs, rhs = cas.factor(lev.A, lev.lower)
                 x = cas.ls_point(rs, rhs)
@@ -423,14 +426,24 @@ def _interval_qp(h: float, f: float, g: np.ndarray, lo: np.ndarray, hi: np.ndarr
     z_lo, z_hi = -np.inf, np.inf
     if lb is not None:
         z_lo, z_hi = float(lb[0]), float(ub[0])
-    pos, neg, zero = g > 0.0, g < 0.0, g == 0.0
-    if pos.any():
-        z_lo = max(z_lo, float(np.max(lo[pos] / g[pos])))
-        z_hi = min(z_hi, float(np.min(hi[pos] / g[pos])))
-    if neg.any():
-        z_lo = max(z_lo, float(np.max(hi[neg] / g[neg])))
-        z_hi = min(z_hi, float(np.min(lo[neg] / g[neg])))
-    if (zero.any() and (np.any(lo[zero] > 0.0) or np.any(hi[zero] < 0.0))) or z_lo > z_hi:
+    if g.size:
+        if (lo < 0.0).all() and (hi > 0.0).all():  # z = 0 strictly inside: no 0 * inf
+            with np.errstate(divide="ignore"):
+                inv = 1.0 / g
+            t1, t2 = lo * inv, hi * inv
+            z_lo = max(z_lo, float(np.minimum(t1, t2).max()))
+            z_hi = min(z_hi, float(np.maximum(t1, t2).min()))
+        else:
+            pos, neg, zero = g > 0.0, g < 0.0, g == 0.0
+            if pos.any():
+                z_lo = max(z_lo, float(np.max(lo[pos] / g[pos])))
+                z_hi = min(z_hi, float(np.min(hi[pos] / g[pos])))
+            if neg.any():
+                z_lo = max(z_lo, float(np.max(hi[neg] / g[neg])))
+                z_hi = min(z_hi, float(np.min(lo[neg] / g[neg])))
+            if zero.any() and (np.any(lo[zero] > 0.0) or np.any(hi[zero] < 0.0)):
+                z_lo = np.inf
+    if z_lo > z_hi:
         raise SolverError("interval", "infeasible one-dimensional level QP", level=level,
                           status="infeasible")
     if h > 0.0:

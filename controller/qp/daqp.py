@@ -35,8 +35,8 @@ class DaqpBackend(QPBackend):
 
         n, m, has_bounds = key
         if has_bounds:
-            upper = np.concatenate((ub, hi))
-            lower = np.concatenate((lb, lo))
+            upper = np.concatenate((ub, hi)) if m else ub
+            lower = np.concatenate((lb, lo)) if m else lb
         else:
             upper, lower = hi, lo
         # DAQP's own infinity; a raw inf passed to Model.update gave NaN solutions
@@ -45,6 +45,7 @@ class DaqpBackend(QPBackend):
         # rows with lower == upper are passed as equalities (sense 5): as two inequalities
         # they are degenerate and DAQP reported such problems infeasible
         eq = lower == upper
+        any_eq = bool(eq.any())
         entry = self._cache.get(key)
         if entry is None:
             model = daqp.Model()
@@ -56,15 +57,16 @@ class DaqpBackend(QPBackend):
             flag = flag[0] if isinstance(flag, tuple) else flag
             if flag < 0:
                 raise SolverError(self.name, "setup failed", level=level, status=str(flag))
-            self._cache[key] = (model, eq)
+            self._cache[key] = (model, eq if any_eq else None)
         else:
             model, eq_before = entry
-            same = np.array_equal(eq, eq_before)
+            same = eq_before is None if not any_eq else (
+                eq_before is not None and not (eq != eq_before).any())
             sense = None if same else np.where(eq, 5, 0).astype(np.intc)
             flag = model.update(H=H, f=f, A=C if m else None, bupper=upper, blower=lower,
                                 sense=sense)
             if not same:
-                self._cache[key] = (model, eq)
+                self._cache[key] = (model, eq if any_eq else None)
             if flag < 0:
                 # a degenerate update can leave the workspace unusable: rebuild it once
                 del self._cache[key]
