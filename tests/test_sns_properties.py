@@ -1,9 +1,11 @@
 """Property tests of SNS / Opt-SNS on random stacks (hypothesis, derandomised).
 
 Random problems come from a drawn seed plus drawn structure (sizes, rank, zero or duplicated
-rows), so Jacobians include exactly rank-deficient ones like the seed's Ex. 3. Certificates:
-box containment, ``J qdot = s v_hat`` (``v_hat`` = the part of ``v`` in range J), strict
-priority, a minimum-norm KKT certificate, and the LP-optimal scale (scipy ``linprog``).
+rows), so Jacobians include exactly rank-deficient ones like the seed's Ex. 3, with targets in
+their range three times in four (otherwise ``J qdot = s v`` holds only for s = 0), and boxes
+that contain 0, exclude it per joint, or are shifted as by acceleration limits. Certificates:
+box containment, ``J qdot = s v``, strict priority, a status that describes the first level,
+a minimum-norm KKT certificate, and the LP-optimal scale (scipy ``linprog``).
 """
 
 import numpy as np
@@ -22,9 +24,11 @@ N_BATCH = 600
 KINDS = ["full", "product", "zero_row", "dup_row"]
 
 
-def make_problem(rng, n, m, kind, v_scale, zero_free=False):
-    """(J, v, box): J (m, n) of the given structure, v (m,), a box (containing 0 unless
-    ``zero_free``, which puts some joints beyond a position limit)."""
+def make_problem(rng, n, m, kind, v_scale, zero_free=False, shifted=False):
+    """(J, v, box): J (m, n) of the given structure, v (m,) (in range J three times in four), a
+    box (containing 0 unless ``zero_free``, which puts some joints beyond a position limit, or
+    ``shifted``, which shifts each side by up to half the width, as acceleration bounds around
+    a previous command do)."""
     J = rng.standard_normal((m, n))
     if kind == "product" and m > 1:
         r = int(rng.integers(1, m))
@@ -34,6 +38,8 @@ def make_problem(rng, n, m, kind, v_scale, zero_free=False):
     elif kind == "dup_row" and m > 1:
         J[1] = 2.0 * J[0]
     v = rng.standard_normal(m) * v_scale
+    if rng.random() < 0.75:
+        v = reachable(J, v)
     hi = rng.uniform(0.05, 2.0, n)
     lo = -rng.uniform(0.0, 2.0, n)
     if zero_free:
@@ -44,18 +50,21 @@ def make_problem(rng, n, m, kind, v_scale, zero_free=False):
             else:
                 hi[j] = -rng.uniform(0.01, 0.5)
                 lo[j] = hi[j] - rng.uniform(0.0, 1.0)
+    if shifted:
+        shift = rng.uniform(-0.5, 0.5, n) * (hi - lo) * (rng.random(n) < 0.8)
+        lo, hi = lo + shift, hi + shift
     return J, v, Box(lo, hi)
 
 
 @st.composite
-def problems(draw, zero_free=False):
+def problems(draw, zero_free=False, shifted=False):
     """(J, v, box) with m <= n <= 8; exactly rank-deficient J three times in four."""
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     n = draw(st.integers(2, 8))
     m = draw(st.integers(1, n))
     kind = draw(st.sampled_from(KINDS))
     v_scale = draw(st.sampled_from([0.2, 1.0, 3.0, 10.0]))
-    return make_problem(rng, n, m, kind, v_scale, zero_free)
+    return make_problem(rng, n, m, kind, v_scale, zero_free, shifted)
 
 
 def reachable(J, v):
@@ -63,15 +72,21 @@ def reachable(J, v):
     return J @ (np.linalg.pinv(J, rcond=1e-10) @ v)
 
 
-def lp_scale(J, v_hat, box):
-    """Largest s in [0, 1] with J qdot = s v_hat inside the box."""
+def in_range(J, v):
+    return np.linalg.norm(v - reachable(J, v)) <= 1e-9 * max(1.0, np.linalg.norm(v))
+
+
+def lp_scale(J, v, box, *, allow_none=False):
+    """Largest s in [0, 1] with J qdot = s v inside the box (None: no s fits, if allowed)."""
     m, n = J.shape
     c = np.zeros(n + 1)
     c[-1] = -1.0
-    res = linprog(c, A_eq=np.hstack([J, -v_hat[:, None]]), b_eq=np.zeros(m),
+    res = linprog(c, A_eq=np.hstack([J, -v[:, None]]), b_eq=np.zeros(m),
                   bounds=list(zip(box.lower, box.upper)) + [(0.0, 1.0)], method="highs",
                   options={"primal_feasibility_tolerance": 1e-10,
                            "dual_feasibility_tolerance": 1e-10})
+    if allow_none and res.status == 2:
+        return None
     assert res.status == 0, res.message
     return float(res.x[-1])
 
@@ -102,9 +117,14 @@ def test_single_task_stays_in_the_box_and_keeps_its_direction(prob, optimal):
     s = sol.scales[0]
     assert np.all(np.isfinite(sol.qdot)) and box.violation(sol.qdot) <= 1e-9
     assert sol.info["box_correction"] <= 1e-9
+    assert sol.saturated == box.saturated(sol.qdot)
+    assert sol.residuals == pytest.approx([np.linalg.norm(J @ sol.qdot - v)], rel=1e-12, abs=1e-15)
     assert 0.0 <= s <= 1.0
-    np.testing.assert_allclose(J @ sol.qdot, s * reachable(J, v), atol=1e-8 * (1 + np.abs(v).max()))
+    np.testing.assert_allclose(J @ sol.qdot, s * v, atol=1e-8 * (1 + np.abs(v).max()))
+    if not in_range(J, v):
+        assert s == 0.0 and sol.info["levels"][0]["reachable"] is False
     assert sol.status == ("ok" if s == 1.0 else "scaled" if s > 0.0 else "infeasible")
+    assert sol.info["unmet_levels"] == ([] if s == 1.0 else [0])
 
 
 @settings(**SETTINGS)
@@ -119,6 +139,10 @@ def test_second_task_never_changes_what_the_first_realises(prob, seed, optimal):
                gradient=rng.standard_normal(J1.shape[1]))
     np.testing.assert_allclose(J1 @ both.qdot, J1 @ alone.qdot, atol=1e-9 * (1 + np.abs(v1).max()))
     assert both.scales[0] == alone.scales[0]
+    assert both.status == alone.status  # the status describes the first level only
+    assert (0 in both.info["unmet_levels"]) == (0 in alone.info["unmet_levels"])
+    for k, e in enumerate(both.info["levels"]):
+        assert (k in both.info["unmet_levels"]) == (not e["met"])
     assert box.violation(both.qdot) <= 1e-9 and np.all(np.isfinite(both.qdot))
     s2 = both.scales[1]
     if both.info["levels"][1]["feasible"] and both.info["levels"][1]["rank"] == m2:
@@ -142,12 +166,11 @@ def test_opt_sns_is_minimum_norm(prob):
 @given(problems())
 def test_scales_against_the_lp_optimum(prob):
     J, v, box = prob
-    v_hat = reachable(J, v)
-    s_lp = lp_scale(J, v_hat, box)
+    s_lp = lp_scale(J, v, box)
     s_sns = sns([Level(J, v)], box).scales[0]
     s_opt = sns([Level(J, v)], box, optimal=True).scales[0]
     assert s_sns <= s_lp + 1e-9  # basic SNS: never above the LP, not always at it
-    if np.all(box.lower < 0.0) and np.all(box.upper > 0.0):
+    if np.all(box.lower < 0.0) and np.all(box.upper > 0.0) and in_range(J, v):
         assert s_sns > 0.0  # its first scaling step already fits a positive scale
     assert s_opt == pytest.approx(s_lp, abs=1e-7)  # Opt-SNS continuation reaches it
     assert s_sns <= s_opt + 1e-9
@@ -169,22 +192,53 @@ def lp_scale_below(J1, q1, J2, v2, box):
 
 
 @settings(**SETTINGS)
-@given(st.integers(0, 2**32 - 1), st.integers(3, 8))
-def test_second_level_scale_against_its_lp(seed, n):
+@given(problems(shifted=True))
+def test_opt_sns_reaches_the_lp_scale_in_shifted_boxes(prob):
+    """Boxes that may exclude 0 (acceleration limits): Opt-SNS's phase 1 finds a feasible scale
+    whenever the LP has one, and ends at the LP-optimal scale with the minimum norm there."""
+    J, v, box = prob
+    s_lp = lp_scale(J, v, box, allow_none=True)
+    opt = sns([Level(J, v)], box, optimal=True)
+    basic = sns([Level(J, v)], box)
+    for sol in (opt, basic):
+        assert np.all(np.isfinite(sol.qdot)) and box.violation(sol.qdot) <= 1e-9
+        if sol.info["levels"][0]["feasible"]:
+            np.testing.assert_allclose(J @ sol.qdot, sol.scales[0] * v,
+                                       atol=1e-8 * (1 + np.abs(v).max()))
+    lev = opt.info["levels"][0]
+    if s_lp is None:  # not even J qdot = 0 fits in the box
+        assert not lev["feasible"] and opt.scales[0] == 0.0 and opt.status == "infeasible"
+        assert not basic.info["levels"][0]["feasible"]
+        return
+    assert lev["feasible"] and opt.scales[0] == pytest.approx(s_lp, abs=1e-7)
+    assert basic.scales[0] <= s_lp + 1e-9
+    assert kkt_residual(J, opt.qdot, box) <= 1e-7 * (1 + np.linalg.norm(opt.qdot))
+    assert opt.status == ("ok" if s_lp == 1.0 else "scaled" if opt.scales[0] > 0.0
+                          else "infeasible")
+
+
+@settings(**SETTINGS)
+@given(st.integers(0, 2**32 - 1), st.integers(3, 8), st.booleans())
+def test_second_level_scale_against_its_lp(seed, n, shifted):
     """Given what level 1 produced, level 2's scale vs the LP over the null space of level 1."""
     rng = np.random.default_rng(seed)
     m1 = int(rng.integers(1, n))
     m2 = int(rng.integers(1, n - m1 + 1))
     J1, J2 = rng.standard_normal((m1, n)), rng.standard_normal((m2, n))
     v1, v2 = rng.standard_normal(m1), rng.standard_normal(m2) * rng.choice([0.3, 1.0, 3.0])
-    box = Box(-rng.uniform(0.2, 2.0, n), rng.uniform(0.2, 2.0, n))
+    lo, hi = -rng.uniform(0.2, 2.0, n), rng.uniform(0.2, 2.0, n)
+    if shifted:
+        shift = rng.uniform(-0.5, 0.5, n) * (hi - lo)
+        lo, hi = lo + shift, hi + shift
+    box = Box(lo, hi)
     for optimal in (False, True):
         q1 = sns([Level(J1, v1)], box, optimal=optimal).qdot
         sol = sns([Level(J1, v1), Level(J2, v2)], box, optimal=optimal)
         s_lp = lp_scale_below(J1, q1, J2, v2, box)
         s2, feasible = sol.scales[1], sol.info["levels"][1]["feasible"]
+        assert (1 in sol.info["unmet_levels"]) == (not sol.info["levels"][1]["met"])
         if s_lp is None:  # not even J2 qdot = 0 fits: reported so by both variants
-            assert not feasible and s2 == 0.0 and sol.status == "infeasible"
+            assert not feasible and s2 == 0.0 and 1 in sol.info["unmet_levels"]
         elif optimal:
             assert feasible and s2 == pytest.approx(s_lp, abs=1e-7)
         else:
@@ -200,7 +254,7 @@ def test_boxes_without_zero_are_respected(prob, optimal):
     assert np.all(np.isfinite(sol.qdot)) and box.violation(sol.qdot) <= 1e-9
     lev = sol.info["levels"][0]
     if lev["feasible"]:
-        np.testing.assert_allclose(J @ sol.qdot, sol.scales[0] * reachable(J, v),
+        np.testing.assert_allclose(J @ sol.qdot, sol.scales[0] * v,
                                    atol=1e-8 * (1 + np.abs(v).max()))
     else:
         assert sol.status == "infeasible" and sol.scales[0] == 0.0
@@ -214,7 +268,7 @@ def test_share_of_basic_sns_below_the_lp_scale(record_property):
         n = int(rng.integers(2, 9))
         J, v, box = make_problem(rng, n, int(rng.integers(1, n + 1)), KINDS[i % 4],
                                  float(rng.choice([1.0, 3.0, 10.0])))
-        s_lp = lp_scale(J, reachable(J, v), box)
+        s_lp = lp_scale(J, v, box)
         gaps.append(s_lp - sns([Level(J, v)], box).scales[0])
         opt_gaps.append(s_lp - sns([Level(J, v)], box, optimal=True).scales[0])
     gaps, opt_gaps = np.array(gaps), np.array(opt_gaps)

@@ -1,0 +1,296 @@
+r"""Opt-SNS for one level: the minimum-norm increment at the largest feasible scale.
+
+In the coordinates ``y`` of ``Z`` (``delta = Z y``, ``Z = I`` for the first level) a level is
+the QP ``min |y|^2 s.t. C y = s z_b - z_c, lo - qd <= Z y <= hi - qd`` (``C`` orthonormal rows
+spanning the row space of ``J Z``, ``z_b`` / ``z_c`` the least-squares coordinates of ``b`` and
+``J qd``), solved by a primal active-set method whose working set ``W`` is the pinned joints:
+
+1. *multiplier check* at a fixed scale: the pinned joint with the most wrong-signed multiplier
+   is released (a joint at its upper bound needs ``mu <= 0``, at its lower bound ``mu >= 0``);
+   a step that would leave the box is cut at the first bound met and that joint is pinned.
+2. *scale continuation*: the optimum is piecewise linear in ``s`` and is followed as ``s``
+   grows (pin, release, or swap a dependent bound for a pinned joint that can give way) to
+   ``s = 1`` or to the largest feasible scale (the LP optimum).
+3. *phase 1*, when basic SNS found no feasible scale: from a box point (the one nearest ``qd``)
+   it follows the optimum of the rows of ``C`` orthogonal to ``z_b`` to their target, which
+   gives a feasible ``(y, s0)`` for some real ``s0`` (or proves that no scale at all fits), then
+   continues in ``s`` from ``s0`` to 1. This also covers a first level whose box excludes 0.
+
+Units: increments in rad/s (or m/s); ``y`` in the same units (``Z`` is orthonormal).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.linalg import lapack
+
+from controller.methods._sns_scaling import LevelResult, QRFactor, coords
+
+
+class OptResult(NamedTuple):
+    """Opt-SNS outcome for one level: increment (n,), scale, working set, sides, steps, feasible."""
+
+    delta: np.ndarray
+    scale: float
+    saturated: list[int]
+    sides: list[int]
+    iterations: int
+    feasible: bool
+
+
+class _Working:
+    """Equality system of a working set: rows ``A = [C; Z[W]]`` factored as ``A^T = Q R``."""
+
+    def __init__(self, C: np.ndarray, Zm: np.ndarray, W: list[int]) -> None:
+        p, d = C.shape[0] + len(W), Zm.shape[1]
+        if p > d:  # more equations than unknowns: dependent by construction
+            self.ok = False
+            return
+        A = np.vstack((C, Zm[W])) if W else C
+        qr, tau, _, _ = lapack.dgeqrf(A.T)
+        self.R = qr[:p, :p]
+        diag = np.abs(self.R.diagonal())
+        self.ok = bool(diag.min() > 1e-7 * diag.max())
+        self.Q = lapack.dorgqr(qr, tau)[0]
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """Minimum-norm ``y`` with ``A y = rhs`` (``Q R^-T rhs``, one triangular solve)."""
+        return self.Q @ lapack.dtrtrs(self.R, rhs, trans=1)[0]
+
+    def nu(self, rhs: np.ndarray) -> np.ndarray:
+        """Multipliers ``nu`` with ``A A^T nu = rhs`` (``A^T nu`` solves ``A y = rhs``)."""
+        w = lapack.dtrtrs(self.R, rhs, trans=1)[0]
+        return lapack.dtrtrs(self.R, w)[0]
+
+    def express(self, w: np.ndarray) -> tuple[np.ndarray, float]:
+        """Coefficients ``alpha`` of ``w`` on the rows of ``A`` and the relative residual."""
+        qw = self.Q.T @ w
+        res = float(np.linalg.norm(w - self.Q @ qw)) / max(float(np.linalg.norm(w)), 1e-300)
+        return lapack.dtrtrs(self.R, qw)[0], res
+
+
+def _ratio(free: np.ndarray, x: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+           limit: float) -> tuple[float, int, int]:
+    """Largest t <= limit keeping the free entries of ``x + t g`` in [lo, hi]: (t, joint, side)."""
+    eps = 1e-10 * (1.0 + float(np.max(np.abs(g))))
+    best, who, side = limit, -1, 0
+    for sign, bound in ((1, hi), (-1, lo)):
+        cand = free & (sign * g > eps)
+        if cand.any():
+            ratio = np.where(cand, (bound - x) / np.where(cand, g, 1.0), np.inf)
+            i = int(np.argmin(ratio))
+            if ratio[i] < best:
+                best, who, side = max(float(ratio[i]), 0.0), i, sign
+    return best, who, side
+
+
+class _LevelQP:
+    r"""One level as the QP ``min |y|^2 s.t. C y = target, lo <= Z y <= hi`` (y coordinates of Z).
+
+    The working set ``W`` (with ``sides``, +1 upper / -1 lower) lists the pinned joints; with it
+    the solution is ``y = A^T nu``, ``A = [C; Z[W]]``, and ``mu = nu[r:]`` are the pinned-joint
+    multipliers (a joint at its upper bound needs ``mu <= 0``, at its lower bound ``mu >= 0``).
+    ``it`` counts the equality solves against the budget ``max_iter``.
+    """
+
+    def __init__(self, C: np.ndarray, Zm: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 max_iter: int, it: int = 0) -> None:
+        self.C, self.Zm, self.lo, self.hi = C, Zm, lo, hi
+        self.r, self.n = C.shape[0], Zm.shape[0]
+        self.budget = max_iter
+        self.it = it
+
+    def _rhs(self, target: np.ndarray, W: list[int], sides: list[int]) -> np.ndarray:
+        e = [self.hi[j] if sd > 0 else self.lo[j] for j, sd in zip(W, sides)]
+        return np.concatenate((target, e))
+
+    def _free(self, W: list[int]) -> np.ndarray:
+        free = np.ones(self.n, dtype=bool)
+        free[W] = False
+        return free
+
+    def active_set(self, y: np.ndarray, W: list[int], sides: list[int],
+                   target: np.ndarray) -> np.ndarray | None:
+        """Primal active set from a feasible ``y``: the minimum-norm solution (None: failed)."""
+        r = self.r
+        while self.it < self.budget:
+            self.it += 1
+            ws = _Working(self.C, self.Zm, W)
+            if not ws.ok:
+                return None
+            rhs = self._rhs(target, W, sides)
+            y_star = ws.solve(rhs)
+            p = y_star - y
+            if np.max(np.abs(p)) <= 1e-12 * (1.0 + np.max(np.abs(y_star))):
+                y = y_star
+                if not W:
+                    return y
+                nu = ws.nu(rhs)
+                wrong = np.asarray(sides) * nu[r:]  # > 0: wrong sign
+                j = int(np.argmax(wrong))
+                if wrong[j] <= 1e-10 * (1.0 + np.max(np.abs(nu))):
+                    return y
+                del W[j], sides[j]  # the multiplier check: release it
+                continue
+            alpha, who, side = _ratio(self._free(W), self.Zm @ y, self.Zm @ p, self.lo, self.hi, 1.0)
+            y = y + alpha * p
+            if who >= 0:
+                W.append(who)
+                sides.append(side)
+        return y
+
+    def follow(self, W: list[int], sides: list[int], t: float, base: np.ndarray,
+               direction: np.ndarray) -> tuple[float, np.ndarray] | None:
+        """Follow the optimum of ``target = base + t direction`` as t grows from an optimum at
+        ``t`` up to 1 or to the largest feasible t. Returns (t reached, y) or None (failed)."""
+        r = self.r
+        y = np.zeros(self.C.shape[1])
+        while self.it < self.budget:
+            self.it += 1
+            ws = _Working(self.C, self.Zm, W)
+            if not ws.ok:
+                return None
+            rhs = self._rhs(base + t * direction, W, sides)
+            rhs1 = np.concatenate((direction, np.zeros(len(W))))
+            nu, nu1 = ws.nu(rhs), ws.nu(rhs1)
+            y = ws.solve(rhs)
+            if t >= 1.0:
+                return t, y
+            dt, who, side = _ratio(self._free(W), self.Zm @ y, self.Zm @ ws.solve(rhs1),
+                                   self.lo, self.hi, 1.0 - t)
+            kind = "end" if who < 0 else "pin"
+            if W:
+                sg = np.asarray(sides, dtype=float)
+                mu, mu1 = sg * nu[r:], sg * nu1[r:]  # mu <= 0 is the right sign
+                grow = mu1 > 1e-12 * (1.0 + np.max(np.abs(nu1)))
+                if grow.any():
+                    ratio = np.where(grow, -mu / np.where(grow, mu1, 1.0), np.inf)
+                    j = int(np.argmin(ratio))
+                    if ratio[j] < dt:
+                        dt, kind, who = max(float(ratio[j]), 0.0), "release", j
+            t = min(1.0, t + dt)
+            nu = nu + dt * nu1
+            y = ws.solve(self._rhs(base + t * direction, W, sides))
+            if kind == "end":
+                return t, y
+            if kind == "release":
+                del W[who], sides[who]
+                continue
+            alpha, resid = ws.express(self.Zm[who])
+            if resid > 1e-7:  # independent of the working set: pin it
+                W.append(who)
+                sides.append(side)
+                continue
+            # the bound met depends on the working set: swap it for a pinned joint that can give
+            aw = alpha[r:]
+            cand = side * np.asarray(sides) * aw > 1e-7 * max(1.0, float(np.max(np.abs(alpha))))
+            if not cand.any():
+                return t, y  # largest feasible t reached
+            ratio = np.where(cand, np.abs(nu[r:]) / np.where(cand, np.abs(aw), 1.0), np.inf)
+            # Harris-style: among (near-)ties of the ratio test take the largest pivot |alpha_j|
+            tie = float(np.min(ratio)) + 1e-9 * (1.0 + float(np.max(np.abs(nu))))
+            j = int(np.argmax(np.where(cand & (ratio <= tie), np.abs(aw), -1.0)))
+            W[j], sides[j] = who, side
+        return t, y
+
+
+def _phase1(qp: _LevelQP, zb: np.ndarray, zc: np.ndarray, y0: np.ndarray
+            ) -> tuple[float, np.ndarray, list[int], list[int]] | None:
+    """A feasible start ``(s0, y, W, sides)``: ``C y = s0 z_b - z_c`` in the box, ``s0`` real,
+    ``y`` the minimum-norm point at ``s0`` with its working set; None when no ``s0`` exists.
+
+    The rows of ``C`` orthogonal to ``z_b`` (``C' = B^T C``) are driven from their value at the
+    box point ``y0`` to their target ``-B^T z_c`` by following the optimum (a parametric QP
+    whose largest reachable parameter is the LP optimum); ``s0`` is then read off along ``z_b``.
+    """
+    nzb = float(np.linalg.norm(zb))
+    W1: list[int] = []
+    sides1: list[int] = []
+    if nzb <= 1e-13 * (1.0 + float(np.linalg.norm(zc))):  # the scale has no effect
+        s0, Cp, goal = 1.0, qp.C, -zc
+    else:
+        u = zb / nzb
+        B = np.linalg.qr(u[:, None], mode="complete")[0][:, 1:]  # (r, r - 1), orthogonal to u
+        s0, Cp, goal = float("nan"), B.T @ qp.C, -(B.T @ zc)
+    y = y0
+    if Cp.shape[0]:
+        p1 = _LevelQP(Cp, qp.Zm, qp.lo, qp.hi, qp.budget, qp.it)
+        start = Cp @ y0
+        # y0 = 0 (inside the box) is already the minimum-norm point of its own target
+        ok = not y0.any() or p1.active_set(y0, W1, sides1, start) is not None
+        out = p1.follow(W1, sides1, 0.0, start, goal - start) if ok else None
+        qp.it = p1.it
+        if out is None or out[0] < 1.0:
+            return None  # not even the rows orthogonal to b can be met in the box
+        y = out[1]
+    if np.isnan(s0):
+        s0 = float(u @ (qp.C @ y + zc)) / nzb
+    if not y.any():
+        return s0, y, [], []
+    for W, sides in ((list(W1), list(sides1)), ([], [])):  # phase 1's working set, else none
+        y_opt = qp.active_set(y, W, sides, s0 * zb - zc)
+        if y_opt is not None:
+            return s0, y_opt, W, sides
+        if not W1:
+            break
+    return None
+
+
+def optimal_level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None,
+                  lo: np.ndarray, hi: np.ndarray, res: LevelResult, f: QRFactor, *,
+                  tol: float, max_iter: int) -> OptResult:
+    r"""Opt-SNS for one level (rank > 0), from the basic SNS result ``res``.
+
+    Args:
+        J: (m, n) task Jacobian; ``b``: (m,) its right-hand side.
+        qd: (n,) joint velocity of the levels above (0 for the first level) [rad/s].
+        Z: (n, d) orthonormal null-space basis of the levels above (None: identity).
+        lo, hi: (n,) box [rad/s]; it may exclude 0 for the first level.
+        res: the basic SNS result of this level; ``f``: QR factor of ``J Z``.
+        tol: box slack [rad/s] (decides whether ``qd`` is inside the box).
+        max_iter: budget of active-set steps.
+
+    Returns:
+        OptResult: the minimum-norm increment at the largest feasible scale (the LP optimum).
+        When basic SNS found a feasible scale it starts there (multiplier check, then scale
+        continuation); otherwise phase 1 looks for a feasible scale first. The basic SNS
+        result is returned unchanged (``feasible`` as it was) when no scale in [0, 1] fits or
+        a working set turns out numerically dependent.
+    """
+    n = qd.shape[0]
+    Zm = np.eye(n) if Z is None else Z
+    zb, zc = coords(f, b), coords(f, J @ qd)
+    lo_d, hi_d = lo - qd, hi - qd
+    qp = _LevelQP(f.Q1.T, Zm, lo_d, hi_d, max_iter)
+    keep = OptResult(res.delta, res.scale, list(res.saturated), list(res.sides), 0, res.feasible)
+    if res.feasible:
+        s0, W, sides = res.scale, list(res.saturated), list(res.sides)
+        y = qp.active_set(Zm.T @ res.delta, W, sides, s0 * zb - zc)
+        if y is None:
+            return keep._replace(iterations=qp.it)
+    else:
+        if Z is None:
+            y0 = np.clip(0.0, lo_d, hi_d)  # the box point nearest qd
+        elif (lo_d <= tol).all() and (hi_d >= -tol).all():
+            y0 = np.zeros(Zm.shape[1])  # qd itself (inside the box)
+        else:
+            return keep
+        start = _phase1(qp, zb, zc, y0)
+        if start is None:
+            return keep._replace(iterations=qp.it)
+        s0, y, W, sides = start
+    s = s0
+    if s0 != 1.0:
+        if 0.0 <= s0 < 1.0:
+            out = qp.follow(W, sides, s0, -zc, zb)
+        else:  # a start outside [0, 1]: s = s0 + t (1 - s0), t from 0 to 1
+            out = qp.follow(W, sides, 0.0, s0 * zb - zc, (1.0 - s0) * zb)
+        if out is None:
+            return keep._replace(iterations=qp.it)
+        t, y = out
+        s = t if 0.0 <= s0 < 1.0 else (1.0 if t >= 1.0 else s0 + t * (1.0 - s0))
+    if not -1e-9 <= s <= 1.0 + 1e-9:
+        return keep._replace(iterations=qp.it)  # no scale in [0, 1] fits
+    return OptResult(Zm @ y, min(max(s, 0.0), 1.0), W, sides, qp.it, True)
