@@ -213,6 +213,17 @@ def test_power_law_fit_recovers_the_exponent() -> None:
     assert "n^1.50" in format_report(rows)
 
 
+def test_offset_power_law_fit() -> None:
+    from controller.bench.report import fit_offset_power_law
+
+    x = np.array([7.0, 20.0, 50.0, 100.0])
+    a, b, k = fit_offset_power_law(x, 50.0 + 0.01 * x ** 2.5)
+    assert (a, b, k) == pytest.approx((50.0, 0.01, 2.5), rel=1e-6)
+    a, b, k = fit_offset_power_law(x, 4.0 * x)  # no fixed part: a clamps at 0
+    assert a == pytest.approx(0.0, abs=1e-9) and b * x[0] ** k == pytest.approx(28.0, rel=1e-2)
+    assert all(math.isnan(v) for v in fit_offset_power_law([1.0, 2.0], [1.0, 2.0]))
+
+
 def test_blas_threads_are_pinned() -> None:
     counts = limit_blas_threads(1)
     assert counts and set(counts.values()) == {1}

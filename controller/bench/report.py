@@ -2,7 +2,8 @@
 
 Growth laws: ``p50 = c * x^k`` fitted by least squares on ``log p50`` against ``log x`` (x = the
 number of joints n, or of levels L), per method; with a fixed per-cycle cost the global fit
-underestimates the asymptotic growth, so the slope between the two largest sizes is given too.
+underestimates the asymptotic growth, so the slope between the two largest sizes and a
+``p50 = a + b * x^k`` fit (fixed per-cycle cost plus a power law) are given too.
 """
 
 from __future__ import annotations
@@ -92,6 +93,33 @@ def fit_power_law(xs: Iterable[float], ys: Iterable[float]) -> tuple[float, floa
     return float(math.exp(logc)), float(k)
 
 
+def fit_offset_power_law(xs: Iterable[float], ys: Iterable[float], *,
+                         exponents: Sequence[float] | None = None) -> tuple[float, float, float]:
+    """(a, b, k) of ``y = a + b * x^k`` with a, b >= 0: for each k on a grid (0.25 to 4 by
+    0.01) a, b by linear least squares weighted by 1/y (relative errors), the best k kept.
+    NaNs with fewer than 3 points."""
+    x = np.asarray(list(xs), dtype=float)
+    y = np.asarray(list(ys), dtype=float)
+    ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
+    x, y = x[ok], y[ok]
+    if x.size < 3:
+        return math.nan, math.nan, math.nan
+    grid = np.arange(0.25, 4.0001, 0.01) if exponents is None else np.asarray(exponents)
+    best = (math.inf, math.nan, math.nan, math.nan)
+    w = 1.0 / y
+    for k in grid:
+        basis = np.column_stack([np.ones_like(x), x ** k]) * w[:, None]
+        coef, *_ = np.linalg.lstsq(basis, y * w, rcond=None)
+        a, b = (float(c) for c in coef)
+        if a < 0.0 or b < 0.0:  # clamp to the boundary: one term only
+            a, b = (0.0, float(np.dot(basis[:, 1], y * w) / np.dot(basis[:, 1], basis[:, 1]))) \
+                if a < 0.0 else (float(np.sum(y * w * w) / np.sum(w * w)), 0.0)
+        err = float(np.sum(((a + b * x ** k) - y) ** 2 * w * w))
+        if err < best[0]:
+            best = (err, a, b, float(k))
+    return best[1], best[2], best[3]
+
+
 def growth_laws(rows: Sequence[BenchRow]) -> list[dict[str, float | str]]:
     """Power laws of p50 against n (``scaling_n``) and against L (``scaling_levels``)."""
     out: list[dict[str, float | str]] = []
@@ -101,8 +129,10 @@ def growth_laws(rows: Sequence[BenchRow]) -> list[dict[str, float | str]]:
             pts = sorted((getattr(r, var), r.p50) for r in sel if r.method == method)
             c, k = fit_power_law([p[0] for p in pts], [p[1] for p in pts])
             _, k_last = fit_power_law([p[0] for p in pts[-2:]], [p[1] for p in pts[-2:]])
+            a, b, k2 = fit_offset_power_law([p[0] for p in pts], [p[1] for p in pts])
             out.append({"bench": bench, "method": method, "variable": var, "c_us": c,
-                        "exponent": k, "exponent_last": k_last, "points": len(pts)})
+                        "exponent": k, "exponent_last": k_last, "fixed_us": a, "b_us": b,
+                        "exponent_offset": k2, "points": len(pts)})
     return out
 
 
@@ -111,13 +141,14 @@ def format_growth(laws: Sequence[dict[str, float | str]]) -> str:
     if not laws:
         return ""
     head = ("growth of the p50 cycle time (least-squares fit in log-log; 'last': the slope "
-            "between the two largest sizes):")
+            "between the two largest sizes; fixed + power: p50 = a + b x^k):")
     lines = [head]
     for law in laws:
         var = "n" if law["variable"] == "n" else "L"
         lines.append(f"  {law['bench']:<15} {law['method']:<6} p50 ~ {law['c_us']:.3g} us * "
                      f"{var}^{law['exponent']:.2f}   last {var}^{law['exponent_last']:.2f}   "
-                     f"({law['points']} points)")
+                     f"fixed + power: {law['fixed_us']:.3g} us + {law['b_us']:.3g} us * "
+                     f"{var}^{law['exponent_offset']:.2f}   ({law['points']} points)")
     return "\n".join(lines)
 
 
