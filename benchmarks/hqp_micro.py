@@ -9,8 +9,9 @@ Usage::
 
     .venv/bin/python benchmarks/hqp_micro.py [--cycles 2000] [--backends daqp proxqp ...]
 
-Prints p50/p99 [us] of one ``hqp`` call per backend and problem, the share of calls that needed
-at least one QP, and (once) the cost of building the three Level objects.
+Prints p50/p99 [us] of one ``hqp`` call per backend and problem (best of ``--repeat`` passes, to
+damp the noise of a shared machine), the share of calls that needed at least one QP, and
+(once) the cost of building the three Level objects.
 """
 
 from __future__ import annotations
@@ -71,6 +72,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--cycles", type=int, default=2000)
     parser.add_argument("--backends", nargs="*", default=installed_backends())
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="passes per case; the best p50/p99 is shown (shared-machine noise)")
     args = parser.parse_args(argv)
     cases = [(f"{lv} level{'s' if lv > 1 else ''} + box, {kind}", lv, kind == "active")
              for lv in (3, 1) for kind in ("free", "active")]
@@ -78,9 +81,10 @@ def main(argv: list[str] | None = None) -> None:
     for label, lv, active in cases:
         problems = sequence(args.cycles, active=active, levels=lv, seed=args.seed)
         for backend in args.backends:
-            t, share = time_calls(problems, backend)
-            print(f"{label:34s} {backend:9s} {np.percentile(t, 50):8.1f} "
-                  f"{np.percentile(t, 99):8.1f} {share:9.0%}")
+            runs = [time_calls(problems, backend) for _ in range(max(1, args.repeat))]
+            p50 = min(np.percentile(t, 50) for t, _ in runs)
+            p99 = min(np.percentile(t, 99) for t, _ in runs)
+            print(f"{label:34s} {backend:9s} {p50:8.1f} {p99:8.1f} {runs[0][1]:9.0%}")
     rng = np.random.default_rng(1)
     A1, A2 = rng.standard_normal((6, N)), rng.standard_normal((3, N))
     b1, b2, p = rng.standard_normal(6), rng.standard_normal(3), rng.standard_normal(N)
