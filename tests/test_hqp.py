@@ -165,9 +165,9 @@ def test_unknown_option_is_refused_with_the_known_ones():
     assert "step" in err.value.known and "stpe" in str(err.value)
 
 
-@pytest.mark.parametrize("kwargs", [dict(scaling=[True, False]), dict(scaling=["yes"]),
-                                    dict(regularization=-1.0), dict(tol=float("nan")),
-                                    dict(step=float("inf"))])
+@pytest.mark.parametrize("kwargs", [{"scaling": [True, False]}, {"scaling": ["yes"]},
+                                    {"regularization": -1.0}, {"tol": float("nan")},
+                                    {"step": float("inf")}])
 def test_bad_options_are_input_errors(kwargs):
     with pytest.raises(InputError):
         hqp([Level(EX3_J, EX3_V)], EX3_BOX, **kwargs)

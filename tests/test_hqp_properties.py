@@ -11,7 +11,7 @@ from controller import Box, Level
 from controller.methods.hqp import hqp
 from controller.qp import backend_class, installed_backends
 
-SETTINGS = dict(derandomize=True, deadline=None)
+SETTINGS = {"derandomize": True, "deadline": None}
 
 
 def random_stack(seed: int, n: int, n_levels: int, *, equality_only: bool = False,

@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 
 from controller.errors import InputError, SolverError, UnknownNameError
-from controller.qp import (BACKENDS, DEFAULT_BACKEND, QPBackend, backend_class, get_backend,
-                           installed_backends)
+from controller.qp import (
+    BACKENDS,
+    DEFAULT_BACKEND,
+    QPBackend,
+    backend_class,
+    get_backend,
+    installed_backends,
+)
 from controller.qp.base import definite
 
 INSTALLED = installed_backends()

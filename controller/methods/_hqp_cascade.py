@@ -17,7 +17,8 @@ is infeasible is solved again, by its QP, and the cascade goes on checking level
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -52,9 +53,27 @@ class Cascade:
             (a row is pinned when its optimal slack exceeds ``PIN_FACTOR * ineq_tol``).
     """
 
-    __slots__ = ("x", "Z", "lower", "upper", "box_tol", "_lb", "_ub", "C", "cl", "cu",
-                 "backend", "fast", "reg", "rank_tol", "ineq_tol", "qp_levels", "iterations",
-                 "n", "at_origin")
+    __slots__ = (
+        "C",
+        "Z",
+        "_lb",
+        "_ub",
+        "at_origin",
+        "backend",
+        "box_tol",
+        "cl",
+        "cu",
+        "fast",
+        "ineq_tol",
+        "iterations",
+        "lower",
+        "n",
+        "qp_levels",
+        "rank_tol",
+        "reg",
+        "upper",
+        "x",
+    )
 
     def __init__(self, lower: np.ndarray, upper: np.ndarray, x: np.ndarray, backend: QPBackend,
                  *, fast: bool, reg: float, rank_tol: float, box_tol: float,

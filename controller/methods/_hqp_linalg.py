@@ -46,7 +46,7 @@ class RowSpace:
         rank: numerical rank ``p``.
     """
 
-    __slots__ = ("M", "Q", "R", "piv", "rank", "m", "r")
+    __slots__ = ("M", "Q", "R", "m", "piv", "r", "rank")
 
     def __init__(self, M: np.ndarray, rank_tol: float) -> None:
         m, r = M.shape

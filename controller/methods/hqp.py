@@ -28,14 +28,23 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from controller.errors import InputError, SolverError, UnknownNameError
 from controller.methods._hqp_cascade import Cascade, run
-from controller.problem import (INFEASIBLE, OK, SCALED, SOLVER_FAILED, Box, Level, Solution,
-                                check_stack)
+from controller.problem import (
+    INFEASIBLE,
+    OK,
+    SCALED,
+    SOLVER_FAILED,
+    Box,
+    Level,
+    Solution,
+    check_stack,
+)
 from controller.qp import QPBackend, get_backend
 
 _INF = float("inf")
@@ -84,7 +93,7 @@ def hqp(
     """
     t0 = time.perf_counter()
     if options:
-        name = sorted(options)[0]
+        name = min(options)
         raise UnknownNameError("hqp option", name, ("gradient", "backend", "scaling",
                                                     "regularization") + _OPTIONS)
     g = check_stack(levels, box, gradient, method="hqp")

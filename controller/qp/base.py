@@ -57,7 +57,7 @@ class QPBackend(abc.ABC):
         if unknown:
             from controller.errors import UnknownNameError
 
-            raise UnknownNameError(f"{self.name} setting", sorted(unknown)[0], self.defaults)
+            raise UnknownNameError(f"{self.name} setting", min(unknown), self.defaults)
         self.settings: dict[str, Any] = {**self.defaults, **settings}
         self._cache: dict[tuple[int, int, bool], Any] = {}
 

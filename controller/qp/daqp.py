@@ -10,7 +10,7 @@ minimiser with well-conditioned subproblems. Exit flags > 0 are successes.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -28,12 +28,12 @@ class DaqpBackend(QPBackend):
 
     name = "daqp"
     package = "daqp"
-    defaults = {"primal_tol": 1e-9, "dual_tol": 1e-12, "iter_limit": 2000, "eps_prox": 1e-6}
+    defaults: ClassVar[dict[str, Any]] = {"primal_tol": 1e-9, "dual_tol": 1e-12, "iter_limit": 2000, "eps_prox": 1e-6}
 
     def _solve(self, key, H, f, C, lo, hi, lb, ub, level: Any) -> QPResult:
         import daqp
 
-        n, m, has_bounds = key
+        _n, m, has_bounds = key
         if has_bounds:
             upper = np.concatenate((ub, hi)) if m else ub
             lower = np.concatenate((lb, lo)) if m else lb

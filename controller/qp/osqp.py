@@ -7,7 +7,7 @@ with new ``Px``/``Ax`` values is always legal. Tolerances are tightened (``eps_a
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -18,7 +18,7 @@ from controller.qp.base import QPBackend, QPResult
 class _Workspace:
     """An OSQP solver and the index arrays that map dense data to its CSC values."""
 
-    __slots__ = ("solver", "p_rows", "p_cols", "has_bounds")
+    __slots__ = ("has_bounds", "p_cols", "p_rows", "solver")
 
     def __init__(self, solver: Any, p_rows: np.ndarray, p_cols: np.ndarray, has_bounds: bool):
         self.solver = solver
@@ -46,7 +46,7 @@ class OsqpBackend(QPBackend):
 
     name = "osqp"
     package = "osqp"
-    defaults = {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 20000,
+    defaults: ClassVar[dict[str, Any]] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 20000,
                 "polish_refine_iter": 10}
 
     def _build(self, key, H, f, C, lo, hi) -> _Workspace:

@@ -8,7 +8,7 @@ warm starts from an unrelated previous problem sometimes stall at the iteration 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -21,7 +21,7 @@ class ProxqpBackend(QPBackend):
 
     name = "proxqp"
     package = "proxsuite"
-    defaults = {"eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 5000}
+    defaults: ClassVar[dict[str, Any]] = {"eps_abs": 1e-9, "eps_rel": 0.0, "max_iter": 5000}
 
     def _build(self, key, H, f, C, lo, hi, lb, ub) -> Any:
         from proxsuite import proxqp
@@ -44,7 +44,7 @@ class ProxqpBackend(QPBackend):
     def _solve(self, key, H, f, C, lo, hi, lb, ub, level: Any) -> QPResult:
         from proxsuite import proxqp
 
-        n, m, has_bounds = key
+        _n, m, has_bounds = key
         qp = self._cache.get(key)
         if qp is None:
             qp = self._cache[key] = self._build(key, H, f, C, lo, hi, lb, ub)

@@ -7,7 +7,7 @@ an infinite side are dropped; ``lo == hi`` rows are passed as equalities.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -20,7 +20,7 @@ class QuadprogBackend(QPBackend):
 
     name = "quadprog"
     package = "quadprog"
-    defaults = {"definite_floor": 1e-12}
+    defaults: ClassVar[dict[str, Any]] = {"definite_floor": 1e-12}
 
     def _solve(self, key, H, f, C, lo, hi, lb, ub, level: Any) -> QPResult:
         import quadprog
