@@ -77,8 +77,9 @@ def hqp(
         backend: QP backend name (see :func:`controller.qp.installed_backends`) or instance;
             None for :data:`controller.qp.DEFAULT_BACKEND`.
         scaling: True to scale every unmet equality level, or one bool per level.
-        regularization: weight of ``||z||^2`` in every level QP [1/(rad/s)^2 relative to the
-            task's squared units]; makes the QP definite, biases the level optimum by O(it).
+        regularization: weight of ``||z||^2`` in every equality-level QP, relative to the
+            largest diagonal entry of its Hessian ``M'M`` (at least 1); keeps the QP definite
+            when the level leaves freedom and biases the level optimum by O(it).
         step: gain on ``gradient`` [s, or the objective's units per rad/s].
         fast: skip a level's QP when its closed-form optimum is feasible (exact shortcut).
         tol: slack norm above which a level counts as unmet (status ``infeasible``).
