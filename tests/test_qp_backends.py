@@ -68,10 +68,11 @@ def stacked(C, lo, hi, lb, ub):
     return np.vstack((C, np.eye(n))), np.concatenate((lo, lb)), np.concatenate((hi, ub))
 
 
-def test_all_four_backends_are_registered_and_installed_here():
+def test_all_four_backends_are_registered_and_the_declared_ones_installed():
     assert set(BACKENDS) == {"proxqp", "osqp", "daqp", "quadprog"}
-    assert INSTALLED == [b for b in BACKENDS if b in INSTALLED] and len(INSTALLED) == 4
-    assert DEFAULT_BACKEND in INSTALLED
+    assert INSTALLED == [b for b in BACKENDS if b in INSTALLED]
+    # daqp, proxqp (proxsuite) and osqp are dependencies of the package; quadprog is optional
+    assert {"daqp", "proxqp", "osqp"} <= set(INSTALLED) and DEFAULT_BACKEND in INSTALLED
 
 
 def test_unknown_backend_lists_the_installed_ones():
