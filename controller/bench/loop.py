@@ -91,7 +91,7 @@ class RedctlLoop:
                                          else positions)]
         self._k = 0
         self._count = len(self._targets)
-        self._fid = self.task._fid if hasattr(self.task, "_fid") else None
+        self._frame = getattr(self.task, "frame", None)
         self.statuses: Counter[str] = Counter()
         self.fallbacks = 0
         self.max_error = 0.0
@@ -109,13 +109,14 @@ class RedctlLoop:
         return sol
 
     def observe(self, sol: Any) -> None:
-        """Count statuses and fallbacks; track the position error of the evaluated cycle [m]."""
+        """Count statuses and fallbacks; track the position error of the evaluated cycle [m]
+        (the tracked frame's origin at the configuration the cycle was evaluated at)."""
         self.statuses[sol.status] += 1
         if sol.info.get("fallback") is not None:
             self.fallbacks += 1
         target = self.task.target_position
-        if target is not None and self._fid is not None:
-            p = self.controller.robot.data.oMf[self._fid].translation
+        if target is not None and self._frame is not None:
+            _, p = self.controller.robot.frame_placement(self._frame)
             self.max_error = max(self.max_error, float(np.linalg.norm(target - p)))
 
     def reset_stats(self) -> None:
