@@ -18,11 +18,12 @@ from controller.errors import InputError
 
 # Status strings used by every method (Solution.status).
 OK = "ok"  # every level met, box respected
-SCALED = "scaled"  # a level was met only in a scaled way (scale < 1), box respected
+SCALED = "scaled"  # the first level was met only in a scaled way (scale < 1), box respected
+PARTIAL = "partial"  # the first level met in full; a lower level unmet or scaled (strict priorities)
 BOX_VIOLATED = "box_violated"  # the raw output leaves the box (pinv family, task priority)
 ALGORITHMIC_SINGULARITY = "algorithmic_singularity"  # augmented: rank(J_e) < sum of ranks
 SINGULAR = "singular"  # a task Jacobian lost rank (reported, solution still returned)
-INFEASIBLE = "infeasible"  # a level could not be met even in a scaled way (residual > 0)
+INFEASIBLE = "infeasible"  # the first level could not be met, even scaled (residual > 0 or scale 0)
 SOLVER_FAILED = "solver_failed"  # a backend failed: qdot is not to be used
 
 
@@ -250,6 +251,23 @@ def check_stack(levels: Sequence[Level], box: Box, gradient: Any = None, *, meth
     if not np.all(np.isfinite(g)):
         raise InputError("gradient", "finite entries", "NaN or inf")
     return g
+
+
+def priority_status(unmet_levels: Sequence[int], scales: Sequence[float]) -> str:
+    """Status of a strict-priority solution that respects the box.
+
+    ``infeasible`` when the first level is unmet (or scaled to 0), ``scaled`` when the first
+    level is met only scaled, ``partial`` when the first level is met in full but a lower level is
+    unmet or scaled (normal with strict priorities, e.g. a posture level), ``ok`` otherwise.
+    """
+    first_scale = scales[0] if len(scales) else 1.0
+    if (unmet_levels and unmet_levels[0] == 0) or (len(scales) and first_scale <= 0.0):
+        return INFEASIBLE
+    if first_scale < 1.0 - 1e-9:
+        return SCALED
+    if unmet_levels or any(s < 1.0 - 1e-9 for s in scales):
+        return PARTIAL
+    return OK
 
 
 def finish(

@@ -7,7 +7,7 @@ from controller import Box, InputError, Level, UnknownNameError
 from controller.methods import get_method
 from controller.methods._hqp_linalg import RowSpace
 from controller.methods.hqp import hqp
-from controller.problem import INFEASIBLE, OK, SCALED, SOLVER_FAILED
+from controller.problem import INFEASIBLE, OK, PARTIAL, SCALED, SOLVER_FAILED
 from controller.qp import get_backend, installed_backends
 
 BACKENDS = installed_backends()
@@ -91,12 +91,12 @@ def test_degenerate_levels_are_not_reported_infeasible(case, backend, fast):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_lower_level_conflict_is_infeasible_with_its_residual_and_higher_level_kept(backend):
+def test_lower_level_conflict_is_partial_with_its_residual_and_higher_level_kept(backend):
     # level 1 pins x at the vertex (1, 1); level 2 (x1 - x2 = 0.5) cannot move it
     box = Box.symmetric([1.0, 1.0])
     sol = hqp([Level([[1.0, 1.0]], [2.0]), Level([[1.0, -1.0]], [0.5])], box, backend=backend)
     np.testing.assert_allclose(sol.qdot, [1.0, 1.0], atol=1e-7)
-    assert sol.status == INFEASIBLE and sol.info["unmet_levels"] == [1]
+    assert sol.status == PARTIAL and sol.info["unmet_levels"] == [1]
     assert sol.residuals[0] < 1e-7 and sol.residuals[1] == pytest.approx(0.5, abs=1e-6)
 
 
@@ -179,7 +179,7 @@ def test_scaling_an_inequality_level_is_refused_but_true_skips_it():
     with pytest.raises(InputError, match="inequality"):
         hqp(levels, box, scaling=[True, False])
     sol = hqp(levels, box, scaling=True)
-    assert sol.scales == pytest.approx([1.0, 1.0 / 9.0]) and sol.status == SCALED
+    assert sol.scales == pytest.approx([1.0, 1.0 / 9.0]) and sol.status == PARTIAL
 
 
 def test_shape_mismatch_is_an_input_error():

@@ -9,7 +9,7 @@ from scipy.optimize import linprog, minimize
 
 from controller import Box, Level
 from controller.methods.hqp import hqp
-from controller.qp import backend_class, installed_backends
+from controller.qp import backend_class, installed_backends, reset_backends
 
 SETTINGS = {"derandomize": True, "deadline": None}
 
@@ -113,7 +113,7 @@ def oracle_cascade(levels, box, x_hints):
 def test_lexicographic_optimality_against_an_independent_cascade(seed, n, n_levels):
     levels, box = random_stack(seed, n, n_levels)
     sol = hqp(levels, box)
-    assert sol.status in ("ok", "infeasible"), sol.info
+    assert sol.status in ("ok", "partial", "infeasible"), sol.info
     assert sol.info["box_violation_raw"] <= 1e-9 and box.contains(sol.qdot, tol=0.0)
     ref = oracle_cascade(levels, box, [sol.qdot] * n_levels)
     for k, (mine, theirs) in enumerate(zip(sol.info["slacks"], ref)):
@@ -155,7 +155,7 @@ def test_scaling_reaches_the_lp_optimal_scale(seed, n, m, rank_deficient, in_ran
     assert sol.scales[0] == pytest.approx(s_lp, abs=1e-6)
     assert np.linalg.norm(J @ sol.qdot - sol.scales[0] * v) <= 1e-6 * (1.0 + np.linalg.norm(v))
     assert box.contains(sol.qdot, tol=0.0) and sol.info["box_violation_raw"] <= 1e-9
-    assert sol.status in ("ok", "scaled", "infeasible")
+    assert sol.status in ("ok", "scaled", "partial", "infeasible")
     if s_lp > 1.0 - 1e-9:
         assert sol.scales[0] == 1.0
 
@@ -165,6 +165,7 @@ def test_scaling_reaches_the_lp_optimal_scale(seed, n, m, rank_deficient, in_ran
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 7), n_levels=st.integers(1, 3),
        small=st.booleans(), use_gradient=st.booleans())
 def test_fast_path_equals_plain_path(seed, n, n_levels, small, use_gradient):
+    reset_backends()  # cold solvers: warm starts move the QP answers within ~1e-6
     levels, box = random_stack(seed, n, n_levels, small=small)
     g = np.random.default_rng(seed + 1).standard_normal(n) if use_gradient else None
     fast = hqp(levels, box, gradient=g, fast=True)

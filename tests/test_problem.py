@@ -49,3 +49,21 @@ def test_check_stack_names_the_mismatching_level():
     box = Box.symmetric([1.0, 1.0, 1.0])
     with pytest.raises(InputError, match=r"level 1 'b'.*3 columns.*\(2, 2\)"):
         check_stack([Level(np.ones((1, 3)), [0.0], name="a"), Level(np.eye(2), [0, 0], name="b")], box)
+
+
+@pytest.mark.parametrize(
+    "unmet, scales, expected",
+    [
+        ([], [1.0, 1.0], "ok"),
+        ([1], [1.0, 1.0], "partial"),
+        ([], [1.0, 0.5], "partial"),
+        ([], [0.5, 1.0], "scaled"),
+        ([0], [1.0, 1.0], "infeasible"),
+        ([], [0.0, 1.0], "infeasible"),
+        ([], [], "ok"),
+    ],
+)
+def test_priority_status_describes_the_first_level_then_the_rest(unmet, scales, expected):
+    from controller.problem import priority_status
+
+    assert priority_status(unmet, scales) == expected

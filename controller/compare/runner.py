@@ -177,10 +177,9 @@ def _solve(ctrl: Any, q: np.ndarray, qdot_prev: np.ndarray | None, *, t: float,
 def reset_solver_caches() -> None:
     """Drop the QP backends' cached solver objects (and so their warm starts), so that a unit
     or a random problem does not depend on what the worker process solved before."""
-    from controller.qp import get_backend, installed_backends
+    from controller.qp import reset_backends
 
-    for name in installed_backends():
-        get_backend(name).reset()
+    reset_backends()
 
 
 def _clip(raw: np.ndarray, box: Any) -> np.ndarray:

@@ -36,14 +36,12 @@ import numpy as np
 from controller.errors import InputError, SolverError, UnknownNameError
 from controller.methods._hqp_cascade import Cascade, run
 from controller.problem import (
-    INFEASIBLE,
-    OK,
-    SCALED,
     SOLVER_FAILED,
     Box,
     Level,
     Solution,
     check_stack,
+    priority_status,
 )
 from controller.qp import QPBackend, get_backend
 
@@ -164,12 +162,7 @@ def _solution(cas: Cascade, levels: Sequence[Level], box: Box, be: QPBackend,
     residuals = [sl if s == 1.0 else _slack(lev, qdot, 1.0)
                  for lev, s, sl in zip(levels, scales, slacks)]
     unmet = [k for k, sl in enumerate(slacks) if sl > tol]
-    if unmet:
-        status = INFEASIBLE
-    elif any(s < 1.0 - 1e-9 for s in scales):
-        status = SCALED
-    else:
-        status = OK
+    status = priority_status(unmet, scales)
     # the rule of Box.saturated (tolerance 1e-9), without its per-element Python loop
     saturated = tuple((margin <= 1e-9).nonzero()[0].tolist())
     info = {"backend": be.name, "slacks": slacks, "qp_levels": cas.qp_levels,

@@ -59,3 +59,13 @@ def get_backend(name: str | None = None, **settings: Any) -> QPBackend:
 
 __all__ = ["BACKENDS", "DEFAULT_BACKEND", "QPBackend", "QPResult", "backend_class", "get_backend",
            "installed_backends"]
+
+
+def reset_backends() -> None:
+    """Drop every cached solver object of every backend (and so their warm starts).
+
+    A solve then no longer depends on what was solved before in this process (warm starts
+    change answers within the backends' tolerances, ~1e-6): for reproducible comparisons.
+    """
+    for inst in _INSTANCES.values():
+        inst.reset()
