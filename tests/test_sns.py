@@ -333,3 +333,11 @@ def test_registry_and_errors():
         sns([Level(np.eye(2), [0.0, 0.0])], box, max_iter=0)
     with pytest.raises(InputError, match="3 columns"):
         sns([Level(np.ones((1, 2)), [0.0])], Box.symmetric([1.0, 1.0, 1.0]))
+
+
+def test_zero_joints_give_an_empty_command():
+    box = Box([], [])
+    assert sns([], box).status == "ok"
+    asks = sns([Level(np.zeros((1, 0)), [1.0])], box)  # nothing can produce 1
+    assert asks.qdot.shape == (0,) and asks.scales == [0.0] and asks.status == "infeasible"
+    assert sns([Level(np.zeros((1, 0)), [0.0])], box).status == "ok"

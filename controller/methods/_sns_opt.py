@@ -21,6 +21,7 @@ Units: increments in rad/s (or m/s); ``y`` in the same units (``Z`` is orthonorm
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -196,6 +197,15 @@ class _LevelQP:
         return t, y
 
 
+def _complement(u: np.ndarray) -> np.ndarray:
+    """(r, r - 1) orthonormal basis of the complement of the unit vector ``u`` (r >= 2): the
+    last columns of the Householder reflector that maps ``e_0`` to ``-sign(u_0) u``."""
+    w = u.copy()
+    w[0] += 1.0 if u[0] >= 0.0 else -1.0
+    H = np.eye(u.shape[0]) - np.outer(w, w) * (2.0 / float(w @ w))
+    return H[:, 1:]
+
+
 def _phase1(qp: _LevelQP, zb: np.ndarray, zc: np.ndarray, y0: np.ndarray
             ) -> tuple[float, np.ndarray, list[int], list[int]] | None:
     """A feasible start ``(s0, y, W, sides)``: ``C y = s0 z_b - z_c`` in the box, ``s0`` real,
@@ -205,15 +215,18 @@ def _phase1(qp: _LevelQP, zb: np.ndarray, zc: np.ndarray, y0: np.ndarray
     box point ``y0`` to their target ``-B^T z_c`` by following the optimum (a parametric QP
     whose largest reachable parameter is the LP optimum); ``s0`` is then read off along ``z_b``.
     """
-    nzb = float(np.linalg.norm(zb))
+    nzb = math.sqrt(float(zb @ zb))
     W1: list[int] = []
     sides1: list[int] = []
-    if nzb <= 1e-13 * (1.0 + float(np.linalg.norm(zc))):  # the scale has no effect
+    if nzb <= 1e-13 * (1.0 + math.sqrt(float(zc @ zc))):  # the scale has no effect
         s0, Cp, goal = 1.0, qp.C, -zc
     else:
         u = zb / nzb
-        B = np.linalg.qr(u[:, None], mode="complete")[0][:, 1:]  # (r, r - 1), orthogonal to u
-        s0, Cp, goal = float("nan"), B.T @ qp.C, -(B.T @ zc)
+        if u.shape[0] == 1:
+            s0, Cp, goal = float("nan"), qp.C[:0], zc[:0]
+        else:
+            B = _complement(u)
+            s0, Cp, goal = float("nan"), B.T @ qp.C, -(B.T @ zc)
     y = y0
     if Cp.shape[0]:
         p1 = _LevelQP(Cp, qp.Zm, qp.lo, qp.hi, qp.budget, qp.it)
@@ -226,7 +239,7 @@ def _phase1(qp: _LevelQP, zb: np.ndarray, zc: np.ndarray, y0: np.ndarray
             return None  # not even the rows orthogonal to b can be met in the box
         y = out[1]
     if np.isnan(s0):
-        s0 = float(u @ (qp.C @ y + zc)) / nzb
+        s0 = float(u @ (qp.C @ y + zc) if y.any() else u @ zc) / nzb
     if not y.any():
         return s0, y, [], []
     for W, sides in ((list(W1), list(sides1)), ([], [])):  # phase 1's working set, else none

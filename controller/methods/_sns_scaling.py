@@ -321,7 +321,7 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
     r0 = 0
     Jqd = None
     if task:
-        if J.shape[0] == 0 or (Z is not None and Z.shape[1] == 0):
+        if J.shape[0] == 0 or J.shape[1] == 0 or (Z is not None and Z.shape[1] == 0):
             return LevelResult(_stay(qd, Z, lo, hi), 1.0, [], [], 0, True, 0, None)
         Jqd = None if at_rest else J @ qd
         t = b if at_rest else b - Jqd

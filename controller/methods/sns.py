@@ -29,7 +29,7 @@ import numpy as np
 
 from controller.errors import InputError, MethodError
 from controller.methods._sns_opt import optimal_level
-from controller.methods._sns_scaling import LevelResult, level_factor, lstsq, sns_level
+from controller.methods._sns_scaling import LevelResult, QRFactor, level_factor, lstsq, sns_level
 from controller.problem import (
     BOX_VIOLATED,
     INFEASIBLE,
@@ -71,10 +71,11 @@ def _options(options: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _first_reachable(J: np.ndarray, b: np.ndarray, base: Any, res_tol: float) -> bool:
+def _first_reachable(J: np.ndarray, b: np.ndarray, base: QRFactor | None,
+                     res_tol: float) -> bool:
     """Whether ``b`` is in the range of ``J`` (first level, factor ``base`` of ``J``): the
     least-squares residual ``|J J^# b - b|`` is at most ``res_tol * max(1, |b|)``."""
-    d = J @ lstsq(base, b) - b
+    d = -b if base is None or base.rank == 0 else J @ lstsq(base, b) - b
     return math.sqrt(float(d @ d)) <= res_tol * max(1.0, math.sqrt(float(b @ b)))
 
 
@@ -87,7 +88,7 @@ def _level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None, l
     result and whether it is the one from ``q0``."""
     res = sns_level(J, b, qd, Z, lo, hi, at_rest=first, **kw)
     if not first or (res.feasible and res.scale >= 1.0) or (
-            float(lo.max()) <= 0.0 <= float(hi.min())):
+            float(lo.max(initial=0.0)) <= 0.0 <= float(hi.min(initial=0.0))):
         return res, False
     q0 = np.minimum(np.maximum(0.0, lo), hi)
     alt = sns_level(J, b, q0, Z, lo, hi, at_rest=False, **kw)
@@ -236,7 +237,7 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
         grad_scale, total_it = res.scale, total_it + res.iterations
     correction = 0.0
     margin = np.minimum(qd - lo, hi - qd)  # distance to the nearest bound, < 0 outside
-    if margin.min() < 0.0:  # remove round-off beyond the box (<= tol)
+    if margin.min(initial=0.0) < 0.0:  # remove round-off beyond the box (<= tol)
         raw = qd
         qd = np.minimum(np.maximum(raw, lo), hi)
         correction = float(np.max(np.abs(qd - raw)))
