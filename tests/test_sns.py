@@ -205,7 +205,7 @@ def test_lower_level_never_disturbs_the_higher_one(optimal):
     assert both.scales[0] == alone.scales[0] == 1.0
     s = both.scales[1]
     assert 0.0 < s < 1.0
-    assert both.status == "ok"  # the status describes the first level; level 2 is listed unmet
+    assert both.status == "partial"  # level 1 met in full, level 2 scaled: listed unmet
     assert both.info["unmet_levels"] == [1] and both.info["levels"][1]["met_residual"] is True
     np.testing.assert_allclose(J2 @ both.qdot, s * b2, atol=1e-10)  # kept its direction
     assert box.contains(both.qdot, tol=1e-12)
@@ -219,7 +219,7 @@ def test_lower_level_that_fits_at_no_scale_moves_part_way_and_reports_infeasible
     np.testing.assert_allclose(J1 @ both.qdot, J1 @ alone.qdot, atol=1e-10)
     lev = both.info["levels"][1]
     assert both.scales[1] == 0.0 and lev["feasible"] is False and lev["met"] is False
-    assert both.status == "ok" and both.info["unmet_levels"] == [1]  # level 1 is met
+    assert both.status == "partial" and both.info["unmet_levels"] == [1]  # level 1 is met
     assert 0.0 < lev["partial"] <= 1.0
     assert both.residuals[1] < np.linalg.norm(J2 @ alone.qdot - b2) - 1e-3
     assert box.contains(both.qdot, tol=1e-12)
@@ -235,7 +235,7 @@ def test_second_task_is_scaled_in_its_direction_when_it_fits():
     assert sol.scales[0] == 1.0 and s == pytest.approx(0.5)  # 2 joints at 1 give 2 = 0.5 * 4
     np.testing.assert_allclose(J2 @ sol.qdot, s * b2, atol=1e-12)
     assert sol.qdot[0] == pytest.approx(0.5)
-    assert sol.status == "ok" and sol.info["unmet_levels"] == [1]
+    assert sol.status == "partial" and sol.info["unmet_levels"] == [1]
 
 
 def test_task_in_the_row_space_of_a_higher_one_has_rank_zero_and_does_nothing():
@@ -299,7 +299,9 @@ def test_posture_level_in_a_one_dimensional_null_space():
     z = np.linalg.svd(J)[2][-1]  # ker J
     # task priority: the posture level adds the projection of its target on ker J
     np.testing.assert_allclose(sol.qdot, np.linalg.pinv(J) @ v + z * (z @ post), atol=1e-12)
-    assert sol.status == "ok" and sol.info["levels"][1]["rank"] == 1
+    # the posture target is not reachable in ker J: level 2 unmet (least squares), level 1 met
+    assert sol.status == "partial" and sol.info["levels"][1]["rank"] == 1
+    assert sol.info["unmet_levels"] == [1] and sol.info["levels"][1]["met_residual"] is False
 
 
 def test_solution_info_has_per_level_scales_and_sets():
@@ -310,7 +312,7 @@ def test_solution_info_has_per_level_scales_and_sets():
     assert len(sol.info["saturated_sets"]) == 2
     assert sol.info["iterations"] == sum(e["iterations"] for e in sol.info["levels"])
     assert sol.info["box_correction"] <= 1e-10 and sol.info["optimal"] is False
-    assert sol.status in ("ok", "scaled", "infeasible")
+    assert sol.status in ("ok", "scaled", "partial", "infeasible")
     for k, (lev, e) in enumerate(zip((Level(J1, b1), Level(J2, b2)), sol.info["levels"])):
         assert e["residual"] == pytest.approx(np.linalg.norm(lev.A @ sol.qdot - e["scale"] * lev.b))
         assert e["met"] == (e["scale"] == 1.0 and e["residual"] <= 1e-7 * max(1, np.linalg.norm(lev.b)))

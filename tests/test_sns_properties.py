@@ -139,7 +139,9 @@ def test_second_task_never_changes_what_the_first_realises(prob, seed, optimal):
                gradient=rng.standard_normal(J1.shape[1]))
     np.testing.assert_allclose(J1 @ both.qdot, J1 @ alone.qdot, atol=1e-9 * (1 + np.abs(v1).max()))
     assert both.scales[0] == alone.scales[0]
-    assert both.status == alone.status  # the status describes the first level only
+    # the status describes the first level, then (partial) whether a lower level is unmet
+    lower_unmet = 1 in both.info["unmet_levels"]
+    assert both.status == ("partial" if alone.status == "ok" and lower_unmet else alone.status)
     assert (0 in both.info["unmet_levels"]) == (0 in alone.info["unmet_levels"])
     for k, e in enumerate(both.info["levels"]):
         assert (k in both.info["unmet_levels"]) == (not e["met"])

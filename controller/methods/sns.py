@@ -32,13 +32,11 @@ from controller.methods._sns_opt import optimal_level
 from controller.methods._sns_scaling import LevelResult, QRFactor, level_factor, lstsq, sns_level
 from controller.problem import (
     BOX_VIOLATED,
-    INFEASIBLE,
-    OK,
-    SCALED,
     Box,
     Level,
     Solution,
     check_stack,
+    priority_status,
 )
 
 _DEFAULTS: dict[str, Any] = {"step": 1.0, "tol": 1e-10, "rcond": 1e-9, "atol": 1e-12,
@@ -127,17 +125,14 @@ def _at_bound(margin: np.ndarray) -> tuple[int, ...]:
     return tuple((margin <= 1e-9).nonzero()[0].tolist())
 
 
-def _status(per_level: list[dict[str, Any]], correction: float, tol: float) -> str:
-    """Whole-stack status from the first level: ``infeasible`` (scale 0, no scale fitted, or a
-    residual above tolerance), ``scaled`` (0 < s < 1), ``ok``; ``box_violated`` never expected."""
+def _status(per_level: list[dict[str, Any]], scales: list[float], correction: float,
+            tol: float) -> str:
+    """:func:`controller.problem.priority_status` from the levels whose residual after scaling is
+    above ``res_tol`` (a first level that found no feasible scale has scale 0: ``infeasible``);
+    ``box_violated`` (never expected) when the final clip was larger than ~``1e3 tol``."""
     if correction > 1e3 * tol + 1e-9:
         return BOX_VIOLATED  # the saturation keeps every level inside: an internal error
-    if not per_level:
-        return OK
-    first = per_level[0]
-    if first["scale"] <= 0.0 or not first["feasible"] or not first["met_residual"]:
-        return INFEASIBLE
-    return SCALED if first["scale"] < 1.0 - 1e-9 else OK
+    return priority_status([k for k, e in enumerate(per_level) if not e["met_residual"]], scales)
 
 
 def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: bool = False,
@@ -166,9 +161,11 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
                 first level's ``b`` is in the range of its Jacobian.
 
     Returns:
-        Solution: ``scales`` one per level; ``status`` describes the first level: ``ok``,
-        ``scaled`` (0 < s < 1) or ``infeasible`` (scale 0, no scale fitted, or its residual
-        above ``res_tol``). ``info``: ``iterations`` (total), ``levels`` (per level: ``name``,
+        Solution: ``scales`` one per level; ``status`` from
+        :func:`controller.problem.priority_status`: ``infeasible`` (the first level got scale
+        0, found no feasible scale, or its residual is above ``res_tol``), ``scaled`` (the first
+        level at 0 < s < 1), ``partial`` (the first level met, a lower one scaled or unmet),
+        ``ok``. ``info``: ``iterations`` (total), ``levels`` (per level: ``name``,
         ``scale``, ``saturated``, ``sides``, ``iterations``, ``rank``, ``feasible``,
         ``partial``, ``residual`` = ``|J_k qdot - s_k b_k|``, ``met_residual``, ``met``,
         ``reachable`` (first level: ``b`` in range; None below)), ``unmet_levels`` (indices of
@@ -247,5 +244,5 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
             "saturated_sets": [e["saturated"] for e in per_level],
             "gradient_scale": grad_scale, "box_correction": correction, "optimal": bool(optimal)}
     return Solution(qdot=qd, scales=scales, residuals=residuals, saturated=_at_bound(margin),
-                    status=_status(per_level, correction, tol),
+                    status=_status(per_level, scales, correction, tol),
                     solve_time=time.perf_counter() - t0, method="sns", info=info)
