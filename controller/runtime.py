@@ -239,16 +239,24 @@ class Controller:
         self.stack.task(task_name).reset_target()
 
     # ------------------------------------------------------------------ per cycle
-    def _guarded(self, sol: Solution, box: Box) -> tuple[Solution | None, str]:
-        """(solution made to pass the guard, or None, and the reason)."""
-        qdot = np.asarray(sol.qdot, dtype=float)
+    def _guarded(self, sol: Solution, box: Box, *,
+                 violation: float | None = None) -> tuple[Solution | None, str]:
+        """(solution made to pass the guard, or None, and the reason).
+
+        ``violation``: ``box.violation(sol.qdot)`` when the caller already computed it for
+        this finite, well-shaped ``qdot`` (the box check is then not repeated).
+        """
         if sol.status == SOLVER_FAILED:
             return None, f"status {SOLVER_FAILED}"
-        if qdot.shape != (self.n,):
-            return None, f"qdot of shape {qdot.shape}"
-        if not np.isfinite(qdot).all():
-            return None, "non-finite qdot"
-        v = box.violation(qdot)
+        qdot = sol.qdot
+        if violation is None:
+            qdot = np.asarray(qdot, dtype=float)
+            if qdot.shape != (self.n,):
+                return None, f"qdot of shape {qdot.shape}"
+            if not np.isfinite(qdot).all():
+                return None, "non-finite qdot"
+            violation = box.violation(qdot)
+        v = violation
         if v > self.guard_tolerance:
             return None, f"outside the box by {v:.3g}"
         if v > 0.0:
@@ -286,11 +294,12 @@ class Controller:
             except _METHOD_ERRORS as exc:
                 errors.append(f"{runner.name}: {exc}")
                 continue
+            v = None
             if k == 0:
                 qd = np.asarray(sol.qdot, dtype=float)
                 if qd.shape == (self.n,) and np.isfinite(qd).all():
-                    raw_violation = box.violation(qd)
-            good, reason = self._guarded(sol, box)
+                    raw_violation = v = box.violation(qd)
+            good, reason = self._guarded(sol, box, violation=v)
             if good is None:
                 errors.append(f"{runner.name}: {reason}")
                 continue
