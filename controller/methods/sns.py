@@ -86,7 +86,7 @@ def _level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None, l
     result and whether it is the one from ``q0``."""
     res = sns_level(J, b, qd, Z, lo, hi, at_rest=first, **kw)
     if not first or (res.feasible and res.scale >= 1.0) or (
-            float(lo.max(initial=0.0)) <= 0.0 <= float(hi.min(initial=0.0))):
+            np.maximum.reduce(lo, initial=0.0) <= 0.0 <= np.minimum.reduce(hi, initial=0.0)):
         return res, False
     q0 = np.minimum(np.maximum(0.0, lo), hi)
     alt = sns_level(J, b, q0, Z, lo, hi, at_rest=False, **kw)
@@ -108,6 +108,8 @@ def _residuals(levels: Sequence[Level], per_level: list[dict[str, Any]], qd: np.
         r = math.sqrt(d @ d)
         if s == 1.0:
             r_s = r
+        elif s == 0.0:
+            r_s = math.sqrt(y @ y)
         else:
             d = y - s * b
             r_s = math.sqrt(d @ d)
