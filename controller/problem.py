@@ -96,6 +96,20 @@ class Level:
         self.lower = lo
         self.upper = up
 
+    @classmethod
+    def _trusted(cls, A: np.ndarray, lower: np.ndarray, upper: np.ndarray, name: str,
+                 is_equality: bool) -> "Level":
+        """A level over the given arrays as they are: no copy, no validation.
+
+        For callers that own and check the arrays themselves (the Stack preallocates them at
+        build time and checks the rows every cycle): ``A`` (m, n) float, ``lower`` / ``upper``
+        (m,) float, ``lower <= upper``, and ``lower == upper`` when ``is_equality``.
+        """
+        lev = cls.__new__(cls)
+        lev.A, lev.lower, lev.upper = A, lower, upper
+        lev.name, lev.is_equality = name, is_equality
+        return lev
+
     @property
     def b(self) -> np.ndarray:
         """Right-hand side of an equality level (``lower``); raises for an inequality level."""

@@ -28,6 +28,8 @@ from controller.bounds import CycleBounds
 from controller.errors import InputError, UnknownNameError
 from controller.problem import Box, Level
 
+_reduce = np.add.reduce
+
 #: ``weights`` value meaning W = B(q), the joint-space inertia, evaluated each cycle
 INERTIA = "inertia"
 
@@ -160,22 +162,46 @@ class Stack:
         return 0.5 * (w + w.T)
 
     def _build_levels(self) -> None:
-        """Preallocate one Level (A, lower, upper) per stack level and each task's row slice."""
+        """Preallocate the rows of every level and each task's views of them.
+
+        All levels share one (rows, n) matrix and two (rows,) bound vectors; a level's arrays
+        are contiguous row blocks (views) of them, a task's rows views of its level's. The
+        Level objects are built once (:meth:`Level._trusted`) and refilled every cycle.
+        """
         self._levels: list[Level] = []
-        self._plan: list[tuple[Level, list[tuple[Any, slice, bool]]]] = []
+        self._plan: list[tuple[Level, list[tuple[Any, Any, np.ndarray, np.ndarray,
+                                                 np.ndarray]]]] = []
+        sizes = []
         for name, tasks in self.levels:
-            rows, plan = 0, []
+            dims = []
             for task in tasks:
                 dim = int(task.dim)
                 if dim <= 0:
                     raise InputError(f"task {task.name!r} dim", "at least one row", dim)
-                plan.append((task, slice(rows, rows + dim), task.kind == "inequality"))
-                rows += dim
-            level = Level(np.zeros((rows, self.n)), lower=np.zeros(rows), upper=np.zeros(rows),
-                          name=name)
-            level.is_equality = not any(ineq for _, _, ineq in plan)
+                dims.append(dim)
+            sizes.append(dims)
+        total = sum(sum(d) for d in sizes)
+        self._A_all = np.zeros((total, self.n))
+        self._lower_all = np.zeros(total)
+        self._upper_all = np.zeros(total)
+        self._any_equality = False
+        start = 0
+        for (name, tasks), dims in zip(self.levels, sizes):
+            stop = start + sum(dims)
+            A = self._A_all[start:stop]
+            lower, upper = self._lower_all[start:stop], self._upper_all[start:stop]
+            is_equality = not any(task.kind == "inequality" for task in tasks)
+            self._any_equality = self._any_equality or is_equality
+            level = Level._trusted(A, lower, upper, name, is_equality)
+            plan, row = [], 0
+            for task, dim in zip(tasks, dims):
+                rows = slice(row, row + dim)
+                fill = getattr(task, "fill", None)
+                plan.append((task, fill, A[rows], lower[rows], upper[rows]))
+                row += dim
             self._levels.append(level)
             self._plan.append((level, plan))
+            start = stop
 
     # ------------------------------------------------------------------ queries
     @property
@@ -213,22 +239,27 @@ class Stack:
         """
         robot = self.robot
         robot.update(q)
-        for level, plan in self._plan:
-            A, lower, upper = level.A, level.lower, level.upper
-            for task, rows, ineq in plan:
+        for _level, plan in self._plan:
+            for task, fill, A_rows, lower_rows, upper_rows in plan:
+                if fill is not None:  # the task writes its rows in place
+                    fill(robot, A_rows, lower_rows, upper_rows)
+                    continue
                 J = task.jacobian(robot)
-                if J.shape != A[rows].shape:
-                    raise InputError(f"task {task.name!r} jacobian", f"shape {A[rows].shape}",
+                if J.shape != A_rows.shape:
+                    raise InputError(f"task {task.name!r} jacobian", f"shape {A_rows.shape}",
                                      f"shape {np.shape(J)}")
-                A[rows] = J
+                A_rows[...] = J
                 lo, up = task.bounds(robot)
-                lower[rows] = lo
-                upper[rows] = up
-            # one reduction per array; the exact check runs only when a sum is suspicious
-            # (a NaN, or +inf and -inf bounds of an inequality level in one sum)
-            a_sum, l_sum, u_sum = float(A.sum()), float(lower.sum()), float(upper.sum())
-            if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (
-                    level.is_equality and not math.isfinite(l_sum)):
+                lower_rows[...] = lo
+                upper_rows[...] = up
+        # one reduction per array over all levels; the exact per-level check runs only when a
+        # sum is suspicious (a NaN, or +inf and -inf bounds of an inequality level in one sum)
+        a_sum = float(_reduce(self._A_all, axis=None))
+        l_sum = float(_reduce(self._lower_all))
+        u_sum = float(_reduce(self._upper_all))
+        if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (
+                self._any_equality and not math.isfinite(l_sum)):
+            for level, _plan in self._plan:
                 self._check_rows(level)
         box = self.bounds.box(robot.q, qdot_prev)
         gradient = self._gradient

@@ -64,6 +64,26 @@ class Task:
         b = self.feedforward() + self.gain * self.error(robot)
         return b, b
 
+    def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Write this cycle's rows in place: ``A[...] = jacobian``, ``(lower, upper) = bounds``.
+
+        The hot path of :meth:`controller.stack.Stack.evaluate`: ``A`` (dim, n), ``lower`` and
+        ``upper`` (dim,) are views of the preallocated level arrays. Subclasses may override
+        it to write without temporaries; the rows must equal :meth:`jacobian` and
+        :meth:`bounds`.
+
+        Raises:
+            InputError: :meth:`jacobian` returned the wrong shape.
+        """
+        J = self.jacobian(robot)
+        if J.shape != A.shape:
+            raise InputError(f"task {self.name!r} jacobian", f"shape {A.shape}",
+                             f"shape {np.shape(J)}")
+        A[...] = J
+        lo, up = self.bounds(robot)
+        lower[...] = lo
+        upper[...] = up
+
     def set_target(self, **fields: Any) -> None:
         """Set run-time references (validated); raises :class:`InputError` on a bad field."""
         for key, value in fields.items():
