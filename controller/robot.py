@@ -105,6 +105,8 @@ class Robot:
         self._shape = (self.n,)
         self._one_joint = self.n == 1
         self.q = np.zeros(self.n)
+        #: number of :meth:`update` calls (caches of per-configuration values key on it)
+        self.stamp = 0
         self.update(np.clip(pin.neutral(model), self.lower_position_limits,
                             self.upper_position_limits))
 
@@ -219,6 +221,7 @@ class Robot:
         self.q[:] = q
         pin.computeJointJacobians(self.model, self.data, self.q)  # includes forward kinematics
         pin.updateFramePlacements(self.model, self.data)
+        self.stamp += 1
 
     def frame_id(self, name: str) -> int:
         """Index of frame ``name``; UnknownNameError lists the known frames."""

@@ -174,7 +174,8 @@ class PointKinematics:
 
     ``kin(robot)`` returns ``(p (3,), J_p (3, n))`` (world, world-aligned; see
     :func:`point_kinematics`), cached on the robot's ``q``: error and Jacobian of a task in the
-    same cycle share one evaluation. The returned arrays are shared: do not modify them.
+    same cycle share one evaluation (the key is the robot's update count ``stamp``, or
+    ``q``'s bytes for a robot without one). The returned arrays are shared: do not modify them.
     """
 
     __slots__ = ("_jac", "_key", "_p", "_robot", "fid", "offset")
@@ -186,7 +187,9 @@ class PointKinematics:
         self._p = self._jac = np.zeros(0)
 
     def __call__(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
-        key = robot.q.tobytes()
+        # a Robot counts its updates (cheaper than hashing q); other robots: q's bytes
+        stamp = getattr(robot, "stamp", None)
+        key = robot.q.tobytes() if stamp is None else stamp
         if key != self._key or robot is not self._robot:
             self._p, self._jac = point_kinematics(robot, self.fid, self.offset)
             self._key, self._robot = key, robot

@@ -123,6 +123,34 @@ class FrameTask(Task):
         jac = pin.getFrameJacobian(robot.model, robot.data, self._fid, c.WORLD_ALIGNED)
         return jac if self._all else jac[self._rows]
 
+    def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Rows in place (the stack's hot path): ``A`` = :meth:`jacobian`, both bounds ``b``."""
+        jac = pin.getFrameJacobian(robot.model, robot.data, self._fid, c.WORLD_ALIGNED)
+        if jac.ndim == 1:  # pinocchio gives (6,) for a one-joint model
+            jac = jac.reshape(6, 1)
+        placement = robot.data.oMf[self._fid]
+        if self._latch:
+            self._latch_pose(placement)
+        e = self._err6
+        if self._has_lin:
+            if self._p_target is None:
+                e[:3] = 0.0
+            else:
+                np.subtract(self._p_target, placement.translation, out=e[:3])
+        if self._has_ang:
+            if self._R_target is None:
+                e[3:] = 0.0
+            else:
+                e[3:] = pin.log3(self._R_target @ placement.rotation.T)
+        if self._all:
+            A[...] = jac
+            np.multiply(e, self.gain, out=lower)
+        else:
+            np.take(jac, self._rows, axis=0, out=A)
+            np.multiply(e[self._rows], self.gain, out=lower)
+        lower += self._twist
+        upper[...] = lower
+
     def feedforward(self) -> np.ndarray:
         """The commanded twist on the selected axes [m/s, rad/s], world-aligned."""
         return self._twist.copy()

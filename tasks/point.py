@@ -98,6 +98,26 @@ class PointTask(Task):
         jac = self._kin(robot)[1]
         return jac.copy() if self._all else jac[self._rows]
 
+    def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Rows in place (the stack's hot path): ``A`` = :meth:`jacobian`, both bounds ``b``."""
+        if self._latch:
+            self._p_target, self._latched, self._latch = self.position(robot), True, False
+        p, jac = self._kin(robot)
+        if self._all:
+            A[...] = jac
+        else:
+            np.take(jac, self._rows, axis=0, out=A)
+        if self._p_target is None:
+            lower[...] = self._velocity
+        else:
+            e = self._p_target - p
+            if self._all:
+                np.multiply(e, self.gain, out=lower)
+            else:
+                np.multiply(e[self._rows], self.gain, out=lower)
+            lower += self._velocity
+        upper[...] = lower
+
     def feedforward(self) -> np.ndarray:
         """Commanded linear velocity on the selected axes [m/s, world]."""
         return self._velocity.copy()

@@ -49,6 +49,8 @@ class PostureTask(Task):
         self._velocity = np.zeros(k) if velocity is None else c.per_joint(velocity, k, "velocity")
         self._S = np.zeros((k, robot.n))
         self._S[np.arange(k), self.joints] = 1.0
+        #: every joint in q order (robot.q is read without an index)
+        self._every = k == robot.n and bool(np.all(self.joints == np.arange(k)))
 
     @property
     def dim(self) -> int:
@@ -72,6 +74,17 @@ class PostureTask(Task):
 
     def feedforward(self) -> np.ndarray:
         return self._velocity.copy()
+
+    def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Rows in place (the stack's hot path): ``A`` = the selection, both bounds ``b``."""
+        A[...] = self._S
+        q = robot.q if self._every else robot.q[self.joints]
+        if self._target is None:
+            self._target = q.copy()
+        np.subtract(self._target, q, out=lower)
+        lower *= self.gain
+        lower += self._velocity
+        upper[...] = lower
 
     def _apply_target(self, key: str, value: np.ndarray) -> None:
         if key == "velocity":
