@@ -16,6 +16,8 @@ import numpy as np
 
 from controller.errors import InputError
 
+_max_reduce = np.maximum.reduce
+
 # Status strings used by every method (Solution.status).
 OK = "ok"  # every level met, box respected
 SCALED = "scaled"  # the first level was met only in a scaled way (scale < 1), box respected
@@ -182,7 +184,9 @@ class Box:
 
     def violation(self, qdot: np.ndarray) -> float:
         """Largest amount by which ``qdot`` leaves the box (0.0 when inside)."""
-        worst = max((self.lower - qdot).max(), (qdot - self.upper).max())
+        over = self.lower - qdot
+        np.maximum(over, qdot - self.upper, out=over)
+        worst = _max_reduce(over)
         return float(worst) if worst > 0.0 else 0.0
 
     def contains(self, qdot: np.ndarray, tol: float = 1e-9) -> bool:

@@ -8,6 +8,7 @@ nothing of methods. Inequality tasks override :meth:`Task.bounds`.
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar, Mapping
 
 import numpy as np
@@ -95,7 +96,8 @@ class Task:
             if arr.shape != (size,):
                 raise InputError(f"task {self.name!r} target {key!r}", f"{size} floats",
                                  f"{arr.size} values")
-            if not np.all(np.isfinite(arr)):
+            # NaN / inf propagate through the dot product (so does overflow): exact check then
+            if not math.isfinite(arr.dot(arr)) and not np.isfinite(arr).all():
                 raise InputError(f"task {self.name!r} target {key!r}", "finite values", "NaN or inf")
             self._apply_target(key, arr)
 

@@ -27,6 +27,10 @@ from controller.methods._hqp_linalg import ZERO_ENTRY, RowSpace
 from controller.problem import Level
 from controller.qp.base import QPBackend
 
+# the ufunc reductions themselves (ndarray.all / any add a Python-level wrapper, ~0.5 us)
+_all = np.logical_and.reduce
+_any = np.logical_or.reduce
+
 #: an inequality row whose optimal slack exceeds PIN_FACTOR * ineq_tol is pinned at its value
 #: (solver inexactness below that is absorbed by widening the row instead)
 PIN_FACTOR = 100.0
@@ -90,7 +94,7 @@ class Cascade:
         self.qp_levels: list[Any] = []
         self.iterations: list[int | None] = []
         #: True while ``x`` is exactly the origin (saves two products per level)
-        self.at_origin = not x.any()
+        self.at_origin = not _any(x)
 
     # --- the freedom ---------------------------------------------------------------------
     @property
@@ -120,13 +124,13 @@ class Cascade:
 
     def feasible(self, x: np.ndarray) -> bool:
         """``x`` inside the box (relaxed by ``box_tol``) and the fixed inequality rows."""
-        if not ((x >= self.lower).all() and (x <= self.upper).all()):
+        if not (_all(x >= self.lower) and _all(x <= self.upper)):
             lb, ub = self.relaxed_box()
-            if not ((x >= lb).all() and (x <= ub).all()):
+            if not (_all(x >= lb) and _all(x <= ub)):
                 return False
         if self.C is not None:
             y = self.C @ x
-            return bool((y >= self.cl).all() and (y <= self.cu).all())
+            return bool(_all(y >= self.cl) and _all(y <= self.cu))
         return True
 
     def fix_rows(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
@@ -230,7 +234,7 @@ class Cascade:
     def inequality(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> None:
         """Minimise the slack of ``lo <= A x <= hi``; fix met rows, pin violated/equal ones."""
         keep = np.isfinite(lo) | np.isfinite(hi)
-        if not keep.all():
+        if not _all(keep):
             A, lo, hi = A[keep], lo[keep], hi[keep]
         m = A.shape[0]
         if m == 0:
@@ -252,7 +256,7 @@ class Cascade:
         # a row violated at the optimum keeps its value (the optimal slack is unique); rows
         # with lower == upper likewise; the others stay inequalities, widened by their slack
         pinned = (np.abs(w) > PIN_FACTOR * self.ineq_tol) | (hi - lo <= self.ineq_tol)
-        if pinned.any():
+        if _any(pinned):
             Ap = A[pinned]
             rs = RowSpace(Ap if self.Z is None else Ap @ self.Z, self.rank_tol)
             self.commit(self.x, rs)

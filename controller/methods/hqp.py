@@ -46,6 +46,7 @@ from controller.problem import (
 from controller.qp import QPBackend, get_backend
 
 _INF = float("inf")
+_min_reduce = np.minimum.reduce
 _OPTIONS = ("step", "fast", "tol", "rank_tol", "box_tol", "ineq_tol")
 
 
@@ -141,7 +142,7 @@ def _slack(lev: Level, qdot: np.ndarray, scale: float) -> float:
     """Norm of the level's violation by ``qdot`` against its (scaled) target."""
     y = lev.A @ qdot
     if lev.is_equality:
-        w = y - (lev.lower if scale == 1.0 else scale * lev.lower)
+        w = np.subtract(y, lev.lower if scale == 1.0 else scale * lev.lower, out=y)
     else:
         w = np.maximum(lev.lower - y, 0.0) + np.maximum(y - lev.upper, 0.0)
     return math.sqrt(float(w @ w))
@@ -151,16 +152,20 @@ def _solution(cas: Cascade, levels: Sequence[Level], box: Box, be: QPBackend,
               scales: list[float], fallback: list[int], tol: float, t0: float) -> Solution:
     qdot = cas.x
     lower, upper = box.lower, box.upper
-    margin = np.minimum(qdot - lower, upper - qdot)
-    raw = -float(margin.min(initial=0.0))
+    margin = qdot - lower
+    np.minimum(margin, upper - qdot, out=margin)
+    raw = -float(_min_reduce(margin, initial=0.0))
     if raw > 0.0:  # only by the cascade's box tolerance (or the backend's): project
         qdot = np.minimum(np.maximum(qdot, lower), upper)
         margin = np.minimum(qdot - lower, upper - qdot)
     else:
         raw = 0.0
     slacks = [_slack(lev, qdot, s) for lev, s in zip(levels, scales)]
-    residuals = [sl if s == 1.0 else _slack(lev, qdot, 1.0)
-                 for lev, s, sl in zip(levels, scales, slacks)]
+    if all(s == 1.0 for s in scales):
+        residuals = slacks.copy()
+    else:
+        residuals = [sl if s == 1.0 else _slack(lev, qdot, 1.0)
+                     for lev, s, sl in zip(levels, scales, slacks)]
     unmet = [k for k, sl in enumerate(slacks) if sl > tol]
     status = priority_status(unmet, scales)
     # the rule of Box.saturated (tolerance 1e-9), without its per-element Python loop
