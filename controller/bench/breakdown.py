@@ -94,10 +94,12 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
     cache state of a real cycle; isolated calls are 20-30 % faster).
 
     Each cycle runs the stages of ``Controller.step`` by hand, on the controller's own
-    objects: target update, ``Stack.evaluate``, the method runner, the guard (raw violation
-    + ``_guarded``), and the integration of q. The fallback chain is not exercised.
+    objects: target update, ``Stack.evaluate``, the method runner, the guard (finiteness and
+    box violation of the raw output, ``_guarded``, the result's ``info``), and the
+    integration of q. The fallback chain is not exercised.
     """
     import gc
+    import inspect
     import time
 
     import numpy as np
@@ -107,6 +109,9 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
         loop.cycle()
     controller, stack = loop.controller, problem.stack
     runner, task = controller._primary, loop.task
+    guarded = controller._guarded
+    shares_violation = "violation" in inspect.signature(guarded).parameters
+    n = controller.n
     targets, dt = loop._targets, loop.dt
     clock = time.perf_counter_ns
     marks = np.zeros((cycles, 5), dtype=np.int64)
@@ -124,8 +129,12 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
             t2 = clock()
             sol = runner(ev)
             t3 = clock()
-            ev.box.violation(sol.qdot)
-            good, _ = controller._guarded(sol, ev.box)
+            qd = np.asarray(sol.qdot, dtype=float)
+            v = ev.box.violation(qd) if qd.shape == (n,) and np.isfinite(qd).all() else None
+            good, _ = (guarded(sol, ev.box, violation=v) if shares_violation
+                       else guarded(sol, ev.box))
+            good.info.update(fallback=None, raw_violation=v, errors=[], evaluated=ev,
+                             levels=ev.levels, box=ev.box, cycle_time=0.0)
             t4 = clock()
             qdot = good.qdot
             q += qdot * dt
@@ -134,7 +143,7 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
     finally:
         gc.enable()
     labels = ("task.set_target", "Stack.evaluate", f"{method} (MethodRunner)",
-              "guard (violation + _guarded)", "integration q += qdot dt")
+              "guard (+ result info)", "integration q += qdot dt")
     out = [(lab, Timing.from_ns(marks[:, j], warmup=settle)) for j, lab in enumerate(labels)]
     out.append(("sum (one cycle)", Timing.from_ns(marks.sum(axis=1), warmup=settle)))
     return out
