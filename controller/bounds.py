@@ -161,7 +161,11 @@ class CycleBounds:
         Raises:
             InputError: wrong shape or non-finite ``q`` / ``qdot_prev``.
         """
-        q = self._check(q, "q")
+        return self._box_at(self._check(q, "q"), qdot_prev)
+
+    def _box_at(self, q: np.ndarray, qdot_prev: Any = None) -> Box:
+        """:meth:`box` for a ``q`` the caller has checked: (n,) float, finite (the Stack passes
+        ``robot.q``, checked by ``Robot.update``)."""
         bounds, rule = self._bounds, self._rule
         np.subtract(self._limits, q, out=rule)  # 2. position, one period ahead ...
         rule *= self._inv_dt

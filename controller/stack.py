@@ -182,8 +182,8 @@ class Stack:
             sizes.append(dims)
         total = sum(sum(d) for d in sizes)
         self._A_all = np.zeros((total, self.n))
-        self._lower_all = np.zeros(total)
-        self._upper_all = np.zeros(total)
+        self._bounds_all = np.zeros((2, total))  # row 0 every lower bound, row 1 every upper
+        self._lower_all, self._upper_all = self._bounds_all[0], self._bounds_all[1]
         self._any_equality = False
         start = 0
         for (name, tasks), dims in zip(self.levels, sizes):
@@ -255,13 +255,12 @@ class Stack:
         # one reduction per array over all levels; the exact per-level check runs only when a
         # sum is suspicious (a NaN, or +inf and -inf bounds of an inequality level in one sum)
         a_sum = float(_reduce(self._A_all, axis=None))
-        l_sum = float(_reduce(self._lower_all))
-        u_sum = float(_reduce(self._upper_all))
+        l_sum, u_sum = _reduce(self._bounds_all, axis=1).tolist()
         if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (
                 self._any_equality and not math.isfinite(l_sum)):
             for level, _plan in self._plan:
                 self._check_rows(level)
-        box = self.bounds.box(robot.q, qdot_prev)
+        box = self.bounds._box_at(robot.q, qdot_prev)  # q checked by robot.update
         gradient = self._gradient
         if gradient is not None:
             gradient[:] = 0.0

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from tasks import _common as c
 from tasks.base import Task
@@ -102,7 +103,15 @@ class PointTask(Task):
         """Rows in place (the stack's hot path): ``A`` = :meth:`jacobian`, both bounds ``b``."""
         if self._latch:
             self._p_target, self._latched, self._latch = self.position(robot), True, False
-        p, jac = self._kin(robot)
+        if self._offset is None:  # the frame origin: read pinocchio directly, no cache
+            fid = self._fid
+            jac = pin.getFrameJacobian(robot.model, robot.data, fid, c.WORLD_ALIGNED)
+            if jac.ndim == 1:  # pinocchio gives (6,) for a one-joint model
+                jac = jac.reshape(6, 1)
+            jac = jac[:3]
+            p = robot.data.oMf[fid].translation
+        else:
+            p, jac = self._kin(robot)
         if self._all:
             A[...] = jac
         else:
