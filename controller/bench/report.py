@@ -163,6 +163,11 @@ def format_report(rows: Sequence[BenchRow]) -> str:
     return "\n\n".join(parts)
 
 
+def _cell(text: str) -> str:
+    """A Markdown table cell: pipes escaped."""
+    return text.replace("|", "\\|")
+
+
 def format_markdown(rows: Sequence[BenchRow]) -> str:
     """Every bench as a Markdown table (p50 / p99 [us], statuses), for docs/performance.md."""
     parts = []
@@ -174,10 +179,10 @@ def format_markdown(rows: Sequence[BenchRow]) -> str:
         for r in sel:
             lead = f"| {r.name} | {r.method} | {r.backend or '-'} | {r.n} | {r.levels} |"
             if r.timing is None:
-                lines.append(f"{lead} n/a | n/a | - | {r.na} |")
+                lines.append(f"{lead} n/a | n/a | - | {_cell(str(r.na))} |")
                 continue
             note = r.extra.get("note", "")
-            tail = _statuses(r) + (f"; {note}" if note else "")
+            tail = _cell(_statuses(r) + (f"; {note}" if note else ""))
             lines.append(f"{lead} {r.p50:.1f} | {r.p99:.1f} | {int(r.extra.get('fallbacks', 0))} "
                          f"| {tail} |")
         parts.append("\n".join(lines))
