@@ -111,7 +111,7 @@ class Cascade:
         self.x = x
         self.at_origin = False
         if rs.rank:
-            N = rs.Q[:, rs.rank:]
+            N = rs.null()
             self.Z = N if self.Z is None else self.Z @ N
 
     # --- feasibility and QPs ---------------------------------------------------------------
@@ -413,7 +413,7 @@ def scale_level(cas: Cascade, A: np.ndarray, b: np.ndarray, rs: RowSpace, level:
             s_fixed = min(max(s_fixed, 0.0), 1.0)
     xc = cas.x + cas.lift(rs.exact_particular(c))
     d = cas.lift(rs.exact_particular(b))
-    N = rs.Q[:, rs.rank:]
+    N = rs.null()
     N = N if cas.Z is None else cas.Z @ N
     q = N.shape[1]
     if s_fixed is not None:

@@ -40,19 +40,20 @@ class RowSpace:
 
     Attributes:
         M: the factored matrix.
-        Q: (r, r) orthogonal matrix, first ``rank`` columns span the row space of ``M``.
+        Q: (r, r) orthogonal matrix, first ``rank`` columns span the row space of ``M``
+            (formed on first use: a full-column-rank level needs no basis, see :meth:`null`).
         R: (min(m, r), m) factor as LAPACK returns it (only its upper triangle is meaningful).
         piv: (m,) row permutation of ``M`` (0-based).
         rank: numerical rank ``p``.
     """
 
-    __slots__ = ("M", "Q", "R", "m", "piv", "r", "rank")
+    __slots__ = ("M", "R", "_Q", "_tau", "m", "piv", "r", "rank")
 
     def __init__(self, M: np.ndarray, rank_tol: float) -> None:
         m, r = M.shape
         self.M, self.m, self.r = M, m, r
         if m == 0 or r == 0:
-            self.Q = np.eye(r)
+            self._Q = np.eye(r)
             self.R = np.zeros((0, m))
             self.piv = np.arange(m)
             self.rank = 0
@@ -61,7 +62,7 @@ class RowSpace:
             col = M[:, 0]
             big = math.sqrt(float(col @ col))
             self.rank = int(big > rank_tol * max(1.0, big))
-            self.Q = _ONE
+            self._Q = _ONE
             self.R = self.piv = None  # built on demand by _pivot_one (scaling only)
             return
         qr, jpvt, tau, _work, _info = _dgeqp3(M.T)
@@ -75,13 +76,29 @@ class RowSpace:
         self.rank = p
         self.piv = jpvt - 1
         self.R = qr
-        if m >= r:
-            Q, _work, _info = _dorgqr(qr[:, :r], tau[:r])
-        else:
-            a = np.zeros((r, r), order="F")
-            a[:, :m] = qr
-            Q, _work, _info = _dorgqr(a, tau)
-        self.Q = Q
+        self._tau = tau
+        self._Q = None
+
+    @property
+    def Q(self) -> np.ndarray:
+        """(r, r) orthogonal factor (LAPACK ``dorgqr`` on first use)."""
+        if self._Q is None:
+            qr, tau, m, r = self.R, self._tau, self.m, self.r
+            if m >= r:
+                Q, _work, _info = _dorgqr(qr[:, :r], tau[:r])
+            else:
+                a = np.zeros((r, r), order="F")
+                a[:, :m] = qr
+                Q, _work, _info = _dorgqr(a, tau)
+            self._Q = Q
+        return self._Q
+
+    def null(self) -> np.ndarray:
+        """(r, r - rank) orthonormal basis of the null space of ``M`` (a view of ``Q``;
+        empty, without forming ``Q``, when ``M`` has full column rank)."""
+        if self.rank == self.r:
+            return np.zeros((self.r, 0))
+        return self.Q[:, self.rank:]
 
     def _pivot_one(self) -> None:
         """``piv`` and ``R`` of the one-column case (``M' = Q R`` with ``Q = [[1]]``)."""
@@ -92,7 +109,7 @@ class RowSpace:
             order[0], order[i] = i, 0
             self.piv = order
             sgn = 1.0 if col[i] >= 0.0 else -1.0
-            self.Q = np.array([[sgn]])
+            self._Q = np.array([[sgn]])
             self.R = (sgn * col[order])[None, :]
 
     def null_basis(self) -> np.ndarray:
