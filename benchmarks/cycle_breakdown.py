@@ -10,7 +10,7 @@ import argparse
 import sys
 
 from controller.bench.breakdown import breakdown, format_breakdown, problem_named, sequence_split
-from controller.bench.threads import limit_blas_threads
+from controller.blas import limit_blas_threads
 
 
 def main(argv: list[str] | None = None) -> int:

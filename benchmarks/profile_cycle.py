@@ -12,7 +12,7 @@ import argparse
 import sys
 
 from controller.bench.cases import panda_problem, planar_problem
-from controller.bench.threads import limit_blas_threads
+from controller.blas import limit_blas_threads
 
 
 def main(argv: list[str] | None = None) -> int:

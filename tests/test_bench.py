@@ -30,7 +30,7 @@ from controller.bench.harness import BenchRow, Timing, time_loop
 from controller.bench.loop import Circle
 from controller.bench.report import fit_power_law, format_report, format_table, growth_laws
 from controller.bench.run import BENCHES, run_case, select
-from controller.bench.threads import limit_blas_threads
+from controller.blas import limit_blas_threads
 from controller.cli import main
 from controller.errors import InputError, UnknownNameError
 from controller.methods import method_names

@@ -24,7 +24,7 @@ from typing import Any
 from controller.bench.harness import DEFAULT_WARMUP, MIN_CYCLES
 from controller.bench.report import format_markdown, format_report
 from controller.bench.run import BENCHES, run_benches, select
-from controller.bench.threads import blas_threads, limit_blas_threads
+from controller.blas import blas_threads, limit_blas_threads
 
 HELP = "time the control cycle of every method, backend, size and the pink peer"
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from controller.blas import limit_blas_threads
+
 HELP = "Demo: the node, a simulator and a circle target, with a live status, a summary and a plot."
 
 
@@ -28,6 +30,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo; 0 when it completed and the node stopped cleanly."""
+    limit_blas_threads(1)  # small matrices: BLAS threads cost more than they save
     from dataclasses import replace
 
     from controller.node.demo import (

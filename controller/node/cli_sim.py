@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from controller.blas import limit_blas_threads
 from controller.node.cli_common import (
     add_session_arguments,
     load_node_config,
@@ -30,6 +31,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate until SIGINT/SIGTERM or ``--duration``; 0 on a clean stop."""
+    limit_blas_threads(1)  # small matrices: BLAS threads cost more than they save
     from controller.node.sim import simulator_for
 
     cfg = load_node_config(args.config, rate_hz=args.rate)
