@@ -297,7 +297,8 @@ class Controller:
             v = None
             if k == 0:
                 qd = np.asarray(sol.qdot, dtype=float)
-                if qd.shape == (self.n,) and np.isfinite(qd).all():
+                # NaN / inf propagate through the dot product (so does overflow): exact check then
+                if qd.shape == (self.n,) and (math.isfinite(qd.dot(qd)) or np.isfinite(qd).all()):
                     raw_violation = v = box.violation(qd)
             good, reason = self._guarded(sol, box, violation=v)
             if good is None:

@@ -91,7 +91,9 @@ class Task:
             if key not in self.target_fields:
                 raise InputError(f"task {self.name!r} target field {key!r}",
                                  f"one of {sorted(self.target_fields)}", key)
-            arr = np.asarray(value, dtype=float).reshape(-1)
+            arr = np.asarray(value, dtype=float)
+            if arr.ndim != 1:
+                arr = arr.reshape(-1)
             size = self.target_fields[key]
             if arr.shape != (size,):
                 raise InputError(f"task {self.name!r} target {key!r}", f"{size} floats",

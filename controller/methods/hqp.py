@@ -160,10 +160,18 @@ def _solution(cas: Cascade, levels: Sequence[Level], box: Box, be: QPBackend,
         margin = np.minimum(qdot - lower, upper - qdot)
     else:
         raw = 0.0
-    slacks = [_slack(lev, qdot, s) for lev, s in zip(levels, scales)]
     if all(s == 1.0 for s in scales):
+        slacks = []
+        for lev in levels:
+            if lev.is_equality:  # _slack inlined: the common case of the hot path
+                w = lev.A @ qdot
+                w -= lev.lower
+                slacks.append(math.sqrt(float(w @ w)))
+            else:
+                slacks.append(_slack(lev, qdot, 1.0))
         residuals = slacks.copy()
     else:
+        slacks = [_slack(lev, qdot, s) for lev, s in zip(levels, scales)]
         residuals = [sl if s == 1.0 else _slack(lev, qdot, 1.0)
                      for lev, s, sl in zip(levels, scales, slacks)]
     unmet = [k for k, sl in enumerate(slacks) if sl > tol]
