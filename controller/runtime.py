@@ -28,6 +28,8 @@ from controller.errors import InputError, RedctlError, UnknownNameError
 from controller.problem import SOLVER_FAILED, Box, Solution, finish
 from controller.stack import INERTIA, EvaluatedStack, Stack
 
+_all = np.logical_and.reduce  # ndarray.all without its Python-level wrapper
+
 #: the last resort of every fallback chain
 ZERO = "zero"
 #: methods that take only the primary level (plus the objective gradient)
@@ -297,8 +299,7 @@ class Controller:
             v = None
             if k == 0:
                 qd = np.asarray(sol.qdot, dtype=float)
-                # NaN / inf propagate through the dot product (so does overflow): exact check then
-                if qd.shape == (self.n,) and (math.isfinite(qd.dot(qd)) or np.isfinite(qd).all()):
+                if qd.shape == (self.n,) and _all(np.isfinite(qd)):
                     raw_violation = v = box.violation(qd)
             good, reason = self._guarded(sol, box, violation=v)
             if good is None:
