@@ -8,12 +8,13 @@ nothing of methods. Inequality tasks override :meth:`Task.bounds`.
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
 from controller.errors import InputError
+
+_all = np.logical_and.reduce  # ndarray.all without its Python-level wrapper
 
 
 class Task:
@@ -98,8 +99,7 @@ class Task:
             if arr.shape != (size,):
                 raise InputError(f"task {self.name!r} target {key!r}", f"{size} floats",
                                  f"{arr.size} values")
-            # NaN / inf propagate through the dot product (so does overflow): exact check then
-            if not math.isfinite(arr.dot(arr)) and not np.isfinite(arr).all():
+            if not _all(np.isfinite(arr)):
                 raise InputError(f"task {self.name!r} target {key!r}", "finite values", "NaN or inf")
             self._apply_target(key, arr)
 
