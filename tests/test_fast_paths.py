@@ -281,3 +281,24 @@ def test_robot_stamp_keys_the_point_cache(panda):
     np.testing.assert_allclose(p2, want, atol=1e-15)
     assert not np.allclose(p1, p2)
     panda.update(Q_PANDA)
+
+
+@settings(derandomize=True, deadline=None, max_examples=80)
+@given(st.floats(0.1, 10.0), st.floats(-5.0, 5.0),
+       st.lists(st.tuples(st.sampled_from([0.0, 0.5, -2.0, 3.0, -0.1]), st.floats(-3.0, -1e-3),
+                          st.floats(1e-3, 3.0)), min_size=1, max_size=6))
+def test_interval_qp_equals_a_row_by_row_reference(h, f, rows):
+    """The one-variable level QP (vectorised, errstate only with a zero coefficient)."""
+    from controller.methods._hqp_cascade import _interval_qp
+
+    g = np.array([r[0] for r in rows])
+    lo, hi = np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
+    z_lo, z_hi = -1.0, 1.0
+    for gi, li, ui in rows:  # l <= g z <= u, row by row
+        if gi > 0.0:
+            z_lo, z_hi = max(z_lo, li / gi), min(z_hi, ui / gi)
+        elif gi < 0.0:
+            z_lo, z_hi = max(z_lo, ui / gi), min(z_hi, li / gi)
+    z = _interval_qp(h, f, g, lo, hi, np.array([-1.0]), np.array([1.0]), "t")
+    assert z.shape == (1,)
+    assert z[0] == pytest.approx(min(max(-f / h, z_lo), z_hi), abs=1e-15)

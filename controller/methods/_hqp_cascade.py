@@ -30,6 +30,8 @@ from controller.qp.base import QPBackend
 # the ufunc reductions themselves (ndarray.all / any add a Python-level wrapper, ~0.5 us)
 _all = np.logical_and.reduce
 _any = np.logical_or.reduce
+_min_reduce = np.minimum.reduce
+_max_reduce = np.maximum.reduce
 
 #: an inequality row whose optimal slack exceeds PIN_FACTOR * ineq_tol is pinned at its value
 #: (solver inexactness below that is absorbed by widening the row instead)
@@ -450,12 +452,15 @@ def _interval_qp(h: float, f: float, g: np.ndarray, lo: np.ndarray, hi: np.ndarr
     if lb is not None:
         z_lo, z_hi = float(lb[0]), float(ub[0])
     if g.size:
-        if (lo < 0.0).all() and (hi > 0.0).all():  # z = 0 strictly inside: no 0 * inf
-            with np.errstate(divide="ignore"):
+        if _all(lo < 0.0) and _all(hi > 0.0):  # z = 0 strictly inside: no 0 * inf
+            if _all(g != 0.0):
                 inv = 1.0 / g
+            else:
+                with np.errstate(divide="ignore"):
+                    inv = 1.0 / g
             t1, t2 = lo * inv, hi * inv
-            z_lo = max(z_lo, float(np.minimum(t1, t2).max()))
-            z_hi = min(z_hi, float(np.maximum(t1, t2).min()))
+            z_lo = max(z_lo, float(_max_reduce(np.minimum(t1, t2))))
+            z_hi = min(z_hi, float(_min_reduce(np.maximum(t1, t2))))
         else:
             pos, neg, zero = g > 0.0, g < 0.0, g == 0.0
             if pos.any():

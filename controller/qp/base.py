@@ -22,6 +22,8 @@ import numpy as np
 
 from controller.errors import InputError, SolverError
 
+_all = np.logical_and.reduce  # ndarray.all without its Python-level wrapper
+
 #: finite stand-in for an infinite bound, for solvers that want finite numbers
 BIG = 1e30
 
@@ -95,7 +97,7 @@ class QPBackend(abc.ABC):
             raise InputError("QP bounds", f"lb, ub of shape ({n},)",
                              f"{None if lb is None else lb.shape}, {None if ub is None else ub.shape}")
         result = self._solve((n, C.shape[0], has_bounds), H, f, C, lo, hi, lb, ub, level)
-        if not np.all(np.isfinite(result.x)):
+        if not _all(np.isfinite(result.x)):
             raise SolverError(self.name, "returned a non-finite solution", level=level,
                               status=result.status)
         return result

@@ -17,6 +17,8 @@ import numpy as np
 from controller.errors import SolverError
 from controller.qp.base import BIG, QPBackend, QPResult
 
+_any = np.logical_or.reduce  # ndarray.any without its Python-level wrapper
+
 _EXITFLAGS = {
     1: "optimal", 2: "soft_optimal", -1: "infeasible", -2: "cycling", -3: "unbounded",
     -4: "iteration_limit", -5: "nonconvex", -6: "overdetermined_initial_active_set",
@@ -45,7 +47,7 @@ class DaqpBackend(QPBackend):
         # rows with lower == upper are passed as equalities (sense 5): as two inequalities
         # they are degenerate and DAQP reported such problems infeasible
         eq = lower == upper
-        any_eq = bool(eq.any())
+        any_eq = bool(_any(eq))
         entry = self._cache.get(key)
         if entry is None:
             model = daqp.Model()
@@ -61,7 +63,7 @@ class DaqpBackend(QPBackend):
         else:
             model, eq_before = entry
             same = eq_before is None if not any_eq else (
-                eq_before is not None and not (eq != eq_before).any())
+                eq_before is not None and not _any(eq != eq_before))
             sense = None if same else np.where(eq, 5, 0).astype(np.intc)
             flag = model.update(H=H, f=f, A=C if m else None, bupper=upper, blower=lower,
                                 sense=sense)
