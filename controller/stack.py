@@ -1,7 +1,8 @@
 """The task stack: ordered priority levels of tasks, objectives, limits, evaluated per cycle.
 
 :meth:`Stack.evaluate` is the hot path of a control cycle: one ``robot.update(q)``, then every
-task fills its rows of preallocated level arrays in place, the cycle box comes from the
+task fills its rows of preallocated level arrays in place (``Task.fill``; the levels' arrays are
+row blocks of one shared buffer, checked for NaN / inf by one reduction per array), the cycle box comes from the
 preallocated :class:`controller.bounds.CycleBounds`, and the objective gradients are summed.
 No dict or YAML work happens per cycle.
 
@@ -202,6 +203,8 @@ class Stack:
             self._levels.append(level)
             self._plan.append((level, plan))
             start = stop
+        #: every task's (task, fill, A rows, lower rows, upper rows), in level order
+        self._rows = [entry for _level, plan in self._plan for entry in plan]
 
     # ------------------------------------------------------------------ queries
     @property
@@ -239,19 +242,18 @@ class Stack:
         """
         robot = self.robot
         robot.update(q)
-        for _level, plan in self._plan:
-            for task, fill, A_rows, lower_rows, upper_rows in plan:
-                if fill is not None:  # the task writes its rows in place
-                    fill(robot, A_rows, lower_rows, upper_rows)
-                    continue
-                J = task.jacobian(robot)
-                if J.shape != A_rows.shape:
-                    raise InputError(f"task {task.name!r} jacobian", f"shape {A_rows.shape}",
-                                     f"shape {np.shape(J)}")
-                A_rows[...] = J
-                lo, up = task.bounds(robot)
-                lower_rows[...] = lo
-                upper_rows[...] = up
+        for task, fill, A_rows, lower_rows, upper_rows in self._rows:
+            if fill is not None:  # the task writes its rows in place
+                fill(robot, A_rows, lower_rows, upper_rows)
+                continue
+            J = task.jacobian(robot)
+            if J.shape != A_rows.shape:
+                raise InputError(f"task {task.name!r} jacobian", f"shape {A_rows.shape}",
+                                 f"shape {np.shape(J)}")
+            A_rows[...] = J
+            lo, up = task.bounds(robot)
+            lower_rows[...] = lo
+            upper_rows[...] = up
         # one reduction per array over all levels; the exact per-level check runs only when a
         # sum is suspicious (a NaN, or +inf and -inf bounds of an inequality level in one sum)
         a_sum = float(_reduce(self._A_all, axis=None))
