@@ -1,9 +1,10 @@
 """The task stack: ordered priority levels of tasks, objectives, limits, evaluated per cycle.
 
 :meth:`Stack.evaluate` is the hot path of a control cycle: one ``robot.update(q)``, then every
-task fills its rows of preallocated level arrays in place (``Task.fill``; the levels' arrays are
-row blocks of one shared buffer, checked for NaN / inf by one reduction per array), the cycle box comes from the
-preallocated :class:`controller.bounds.CycleBounds`, and the objective gradients are summed.
+task fills its rows of preallocated level arrays in place (``Task.fill``; the levels' arrays
+are row blocks of one shared buffer, checked for NaN / inf by one reduction per array), the
+cycle box comes from the preallocated :class:`controller.bounds.CycleBounds`, and the
+objective gradients are summed.
 No dict or YAML work happens per cycle.
 
 Mixed levels: a level that holds both equality and inequality tasks becomes ONE inequality
