@@ -166,9 +166,10 @@ class Stack:
     def _build_levels(self) -> None:
         """Preallocate the rows of every level and each task's views of them.
 
-        All levels share one (rows, n) matrix and two (rows,) bound vectors; a level's arrays
-        are contiguous row blocks (views) of them, a task's rows views of its level's. The
-        Level objects are built once (:meth:`Level._trusted`) and refilled every cycle.
+        All levels share one (rows, n) matrix and one (2, rows) array of lower / upper bounds;
+        a level's arrays are contiguous row blocks (views) of them, a task's rows views of its
+        level's. The Level objects are built once (:meth:`Level._trusted`) and refilled every
+        cycle.
         """
         self._levels: list[Level] = []
         self._plan: list[tuple[Level, list[tuple[Any, Any, np.ndarray, np.ndarray,
@@ -256,7 +257,9 @@ class Stack:
             lower_rows[...] = lo
             upper_rows[...] = up
         # one reduction per array over all levels; the exact per-level check runs only when a
-        # sum is suspicious (a NaN, or +inf and -inf bounds of an inequality level in one sum)
+        # sum is suspicious (a NaN; +inf and -inf bounds of an inequality level in one sum; an
+        # infinite lower sum while some level is an equality one). All tasks are filled before
+        # the check, so a task error of a later level is raised before a NaN of an earlier one.
         a_sum = float(_reduce(self._A_all, axis=None))
         l_sum, u_sum = _reduce(self._bounds_all, axis=1).tolist()
         if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (
