@@ -15,6 +15,8 @@ import numpy as np
 from controller.errors import InputError
 
 _all = np.logical_and.reduce  # ndarray.all without its Python-level wrapper
+#: the methods a :meth:`Task.fill` override must agree with
+_ROW_METHODS = ("jacobian", "bounds", "error", "feedforward")
 
 
 class Task:
@@ -32,6 +34,18 @@ class Task:
     kind: ClassVar[str] = "equality"
     #: run-time reference fields: name -> number of floats
     target_fields: ClassVar[Mapping[str, int]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """A subclass that overrides a row method (``jacobian``, ``bounds``, ``error``,
+        ``feedforward``) below an inherited specialised :meth:`fill` gets the generic
+        :meth:`Task.fill` back, so its override is never bypassed."""
+        super().__init_subclass__(**kwargs)
+        for klass in cls.__mro__:
+            if "fill" in vars(klass):
+                break
+            if any(name in vars(klass) for name in _ROW_METHODS):
+                cls.fill = Task.fill  # type: ignore[method-assign]
+                break
 
     def __init__(self, name: str, *, gain: float = 1.0) -> None:
         if not name:

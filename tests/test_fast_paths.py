@@ -302,3 +302,29 @@ def test_interval_qp_equals_a_row_by_row_reference(h, f, rows):
     z = _interval_qp(h, f, g, lo, hi, np.array([-1.0]), np.array([1.0]), "t")
     assert z.shape == (1,)
     assert z[0] == pytest.approx(min(max(-f / h, z_lo), z_hi), abs=1e-15)
+
+
+def test_a_subclass_overriding_a_row_method_gets_the_generic_fill(panda):
+    """An inherited specialised fill never bypasses a subclass's error / jacobian."""
+    from tasks.base import Task
+
+    class Shifted(PostureTask):
+        def error(self, robot):
+            return super().error(robot) + 1.0
+
+    class Scaled(Shifted):  # inherits the generic fill through Shifted
+        def jacobian(self, robot):
+            return 2.0 * super().jacobian(robot)
+
+    class OwnFill(PostureTask):
+        def fill(self, robot, A, lower, upper):
+            super().fill(robot, A, lower, upper)
+
+    assert Shifted.fill is Task.fill and Scaled.fill is Task.fill
+    assert PostureTask.fill is not Task.fill and OwnFill.fill is not Task.fill
+    for cls in (Shifted, Scaled):
+        fast, plain = cls("t", panda, gain=2.0), cls("t", panda, gain=2.0)
+        _assert_rows_equal(_filled(fast, panda), _plain(plain, panda))
+        assert np.all(_filled(fast, panda)[1] != _filled(PostureTask("p", panda, gain=2.0,
+                                                                     target=fast.target),
+                                                         panda)[1])
