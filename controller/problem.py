@@ -131,13 +131,13 @@ class Level:
 
     def violation(self, qdot: np.ndarray) -> float:
         """Euclidean norm of the violation of the level's rows by ``qdot``."""
-        y = self.A @ qdot
+        y = self.A.dot(qdot)
         if self.is_equality:
             d = y - self.lower
         else:
             d = np.maximum(self.lower - y, 0.0)
             d += np.maximum(y - self.upper, 0.0)
-        return math.sqrt(float(d @ d))
+        return math.sqrt(float(d.dot(d)))
 
     def __repr__(self) -> str:
         kind = "eq" if self.is_equality else "ineq"

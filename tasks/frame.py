@@ -141,7 +141,7 @@ class FrameTask(Task):
             if self._R_target is None:
                 e[3:] = 0.0
             else:
-                e[3:] = pin.log3(self._R_target @ placement.rotation.T)
+                e[3:] = pin.log3(self._R_target.dot(placement.rotation.T))
         if self._all:
             A[...] = jac
             np.multiply(e, self.gain, out=lower)

@@ -328,3 +328,19 @@ def test_a_subclass_overriding_a_row_method_gets_the_generic_fill(panda):
         assert np.all(_filled(fast, panda)[1] != _filled(PostureTask("p", panda, gain=2.0,
                                                                      target=fast.target),
                                                          panda)[1])
+
+
+def test_dot_equals_matmul_bit_for_bit_on_the_hot_path_shapes():
+    """hqp uses ``a.dot(b)`` for ``a @ b`` (half the call overhead): the same numbers."""
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        m, r = (int(v) for v in rng.integers(1, 12, 2))
+        A, x = rng.normal(size=(m, r)), rng.normal(size=r)
+        Z = rng.normal(size=(r, int(rng.integers(1, 8))))
+        Q = np.asfortranarray(rng.normal(size=(r, r)))
+        p = int(rng.integers(1, r + 1))
+        y = rng.normal(size=p)
+        np.testing.assert_array_equal(A.dot(x), A @ x)
+        np.testing.assert_array_equal(A.dot(Z), A @ Z)
+        np.testing.assert_array_equal(Q[:, :p].dot(y), Q[:, :p] @ y)
+        assert x.dot(x) == x @ x

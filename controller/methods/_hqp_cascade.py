@@ -106,7 +106,7 @@ class Cascade:
 
     def lift(self, z: np.ndarray) -> np.ndarray:
         """``Z z`` (a move in the freedom, as joint velocities)."""
-        return z if self.Z is None else self.Z @ z
+        return z if self.Z is None else self.Z.dot(z)
 
     def commit(self, x: np.ndarray, rs: RowSpace) -> None:
         """Move to ``x`` and keep only the null space of the rows factored in ``rs``."""
@@ -114,7 +114,7 @@ class Cascade:
         self.at_origin = False
         if rs.rank:
             N = rs.null()
-            self.Z = N if self.Z is None else self.Z @ N
+            self.Z = N if self.Z is None else self.Z.dot(N)
 
     # --- feasibility and QPs ---------------------------------------------------------------
     def relaxed_box(self) -> tuple[np.ndarray, np.ndarray]:
@@ -131,7 +131,7 @@ class Cascade:
             if not (_all(x >= lb) and _all(x <= ub)):
                 return False
         if self.C is not None:
-            y = self.C @ x
+            y = self.C.dot(x)
             return bool(_all(y >= self.cl) and _all(y <= self.cu))
         return True
 
@@ -216,8 +216,8 @@ class Cascade:
     # --- the steps of one level ----------------------------------------------------------
     def factor(self, A: np.ndarray, b: np.ndarray) -> tuple[RowSpace, np.ndarray]:
         """QR of the level's rows in the freedom, and the right-hand side there."""
-        M = A if self.Z is None else A @ self.Z
-        rhs = b if self.at_origin else b - A @ self.x
+        M = A if self.Z is None else A.dot(self.Z)
+        rhs = b if self.at_origin else b - A.dot(self.x)
         return RowSpace(M, self.rank_tol), rhs
 
     def ls_point(self, rs: RowSpace, rhs: np.ndarray) -> np.ndarray:
@@ -291,7 +291,7 @@ class Cascade:
     def final_point(self, target: np.ndarray | None) -> np.ndarray:
         """Closest point to ``target`` (the origin when None) in the freedom, unconstrained."""
         d = -self.x if target is None else target - self.x
-        return self.x + (d if self.Z is None else self.Z @ (self.Z.T @ d))
+        return self.x + (d if self.Z is None else self.Z.dot(self.Z.T.dot(d)))
 
     def final_qp(self, target: np.ndarray | None, level: Any) -> np.ndarray:
         d = -self.x if target is None else target - self.x

@@ -8,7 +8,9 @@ QR of ``M'`` (LAPACK ``dgeqp3``, ~2 us at 7x6) gives at once
 * an orthonormal basis ``Q2`` (r x (r - p)) of the null space of ``M``.
 
 LAPACK is called directly (scipy.linalg.lapack) because numpy.linalg's wrappers cost 5-15 us
-per call on matrices this small, more than the arithmetic.
+per call on matrices this small, more than the arithmetic. Likewise ``a.dot(b)`` stands for
+``a @ b`` on the hot path (hqp and its cascade): the same BLAS result for 1-D / 2-D operands
+(checked bit for bit), at about half the call overhead (~0.3 us instead of ~0.6 us).
 """
 
 from __future__ import annotations
@@ -60,7 +62,7 @@ class RowSpace:
             return
         if r == 1:  # one degree of freedom left: the QR of a single row, by hand
             col = M[:, 0]
-            big = math.sqrt(float(col @ col))
+            big = math.sqrt(float(col.dot(col)))
             self.rank = int(big > rank_tol * max(1.0, big))
             self._Q = _ONE
             self.R = self.piv = None  # built on demand by _pivot_one (scaling only)
@@ -125,10 +127,10 @@ class RowSpace:
             return np.zeros(r)
         if r == 1:
             col = self.M[:, 0]
-            return np.array([float(col @ rhs) / float(col @ col)])
+            return np.array([float(col.dot(rhs)) / float(col.dot(col))])
         if p == m:  # full row rank: Q1 R11^{-T} rhs[piv]
             y, _info = _dtrtrs(self.R[:p, :p], rhs[self.piv], lower=0, trans=1)
-            return self.Q[:, :p] @ y
+            return self.Q[:, :p].dot(y)
         if p == r:  # full column rank, more rows than freedom: plain QR least squares
             _qr, x, _info = _dgels(self.M, rhs)[:3]
             return x[:r]

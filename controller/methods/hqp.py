@@ -140,12 +140,12 @@ def _scaling_flags(scaling: bool | Sequence[bool], levels: Sequence[Level]) -> l
 
 def _slack(lev: Level, qdot: np.ndarray, scale: float) -> float:
     """Norm of the level's violation by ``qdot`` against its (scaled) target."""
-    y = lev.A @ qdot
+    y = lev.A.dot(qdot)
     if lev.is_equality:
         w = np.subtract(y, lev.lower if scale == 1.0 else scale * lev.lower, out=y)
     else:
         w = np.maximum(lev.lower - y, 0.0) + np.maximum(y - lev.upper, 0.0)
-    return math.sqrt(float(w @ w))
+    return math.sqrt(float(w.dot(w)))
 
 
 def _solution(cas: Cascade, levels: Sequence[Level], box: Box, be: QPBackend,
@@ -164,9 +164,9 @@ def _solution(cas: Cascade, levels: Sequence[Level], box: Box, be: QPBackend,
         slacks = []
         for lev in levels:
             if lev.is_equality:  # _slack inlined: the common case of the hot path
-                w = lev.A @ qdot
+                w = lev.A.dot(qdot)
                 w -= lev.lower
-                slacks.append(math.sqrt(float(w @ w)))
+                slacks.append(math.sqrt(float(w.dot(w))))
             else:
                 slacks.append(_slack(lev, qdot, 1.0))
         residuals = slacks.copy()
