@@ -344,3 +344,13 @@ def test_dot_equals_matmul_bit_for_bit_on_the_hot_path_shapes():
         np.testing.assert_array_equal(A.dot(Z), A @ Z)
         np.testing.assert_array_equal(Q[:, :p].dot(y), Q[:, :p] @ y)
         assert x.dot(x) == x @ x
+
+
+@settings(derandomize=True, deadline=None, max_examples=60)
+@given(st.lists(st.sampled_from([0.0, 1.0, -1.0, math.nan, math.inf]), min_size=0, max_size=12))
+def test_all_true_equals_all(values):
+    from controller.methods._hqp_cascade import _all_true
+
+    x = np.array(values, dtype=float)
+    for b in (x >= 0.0, x <= 0.0, x == x, x[::2] >= 0.0, np.isfinite(x)):
+        assert _all_true(b) == bool(b.all())

@@ -32,6 +32,14 @@ _all = np.logical_and.reduce
 _any = np.logical_or.reduce
 _min_reduce = np.minimum.reduce
 _max_reduce = np.maximum.reduce
+_TRUE = b"\x01"
+
+
+def _all_true(b: np.ndarray) -> bool:
+    """``b.all()`` for a boolean array, exactly: numpy stores True as the byte 1 (a bytes
+    comparison costs ~0.1 us, a ufunc reduction ~0.6 us)."""
+    return b.tobytes() == _TRUE * b.size
+
 
 #: an inequality row whose optimal slack exceeds PIN_FACTOR * ineq_tol is pinned at its value
 #: (solver inexactness below that is absorbed by widening the row instead)
@@ -126,13 +134,13 @@ class Cascade:
 
     def feasible(self, x: np.ndarray) -> bool:
         """``x`` inside the box (relaxed by ``box_tol``) and the fixed inequality rows."""
-        if not (_all(x >= self.lower) and _all(x <= self.upper)):
+        if not (_all_true(x >= self.lower) and _all_true(x <= self.upper)):
             lb, ub = self.relaxed_box()
-            if not (_all(x >= lb) and _all(x <= ub)):
+            if not (_all_true(x >= lb) and _all_true(x <= ub)):
                 return False
         if self.C is not None:
             y = self.C.dot(x)
-            return bool(_all(y >= self.cl) and _all(y <= self.cu))
+            return _all_true(y >= self.cl) and _all_true(y <= self.cu)
         return True
 
     def fix_rows(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
