@@ -17,6 +17,14 @@ import numpy as np
 from controller.errors import InputError
 
 _max_reduce = np.maximum.reduce
+_TRUE = b"\x01"
+
+
+def _all_true(b: np.ndarray) -> bool:
+    """``b.all()`` for a boolean array, exactly: numpy stores True as the byte 1, and a bytes
+    comparison costs ~0.1 us where a ufunc reduction costs ~0.6 us (hot-path helper)."""
+    return b.tobytes() == _TRUE * b.size
+
 
 # Status strings used by every method (Solution.status).
 OK = "ok"  # every level met, box respected
@@ -184,6 +192,8 @@ class Box:
 
     def violation(self, qdot: np.ndarray) -> float:
         """Largest amount by which ``qdot`` leaves the box (0.0 when inside)."""
+        if _all_true(qdot >= self.lower) and _all_true(qdot <= self.upper):
+            return 0.0  # inside (NaN compares False and takes the general path)
         over = self.lower - qdot
         np.maximum(over, qdot - self.upper, out=over)
         worst = _max_reduce(over)

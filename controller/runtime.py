@@ -25,10 +25,8 @@ from typing import Any
 import numpy as np
 
 from controller.errors import InputError, RedctlError, UnknownNameError
-from controller.problem import SOLVER_FAILED, Box, Solution, finish
+from controller.problem import SOLVER_FAILED, Box, Solution, _all_true, finish
 from controller.stack import INERTIA, EvaluatedStack, Stack
-
-_all = np.logical_and.reduce  # ndarray.all without its Python-level wrapper
 
 #: the last resort of every fallback chain
 ZERO = "zero"
@@ -299,7 +297,7 @@ class Controller:
             v = None
             if k == 0:
                 qd = np.asarray(sol.qdot, dtype=float)
-                if qd.shape == (self.n,) and _all(np.isfinite(qd)):
+                if qd.shape == (self.n,) and _all_true(np.isfinite(qd)):
                     raw_violation = v = box.violation(qd)
             good, reason = self._guarded(sol, box, violation=v)
             if good is None:

@@ -30,8 +30,6 @@ from controller.bounds import CycleBounds
 from controller.errors import InputError, UnknownNameError
 from controller.problem import Box, Level
 
-_reduce = np.add.reduce
-
 #: ``weights`` value meaning W = B(q), the joint-space inertia, evaluated each cycle
 INERTIA = "inertia"
 
@@ -187,6 +185,8 @@ class Stack:
         self._A_all = np.zeros((total, self.n))
         self._bounds_all = np.zeros((2, total))  # row 0 every lower bound, row 1 every upper
         self._lower_all, self._upper_all = self._bounds_all[0], self._bounds_all[1]
+        self._A_flat = self._A_all.reshape(-1)  # a view (C-contiguous)
+        self._ones_A, self._ones_rows = np.ones(total * self.n), np.ones(total)
         self._any_equality = False
         start = 0
         for (name, tasks), dims in zip(self.levels, sizes):
@@ -260,8 +260,9 @@ class Stack:
         # sum is suspicious (a NaN; +inf and -inf bounds of an inequality level in one sum; an
         # infinite lower sum while some level is an equality one). All tasks are filled before
         # the check, so a task error of a later level is raised before a NaN of an earlier one.
-        a_sum = float(_reduce(self._A_all, axis=None))
-        l_sum, u_sum = _reduce(self._bounds_all, axis=1).tolist()
+        # (sums as BLAS dot products with ones: NaN / inf propagate alike, half the call cost)
+        a_sum = float(self._A_flat.dot(self._ones_A))
+        l_sum, u_sum = self._bounds_all.dot(self._ones_rows).tolist()
         if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (
                 self._any_equality and not math.isfinite(l_sum)):
             for level, _plan in self._plan:

@@ -13,8 +13,8 @@ from typing import Any, ClassVar, Mapping
 import numpy as np
 
 from controller.errors import InputError
+from controller.problem import _all_true
 
-_all = np.logical_and.reduce  # ndarray.all without its Python-level wrapper
 #: the methods a :meth:`Task.fill` override must agree with
 _ROW_METHODS = ("jacobian", "bounds", "error", "feedforward")
 
@@ -113,7 +113,7 @@ class Task:
             if arr.shape != (size,):
                 raise InputError(f"task {self.name!r} target {key!r}", f"{size} floats",
                                  f"{arr.size} values")
-            if not _all(np.isfinite(arr)):
+            if not _all_true(np.isfinite(arr)):
                 raise InputError(f"task {self.name!r} target {key!r}", "finite values", "NaN or inf")
             self._apply_target(key, arr)
 

@@ -196,6 +196,14 @@ def test_suspicious_sums_fall_back_to_the_exact_check(panda):
     with pytest.raises(InputError, match="'inf'"):
         stack.evaluate(Q_PANDA)
 
+    class Huge(PostureTask):  # finite values whose sum overflows: checked exactly, accepted
+        def fill(self, robot, A, lower, upper):
+            super().fill(robot, A, lower, upper)
+            lower[:2] = upper[:2] = 1e308
+
+    ev = Stack(panda, [("huge", [Huge("h", panda)])], dt=DT).evaluate(Q_PANDA)
+    assert ev.levels[0].lower[0] == 1e308
+
 
 @pytest.mark.parametrize("velocity_limit", [None, 0.3])
 def test_controller_step_equals_the_plain_method_call(panda, velocity_limit):

@@ -24,7 +24,7 @@ import numpy as np
 
 from controller.errors import SolverError
 from controller.methods._hqp_linalg import ZERO_ENTRY, RowSpace
-from controller.problem import Level
+from controller.problem import Level, _all_true
 from controller.qp.base import QPBackend
 
 # the ufunc reductions themselves (ndarray.all / any add a Python-level wrapper, ~0.5 us)
@@ -32,14 +32,6 @@ _all = np.logical_and.reduce
 _any = np.logical_or.reduce
 _min_reduce = np.minimum.reduce
 _max_reduce = np.maximum.reduce
-_TRUE = b"\x01"
-
-
-def _all_true(b: np.ndarray) -> bool:
-    """``b.all()`` for a boolean array, exactly: numpy stores True as the byte 1 (a bytes
-    comparison costs ~0.1 us, a ufunc reduction ~0.6 us)."""
-    return b.tobytes() == _TRUE * b.size
-
 
 #: an inequality row whose optimal slack exceeds PIN_FACTOR * ineq_tol is pinned at its value
 #: (solver inexactness below that is absorbed by widening the row instead)
