@@ -201,7 +201,8 @@ def test_suspicious_sums_fall_back_to_the_exact_check(panda):
             super().fill(robot, A, lower, upper)
             lower[:2] = upper[:2] = 1e308
 
-    ev = Stack(panda, [("huge", [Huge("h", panda)])], dt=DT).evaluate(Q_PANDA)
+    with np.errstate(over="ignore"):  # the sum overflows (it did before too: a warning)
+        ev = Stack(panda, [("huge", [Huge("h", panda)])], dt=DT).evaluate(Q_PANDA)
     assert ev.levels[0].lower[0] == 1e308
 
 
