@@ -27,8 +27,7 @@ from controller.methods._hqp_linalg import ZERO_ENTRY, RowSpace
 from controller.problem import Level, _all_true
 from controller.qp.base import QPBackend
 
-# the ufunc reductions themselves (ndarray.all / any add a Python-level wrapper, ~0.5 us)
-_all = np.logical_and.reduce
+# the ufunc reductions themselves (ndarray.any adds a Python-level wrapper, ~0.5 us)
 _any = np.logical_or.reduce
 _min_reduce = np.minimum.reduce
 _max_reduce = np.maximum.reduce
@@ -183,9 +182,9 @@ class Cascade:
             los.append(box_lo)
             his.append(box_hi)
             if self.C is not None:
-                blocks.append(self.C @ D)
+                blocks.append(self.C.dot(D))
         if self.C is not None:
-            y = self.C @ x
+            y = self.C.dot(x)
             c_lo, c_hi = self.cl - y, self.cu - y
             if at_x:
                 c_lo, c_hi = np.minimum(c_lo, -self.box_tol), np.maximum(c_hi, self.box_tol)
@@ -228,15 +227,15 @@ class Cascade:
     def qp_point(self, rs: RowSpace, rhs: np.ndarray, level: Any) -> np.ndarray:
         """The level's constrained optimum ``min ||M z - rhs||^2 + reg ||z||^2``, by QP."""
         M = rs.M
-        H = M.T @ M
+        H = M.T.dot(M)
         if self.reg:
             H.flat[:: M.shape[1] + 1] += self.reg * max(1.0, float(H.diagonal().max()))
-        return self.x + self.lift(self.qp(H, -(M.T @ rhs), level))
+        return self.x + self.lift(self.qp(H, -(M.T.dot(rhs)), level))
 
     def inequality(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> None:
         """Minimise the slack of ``lo <= A x <= hi``; fix met rows, pin violated/equal ones."""
         keep = np.isfinite(lo) | np.isfinite(hi)
-        if not _all(keep):
+        if not _all_true(keep):
             A, lo, hi = A[keep], lo[keep], hi[keep]
         m = A.shape[0]
         if m == 0:
@@ -295,7 +294,7 @@ class Cascade:
 
     def final_qp(self, target: np.ndarray | None, level: Any) -> np.ndarray:
         d = -self.x if target is None else target - self.x
-        z0 = d if self.Z is None else self.Z.T @ d
+        z0 = d if self.Z is None else self.Z.T.dot(d)
         return self.x + self.lift(self.qp(np.eye(z0.shape[0]), -z0, level))
 
 
@@ -452,8 +451,8 @@ def _interval_qp(h: float, f: float, g: np.ndarray, lo: np.ndarray, hi: np.ndarr
     if lb is not None:
         z_lo, z_hi = float(lb[0]), float(ub[0])
     if g.size:
-        if _all(lo < 0.0) and _all(hi > 0.0):  # z = 0 strictly inside: no 0 * inf
-            if _all(g != 0.0):
+        if _all_true(lo < 0.0) and _all_true(hi > 0.0):  # z = 0 strictly inside: no 0 * inf
+            if _all_true(g != 0.0):
                 inv = 1.0 / g
             else:
                 with np.errstate(divide="ignore"):
