@@ -214,7 +214,7 @@ class Robot:
         q = np.asarray(q, dtype=float)
         if q.shape != self._shape:
             raise InputError("q", f"length {self.n}", f"shape {q.shape}")
-        if not math.isfinite(np.dot(q, q)):  # NaN/inf propagate; exact check only then
+        if not math.isfinite(q.dot(q)):  # NaN/inf propagate; exact check only then
             bad = np.flatnonzero(~np.isfinite(q))
             if bad.size:
                 raise InputError("q", "finite values", f"{q[bad[0]]} at index {int(bad[0])}")

@@ -123,6 +123,8 @@ def _bad_option(**values: float) -> None:
 
 
 def _scaling_flags(scaling: bool | Sequence[bool], levels: Sequence[Level]) -> list[bool]:
+    if scaling is False:  # the default
+        return [False] * len(levels)
     if isinstance(scaling, (bool, np.bool_)):
         return [bool(scaling) and lev.is_equality for lev in levels]
     flags = list(scaling)
