@@ -31,6 +31,7 @@ test: $(VENV)/.stamp-test
 
 bench: $(VENV)/.stamp-dev
 	$(VENV)/bin/redctl bench --cycles 2000
+	$(PY) benchmarks/node_loop.py --duration 60
 
 lint: $(VENV)/.stamp-dev
 	$(VENV)/bin/ruff check controller tasks tests benchmarks
