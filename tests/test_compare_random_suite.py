@@ -174,3 +174,25 @@ def test_missing_scipy_gives_a_clear_error(monkeypatch):
         rs.lp_optimal_scale(np.eye(2), np.ones(2), Box.symmetric([1.0, 1.0]))
     assert isinstance(info.value, RedctlError) and info.value.package == "scipy"
     assert "pip install scipy" in str(info.value)
+
+
+def test_lp_oracle_agrees_with_hqp_scaling_on_the_shipped_1000_problem_suite():
+    """The shipped config/scenarios/random_1000.yaml, all 1000 problems, as `compare` runs it."""
+    from pathlib import Path
+
+    from controller.compare.scenario import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "random_1000.yaml"
+    scenario = load_scenario(path)
+    assert scenario.spec.count == 1000
+    hqp = get_method("hqp")
+    compared = 0
+    for p in rs.make_suite(scenario.spec):
+        box = p.box()
+        s_lp, _ = rs.lp_optimal_scale(p.J, p.v, box)
+        if np.isnan(s_lp):
+            continue
+        compared += 1
+        sol = hqp(p.levels(), box, scaling=True)
+        assert sol.scales[0] == pytest.approx(s_lp, abs=1e-6), (p.index, p.kind, sol.status)
+    assert compared >= 950  # the rest have a box admitting no J qdot = 0 (no scale defined)

@@ -48,3 +48,20 @@ def test_seed_ex3_without_bounds_is_the_pseudoinverse_solution():
     sol = hqp([Level(J, v)], Box.unbounded(4))
     np.testing.assert_allclose(tp.qdot, [2.6667, 2.0, 1.3333, 0.6667], atol=1e-4)
     np.testing.assert_allclose(sol.qdot, tp.qdot, atol=1e-12)
+
+
+@settings(max_examples=30, derandomize=True, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 7), n_levels=st.integers(1, 3))
+def test_hqp_through_the_qp_backends_equals_task_priority(seed, n, n_levels):
+    """The same equality as above with ``fast=False``: every level goes through the backend."""
+    from controller.qp import installed_backends, reset_backends
+
+    levels = equality_stack(seed, n, n_levels)
+    tp = task_priority(levels, Box.unbounded(n))
+    box = Box.symmetric(np.abs(tp.qdot) + 1.0)
+    reset_backends()
+    for backend in installed_backends():
+        sol = hqp(levels, box, backend=backend, fast=False)
+        assert sol.info["qp_levels"]  # the cascade called the QP backend
+        tol = 1e-4 if backend == "proxqp" else 1e-5
+        np.testing.assert_allclose(sol.qdot, tp.qdot, atol=tol, err_msg=backend)
