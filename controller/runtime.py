@@ -247,7 +247,8 @@ class Controller:
         this finite, well-shaped ``qdot`` (the box check is then not repeated).
         """
         if sol.status == SOLVER_FAILED:
-            return None, f"status {SOLVER_FAILED}"
+            why = sol.info.get("error")
+            return None, f"status {SOLVER_FAILED}" + (f" ({why})" if why else "")
         qdot = sol.qdot
         if violation is None:
             qdot = np.asarray(qdot, dtype=float)

@@ -219,3 +219,21 @@ def test_mixed_level_with_hqp_and_refused_by_sns():
     assert abs(sol.qdot[0]) <= 0.001 + 1e-9  # the inequality row of the same level holds
     refused = Controller(stack, "sns", fallback=["zero"]).step(q)
     assert refused.info["fallback"] == "zero" and "inequality" in refused.info["errors"][0]
+
+
+def test_a_failing_qp_backend_under_hqp_falls_back_to_the_next_method():
+    """A real backend failure (not a fake method): hqp's QP raises, sns takes over."""
+    from controller.qp.daqp import DaqpBackend
+
+    class BrokenDaqp(DaqpBackend):
+        def _solve(self, key, H, f, C, lo, hi, lb, ub, level):
+            raise SolverError("daqp", "injected failure", level=level, status="iter_limit")
+
+    broken = BrokenDaqp()
+    ctrl = Controller(ex3_stack(), "hqp", options={"backend": broken}, fallback=["sns", "zero"])
+    sol = ctrl.step(np.zeros(4))  # Ex. 3 saturates joints 2 and 3: hqp must call its QP
+    assert sol.info["fallback"] == "sns" and sol.method == "sns"
+    assert any("injected failure" in e for e in sol.info["errors"]), sol.info["errors"]
+    assert sol.qdot == pytest.approx([2.8235, 2.0, 1.0, 0.7059], abs=1e-4)
+    healthy = Controller(ex3_stack(), "hqp", options={"backend": "daqp"}, fallback=["sns"])
+    assert healthy.step(np.zeros(4)).info["fallback"] is None
