@@ -308,8 +308,12 @@ def bad_json_target():
     )
 
 
-@pytest.mark.parametrize("wire, examples", [("zenoh-ext", 1000), ("json", 300)])
-def test_bad_input_is_dropped_counted_and_never_reaches_the_command(wire, examples):
+@pytest.mark.parametrize("wire", ["zenoh-ext", "json"])
+@pytest.mark.parametrize("key", ["state", "target"])
+def test_bad_input_is_dropped_counted_and_never_reaches_the_command(wire, key):
+    """1000 malformed payloads on each input key (joint state; the targets: the "hand" task's
+    key, an unknown task's and a nested one), in each wire format."""
+    examples = 1000
     with rig(sim=True, wire=wire) as r:
         node, client = r.node, r.client
         assert client.wait_for(lambda: (c := client.last_command()) is not None
@@ -317,13 +321,15 @@ def test_bad_input_is_dropped_counted_and_never_reaches_the_command(wire, exampl
         sent: Counter = Counter()
         keys = {"state": client.keys.state, "hand": client.keys.target("hand"),
                 "nope": client.keys.target("nope"), "deep": client.keys.target("hand/extra")}
-        if wire == "zenoh-ext":
-            payloads = st.one_of(st.tuples(st.just("state"), bad_state_zext()),
-                                 st.tuples(st.just("hand"), bad_target_zext()),
+        if wire == "zenoh-ext" and key == "state":
+            payloads = st.tuples(st.just("state"), bad_state_zext())
+        elif wire == "zenoh-ext":
+            payloads = st.one_of(st.tuples(st.just("hand"), bad_target_zext()),
                                  st.tuples(st.sampled_from(["nope", "deep"]), st.binary(max_size=80)))
+        elif key == "state":
+            payloads = st.tuples(st.just("state"), bad_json_state())
         else:
-            payloads = st.one_of(st.tuples(st.just("state"), bad_json_state()),
-                                 st.tuples(st.just("hand"), bad_json_target()),
+            payloads = st.one_of(st.tuples(st.just("hand"), bad_json_target()),
                                  st.tuples(st.just("nope"), bad_json_target()))
 
         @settings(derandomize=True, deadline=None, max_examples=examples, database=None,
@@ -335,7 +341,7 @@ def test_bad_input_is_dropped_counted_and_never_reaches_the_command(wire, exampl
             sent["all_state" if kind == "state" else "all_target"] += 1
 
         bombard()
-        assert sent["all_state"] + sent["all_target"] >= examples and min(sent.values()) > 50
+        assert sent["all_state" if key == "state" else "all_target"] == examples
         assert client.wait_for(lambda: node.counters["state_dropped"] == sent["all_state"]
                                and node.counters["target_dropped"] == sent["all_target"], 10.0), (
             sent, node.counters.snapshot())
