@@ -570,10 +570,23 @@ class _Builder:
         if self.robot is None or missing or name is None:
             return None
         params = numbers_in(params)
-        try:
-            item = cls(name, self.robot, **params)
-        except (RedctlError, TypeError, ValueError) as exc:
-            _problem_from(self.p, _error_path(path, params, allowed, exc), exc)
+        failed = False
+        while True:  # one constructor error at a time: drop the bad optional key, try again
+            try:
+                item = cls(name, self.robot, **params)
+                break
+            except (RedctlError, TypeError, ValueError) as exc:
+                where = _error_path(path, params, allowed, exc)
+                key = where[len(path) + 1:].split("[", 1)[0].split(".", 1)[0] \
+                    if where.startswith(path + ".") else None
+                if failed and key not in params:
+                    return None  # a consequence of a key dropped below, not a new error
+                _problem_from(self.p, where, exc)
+                failed = True
+                if key not in params or key in required:
+                    return None
+                del params[key]  # the other keys may hold more errors: report them too
+        if failed:
             return None
         self.built[item.name] = item
         return item

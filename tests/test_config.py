@@ -338,3 +338,16 @@ def test_the_annotated_example_of_the_docs_loads():
     cfg = load_config(yaml.safe_load(block))
     assert cfg.method == "reduced_gradient" and cfg.stack.level_names == ["primary", "auxiliary"]
     assert cfg.node["listen"] == ["tcp/127.0.0.1:7447"] and cfg.node["wire"] == "zenoh-ext"
+
+
+def test_every_bad_parameter_of_one_task_is_reported():
+    cfg = planar(3)
+    cfg["stack"].append({"name": "aux", "tasks": [{
+        "type": "implicit", "name": "circle", "shape": "circle", "planar": True,
+        "frame": "link9", "center": [0, 1.5], "radius_squared": "abc", "gain": -1}]})
+    found = problems_of(cfg)
+    base = "stack[1].tasks[0]"
+    assert {f"{base}.frame", f"{base}.center", f"{base}.radius_squared", f"{base}.gain"} \
+        <= set(found), found
+    assert "link9" in found[f"{base}.frame"] and "'abc'" in found[f"{base}.radius_squared"]
+    assert f"{base}.radius" not in found  # no follow-on error from the dropped keys
