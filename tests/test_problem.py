@@ -67,3 +67,8 @@ def test_priority_status_describes_the_first_level_then_the_rest(unmet, scales, 
     from controller.problem import priority_status
 
     assert priority_status(unmet, scales) == expected
+
+
+def test_box_with_nan_is_refused():
+    with pytest.raises(InputError, match="NaN"):
+        Box([0.0, np.nan], [1.0, 1.0])

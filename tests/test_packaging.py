@@ -1,0 +1,55 @@
+"""What a fresh clone needs: the files are tracked, CI calls the README's test command."""
+
+import shutil
+import subprocess
+import sys
+
+from pathlib import Path
+
+import pytest
+
+tomllib = pytest.importorskip("tomllib")  # Python 3.11+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def tracked() -> set[str]:
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.fail("the suite runs from a git checkout (CI clones the repository)")
+    out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True)
+    return set(out.stdout.split())
+
+
+def test_the_files_a_fresh_clone_needs_are_tracked():
+    files = tracked()
+    for name in ("README.md", "pyproject.toml", "Makefile", ".ci/run", "controller/py.typed",
+                 "tasks/py.typed", "config/seed/ex3_4r.yaml", "config/seed/ex4_3r.yaml",
+                 "config/seed/ex1_elbow_3r.yaml", "config/panda.yaml", "config/ur5.yaml"):
+        assert name in files, f"{name} is not tracked by git: a fresh clone would miss it"
+    docs = [f for f in files if f.startswith("docs/") and f.endswith(".md")]
+    assert len(docs) >= 6
+    for link in ("docs/yaml.md", "docs/node.md", "docs/compare.md", "docs/performance.md"):
+        assert link in (ROOT / "README.md").read_text(encoding="utf-8") and link in files
+
+
+def test_ci_calls_the_readme_test_command_and_nothing_else():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    assert "make demo" in readme and "make test" in readme
+    ci = [ln.strip() for ln in (ROOT / ".ci/run").read_text().splitlines()
+          if ln.strip() and not ln.strip().startswith("#")]
+    commands = [ln for ln in ci if not ln.startswith(("set ", "cd "))]
+    assert commands == ["make test"], ci
+    make = (ROOT / "Makefile").read_text()
+    assert "\ntest:" in make and "\ndemo:" in make and "-m venv" in make
+
+
+def test_pyproject_declares_the_packages_the_script_and_one_version():
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    project = meta["project"]
+    assert project["scripts"]["redctl"] == "controller.cli:main"
+    assert project["requires-python"] == ">=3.10"
+    assert {"test", "dev"} <= set(project["optional-dependencies"])
+    assert meta["tool"]["setuptools"]["dynamic"]["version"]["attr"] == "controller._version.__version__"
+    import controller
+
+    assert controller.__version__ and sys.modules["controller"].__file__.startswith(str(ROOT))
