@@ -121,8 +121,15 @@ def test_real_robot_configs_solve_with_every_method(robot_file, method, backend)
         assert inside or data["status"] == "box_violated"
     else:
         assert inside
-    # the primary task is met, or its scale says how much of it
-    assert data["residuals"][0] < 1e-6 or data["scales"][0] < 1.0
+    # the primary task is met, or its scale says how much of it: the unscaled residual of a
+    # direction-keeping scaled solution is exactly (1 - s) |b|
+    s = data["scales"][0]
+    if s >= 1.0:
+        assert data["residuals"][0] < 1e-6, data
+    else:
+        cfg = load_config(ROOT / "config" / robot_file)
+        b = cfg.stack.evaluate(cfg.q0).levels[0].b
+        assert data["residuals"][0] == pytest.approx((1.0 - s) * np.linalg.norm(b), abs=1e-6)
     guarded = solve_json(ROOT / "config" / robot_file, *args, "--guarded")
     g = np.array(guarded["qdot"])
     assert np.all(g >= lower - 1e-12) and np.all(g <= upper + 1e-12)
