@@ -271,3 +271,41 @@ def test_mutated_payloads_decode_or_raise_payload_error(base, cls, cut, junk, wh
     except PayloadError:
         return
     assert isinstance(msg, cls)  # decoded: a well-formed message of that type
+
+
+# ---------------------------------------------------------------- the struct encoder == z_serialize
+def zenoh_serialize(msg) -> bytes:
+    """The reference bytes: ``zenoh.ext.z_serialize`` of the message's fields as a tuple."""
+    import zenoh.ext as zext
+
+    from controller.node.codec import _to_z
+
+    return zext.z_serialize(tuple(_to_z(kind, getattr(msg, name))
+                                  for name, kind in msg.SCHEMA)).to_bytes()
+
+
+@settings(derandomize=True, deadline=None, max_examples=150)
+@given(seq=int64s, qdot=st.lists(floats, max_size=200), status=st.text(max_size=200),
+       counters=st.dictionaries(st.text(max_size=140), st.integers(-2**63, 2**63 - 1),
+                                max_size=140),
+       sat=st.lists(int64s, max_size=150), timed=st.lists(st.text(max_size=5), max_size=130),
+       fields=st.dictionaries(names, st.lists(floats, max_size=130), max_size=3))
+def test_encoder_is_byte_identical_to_z_serialize(seq, qdot, status, counters, sat, timed, fields):
+    # counts and lengths over 127 and 16383 exercise multi-byte LEB128; non-ASCII text its bytes
+    messages = [
+        Command(seq, -seq - 1, qdot, status, qdot[:3], seq),
+        Status(seq, 2, status, "hqp", "", 1e-4, float(len(qdot)), -1.0, 999.5, qdot, qdot[::-1],
+               sat, timed, counters, status * 100),
+        JointState(seq, qdot, qdot),
+        Target(seq, {k: np.array(v) for k, v in fields.items()}),
+    ]
+    for msg in messages:
+        assert msg.encode() == zenoh_serialize(msg)
+
+
+def test_encoder_refuses_out_of_range_integers():
+    for msg in (Command(2**63, 0, [0.0], "ok", [], 0),
+                Status(0, 0, "ok", "", "", 0.0, 0.0, 0.0, 0.0, [], [], [-2**63 - 1], [], {}, ""),
+                Status(0, 0, "ok", "", "", 0.0, 0.0, 0.0, 0.0, [], [], [], [], {"c": 2**64}, "")):
+        with pytest.raises(WireError, match="outside int64"):
+            msg.encode()

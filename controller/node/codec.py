@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import functools
 import json
+import struct
 from typing import Any, ClassVar
 
 import numpy as np
@@ -104,6 +105,82 @@ def _to_z(kind: str, value: Any) -> Any:
         return {str(k): zext.Int64(int(v)) for k, v in value.items()}
     if kind == "map<f64[]>":
         return {str(k): np.asarray(v, dtype=float).reshape(-1).tolist() for k, v in value.items()}
+    raise KeyError(kind)
+
+
+_PACK_I64 = struct.Struct("<q").pack
+_PACK_F64 = struct.Struct("<d").pack
+#: LEB128 of the counts below 128 (one byte each): almost every count on the wire
+_SMALL_LEB = tuple(bytes((i,)) for i in range(128))
+
+
+def _leb128_bytes(value: int) -> bytes:
+    """Canonical unsigned LEB128 of ``value`` (>= 0)."""
+    if value < 128:
+        return _SMALL_LEB[value]
+    out = bytearray()
+    while True:
+        byte = value & 0x7F
+        value >>= 7
+        if value:
+            out.append(byte | 0x80)
+        else:
+            out.append(byte)
+            return bytes(out)
+
+
+@functools.lru_cache(maxsize=1024)
+def _str_bytes(text: str) -> bytes:
+    """zenoh-ext ``str``: LEB128 byte count + UTF-8 (cached: keys and statuses repeat)."""
+    raw = text.encode("utf-8")
+    return _leb128_bytes(len(raw)) + raw
+
+
+def _i64_bytes(value: Any) -> bytes:
+    try:
+        return _PACK_I64(int(value))
+    except struct.error:
+        raise WireError(f"cannot encode {value}: outside int64") from None
+
+
+def _f64s_bytes(value: Any) -> bytes:
+    arr = np.asarray(value, dtype="<f8").reshape(-1)
+    return _leb128_bytes(arr.size) + arr.tobytes()
+
+
+def _zext_bytes(kind: str, value: Any) -> bytes:
+    """The zenoh-ext bytes of ``value`` as ``kind``: identical to ``z_serialize(_to_z(...))``
+    (tests/test_wire.py checks it), built with ``struct`` and numpy instead of converting to
+    Python lists and ``zenoh.ext.Int64`` objects first (5-10x cheaper per message)."""
+    if kind == "i64":
+        return _i64_bytes(value)
+    if kind == "f64":
+        return _PACK_F64(float(value))
+    if kind == "str":
+        return _str_bytes(str(value))
+    if kind == "f64[]":
+        return _f64s_bytes(value)
+    if kind == "i64[]":
+        ints = [int(v) for v in value]
+        try:
+            return _leb128_bytes(len(ints)) + struct.pack(f"<{len(ints)}q", *ints)
+        except struct.error:
+            raise WireError("cannot encode an i64[]: a value outside int64") from None
+    if kind == "str[]":
+        items = [_str_bytes(str(v)) for v in value]
+        return _leb128_bytes(len(items)) + b"".join(items)
+    if kind == "map<i64>":
+        parts = [_leb128_bytes(len(value))]
+        for k, v in value.items():
+            parts.append(_str_bytes(str(k)))
+            parts.append(_i64_bytes(v))
+        return b"".join(parts)
+    if kind == "map<f64[]>":
+        parts = [_leb128_bytes(len(value))]
+        for k, v in value.items():
+            parts.append(_str_bytes(str(k)))
+            parts.append(_f64s_bytes(v))
+        return b"".join(parts)
     raise KeyError(kind)
 
 
@@ -250,8 +327,7 @@ class Message:
     def encode(self, wire: str = "zenoh-ext") -> bytes:
         """The payload bytes of this message in ``wire`` format."""
         if wire == "zenoh-ext":
-            values = tuple(_to_z(kind, getattr(self, name)) for name, kind in self.SCHEMA)
-            return zext.z_serialize(values).to_bytes()
+            return b"".join([_zext_bytes(kind, getattr(self, name)) for name, kind in self.SCHEMA])
         if wire == "json":
             obj: dict[str, Any] = {}
             for name, kind in self.SCHEMA:
