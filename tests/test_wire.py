@@ -309,3 +309,62 @@ def test_encoder_refuses_out_of_range_integers():
                 Status(0, 0, "ok", "", "", 0.0, 0.0, 0.0, 0.0, [], [], [], [], {"c": 2**64}, "")):
         with pytest.raises(WireError, match="outside int64"):
             msg.encode()
+
+
+def zenoh_deserialize(cls, data: bytes) -> dict:
+    """The reference decoding: ``zenoh.ext.z_deserialize`` into the schema's tuple type."""
+    import zenoh
+    import zenoh.ext as zext
+
+    types = {"i64": zext.Int64, "f64": float, "str": str, "f64[]": list[float],
+             "i64[]": list[zext.Int64], "str[]": list[str], "map<i64>": dict[str, zext.Int64],
+             "map<f64[]>": dict[str, list[float]]}
+    raw = zext.z_deserialize(tuple[tuple(types[k] for _, k in cls.SCHEMA)], zenoh.ZBytes(data))
+    return {name: value for (name, _), value in zip(cls.SCHEMA, raw)}
+
+
+def plain(value):
+    """numpy arrays and dicts of them -> lists, for comparing decoded values."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, dict):
+        return {k: plain(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [int(v) if isinstance(v, int) else v for v in value]
+    return int(value) if isinstance(value, int) else value
+
+
+@settings(derandomize=True, deadline=None, max_examples=150)
+@given(seq=int64s, qdot=st.lists(floats, max_size=200), status=st.text(max_size=200),
+       counters=st.dictionaries(st.text(max_size=140), int64s, max_size=140),
+       sat=st.lists(int64s, max_size=150), timed=st.lists(st.text(max_size=5), max_size=130),
+       fields=st.dictionaries(names, st.lists(floats, max_size=130), max_size=3))
+def test_decoder_agrees_with_z_deserialize(seq, qdot, status, counters, sat, timed, fields):
+    messages = [
+        Command(seq, 1, qdot, status, qdot[:3], seq),
+        Status(seq, 2, status, "hqp", "x", 1e-4, 2.0, -1.0, 999.5, qdot, qdot[::-1], sat, timed,
+               counters, status),
+        JointState(seq, qdot, qdot),
+        Target(seq, {k: np.array(v) for k, v in fields.items()}),
+    ]
+    for msg in messages:
+        data = msg.encode()
+        back = type(msg).decode(data)
+        ref = zenoh_deserialize(type(msg), data)
+        assert {name: plain(getattr(back, name)) for name, _ in msg.SCHEMA} == \
+            {name: plain(v) for name, v in ref.items()}
+
+
+def test_decoded_arrays_are_writable_float64():
+    back = JointState.decode(JointState(1, [0.5, 1.5], [0.0, 1.0]).encode())
+    assert back.position.dtype == np.float64 and back.position.flags.writeable
+    back.position[0] = 2.0
+    assert back.position.tolist() == [2.0, 1.5]
+
+
+@pytest.mark.parametrize("bad", [b"\xff", b"\xed\xa0\x80", b"\xc3"])
+def test_invalid_utf8_is_malformed(bad):
+    data = i64(1) + i64(2) + f64s([0.0]) + leb128(len(bad)) + bad + f64s([]) + i64(3)
+    with pytest.raises(PayloadError) as info:
+        Command.decode(data)
+    assert info.value.reason == "malformed"

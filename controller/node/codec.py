@@ -20,9 +20,11 @@ kind           zenoh-ext bytes                             JSON
 ``map<f64[]>`` LEB128 count + count x (``str``, ``f64[]``)  object of number arrays
 =============  ==========================================  =========================
 
-Decoding is strict: a zenoh-ext payload is first walked field by field (every declared
-length must fit in the bytes received, canonical LEB128, no trailing bytes) and only then
-handed to ``z_deserialize``; a JSON payload must be an object with exactly the
+Both directions of zenoh-ext are done here with ``struct`` and numpy, byte for byte what
+``z_serialize`` / ``z_deserialize`` produce and accept (tests/test_wire.py compares them), at a
+fraction of the per-message cost. Decoding is strict: field by field, every declared length
+must fit in the bytes received (checked before anything is allocated), canonical LEB128,
+valid UTF-8, no trailing bytes; a JSON payload must be an object with exactly the
 known keys and the right types. Every failure raises :class:`PayloadError` with a short
 ``reason`` used by the node's drop counters.
 """
@@ -35,7 +37,6 @@ import struct
 from typing import Any, ClassVar
 
 import numpy as np
-import zenoh
 import zenoh.ext as zext
 
 from controller.errors import WireError
@@ -73,18 +74,6 @@ class PayloadError(WireError):
         self.reason = reason
         self.detail = detail
         super().__init__(f"{reason}: {detail}")
-
-
-_ZTYPES: dict[str, Any] = {
-    "i64": zext.Int64,
-    "f64": float,
-    "str": str,
-    "f64[]": list[float],
-    "i64[]": list[zext.Int64],
-    "str[]": list[str],
-    "map<i64>": dict[str, zext.Int64],
-    "map<f64[]>": dict[str, list[float]],
-}
 
 
 def _to_z(kind: str, value: Any) -> Any:
@@ -198,51 +187,72 @@ def _leb128(data: bytes, pos: int) -> tuple[int, int]:
     raise PayloadError(MALFORMED, "truncated or over-long LEB128 length")
 
 
-def _walk(kind: str, data: bytes, pos: int) -> int:
-    """Check that a ``kind`` value fits in ``data[pos:]``; returns the position after it.
+_UNPACK_I64 = struct.Struct("<q").unpack_from
+_UNPACK_F64 = struct.Struct("<d").unpack_from
 
-    Run before ``z_deserialize``, which trusts the declared lengths: a string declaring 2**63
-    bytes makes it abort the whole process on allocation (zenoh 1.10), a huge sequence count
-    raises a PanicException. Every count is checked against the bytes actually left here.
-    """
-    end = len(data)
-    if kind in ("i64", "f64"):
-        pos += 8
-    elif kind == "str":
-        size, pos = _leb128(data, pos)
-        pos += size
-    elif kind in ("f64[]", "i64[]"):
-        count, pos = _leb128(data, pos)
-        pos += 8 * count
-    else:
-        count, pos = _leb128(data, pos)
-        if count > end - pos:  # every element takes at least one byte
-            raise PayloadError(MALFORMED, f"{count} elements declared, {end - pos} bytes left")
-        for _ in range(count):
-            if kind == "str[]":
-                pos = _walk("str", data, pos)
-            else:
-                pos = _walk("i64" if kind == "map<i64>" else "f64[]", data, _walk("str", data, pos))
-            if pos > end:
-                break
-    if pos > end:
+
+def _need(data: bytes, pos: int, size: int, kind: str) -> int:
+    """The position after ``size`` bytes at ``pos``; MALFORMED when they are not all there."""
+    end = pos + size
+    if end > len(data):
         raise PayloadError(MALFORMED, f"a {kind} runs past the end of the payload")
-    return pos
+    return end
 
 
-def _from_z(kind: str, value: Any) -> Any:
-    """Deserialized zenoh-ext object -> plain Python / numpy value."""
+def _read_str(data: bytes, pos: int) -> tuple[str, int]:
+    size, pos = _leb128(data, pos)
+    end = _need(data, pos, size, "str")
+    try:
+        return data[pos:end].decode("utf-8"), end
+    except UnicodeDecodeError:
+        raise PayloadError(MALFORMED, "a str is not valid UTF-8") from None
+
+
+def _read_f64s(data: bytes, pos: int) -> tuple[np.ndarray, int]:
+    count, pos = _leb128(data, pos)
+    end = _need(data, pos, 8 * count, "f64[]")
+    return np.frombuffer(data, dtype="<f8", count=count, offset=pos).astype(float), end
+
+
+def _read(kind: str, data: bytes, pos: int) -> tuple[Any, int]:
+    """Decode one ``kind`` value at ``data[pos:]``: (plain Python / numpy value, next position).
+
+    Every declared length is checked against the bytes actually left before anything is
+    read or allocated (zenoh 1.10's ``z_deserialize`` trusts them: a string declaring 2**63
+    bytes aborts the process on allocation), LEB128 counts must be canonical, strings valid
+    UTF-8; any failure is MALFORMED. The result equals ``z_deserialize`` of the same bytes
+    (tests/test_wire.py checks it), without building Python lists of floats first.
+    """
     if kind == "i64":
-        return int(value)
+        _need(data, pos, 8, kind)
+        return _UNPACK_I64(data, pos)[0], pos + 8
+    if kind == "f64":
+        _need(data, pos, 8, kind)
+        return _UNPACK_F64(data, pos)[0], pos + 8
+    if kind == "str":
+        return _read_str(data, pos)
     if kind == "f64[]":
-        return np.array(value, dtype=float)
+        return _read_f64s(data, pos)
+    count, pos = _leb128(data, pos)
     if kind == "i64[]":
-        return [int(v) for v in value]
-    if kind == "map<i64>":
-        return {k: int(v) for k, v in value.items()}
-    if kind == "map<f64[]>":
-        return {k: np.array(v, dtype=float) for k, v in value.items()}
-    return value
+        end = _need(data, pos, 8 * count, kind)
+        return list(struct.unpack_from(f"<{count}q", data, pos)), end
+    if count > len(data) - pos:  # every element takes at least one byte
+        raise PayloadError(MALFORMED, f"{count} elements declared, {len(data) - pos} bytes left")
+    if kind == "str[]":
+        items = []
+        for _ in range(count):
+            item, pos = _read_str(data, pos)
+            items.append(item)
+        return items, pos
+    if kind in ("map<i64>", "map<f64[]>"):
+        read_value = _read_f64s if kind == "map<f64[]>" else (lambda d, p: _read("i64", d, p))
+        out: dict[str, Any] = {}
+        for _ in range(count):
+            key, pos = _read_str(data, pos)
+            out[key], pos = read_value(data, pos)
+        return out, pos
+    raise KeyError(kind)
 
 
 def _json_number(value: Any, where: str) -> float:
@@ -302,12 +312,6 @@ def _to_json(kind: str, value: Any) -> Any:
     return _to_z(kind, value)
 
 
-@functools.cache
-def _tuple_type(schema: tuple[tuple[str, str], ...]) -> Any:
-    """The ``z_deserialize`` target type of a schema: ``tuple[<type of each field>]``."""
-    return tuple[tuple(_ZTYPES[kind] for _, kind in schema)]  # type: ignore[misc]
-
-
 class Message:
     """Base of every wire message: a dataclass plus its ordered ``SCHEMA``.
 
@@ -319,10 +323,6 @@ class Message:
     SCHEMA: ClassVar[tuple[tuple[str, str], ...]] = ()
     OPTIONAL: ClassVar[frozenset[str]] = frozenset()
     FLAT: ClassVar[str | None] = None
-
-    @classmethod
-    def _ztype(cls) -> Any:
-        return _tuple_type(cls.SCHEMA)
 
     def encode(self, wire: str = "zenoh-ext") -> bytes:
         """The payload bytes of this message in ``wire`` format."""
@@ -356,17 +356,12 @@ class Message:
 
     @classmethod
     def _decode_zext(cls, data: bytes) -> dict[str, Any]:
-        # structure first (z_deserialize trusts declared lengths and ignores trailing bytes)
-        pos = 0
-        for _, kind in cls.SCHEMA:
-            pos = _walk(kind, data, pos)
-        if pos != len(data):
+        pos, values = 0, {}
+        for name, kind in cls.SCHEMA:
+            values[name], pos = _read(kind, data, pos)
+        if pos != len(data):  # z_deserialize would ignore them: refused here
             raise PayloadError(MALFORMED, f"{cls.__name__}: {len(data) - pos} trailing bytes")
-        try:
-            raw = zext.z_deserialize(cls._ztype(), zenoh.ZBytes(data))
-        except zext.ZDeserializeError:
-            raise PayloadError(MALFORMED, f"not a zenoh-ext {cls.__name__}") from None
-        return {name: _from_z(kind, v) for (name, kind), v in zip(cls.SCHEMA, raw)}
+        return values
 
     @classmethod
     def _decode_json(cls, data: bytes) -> dict[str, Any]:
