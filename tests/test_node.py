@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -254,6 +255,29 @@ def test_rate_clock_absolute_deadlines_and_skips():
     assert 0.0 < clock.achieved_rate() <= 1.2 * 500.0
     assert clock.cycles / span == pytest.approx(clock.achieved_rate(), rel=0.3)
 
+
+
+def test_rate_clock_spin_lets_other_threads_run():
+    # a zenoh callback thread needs the GIL: a pure-Python spin would hold it off for the
+    # interpreter's switch interval (5 ms); the clock's spin releases it on every turn
+    lateness, stop = [], threading.Event()
+
+    def sleeper() -> None:
+        while not stop.is_set():
+            t = time.perf_counter()
+            time.sleep(0.001)
+            lateness.append(time.perf_counter() - t - 0.001)
+
+    thread = threading.Thread(target=sleeper)
+    thread.start()
+    clock = RateClock(50.0, spin_s=1.0)  # spins the whole period, never sleeps
+    clock.start()
+    for _ in range(10):
+        clock.wait()
+    stop.set()
+    thread.join()
+    assert clock.cycles == 10 and len(lateness) > 20
+    assert np.median(lateness) < 0.002 < sys.getswitchinterval()
 
 def _redctl() -> list[str]:
     exe = Path(sys.executable).with_name("redctl")
