@@ -225,8 +225,27 @@ class Cascade:
         return step if self.at_origin else self.x + step
 
     def qp_point(self, rs: RowSpace, rhs: np.ndarray, level: Any) -> np.ndarray:
-        """The level's constrained optimum ``min ||M z - rhs||^2 + reg ||z||^2``, by QP."""
+        """The level's constrained optimum ``min ||M z - rhs||^2``, by QP.
+
+        Phase 1 (when ``M`` leaves freedom): the level's unconstrained optimal set
+        ``z_ls + N t`` (``N`` the null space of ``M``) meets the box and fixed rows iff the
+        level's optimum is its unconstrained one; then ``min ||t||^2`` there (H = I, well
+        posed, no regularisation bias) gives an exact optimum. Only when that set misses
+        the feasible region, phase 2: ``min ||M z - rhs||^2 + reg ||z||^2`` (the Hessian is
+        singular on ``N``: the 1e-10 weight keeps it definite, at a bias of ~reg ||z||).
+        """
         M = rs.M
+        q = rs.r - rs.rank
+        if 0 < q < rs.r:
+            N = rs.null()
+            D = N if self.Z is None else self.Z.dot(N)
+            base = self.ls_point(rs, rhs)
+            try:
+                t = self.qp(np.eye(q), np.zeros(q), ("exact", level), base=base, D=D)
+            except SolverError:
+                pass  # the level cannot be met as well as without the box: phase 2
+            else:
+                return base + D.dot(t)
         H = M.T.dot(M)
         if self.reg:
             H.flat[:: M.shape[1] + 1] += self.reg * max(1.0, float(H.diagonal().max()))
