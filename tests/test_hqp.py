@@ -248,3 +248,50 @@ def test_rowspace_empty_shapes():
     assert RowSpace(np.zeros((2, 0)), 1e-10).null_basis().shape == (0, 0)
     rs = RowSpace(np.zeros((2, 3)), 1e-10)
     assert rs.rank == 0 and rs.null_basis().shape == (3, 3)
+
+
+# --- regression: random_1000 problem #499 (rank-deficient J, feasible) ------------------------
+
+
+def _random_1000_problem(index):
+    from pathlib import Path
+
+    from controller.compare.random_suite import make_suite
+    from controller.compare.scenario import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "random_1000.yaml"
+    (problem,) = make_suite(load_scenario(path).spec, indices=[index])
+    return problem
+
+
+@pytest.mark.parametrize("fast", [True, False])
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_feasible_rank_deficient_problem_is_met_exactly_at_the_min_norm_point(backend, fast):
+    # J (3 x 4) of rank 2, v in its range, J qdot = v feasible in the box (LP scale 1) but the
+    # least-squares point leaves the box: the level QP with the 1e-10-regularised, singular
+    # Hessian left a slack of ~1e-8 (quadprog) to ~1e-5 (daqp) and reported "infeasible"
+    from controller.compare.random_suite import lp_optimal_scale, min_norm_certificate
+    from scipy.optimize import minimize
+
+    p = _random_1000_problem(499)
+    assert p.kind == "rank_deficient" and p.rank == 2 < min(p.J.shape)
+    box = p.box()
+    assert lp_optimal_scale(p.J, p.v, box)[0] == pytest.approx(1.0, abs=1e-9)
+    assert not box.contains(np.linalg.pinv(p.J) @ p.v, tol=0.0)  # the fast path cannot finish
+    sol = hqp(p.levels(), box, backend=backend, fast=fast)
+    assert sol.status == OK and sol.scales == [1.0]
+    assert sol.residuals[0] <= (1e-9 if backend in ("daqp", "quadprog") else 5e-9)
+    assert float(np.linalg.norm(p.J @ sol.qdot - p.v)) <= 5e-9
+    assert box.contains(sol.qdot, tol=0.0) and sol.info["box_violation_raw"] <= 1e-9
+    cert = min_norm_certificate(p.J, p.v, box, sol.qdot, tol=1e-6)
+    assert cert.passed, cert.reason
+    # independent reference: quadprog on the 2 independent rows (U1' J qdot = U1' v), box
+    import quadprog
+
+    U, sv, _ = np.linalg.svd(p.J)
+    U1 = U[:, : int(np.count_nonzero(sv > 1e-10 * sv[0]))]
+    eye = np.eye(p.n)
+    C = np.hstack(((U1.T @ p.J).T, eye, -eye))
+    ref = quadprog.solve_qp(eye, np.zeros(p.n), C, np.concatenate((U1.T @ p.v, box.lower, -box.upper)),
+                            meq=U1.shape[1])[0]
+    np.testing.assert_allclose(sol.qdot, ref, atol=1e-7)
