@@ -116,6 +116,7 @@ class Simulator:
     def step(self, elapsed: float | None = None) -> JointState:
         """Integrate ``elapsed`` seconds (default one period) with the latest command, then
         publish (or queue) the state."""
+        stamp_ns = time.time_ns()  # first: a state is never published before stamp + latency
         now = time.perf_counter()
         elapsed = self.dt if elapsed is None else elapsed
         with self._lock:
@@ -131,7 +132,7 @@ class Simulator:
         self.qdot = qdot
         self.q = np.clip(self.q + elapsed * qdot, self.q_min, self.q_max)
         position = self.q + self.rng.normal(0.0, self.noise, self.n) if self.noise else self.q.copy()
-        state = JointState(stamp_ns=time.time_ns(), position=position, velocity=qdot.copy())
+        state = JointState(stamp_ns=stamp_ns, position=position, velocity=qdot.copy())
         self._outbox.append((now + self.latency, state))
         while self._outbox and self._outbox[0][0] <= now:
             _, due = self._outbox.popleft()
