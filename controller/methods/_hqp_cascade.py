@@ -17,6 +17,7 @@ is infeasible is solved again, by its QP, and the cascade goes on checking level
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -32,12 +33,21 @@ _any = np.logical_or.reduce
 _min_reduce = np.minimum.reduce
 _max_reduce = np.maximum.reduce
 
+
+def _norm(v: np.ndarray) -> float:
+    """Euclidean norm of a 1-D array."""
+    return math.sqrt(float(v.dot(v)))
+
 #: an inequality row whose optimal slack exceeds PIN_FACTOR * ineq_tol is pinned at its value
 #: (solver inexactness below that is absorbed by widening the row instead)
 PIN_FACTOR = 100.0
 #: proximal weight (relative) and step count of the slack phase of an unmet inequality level
 SLACK_PROX = 1e-4
 SLACK_STEPS = 6
+#: an equality level's QP optimum whose image M z is within EXACT_GATE (relative to the
+#: right-hand side) of the least-squares image is refined on the least-squares set (exact
+#: when that set is feasible)
+EXACT_GATE = 1e-4
 #: closed-form levels checked together (1: each level checked at once, which wastes no work
 #: when an early level needs its QP; larger saves one check per level when none does)
 MAX_RUN = 8
@@ -227,29 +237,38 @@ class Cascade:
     def qp_point(self, rs: RowSpace, rhs: np.ndarray, level: Any) -> np.ndarray:
         """The level's constrained optimum ``min ||M z - rhs||^2``, by QP.
 
-        Phase 1 (when ``M`` leaves freedom): the level's unconstrained optimal set
-        ``z_ls + N t`` (``N`` the null space of ``M``) meets the box and fixed rows iff the
-        level's optimum is its unconstrained one; then ``min ||t||^2`` there (H = I, well
-        posed, no regularisation bias) gives an exact optimum. Only when that set misses
-        the feasible region, phase 2: ``min ||M z - rhs||^2 + reg ||z||^2`` (the Hessian is
-        singular on ``N``: the 1e-10 weight keeps it definite, at a bias of ~reg ||z||).
+        First ``min ||M z - rhs||^2 + reg ||z||^2`` (the Hessian is singular on the null
+        space ``N`` of ``M``: the 1e-10 weight keeps it definite, at a bias of ~reg ||z|| /
+        sigma_min(M), and DAQP's proximal iterations on it stopped ~1e-5 short). When that
+        point's image ``M z`` is within EXACT_GATE of the least-squares image ``M z_ls``,
+        the level may be met as well as without the box: then ``min ||t||^2`` on the
+        least-squares set ``z_ls + N t`` (H = I, well posed, no bias) gives an exact
+        optimum, if that set is feasible (else the QP optimum stands).
         """
         M = rs.M
-        q = rs.r - rs.rank
-        if 0 < q < rs.r:
-            N = rs.null()
-            D = N if self.Z is None else self.Z.dot(N)
-            base = self.ls_point(rs, rhs)
-            try:
-                t = self.qp(np.eye(q), np.zeros(q), ("exact", level), base=base, D=D)
-            except SolverError:
-                pass  # the level cannot be met as well as without the box: phase 2
-            else:
-                return base + D.dot(t)
         H = M.T.dot(M)
         if self.reg:
             H.flat[:: M.shape[1] + 1] += self.reg * max(1.0, float(H.diagonal().max()))
-        return self.x + self.lift(self.qp(H, -(M.T.dot(rhs)), level))
+        z = self.qp(H, -(M.T.dot(rhs)), level)
+        q = rs.r - rs.rank
+        if 0 < q < rs.r:
+            z_ls = rs.lstsq(rhs)
+            # ||M (z - z_ls)||: the residual of z_ls is orthogonal to the range of M, so this
+            # is sqrt(slack(z)^2 - slack(z_ls)^2), which separates "met up to the solver's
+            # inaccuracy" from "cut off by the box" far better than the slacks' difference
+            if _norm(M.dot(z - z_ls)) <= EXACT_GATE * max(1.0, _norm(rhs)):
+                base = self.x + self.lift(z_ls)
+                if self.feasible(base):  # the least-squares point itself (t = 0)
+                    return base
+                N = rs.null()
+                D = N if self.Z is None else self.Z.dot(N)
+                try:
+                    t = self.qp(np.eye(q), np.zeros(q), ("exact", level), base=base, D=D)
+                except SolverError:
+                    pass  # the box cuts the least-squares set off: keep the QP optimum
+                else:
+                    return base + D.dot(t)
+        return self.x + self.lift(z)
 
     def inequality(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> None:
         """Minimise the slack of ``lo <= A x <= hi``; fix met rows, pin violated/equal ones."""
