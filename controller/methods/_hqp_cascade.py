@@ -79,6 +79,7 @@ class Cascade:
         "cl",
         "cu",
         "fast",
+        "final_at",
         "ineq_tol",
         "iterations",
         "lower",
@@ -86,6 +87,7 @@ class Cascade:
         "qp_levels",
         "rank_tol",
         "reg",
+        "target",
         "upper",
         "x",
     )
@@ -106,6 +108,12 @@ class Cascade:
         self.iterations: list[int | None] = []
         #: True while ``x`` is exactly the origin (saves two products per level)
         self.at_origin = not _any(x)
+        #: the final level's target (None: the origin), set by :func:`run`
+        self.target: np.ndarray | None = None
+        #: the point a level refinement left that already solves the final level (the final
+        #: QP is skipped while ``x`` is this very object: from its own optimum, with several
+        #: bounds active within box_tol, OSQP stalled)
+        self.final_at: np.ndarray | None = None
 
     # --- the freedom ---------------------------------------------------------------------
     @property
@@ -243,7 +251,8 @@ class Cascade:
         point's image ``M z`` is within EXACT_GATE of the least-squares image ``M z_ls``,
         the level may be met as well as without the box: then ``min ||t||^2`` on the
         least-squares set ``z_ls + N t`` (H = I, well posed, no bias) gives an exact
-        optimum, if that set is feasible (else the QP optimum stands).
+        optimum, if that set is feasible (else the QP optimum stands). The refinement takes
+        the point closest to the final target, so with nothing left below it is final.
         """
         M = rs.M
         H = M.T.dot(M)
@@ -262,12 +271,14 @@ class Cascade:
                     return base
                 N = rs.null()
                 D = N if self.Z is None else self.Z.dot(N)
+                g = D.T.dot(base if self.target is None else base - self.target)
                 try:
-                    t = self.qp(np.eye(q), np.zeros(q), ("exact", level), base=base, D=D)
+                    t = self.qp(np.eye(q), g, ("exact", level), base=base, D=D)
                 except SolverError:
                     pass  # the box cuts the least-squares set off: keep the QP optimum
                 else:
-                    return base + D.dot(t)
+                    self.final_at = base + D.dot(t)
+                    return self.final_at
         return self.x + self.lift(z)
 
     def inequality(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> None:
@@ -345,6 +356,7 @@ def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np
     infeasible level with QPs, checking level by level from then on.
     """
     scales = [1.0] * len(levels)
+    cas.target = target
     fallback: list[int] = []
     optimistic = cas.fast
     pending: list[tuple] = []  # (level, (x, Z, at_origin) before it, rs, rhs, point after it)
@@ -383,7 +395,7 @@ def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np
                 redo = (rs, rhs)
                 continue
         if at_end:
-            if cas.dim > 0 and not final_done:
+            if cas.dim > 0 and not final_done and cas.final_at is not cas.x:
                 x = cas.final_point(target) if cas.fast else None
                 if x is None or not cas.feasible(x):
                     x = cas.final_qp(target, "final")
