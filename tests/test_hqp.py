@@ -295,3 +295,33 @@ def test_feasible_rank_deficient_problem_is_met_exactly_at_the_min_norm_point(ba
     ref = quadprog.solve_qp(eye, np.zeros(p.n), C, np.concatenate((U1.T @ p.v, box.lower, -box.upper)),
                             meq=U1.shape[1])[0]
     np.testing.assert_allclose(sol.qdot, ref, atol=1e-7)
+
+
+@pytest.mark.parametrize("backend", [b for b in BACKENDS if b != "proxqp"])
+def test_random_suite_feasible_problems_are_met_at_the_min_norm_point(backend):
+    # the first 300 problems of random_1000: ok exactly when the LP scale is 1 (then met to
+    # 1e-9 and the KKT certificate passes), never ok when it is below 1. proxqp is left out:
+    # its eps_abs 1e-9 on the singular level Hessians leaves ~1e-6 errors (docs/methods_hqp.md)
+    from pathlib import Path
+
+    from controller.compare.random_suite import lp_optimal_scale, make_suite, min_norm_certificate
+    from controller.compare.scenario import load_scenario
+
+    path = Path(__file__).resolve().parents[1] / "config" / "scenarios" / "random_1000.yaml"
+    feasible = 0
+    for p in make_suite(load_scenario(path).spec, indices=range(300)):
+        s_lp = lp_optimal_scale(p.J, p.v, p.box())[0]
+        if np.isnan(s_lp):
+            continue
+        sol = hqp(p.levels(), p.box(), backend=backend)
+        if s_lp >= 1.0 - 1e-9:
+            feasible += 1
+            assert sol.status == OK, (p.index, sol.status, sol.residuals)
+            assert float(np.linalg.norm(p.J @ sol.qdot - p.v)) <= 1e-9, p.index
+            cert = min_norm_certificate(p.J, p.v, p.box(), sol.qdot, tol=1e-6)
+            assert cert.passed, (p.index, cert.reason)
+        elif backend == "osqp":  # OSQP fails some final QPs of unmet levels (known)
+            assert sol.status in (INFEASIBLE, SOLVER_FAILED), (p.index, sol.status)
+        else:
+            assert sol.status == INFEASIBLE, (p.index, sol.status)
+    assert feasible >= 100  # the check is not vacuous
