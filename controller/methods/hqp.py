@@ -78,7 +78,8 @@ def hqp(
         scaling: True to scale every unmet equality level, or one bool per level.
         regularization: weight of ``||z||^2`` in every equality-level QP, relative to the
             largest diagonal entry of its Hessian ``M'M`` (at least 1); keeps the QP definite
-            when the level leaves freedom and biases the level optimum by O(it).
+            when the level leaves freedom and biases the level optimum by O(it); a level met
+            as well as without the box is then refined on its least-squares set (no bias).
         step: gain on ``gradient`` [s, or the objective's units per rad/s].
         fast: skip a level's QP when its closed-form optimum is feasible (exact shortcut).
         tol: slack norm above which a level counts as unmet (status ``infeasible``).
@@ -88,7 +89,8 @@ def hqp(
 
     Returns:
         A :class:`Solution`; ``info`` holds ``backend``, ``slacks`` (per level, against the
-        scaled target), ``qp_levels`` (levels that needed a QP), ``iterations``,
+        scaled target), ``qp_levels`` (levels that needed a QP; ``("exact", k)``: the
+        refinement of level k), ``iterations``,
         ``box_violation_raw`` (before clipping), ``free_dims`` (freedom left at the end).
     """
     t0 = time.perf_counter()
