@@ -292,8 +292,8 @@ def test_feasible_rank_deficient_problem_is_met_exactly_at_the_min_norm_point(ba
     U1 = U[:, : int(np.count_nonzero(sv > 1e-10 * sv[0]))]
     eye = np.eye(p.n)
     C = np.hstack(((U1.T @ p.J).T, eye, -eye))
-    ref = quadprog.solve_qp(eye, np.zeros(p.n), C, np.concatenate((U1.T @ p.v, box.lower, -box.upper)),
-                            meq=U1.shape[1])[0]
+    rhs = np.concatenate((U1.T @ p.v, box.lower, -box.upper))
+    ref = quadprog.solve_qp(eye, np.zeros(p.n), C, rhs, meq=U1.shape[1])[0]
     np.testing.assert_allclose(sol.qdot, ref, atol=1e-7)
 
 

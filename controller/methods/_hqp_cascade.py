@@ -249,9 +249,10 @@ class Cascade:
         space ``N`` of ``M``: the 1e-10 weight keeps it definite, at a bias of ~reg ||z|| /
         sigma_min(M), and DAQP's proximal iterations on it stopped ~1e-5 short). When that
         point's image ``M z`` is within EXACT_GATE of the least-squares image ``M z_ls``,
-        the level may be met as well as without the box: then ``min ||t||^2`` on the
-        least-squares set ``z_ls + N t`` (H = I, well posed, no bias) gives an exact
-        optimum, if that set is feasible (else the QP optimum stands). The refinement takes
+        the level may be met as well as without the box: the least-squares point itself
+        when it is feasible (also for a full-rank ``M``, where DAQP stopped ~1e-4 short on
+        an ill-conditioned one), else ``min ||t||^2`` on the least-squares set
+        ``z_ls + N t`` (H = I, well posed, no bias) gives an exact optimum, if that set is feasible (else the QP optimum stands). The refinement takes
         the point closest to the final target, so with nothing left below it is final.
         """
         M = rs.M
@@ -260,7 +261,7 @@ class Cascade:
             H.flat[:: M.shape[1] + 1] += self.reg * max(1.0, float(H.diagonal().max()))
         z = self.qp(H, -(M.T.dot(rhs)), level)
         q = rs.r - rs.rank
-        if 0 < q < rs.r:
+        if q < rs.r:
             z_ls = rs.lstsq(rhs)
             # ||M (z - z_ls)||: the residual of z_ls is orthogonal to the range of M, so this
             # is sqrt(slack(z)^2 - slack(z_ls)^2), which separates "met up to the solver's
@@ -269,16 +270,17 @@ class Cascade:
                 base = self.x + self.lift(z_ls)
                 if self.feasible(base):  # the least-squares point itself (t = 0)
                     return base
-                N = rs.null()
-                D = N if self.Z is None else self.Z.dot(N)
-                g = D.T.dot(base if self.target is None else base - self.target)
-                try:
-                    t = self.qp(np.eye(q), g, ("exact", level), base=base, D=D)
-                except SolverError:
-                    pass  # the box cuts the least-squares set off: keep the QP optimum
-                else:
-                    self.final_at = base + D.dot(t)
-                    return self.final_at
+                if q:
+                    N = rs.null()
+                    D = N if self.Z is None else self.Z.dot(N)
+                    g = D.T.dot(base if self.target is None else base - self.target)
+                    try:
+                        t = self.qp(np.eye(q), g, ("exact", level), base=base, D=D)
+                    except SolverError:
+                        pass  # the box cuts the least-squares set off: keep the QP optimum
+                    else:
+                        self.final_at = base + D.dot(t)
+                        return self.final_at
         return self.x + self.lift(z)
 
     def inequality(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> None:
