@@ -49,7 +49,7 @@ _LAZY: dict[str, str] = {
     "cycle_box": "controller.bounds",
 }
 
-__all__ = [
+__all__ = [  # noqa: PLE0604 (the _LAZY keys are strings)
     "__version__", "RedctlError", "ConfigError", "ConfigProblem", "InputError", "MethodError",
     "ModelError", "SolverError", "UnknownNameError", "WireError", "Box", "Level", "Solution",
     *_LAZY,

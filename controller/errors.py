@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 
 class RedctlError(Exception):
@@ -65,7 +66,7 @@ class ConfigError(RedctlError):
         problems: list of :class:`ConfigProblem`; every one is reported in the message.
     """
 
-    def __init__(self, file: str, problems: Sequence["ConfigProblem"]):
+    def __init__(self, file: str, problems: Sequence[ConfigProblem]):
         self.file = file
         self.problems = list(problems)
         lines = [f"{file}: {len(self.problems)} error(s)"]
@@ -76,7 +77,7 @@ class ConfigError(RedctlError):
 class ConfigProblem:
     """One problem in a configuration: the YAML path, the value found and what was expected."""
 
-    __slots__ = ("path", "value", "expected", "message")
+    __slots__ = ("expected", "message", "path", "value")
 
     def __init__(self, path: str, message: str, *, value: Any = None, expected: str = ""):
         self.path = path

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -56,7 +57,7 @@ class Level:
         name: a label used in errors, status and tables.
     """
 
-    __slots__ = ("A", "lower", "upper", "name", "is_equality")
+    __slots__ = ("A", "is_equality", "lower", "name", "upper")
 
     def __init__(
         self,
@@ -108,7 +109,7 @@ class Level:
 
     @classmethod
     def _trusted(cls, A: np.ndarray, lower: np.ndarray, upper: np.ndarray, name: str,
-                 is_equality: bool) -> "Level":
+                 is_equality: bool) -> Level:
         """A level over the given arrays as they are: no copy, no validation.
 
         For callers that own and check the arrays themselves (the Stack preallocates them at
@@ -176,13 +177,13 @@ class Box:
         self.upper = up
 
     @classmethod
-    def symmetric(cls, limits: Any) -> "Box":
+    def symmetric(cls, limits: Any) -> Box:
         """``-limits <= qdot <= limits``."""
         v = _as_float_array(limits, "box limits").reshape(-1)
         return cls(-np.abs(v), np.abs(v))
 
     @classmethod
-    def unbounded(cls, n: int) -> "Box":
+    def unbounded(cls, n: int) -> Box:
         """A box with no bounds on ``n`` joints."""
         return cls(np.full(n, -np.inf), np.full(n, np.inf))
 

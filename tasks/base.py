@@ -8,7 +8,8 @@ nothing of methods. Inequality tasks override :meth:`Task.bounds`.
 
 from __future__ import annotations
 
-from typing import Any, ClassVar, Mapping
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 

@@ -241,18 +241,21 @@ def test_guard_rejects_and_clips_as_before(panda):
                   dt=DT)
 
     def outside(levels, box, *, gradient=None):
-        from controller.problem import finish
         import time
+
+        from controller.problem import finish
         return finish(box.upper + 1.0, levels, box, method="outside", t0=time.perf_counter())
 
     def barely(levels, box, *, gradient=None):
-        from controller.problem import finish
         import time
+
+        from controller.problem import finish
         return finish(box.upper + 1e-10, levels, box, method="barely", t0=time.perf_counter())
 
     def nan(levels, box, *, gradient=None):
-        from controller.problem import finish
         import time
+
+        from controller.problem import finish
         return finish(np.full(box.n, math.nan), levels, box, method="nan", t0=time.perf_counter())
 
     sol = Controller(stack, outside).step(Q_PANDA)
@@ -275,7 +278,7 @@ def test_box_violation_equals_its_formula(rows):
     qdot = np.array([x for _, _, x, _, _ in rows])
     box = Box(lo, up)
     worst = max(float(np.max(lo - qdot)), float(np.max(qdot - up)))
-    assert box.violation(qdot) == (worst if worst > 0.0 else 0.0)
+    assert box.violation(qdot) == (max(0.0, worst))
 
 
 def test_robot_stamp_keys_the_point_cache(panda):
@@ -361,5 +364,5 @@ def test_all_true_equals_all(values):
     from controller.methods._hqp_cascade import _all_true
 
     x = np.array(values, dtype=float)
-    for b in (x >= 0.0, x <= 0.0, x == x, x[::2] >= 0.0, np.isfinite(x)):
+    for b in (x >= 0.0, x <= 0.0, ~np.isnan(x), x[::2] >= 0.0, np.isfinite(x)):
         assert _all_true(b) == bool(b.all())

@@ -270,8 +270,8 @@ def test_feasible_rank_deficient_problem_is_met_exactly_at_the_min_norm_point(ba
     # J (3 x 4) of rank 2, v in its range, J qdot = v feasible in the box (LP scale 1) but the
     # least-squares point leaves the box: the level QP with the 1e-10-regularised, singular
     # Hessian left a slack of ~1e-8 (quadprog) to ~1e-5 (daqp) and reported "infeasible"
+
     from controller.compare.random_suite import lp_optimal_scale, min_norm_certificate
-    from scipy.optimize import minimize
 
     p = _random_1000_problem(499)
     assert p.kind == "rank_deficient" and p.rank == 2 < min(p.J.shape)

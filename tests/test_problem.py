@@ -25,9 +25,9 @@ def test_inequality_level_defaults_to_infinite_sides():
 @pytest.mark.parametrize(
     "kwargs, needle",
     [
-        (dict(A=np.eye(2), b=[1.0, 2.0, 3.0]), "shape (2,)"),
-        (dict(A=[[np.nan, 0.0]], b=[0.0]), "finite"),
-        (dict(A=np.eye(2), lower=[1.0, 0.0], upper=[0.0, 0.0]), "lower <= upper"),
+        ({"A": np.eye(2), "b": [1.0, 2.0, 3.0]}, "shape (2,)"),
+        ({"A": [[np.nan, 0.0]], "b": [0.0]}, "finite"),
+        ({"A": np.eye(2), "lower": [1.0, 0.0], "upper": [0.0, 0.0]}, "lower <= upper"),
     ],
 )
 def test_bad_level_names_level_and_shapes(kwargs, needle):
