@@ -102,32 +102,11 @@ class FrameTask(Task):
 
     def error(self, robot: Any) -> np.ndarray:
         """Pose error on the selected axes: [m] for x/y/z, [rad] for rx/ry/rz (world axes)."""
-        placement = robot.data.oMf[self._fid]
-        if self._latch:
-            self._latch_pose(placement)
-        e = self._err6
-        if self._has_lin:
-            if self._p_target is None:
-                e[:3] = 0.0
-            else:
-                np.subtract(self._p_target, placement.translation, out=e[:3])
-        if self._has_ang:
-            if self._R_target is None:
-                e[3:] = 0.0
-            else:
-                e[3:] = pin.log3(self._R_target @ placement.rotation.T)
+        e = self._pose_error(robot)
         return e.copy() if self._all else e[self._rows]
 
-    def jacobian(self, robot: Any) -> np.ndarray:
-        """(len(axes), n) rows of the world-aligned frame Jacobian."""
-        jac = pin.getFrameJacobian(robot.model, robot.data, self._fid, c.WORLD_ALIGNED)
-        return jac if self._all else jac[self._rows]
-
-    def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
-        """Rows in place (the stack's hot path): ``A`` = :meth:`jacobian`, both bounds ``b``."""
-        jac = pin.getFrameJacobian(robot.model, robot.data, self._fid, c.WORLD_ALIGNED)
-        if jac.ndim == 1:  # pinocchio gives (6,) for a one-joint model
-            jac = jac.reshape(6, 1)
+    def _pose_error(self, robot: Any) -> np.ndarray:
+        """All six error components into the work array (latching held parts first)."""
         placement = robot.data.oMf[self._fid]
         if self._latch:
             self._latch_pose(placement)
@@ -142,6 +121,19 @@ class FrameTask(Task):
                 e[3:] = 0.0
             else:
                 e[3:] = pin.log3(self._R_target.dot(placement.rotation.T))
+        return e
+
+    def jacobian(self, robot: Any) -> np.ndarray:
+        """(len(axes), n) rows of the world-aligned frame Jacobian."""
+        jac = pin.getFrameJacobian(robot.model, robot.data, self._fid, c.WORLD_ALIGNED)
+        return jac if self._all else jac[self._rows]
+
+    def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+        """Rows in place (the stack's hot path): ``A`` = :meth:`jacobian`, both bounds ``b``."""
+        jac = pin.getFrameJacobian(robot.model, robot.data, self._fid, c.WORLD_ALIGNED)
+        if jac.ndim == 1:  # pinocchio gives (6,) for a one-joint model
+            jac = jac.reshape(6, 1)
+        e = self._pose_error(robot)
         if self._all:
             A[...] = jac
             np.multiply(e, self.gain, out=lower)
