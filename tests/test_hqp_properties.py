@@ -195,3 +195,26 @@ def test_every_backend_gives_the_same_solution(seed, n, n_levels):
                                    err_msg=name)
         np.testing.assert_allclose(sol.qdot, ref.qdot, atol=10 * tol, err_msg=name)
         assert sol.info["box_violation_raw"] <= 1e-9, (name, sol.info["box_violation_raw"])
+
+
+#: scale agreement with the LP per backend; osqp is left out: in scaling mode it reports
+#: solver_failed on ~7 % of these problems (the runtime falls back) and once fell back to the
+#: least-squares point (docs/methods_hqp.md, closing note of the Methods issue)
+SCALE_TOL = {"daqp": 1e-6, "quadprog": 1e-6, "proxqp": 1e-4}
+
+
+@pytest.mark.parametrize("backend", [b for b in SCALE_TOL if b in installed_backends()])
+@settings(max_examples=25, **SETTINGS)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 7), m=st.integers(1, 6),
+       in_range=st.booleans(), gain=st.floats(0.1, 20.0))
+def test_scaling_reaches_the_lp_optimal_scale_on_every_accurate_backend(backend, seed, n, m,
+                                                                       in_range, gain):
+    rng = np.random.default_rng(seed)
+    m = min(m, n)
+    J = rng.standard_normal((m, n))
+    v = (J @ rng.standard_normal(n) if in_range else rng.standard_normal(m)) * gain
+    box = Box(-rng.uniform(0.1, 1.5, n), rng.uniform(0.1, 1.5, n))
+    sol = hqp([Level(J, v), Level(np.eye(n), rng.standard_normal(n))], box,
+              scaling=[True, False], backend=backend)
+    assert sol.scales[0] == pytest.approx(lp_scale(J, v, box), abs=SCALE_TOL[backend])
+    assert box.contains(sol.qdot, tol=0.0)
