@@ -197,9 +197,9 @@ def test_every_backend_gives_the_same_solution(seed, n, n_levels):
         assert sol.info["box_violation_raw"] <= 1e-9, (name, sol.info["box_violation_raw"])
 
 
-#: scale agreement with the LP per backend; osqp is left out: in scaling mode it reports
-#: solver_failed on ~7 % of these problems (the runtime falls back) and once fell back to the
-#: least-squares point (docs/methods_hqp.md, closing note of the Methods issue)
+#: scale agreement with the LP per backend; osqp is left out: in scaling mode its scale QP
+#: still fails now and then (the level then falls back to least squares with scale 1, status
+#: infeasible, or hqp reports solver_failed and the runtime falls back): docs/methods_hqp.md
 SCALE_TOL = {"daqp": 1e-6, "quadprog": 1e-6, "proxqp": 1e-4}
 
 

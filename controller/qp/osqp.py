@@ -2,7 +2,7 @@
 
 The matrices are stored with every entry of the pattern (explicit zeros kept), so ``update``
 with new ``Px``/``Ax`` values is always legal. Tolerances are tightened (``eps_abs`` and
-``eps_rel`` 1e-9) and solution polishing is on, so OSQP agrees with the active-set backends.
+``eps_rel`` 1e-7) and solution polishing is on, so OSQP agrees with the active-set backends.
 """
 
 from __future__ import annotations
@@ -46,8 +46,11 @@ class OsqpBackend(QPBackend):
 
     name = "osqp"
     package = "osqp"
-    defaults: ClassVar[dict[str, Any]] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 20000,
-                "polish_refine_iter": 10}
+    #: eps 1e-7 with polishing: 1e-9 made the LP-like scale problems of ``scaling=True`` hit
+    #: the iteration limit (7 of 150 random problems; 1 with these settings), while the
+    #: polished solutions agree with the active-set backends either way
+    defaults: ClassVar[dict[str, Any]] = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True,
+                                          "max_iter": 200000, "polish_refine_iter": 10}
 
     def _build(self, key, H, f, C, lo, hi) -> _Workspace:
         import osqp
