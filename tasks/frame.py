@@ -147,13 +147,6 @@ class FrameTask(Task):
         """The commanded twist on the selected axes [m/s, rad/s], world-aligned."""
         return self._twist.copy()
 
-    def bounds(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Both sides ``twist + gain * error`` [m/s, rad/s]."""
-        b = self.error(robot)
-        b *= self.gain
-        b += self._twist
-        return b, b
-
     def _apply_target(self, key: str, value: np.ndarray) -> None:
         if key == "twist":
             self._twist[:] = value

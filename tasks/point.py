@@ -131,13 +131,6 @@ class PointTask(Task):
         """Commanded linear velocity on the selected axes [m/s, world]."""
         return self._velocity.copy()
 
-    def bounds(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
-        """Both sides ``velocity + gain * error`` [m/s]."""
-        b = self.error(robot)
-        b *= self.gain
-        b += self._velocity
-        return b, b
-
     def _apply_target(self, key: str, value: np.ndarray) -> None:
         if key == "velocity":
             self._velocity[:] = value
