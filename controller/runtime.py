@@ -37,6 +37,7 @@ PRIMARY_LEVEL_ONLY = frozenset({"reduced_gradient"})
 STATEFUL = {"reduced_gradient": "ReducedGradient"}
 #: errors a method may raise that make the controller fall back (and are reported in info)
 _METHOD_ERRORS = (RedctlError, np.linalg.LinAlgError, ArithmeticError)
+_FLOAT = np.dtype(float)
 
 
 def zero_command(box: Box) -> np.ndarray:
@@ -297,7 +298,9 @@ class Controller:
                 continue
             v = None
             if k == 0:
-                qd = np.asarray(sol.qdot, dtype=float)
+                qd = sol.qdot
+                if type(qd) is not np.ndarray or qd.dtype != _FLOAT:
+                    qd = np.asarray(qd, dtype=float)
                 if qd.shape == (self.n,) and _all_true(np.isfinite(qd)):
                     raw_violation = v = box.violation(qd)
             good, reason = self._guarded(sol, box, violation=v)

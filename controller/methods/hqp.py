@@ -35,6 +35,7 @@ import numpy as np
 
 from controller.errors import InputError, SolverError, UnknownNameError
 from controller.methods._hqp_cascade import Cascade, run
+from controller.methods._hqp_fast import equality_cascade
 from controller.problem import (
     SOLVER_FAILED,
     Box,
@@ -47,6 +48,7 @@ from controller.qp import QPBackend, get_backend
 
 _INF = float("inf")
 _min_reduce = np.minimum.reduce
+_any = np.logical_or.reduce
 _OPTIONS = ("step", "fast", "tol", "rank_tol", "box_tol", "ineq_tol")
 
 
@@ -107,13 +109,22 @@ def hqp(
                     ineq_tol=ineq_tol, step=step)
     lower, upper = box.lower, box.upper
     x0 = np.minimum(np.maximum(lower, 0.0), upper)
+    target = None if g is None else step * g
+    if fast and not any(flags) and all(lev.is_equality for lev in levels):
+        # equality-only stack: the closed-form cascade, exact when its point is in the box
+        closed = equality_cascade(levels, x0, not _any(x0), lower, upper, target, rank_tol,
+                                  box_tol)
+        if closed is not None:
+            return _solution(closed[0], [], [], closed[1], levels, box, be, [1.0] * len(levels),
+                             [], tol, t0, closed[2], closed[3])
     cas = Cascade(lower, upper, x0, be, fast=fast, reg=regularization, rank_tol=rank_tol,
                   box_tol=box_tol, ineq_tol=ineq_tol)
     try:
-        scales, fallback = run(cas, levels, flags, None if g is None else step * g, tol)
+        scales, fallback = run(cas, levels, flags, target, tol)
     except SolverError as err:
         return _failed(cas, levels, box, be, err, t0)
-    return _solution(cas, levels, box, be, scales, fallback, tol, t0)
+    return _solution(cas.x, cas.qp_levels, cas.iterations, cas.dim, levels, box, be, scales,
+                     fallback, tol, t0)
 
 
 def _bad_option(**values: float) -> None:
@@ -152,16 +163,23 @@ def _slack(lev: Level, qdot: np.ndarray, scale: float) -> float:
     return math.sqrt(float(w.dot(w)))
 
 
-def _solution(cas: Cascade, levels: Sequence[Level], box: Box, be: QPBackend,
-              scales: list[float], fallback: list[int], tol: float, t0: float) -> Solution:
-    qdot = cas.x
+def _solution(qdot: np.ndarray, qp_levels: list[Any], iterations: list[int | None],
+              free_dims: int, levels: Sequence[Level], box: Box, be: QPBackend,
+              scales: list[float], fallback: list[int], tol: float, t0: float,
+              margin: np.ndarray | None = None, closest: float = 0.0) -> Solution:
+    """The Solution of the cascade's point ``qdot`` (clipped into the box when it leaves it
+    by the cascade's tolerance); ``margin`` (n,), the distance of each joint to its nearer
+    bound, and its minimum ``closest``, when the caller has them."""
     lower, upper = box.lower, box.upper
-    margin = qdot - lower
-    np.minimum(margin, upper - qdot, out=margin)
-    raw = -float(_min_reduce(margin, initial=0.0))
-    if raw > 0.0:  # only by the cascade's box tolerance (or the backend's): project
+    if margin is None:
+        margin = qdot - lower
+        np.minimum(margin, upper - qdot, out=margin)
+        closest = float(_min_reduce(margin, initial=_INF))
+    if closest < 0.0:  # only by the cascade's box tolerance (or the backend's): project
+        raw = -closest
         qdot = np.minimum(np.maximum(qdot, lower), upper)
         margin = np.minimum(qdot - lower, upper - qdot)
+        closest = float(_min_reduce(margin, initial=_INF))
     else:
         raw = 0.0
     if all(s == 1.0 for s in scales):
@@ -170,7 +188,7 @@ def _solution(cas: Cascade, levels: Sequence[Level], box: Box, be: QPBackend,
             if lev.is_equality:  # _slack inlined: the common case of the hot path
                 w = lev.A.dot(qdot)
                 w -= lev.lower
-                slacks.append(math.sqrt(float(w.dot(w))))
+                slacks.append(math.sqrt(w.dot(w)))
             else:
                 slacks.append(_slack(lev, qdot, 1.0))
         residuals = slacks.copy()
@@ -181,9 +199,9 @@ def _solution(cas: Cascade, levels: Sequence[Level], box: Box, be: QPBackend,
     unmet = [k for k, sl in enumerate(slacks) if sl > tol]
     status = priority_status(unmet, scales)
     # the rule of Box.saturated (tolerance 1e-9), without its per-element Python loop
-    saturated = tuple((margin <= 1e-9).nonzero()[0].tolist())
-    info = {"backend": be.name, "slacks": slacks, "qp_levels": cas.qp_levels,
-            "iterations": cas.iterations, "box_violation_raw": raw, "free_dims": cas.dim,
+    saturated = () if closest > 1e-9 else tuple((margin <= 1e-9).nonzero()[0].tolist())
+    info = {"backend": be.name, "slacks": slacks, "qp_levels": qp_levels,
+            "iterations": iterations, "box_violation_raw": raw, "free_dims": free_dims,
             "unmet_levels": unmet}
     if fallback:
         info["scale_fallback"] = fallback

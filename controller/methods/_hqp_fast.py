@@ -1,0 +1,110 @@
+"""The closed-form HQP cascade of an equality-only stack: the common case of the control loop.
+
+When every level is an equality level (and none is scaled), the optimistic run of
+:func:`controller.methods._hqp_cascade.run` takes each level's minimum-norm least-squares step
+in the freedom left by the levels above, shrinks the freedom to the null space of its rows,
+ends with the minimum-norm (or closest-to-target) point, and checks that point against the
+box once. When it is inside, it *is* the lexicographic optimum (see that module's docstring):
+every level's unconstrained optimum is then feasible.
+
+:func:`equality_cascade` is that run and nothing else: the same factorizations
+(:class:`~controller.methods._hqp_linalg.RowSpace`) in the same order, hence the same point,
+without the bookkeeping the general cascade needs to resume with QPs (snapshots, pending runs,
+fixed rows). It returns None when the point leaves the box; the caller then runs the general
+cascade from the start, whose QPs handle the active box.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.linalg import lapack
+
+from controller.methods._hqp_linalg import RowSpace
+from controller.problem import Level
+
+_dgeqp3 = lapack.dgeqp3
+_dorgqr = lapack.dorgqr
+_dtrtrs = lapack.dtrtrs
+#: the (1, 0) null space of a nonzero one-column level (it takes the last degree of freedom)
+_NO_FREEDOM = np.zeros((1, 0))
+_NO_FREEDOM.flags.writeable = False
+_INF = float("inf")
+_min_reduce = np.minimum.reduce
+
+
+def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,
+                     lower: np.ndarray, upper: np.ndarray, target: np.ndarray | None,
+                     rank_tol: float, box_tol: float
+                     ) -> tuple[np.ndarray, int, np.ndarray, float] | None:
+    """The strict-priority solution of equality ``levels`` when it lies inside the box.
+
+    Args:
+        levels: equality levels, highest priority first (``A qdot = lower``).
+        x: (n,) starting point [rad/s] (the point of the box closest to 0).
+        at_origin: True when ``x`` is exactly 0 (saves two products per level).
+        lower, upper: (n,) the box [rad/s].
+        target: (n,) the final level's target (``step * gradient``), or None for min-norm.
+        rank_tol: rank threshold of the QRs (as in :class:`RowSpace`).
+        box_tol: relaxation of the box in the feasibility check [rad/s].
+
+    Returns:
+        ``(qdot, free_dims, margin, closest)``: the cascade's point, the dimension of the
+        freedom left, the (n,) distance of each joint to its nearer bound [rad/s] and its
+        minimum; None when the point is outside the box relaxed by ``box_tol``.
+    """
+    Z: np.ndarray | None = None
+    r = x.shape[0]
+    for lev in levels:
+        A = lev.A
+        m = A.shape[0]
+        if m == 0:
+            continue
+        if r == 0:
+            break
+        M = A if Z is None else A.dot(Z)
+        rhs = lev.lower if at_origin else lev.lower - A.dot(x)
+        N: np.ndarray | None = None
+        if r == 1:  # one degree of freedom left: RowSpace's one-column rule
+            col = M[:, 0]
+            nn = float(col.dot(col))
+            big = math.sqrt(nn)
+            if big > rank_tol * max(1.0, big):
+                z = np.array([float(col.dot(rhs)) / nn])
+                N = _NO_FREEDOM
+            else:
+                z = np.zeros(1)
+        else:
+            qr, jpvt, tau, _work, _info = _dgeqp3(M.T)
+            if m < r and abs(qr[m - 1, m - 1]) > rank_tol * max(1.0, abs(qr[0, 0])):
+                # full row rank, freedom left (RowSpace.lstsq's first case, Q formed once)
+                y, _info = _dtrtrs(qr[:m, :m], rhs[jpvt - 1], lower=0, trans=1)
+                a = np.zeros((r, r), order="F")
+                a[:, :m] = qr
+                Q, _work, _info = _dorgqr(a, tau)
+                z = Q[:, :m].dot(y)
+                N = Q[:, m:]
+            else:  # rank deficient, or no freedom left: the general factorization
+                rs = RowSpace(M, rank_tol)
+                z = rs.lstsq(rhs)
+                if rs.rank:
+                    N = rs.null()
+        step = z if Z is None else Z.dot(z)
+        if at_origin:
+            x, at_origin = step, False
+        else:
+            x = x + step
+        if N is not None:
+            Z = N if Z is None else Z.dot(N)
+            r = Z.shape[1]
+    if r > 0:
+        d = -x if target is None else target - x
+        x = x + (d if Z is None else Z.dot(Z.T.dot(d)))
+    margin = x - lower
+    np.minimum(margin, upper - x, out=margin)
+    closest = float(_min_reduce(margin, initial=_INF))
+    if not closest >= -box_tol:  # (NaN fails too)
+        return None
+    return x, r, margin, closest
