@@ -1,0 +1,97 @@
+"""The closed-form equality cascade (controller.methods._hqp_fast) against the general one.
+
+The kernel must return exactly the point of the general cascade's optimistic run whenever that
+run needs no QP, and give up (None) exactly when the run does need one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from controller import Box, Level, hqp
+from controller.methods._hqp_cascade import Cascade, run
+from controller.methods._hqp_fast import equality_cascade
+from controller.qp import get_backend
+
+
+def _random_stack(seed: int) -> tuple[list[Level], Box, np.ndarray | None]:
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 9))
+    levels = []
+    for k in range(int(rng.integers(1, 5))):
+        m = int(rng.integers(0, n + 2))
+        rank = int(rng.integers(0, m + 1)) if m else 0
+        A = rng.normal(size=(m, rank)) @ rng.normal(size=(rank, n)) if rank else np.zeros((m, n))
+        if m and rng.random() < 0.2:  # an exactly repeated row
+            A[-1] = A[0]
+        levels.append(Level(A, rng.normal(size=m), name=f"l{k}"))
+    width = rng.choice([0.05, 0.5, 3.0, 100.0])
+    lower = -rng.uniform(0.0, width, n)
+    upper = rng.uniform(0.0, width, n)
+    if rng.random() < 0.15:  # a box that excludes 0
+        shift = rng.uniform(0.0, 0.1, n)
+        lower, upper = lower + width + shift, upper + width + shift
+    gradient = rng.normal(size=n) if rng.random() < 0.3 else None
+    return levels, Box(lower, upper), gradient
+
+
+def _general(levels: list[Level], box: Box, target: np.ndarray | None) -> Cascade:
+    x0 = np.minimum(np.maximum(box.lower, 0.0), box.upper)
+    cas = Cascade(box.lower, box.upper, x0, get_backend("daqp"), fast=True, reg=1e-10,
+                  rank_tol=1e-10, box_tol=1e-10, ineq_tol=1e-9)
+    run(cas, levels, [False] * len(levels), target, 1e-6)
+    return cas
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(st.integers(0, 2**32 - 1))
+def test_kernel_equals_the_general_cascade_or_gives_up_when_it_needs_a_qp(seed):
+    levels, box, gradient = _random_stack(seed)
+    x0 = np.minimum(np.maximum(box.lower, 0.0), box.upper)
+    out = equality_cascade(levels, x0, not x0.any(), box.lower, box.upper, gradient, 1e-10,
+                           1e-10)
+    cas = _general(levels, box, gradient)
+    if out is None:
+        assert cas.qp_levels, "the kernel gave up on a problem the closed form solves"
+        return
+    x, free, margin, closest = out
+    assert not cas.qp_levels
+    np.testing.assert_allclose(x, cas.x, rtol=0.0, atol=1e-12)
+    assert free == cas.dim
+    np.testing.assert_allclose(margin, np.minimum(x - box.lower, box.upper - x), rtol=0, atol=0)
+    assert closest == pytest.approx(float(margin.min()), abs=0.0) and closest >= -1e-10
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(st.integers(0, 2**32 - 1))
+def test_hqp_fast_equals_the_qp_cascade(seed):
+    """Through hqp: the fast result (kernel or general) against fast=False (every level a QP)."""
+    levels, box, gradient = _random_stack(seed)
+    fast = hqp(levels, box, gradient=gradient, backend="daqp")
+    plain = hqp(levels, box, gradient=gradient, backend="daqp", fast=False)
+    if "solver_failed" in (fast.status, plain.status):
+        return  # compared elsewhere (the backends' own failure modes)
+    np.testing.assert_allclose(fast.residuals, plain.residuals, rtol=0.0, atol=1e-5)
+    np.testing.assert_allclose(fast.qdot, plain.qdot, rtol=0.0, atol=1e-5)
+    assert box.violation(fast.qdot) == 0.0
+
+
+def test_kernel_is_taken_on_an_equality_stack_and_reports_like_the_cascade():
+    rng = np.random.default_rng(3)
+    levels = [Level(rng.normal(size=(3, 7)), rng.normal(size=3) * 0.1, name="a"),
+              Level(rng.normal(size=(2, 7)), rng.normal(size=2) * 0.1, name="b")]
+    box = Box.symmetric(np.full(7, 10.0))
+    sol = hqp(levels, box)
+    assert sol.info["qp_levels"] == [] and sol.info["free_dims"] == 2
+    assert sol.status == "ok" and sol.saturated == ()
+    assert sol.residuals == pytest.approx([0.0, 0.0], abs=1e-12)
+    cas = _general(levels, box, None)
+    np.testing.assert_allclose(sol.qdot, cas.x, rtol=0.0, atol=1e-12)
+    # a box that cuts the closed form off: the general cascade (with QPs) answers
+    tight = Box.symmetric(np.full(7, 1e-3))
+    sol = hqp(levels, tight)
+    assert sol.info["qp_levels"] and box.violation(sol.qdot) == 0.0
+    assert tight.violation(sol.qdot) == 0.0
