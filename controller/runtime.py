@@ -91,6 +91,10 @@ class MethodRunner:
 
     def __call__(self, ev: EvaluatedStack) -> Solution:
         """Solve; the raw method output (no guard)."""
+        if self.weights is None and not self.primary_only and self._call is not None:
+            # the common case: every level, no weights (the callee gets its own kwargs dict)
+            return self._call(ev.levels, ev.box, gradient=ev.gradient,
+                              **({} if self._options_bound else self.options))
         levels = ev.levels[:1] if self.primary_only else ev.levels
         if self._call is None:  # "zero"
             t0 = time.perf_counter()
@@ -288,11 +292,37 @@ class Controller:
         ev = self.stack.evaluate(q, qdot_prev=qdot_prev)
         self.last = ev
         box = ev.box
+        try:
+            sol = self._primary(ev)
+        except _METHOD_ERRORS as exc:
+            first: Solution | str = f"{self._primary.name}: {exc}"
+        else:
+            qd = sol.qdot
+            if (sol.status != SOLVER_FAILED and type(qd) is np.ndarray and qd.dtype == _FLOAT
+                    and qd.shape == (self.n,) and _all_true(np.isfinite(qd))
+                    and _all_true(qd >= box.lower) and _all_true(qd <= box.upper)):
+                # the common case: the configured method's command is inside the box as it is
+                info = sol.info
+                if "fallback" in info:  # the method's own internal fallback (e.g. RG -> pinv)
+                    info["method_fallback"] = info.pop("fallback")
+                info.update(fallback=None, raw_violation=0.0, errors=[], evaluated=ev,
+                            levels=ev.levels, box=box, cycle_time=time.perf_counter() - t0)
+                return sol
+            first = sol
+        return self._step_checked(ev, first, t0)
+
+    def _step_checked(self, ev: EvaluatedStack, first: Solution | str, t0: float) -> Solution:
+        """The guard and fallback chain of :meth:`step`, given the configured method's output
+        (or the message of the error it raised)."""
+        box = ev.box
         errors: list[str] = []
         raw_violation = math.inf
         for k, runner in enumerate(self._chain):
+            if k == 0 and isinstance(first, str):
+                errors.append(first)
+                continue
             try:
-                sol = runner(ev)
+                sol = first if k == 0 else runner(ev)
             except _METHOD_ERRORS as exc:
                 errors.append(f"{runner.name}: {exc}")
                 continue
