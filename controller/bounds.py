@@ -36,6 +36,13 @@ import numpy as np
 from controller.errors import InputError
 from controller.problem import Box
 
+try:  # the clip ufunc itself, min(max(x, lo), hi) in one call (np.clip adds ~1 us of Python)
+    from numpy._core.umath import clip as _clip
+except ImportError:  # pragma: no cover - numpy without numpy._core
+    def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, out: np.ndarray) -> np.ndarray:
+        np.maximum(x, lo, out=out)
+        return np.minimum(out, hi, out=out)
+
 
 def _vector(value: Any, n: int | None, what: str) -> np.ndarray:
     try:
@@ -96,7 +103,14 @@ class CycleBounds:
         # every rule is a (2, n) array: row 0 its lower bounds, row 1 its upper bounds
         self._limits = np.vstack((lo, hi))
         self._inv_dt = 1.0 / dt
+        self._inv_dt_array = np.array(self._inv_dt)  # 0-d: no scalar conversion per call
         self._neg_v, self._v = -v, v.copy()
+        self._velocity_box = np.vstack((-v, v))  # rule 1 as a (2, n) rule
+        # rule 1 as the (2, n) limits of a clip of a (2, n) rule: no broadcast (~0.4 us each)
+        self._velocity_box_lower, self._velocity_box_upper = np.vstack((-v, -v)), np.vstack((v, v))
+        # rules whose limits are all infinite change nothing: skipped (same numbers)
+        self._use_position = bool(np.isfinite(self._limits).any())
+        self._use_velocity = bool(np.isfinite(v).any())
         self.a_max: np.ndarray | None = None
         self._use_braking = False
         if a_max is not None:
@@ -110,15 +124,17 @@ class CycleBounds:
             self._brake_ref = np.where(free, 0.0, self._limits)
             two_a = np.where(free, 0.0, 2.0 * a)
             self._brake_scale = two_a * np.array([[1.0], [-1.0]])  # row 1: 2A (q_hi - q)
-            self._brake_sign = np.array([[-1.0], [1.0]])
+            self._brake_sign = np.repeat([[-1.0], [1.0]], n, axis=1)  # (2, n): no broadcast
             self._brake_fill = np.where(free, np.array([[-np.inf], [np.inf]]), 0.0)
             self._use_braking = not bool(free.all())
             self._any_free = bool(free.any())
             self._a_dt = np.vstack((-a * dt, a * dt))
+        self._zero = np.array(0.0)
         self._bounds = np.vstack((-v, v))
         self._box = Box(-v, v)
         self._box.lower, self._box.upper = self._bounds[0], self._bounds[1]  # views, filled in place
         self._rule = np.empty((2, n))
+        self._rule_lower, self._rule_upper = self._rule[0], self._rule[1]
         self._shape = (n,)
 
     @classmethod
@@ -140,12 +156,17 @@ class CycleBounds:
             raise InputError(what, "finite values", arr.tolist())
         return arr
 
-    def _apply(self, rule: np.ndarray) -> None:
-        """Clip ``rule`` (2, n) into the current box and make it the box (lower priority)."""
-        bounds = self._bounds
-        np.maximum(rule, bounds[0], out=rule)
-        np.minimum(rule, bounds[1], out=rule)
-        np.copyto(bounds, rule)
+    def _apply(self) -> None:
+        """Clip the rule in ``self._rule`` into the current box and make it the box (lower
+        priority): ``rule = min(max(rule, lower), upper)`` row by row (the operands and their
+        order of the (2, n) broadcast, without its ~0.4 us overhead), then ``box = rule``."""
+        lower, upper = self._box.lower, self._box.upper
+        rule_lower, rule_upper = self._rule_lower, self._rule_upper
+        np.maximum(rule_lower, lower, out=rule_lower)
+        np.minimum(rule_lower, upper, out=rule_lower)
+        np.maximum(rule_upper, lower, out=rule_upper)
+        np.minimum(rule_upper, upper, out=rule_upper)
+        self._bounds[...] = self._rule
 
     def box(self, q: Any, qdot_prev: Any = None) -> Box:
         """The box of this cycle at position ``q`` after command ``qdot_prev``.
@@ -167,22 +188,27 @@ class CycleBounds:
         """:meth:`box` for a ``q`` the caller has checked: (n,) float, finite (the Stack passes
         ``robot.q``, checked by ``Robot.update``)."""
         bounds, rule = self._bounds, self._rule
-        np.subtract(self._limits, q, out=rule)  # 2. position, one period ahead ...
-        rule *= self._inv_dt
-        np.maximum(rule, self._neg_v, out=bounds)  # ... clipped into 1. velocity
-        np.minimum(bounds, self._v, out=bounds)
+        if self._use_position:  # 2. position, one period ahead ...
+            np.subtract(self._limits, q, out=rule)
+            np.multiply(rule, self._inv_dt_array, out=rule)
+            if self._use_velocity:  # ... clipped into 1. velocity: min(max(rule, -V), V)
+                _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
+            else:
+                bounds[...] = rule
+        else:  # no finite position limit: the box of 1. velocity
+            bounds[...] = self._velocity_box
         if self._use_braking:  # 3. braking distance
             np.subtract(q, self._brake_ref, out=rule)
             rule *= self._brake_scale
-            np.maximum(rule, 0.0, out=rule)
+            np.maximum(rule, self._zero, out=rule)
             np.sqrt(rule, out=rule)
             rule *= self._brake_sign
             if self._any_free:
                 np.copyto(rule, self._brake_fill, where=self._brake_free)
-            self._apply(rule)
+            self._apply()
         if qdot_prev is not None and self.a_max is not None:  # 4. acceleration
             np.add(self._check(qdot_prev, "qdot_prev"), self._a_dt, out=rule)
-            self._apply(rule)
+            self._apply()
         return self._box
 
 

@@ -21,6 +21,8 @@ from controller.dh import DHJoint, as_dh_joints, build_dh_model
 from controller.errors import InputError, ModelError, UnknownNameError
 
 _WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+# the per-cycle pinocchio calls, bound once (hot path)
+_joint_jacobians, _frame_placements = pin.computeJointJacobians, pin.updateFramePlacements
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
 _BIG = 1e300  # pinocchio writes DBL_MAX for "no limit"
@@ -214,13 +216,16 @@ class Robot:
         q = np.asarray(q, dtype=float)
         if q.shape != self._shape:
             raise InputError("q", f"length {self.n}", f"shape {q.shape}")
-        if not math.isfinite(q.dot(q)):  # NaN/inf propagate; exact check only then
+        # NaN / inf make the (Python float) sum non-finite; the exact check only then (a finite
+        # q whose sum overflows passes it)
+        if not math.isfinite(sum(q.tolist())):
             bad = np.flatnonzero(~np.isfinite(q))
             if bad.size:
                 raise InputError("q", "finite values", f"{q[bad[0]]} at index {int(bad[0])}")
-        self.q[:] = q
-        pin.computeJointJacobians(self.model, self.data, self.q)  # includes forward kinematics
-        pin.updateFramePlacements(self.model, self.data)
+        own, model, data = self.q, self.model, self.data
+        own[:] = q
+        _joint_jacobians(model, data, own)  # includes forward kinematics
+        _frame_placements(model, data)
         self.stamp += 1
 
     def frame_id(self, name: str) -> int:

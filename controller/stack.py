@@ -2,9 +2,9 @@
 
 :meth:`Stack.evaluate` is the hot path of a control cycle: one ``robot.update(q)``, then every
 task fills its rows of preallocated level arrays in place (``Task.fill``; the levels' arrays
-are row blocks of one shared buffer, checked for NaN / inf by one reduction per array), the
-cycle box comes from the preallocated :class:`controller.bounds.CycleBounds`, and the
-objective gradients are summed.
+are row blocks of one shared buffer that also holds the bounds, checked for NaN / inf by one
+reduction), the cycle box comes from the preallocated :class:`controller.bounds.CycleBounds`,
+and the objective gradients are summed.
 No dict or YAML work happens per cycle.
 
 Mixed levels: a level that holds both equality and inequality tasks becomes ONE inequality
@@ -13,8 +13,11 @@ Mixed levels: a level that holds both equality and inequality tasks becomes ONE 
 augmented, reduced gradient, sns) reject such a level with a :class:`MethodError`, hqp takes
 it as is.
 
-Reuse: the :class:`Level` objects (and their arrays) of an :class:`EvaluatedStack` are filled in
-place by the next ``evaluate``; call :meth:`EvaluatedStack.copy` to keep one.
+Reuse: the :class:`Level` objects (and their arrays), the box, the gradient and ``q`` of an
+:class:`EvaluatedStack` are filled in place by the next ``evaluate``; call
+:meth:`EvaluatedStack.copy` to keep one. The :class:`EvaluatedStack` object itself is also the
+same every cycle (its fields re-set), except with ``weights="inertia"``, where each cycle's
+B(q) is a new array in a new object.
 """
 
 from __future__ import annotations
@@ -134,6 +137,12 @@ class Stack:
         self.weights_spec = self._weights(weights)
         self._build_levels()
         self._gradient = np.zeros(n) if self.objectives else None
+        #: the EvaluatedStack every evaluate returns (None with ``weights="inertia"``)
+        self._evaluated: EvaluatedStack | None = None
+        if not isinstance(self.weights_spec, str):
+            self._evaluated = EvaluatedStack(levels=self._levels, box=self.bounds._box,
+                                             gradient=self._gradient, weights=self.weights_spec,
+                                             q=robot.q)
 
     # ------------------------------------------------------------------ construction
     def _limit(self, value: Any, default: Any, what: str, *, signed: bool = False) -> np.ndarray:
@@ -164,8 +173,8 @@ class Stack:
     def _build_levels(self) -> None:
         """Preallocate the rows of every level and each task's views of them.
 
-        All levels share one (rows, n) matrix and one (2, rows) array of lower / upper bounds;
-        a level's arrays are contiguous row blocks (views) of them, a task's rows views of its
+        All levels share one (rows, n) matrix and one (2, rows) array of lower / upper bounds
+        (both views of one flat buffer); a level's arrays are contiguous row blocks (views) of them, a task's rows views of its
         level's. The Level objects are built once (:meth:`Level._trusted`) and refilled every
         cycle.
         """
@@ -182,11 +191,16 @@ class Stack:
                 dims.append(dim)
             sizes.append(dims)
         total = sum(sum(d) for d in sizes)
-        self._A_all = np.zeros((total, self.n))
-        self._bounds_all = np.zeros((2, total))  # row 0 every lower bound, row 1 every upper
+        size_A = total * self.n
+        # one buffer: every A row, then every lower bound, then every upper bound, so that one
+        # dot product checks them all in the common case (everything finite)
+        self._buffer = np.zeros(size_A + 2 * total)
+        self._ones_all = np.ones(self._buffer.size)
+        self._A_flat = self._buffer[:size_A]  # a view (C-contiguous)
+        self._A_all = self._A_flat.reshape(total, self.n)
+        self._bounds_all = self._buffer[size_A:].reshape(2, total)  # row 0 lower, row 1 upper
         self._lower_all, self._upper_all = self._bounds_all[0], self._bounds_all[1]
-        self._A_flat = self._A_all.reshape(-1)  # a view (C-contiguous)
-        self._ones_A, self._ones_rows = np.ones(total * self.n), np.ones(total)
+        self._ones_A, self._ones_rows = self._ones_all[:size_A], self._ones_all[:total]
         self._any_equality = False
         start = 0
         for (name, tasks), dims in zip(self.levels, sizes):
@@ -256,17 +270,19 @@ class Stack:
             lo, up = task.bounds(robot)
             lower_rows[...] = lo
             upper_rows[...] = up
-        # one reduction per array over all levels; the exact per-level check runs only when a
-        # sum is suspicious (a NaN; +inf and -inf bounds of an inequality level in one sum; an
-        # infinite lower sum while some level is an equality one). All tasks are filled before
-        # the check, so a task error of a later level is raised before a NaN of an earlier one.
+        # one reduction over every row and bound: finite, the rows are usable. Otherwise one
+        # per array, and the exact per-level check runs only when a sum is suspicious (a NaN;
+        # +inf and -inf bounds of an inequality level in one sum; an infinite lower sum while
+        # some level is an equality one). All tasks are filled before the check, so a task
+        # error of a later level is raised before a NaN of an earlier one.
         # (sums as BLAS dot products with ones: NaN / inf propagate alike, half the call cost)
-        a_sum = float(self._A_flat.dot(self._ones_A))
-        l_sum, u_sum = self._bounds_all.dot(self._ones_rows).tolist()
-        if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (
-                self._any_equality and not math.isfinite(l_sum)):
-            for level, _plan in self._plan:
-                self._check_rows(level)
+        if not math.isfinite(self._buffer.dot(self._ones_all)):
+            a_sum = float(self._A_flat.dot(self._ones_A))
+            l_sum, u_sum = self._bounds_all.dot(self._ones_rows).tolist()
+            if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (
+                    self._any_equality and not math.isfinite(l_sum)):
+                for level, _plan in self._plan:
+                    self._check_rows(level)
         box = self.bounds._box_at(robot.q, qdot_prev)  # q checked by robot.update
         gradient = self._gradient
         if gradient is not None:
@@ -275,8 +291,14 @@ class Stack:
                 gradient += objective.gradient(robot)
             if not math.isfinite(float(gradient.sum())):
                 raise InputError("objective gradient", "finite values", gradient.tolist())
-        return EvaluatedStack(levels=self._levels, box=box, gradient=gradient,
-                              weights=self.weights(), q=robot.q)
+        ev = self._evaluated
+        if ev is None:  # weights="inertia": B(q) is a new array each cycle, so a new object
+            return EvaluatedStack(levels=self._levels, box=box, gradient=gradient,
+                                  weights=self.weights(), q=robot.q)
+        # every field is the same object each cycle: only re-set, in case a caller replaced one
+        ev.levels, ev.box, ev.gradient, ev.weights, ev.q = (self._levels, box, gradient,
+                                                            self.weights_spec, robot.q)
+        return ev
 
     def _check_rows(self, level: Level) -> None:
         """Raise InputError naming the level when its rows are not usable."""

@@ -169,6 +169,46 @@ def point_kinematics(robot: Any, fid: int, offset: np.ndarray | None) -> tuple[n
     return placement.translation + r, jac[:3] - skew(r) @ jac[3:]
 
 
+class PlacementViews:
+    """Arrays that alias one frame's placement in a robot's pinocchio data.
+
+    ``views(robot)`` returns ``(p (3,) [m], R (3, 3), R.T)``, the translation and rotation of
+    ``robot.data.oMf[fid]`` (and the transposed view of the rotation), without building the
+    SE3 and ndarray wrappers every call (~0.9 us). The arrays are views of the data's own
+    memory: every ``robot.update`` refreshes them in place (pinocchio never reallocates
+    ``oMf``), so they are made once per data object (the data is kept referenced, so the
+    memory stays valid) and are read-only for the caller. When ``oMf[fid]`` turns out to give
+    copies (two reads at different addresses), the placement is read afresh every call.
+    """
+
+    __slots__ = ("data", "fid", "views")
+
+    def __init__(self, fid: int) -> None:
+        self.fid = fid
+        #: the data object ``views`` alias (None: nothing cached); hot paths may test
+        #: ``robot.data is obj.data`` and read ``obj.views`` themselves
+        self.data: Any = None
+        self.views: tuple[np.ndarray, np.ndarray, np.ndarray] = (_EMPTY3, _EMPTY3, _EMPTY3)
+
+    def __call__(self, robot: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        data = robot.data
+        if data is self.data:
+            return self.views
+        first, second = data.oMf[self.fid], data.oMf[self.fid]
+        p, R = first.translation, first.rotation
+        views = (p, R, R.T)
+        if _address(p) == _address(second.translation) and _address(R) == _address(second.rotation):
+            self.data, self.views = data, views  # both reads alias the data: cacheable
+        return views
+
+
+_EMPTY3 = np.zeros(3)
+
+
+def _address(arr: np.ndarray) -> int:
+    return int(arr.__array_interface__["data"][0])
+
+
 class PointKinematics:
     """Position and linear Jacobian of a point fixed on a link, computed once per configuration.
 

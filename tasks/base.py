@@ -8,6 +8,7 @@ nothing of methods. Inequality tasks override :meth:`Task.bounds`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -18,6 +19,8 @@ from controller.problem import _all_true
 
 #: the methods a :meth:`Task.fill` override must agree with
 _ROW_METHODS = ("jacobian", "bounds", "error", "feedforward")
+#: the dtype a run-time target array must already have to skip ``np.asarray``
+_FLOAT = np.dtype(float)
 
 
 class Task:
@@ -56,6 +59,18 @@ class Task:
             raise InputError(f"task {name!r} gain", "a finite number >= 0", gain)
         self.name = name
         self.gain = gain
+
+    @property
+    def gain(self) -> float:
+        """Feedback gain on the error [1/s] (setting it also refreshes :attr:`_gain_array`)."""
+        return self._gain
+
+    @gain.setter
+    def gain(self, value: float) -> None:
+        self._gain = value
+        #: the gain as a 0-d array: ``np.multiply(e, g, out=...)`` skips the scalar conversion
+        #: (~0.1 us) and gives the same numbers as multiplying by the float
+        self._gain_array = np.array(value, dtype=float)
 
     # --- to implement -------------------------------------------------------------------
     @property
@@ -102,19 +117,30 @@ class Task:
         upper[...] = up
 
     def set_target(self, **fields: Any) -> None:
-        """Set run-time references (validated); raises :class:`InputError` on a bad field."""
+        """Set run-time references (validated); raises :class:`InputError` on a bad field.
+
+        Fields are validated and applied one by one, in the order given. A value that is
+        already a 1-D float64 ndarray is used as is (no conversion); every value is still
+        checked for its length and finiteness.
+        """
+        sizes = self.target_fields
         for key, value in fields.items():
-            if key not in self.target_fields:
+            size = sizes.get(key)
+            if size is None:
                 raise InputError(f"task {self.name!r} target field {key!r}",
-                                 f"one of {sorted(self.target_fields)}", key)
-            arr = np.asarray(value, dtype=float)
-            if arr.ndim != 1:
-                arr = arr.reshape(-1)
-            size = self.target_fields[key]
-            if arr.shape != (size,):
+                                 f"one of {sorted(sizes)}", key)
+            if type(value) is np.ndarray and value.dtype is _FLOAT and value.ndim == 1:
+                arr = value  # the hot path: a row of a float array
+            else:
+                arr = np.asarray(value, dtype=float)
+                if arr.ndim != 1:
+                    arr = arr.reshape(-1)
+            if arr.size != size:
                 raise InputError(f"task {self.name!r} target {key!r}", f"{size} floats",
                                  f"{arr.size} values")
-            if not _all_true(np.isfinite(arr)):
+            # a NaN / inf makes the (Python float) sum non-finite; only then the exact check
+            # (a finite sum that overflows passes it). ~0.1 us less than np.isfinite, no warning
+            if not math.isfinite(sum(arr.tolist())) and not _all_true(np.isfinite(arr)):
                 raise InputError(f"task {self.name!r} target {key!r}", "finite values", "NaN or inf")
             self._apply_target(key, arr)
 

@@ -27,6 +27,11 @@ import pinocchio as pin
 from tasks import _common as c
 from tasks.base import Task
 
+# hot-path callables bound once (a module attribute lookup each is ~0.05 us per cycle)
+_frame_jacobian, _log3 = pin.getFrameJacobian, pin.log3
+_subtract, _multiply = np.subtract, np.multiply
+_WORLD_ALIGNED = c.WORLD_ALIGNED
+
 
 class FrameTask(Task):
     """Track a twist and/or a pose of a frame on a subset of its 6 world-aligned axes.
@@ -78,6 +83,8 @@ class FrameTask(Task):
         self._latch = False
         self._latched_p = self._latched_R = False
         self._err6 = np.zeros(6)
+        self._err_lin, self._err_ang = self._err6[:3], self._err6[3:]
+        self._views = c.PlacementViews(self._fid)
 
     def _twist_vector(self, value: Any, what: str) -> np.ndarray:
         """``len(axes)`` numbers, or 6 numbers of which the selected axes are taken."""
@@ -106,22 +113,26 @@ class FrameTask(Task):
         return e.copy() if self._all else e[self._rows]
 
     def _pose_error(self, robot: Any) -> np.ndarray:
-        """All six error components into the work array (latching held parts first)."""
-        placement = robot.data.oMf[self._fid]
+        """All six error components into the work array (latching held parts first).
+
+        Reads the placement through views of ``robot.data`` (:class:`~tasks._common.PlacementViews`):
+        the same numbers as ``robot.data.oMf[fid]``, without building SE3 / ndarray wrappers.
+        """
+        views = self._views
+        p, R, R_T = views.views if robot.data is views.data else views(robot)
         if self._latch:
-            self._latch_pose(placement)
-        e = self._err6
+            self._latch_pose(p, R)
         if self._has_lin:
             if self._p_target is None:
-                e[:3] = 0.0
+                self._err_lin[...] = 0.0
             else:
-                np.subtract(self._p_target, placement.translation, out=e[:3])
+                _subtract(self._p_target, p, out=self._err_lin)
         if self._has_ang:
             if self._R_target is None:
-                e[3:] = 0.0
-            else:
-                e[3:] = pin.log3(self._R_target.dot(placement.rotation.T))
-        return e
+                self._err_ang[...] = 0.0
+            else:  # log3(R_target R^T); R_T is R's transposed view, as ``rotation.T``
+                self._err_ang[...] = _log3(self._R_target.dot(R_T))
+        return self._err6
 
     def jacobian(self, robot: Any) -> np.ndarray:
         """(len(axes), n) rows of the world-aligned frame Jacobian."""
@@ -129,17 +140,18 @@ class FrameTask(Task):
         return jac if self._all else jac[self._rows]
 
     def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
-        """Rows in place (the stack's hot path): ``A`` = :meth:`jacobian`, both bounds ``b``."""
-        jac = pin.getFrameJacobian(robot.model, robot.data, self._fid, c.WORLD_ALIGNED)
+        """Rows in place (the stack's hot path): ``A`` = :meth:`jacobian`, both bounds ``b``
+        (``gain * error + twist``, the numbers of :meth:`bounds`)."""
+        jac = _frame_jacobian(robot.model, robot.data, self._fid, _WORLD_ALIGNED)
         if jac.ndim == 1:  # pinocchio gives (6,) for a one-joint model
             jac = jac.reshape(6, 1)
         e = self._pose_error(robot)
         if self._all:
             A[...] = jac
-            np.multiply(e, self.gain, out=lower)
+            _multiply(e, self._gain_array, out=lower)
         else:
             np.take(jac, self._rows, axis=0, out=A)
-            np.multiply(e[self._rows], self.gain, out=lower)
+            _multiply(e[self._rows], self._gain_array, out=lower)
         lower += self._twist
         upper[...] = lower
 
@@ -167,9 +179,10 @@ class FrameTask(Task):
         self._latch = (self._p_target is None and self._has_lin) or (
             self._R_target is None and self._has_ang)
 
-    def _latch_pose(self, placement: Any) -> None:
+    def _latch_pose(self, p: np.ndarray, R: np.ndarray) -> None:
+        """Hold the current position ``p`` (3,) / rotation ``R`` (3, 3) where there is no target."""
         if self._p_target is None and self._has_lin:
-            self._p_target, self._latched_p = placement.translation.copy(), True
+            self._p_target, self._latched_p = p.copy(), True
         if self._R_target is None and self._has_ang:
-            self._R_target, self._latched_R = placement.rotation.copy(), True
+            self._R_target, self._latched_R = R.copy(), True
         self._latch = False

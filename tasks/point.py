@@ -17,6 +17,10 @@ import pinocchio as pin
 from tasks import _common as c
 from tasks.base import Task
 
+# hot-path callables bound once (a module attribute lookup each is ~0.05 us per cycle)
+_frame_jacobian, _subtract = pin.getFrameJacobian, np.subtract
+_WORLD_ALIGNED = c.WORLD_ALIGNED
+
 
 class PointTask(Task):
     """Track a linear velocity and/or a target position of a point fixed on a link.
@@ -56,6 +60,7 @@ class PointTask(Task):
         self.offset = off
         self._offset = off if np.any(off != 0.0) else None
         self._kin = c.PointKinematics(self._fid, self._offset)
+        self._views = c.PlacementViews(self._fid)
         self._rows = c.axes_rows(axes, c.LINEAR_AXES)
         self.axes = tuple(axes)
         self._all = self._rows.size == 3 and bool(np.all(self._rows == np.arange(3)))
@@ -100,30 +105,33 @@ class PointTask(Task):
         return jac.copy() if self._all else jac[self._rows]
 
     def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
-        """Rows in place (the stack's hot path): ``A`` = :meth:`jacobian`, both bounds ``b``."""
+        """Rows in place (the stack's hot path): ``A`` = :meth:`jacobian`, both bounds ``b``
+        (``gain * (p_target - p) + velocity``, the numbers of :meth:`bounds`)."""
         if self._latch:
             self._p_target, self._latched, self._latch = self.position(robot), True, False
         if self._offset is None:  # the frame origin: read pinocchio directly, no cache
-            fid = self._fid
-            jac = pin.getFrameJacobian(robot.model, robot.data, fid, c.WORLD_ALIGNED)
+            data = robot.data
+            jac = _frame_jacobian(robot.model, data, self._fid, _WORLD_ALIGNED)
             if jac.ndim == 1:  # pinocchio gives (6,) for a one-joint model
                 jac = jac.reshape(6, 1)
             jac = jac[:3]
-            p = robot.data.oMf[fid].translation
+            views = self._views
+            p = (views.views if data is views.data else views(robot))[0]
         else:
             p, jac = self._kin(robot)
+        target = self._p_target
         if self._all:
             A[...] = jac
+            if target is not None:
+                _subtract(target, p, out=lower)
         else:
             np.take(jac, self._rows, axis=0, out=A)
-        if self._p_target is None:
+            if target is not None:
+                _subtract(target[self._rows], p[self._rows], out=lower)
+        if target is None:
             lower[...] = self._velocity
         else:
-            e = self._p_target - p
-            if self._all:
-                np.multiply(e, self.gain, out=lower)
-            else:
-                np.multiply(e[self._rows], self.gain, out=lower)
+            lower *= self._gain_array
             lower += self._velocity
         upper[...] = lower
 

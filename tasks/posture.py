@@ -13,6 +13,8 @@ import numpy as np
 from tasks import _common as c
 from tasks.base import Task
 
+_subtract = np.subtract  # bound once for the hot path
+
 
 class PostureTask(Task):
     """Joint-space posture: selected joints toward ``target``.
@@ -76,13 +78,19 @@ class PostureTask(Task):
         return self._velocity.copy()
 
     def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
-        """Rows in place (the stack's hot path): ``A`` = the selection, both bounds ``b``."""
+        """Rows in place (the stack's hot path): ``A`` = the selection, both bounds ``b``
+        (``gain * (target - q) + velocity``, the numbers of :meth:`bounds`).
+
+        ``A`` is rewritten every call (~0.1 us): the rows are public arrays a caller may have
+        overwritten since the last cycle.
+        """
         A[...] = self._S
         q = robot.q if self._every else robot.q[self.joints]
         if self._target is None:
             self._target = q.copy()
-        np.subtract(self._target, q, out=lower)
-        lower *= self.gain
+        _subtract(self._target, q, out=lower)
+        if self._gain != 1.0:  # x * 1.0 == x exactly: the product is skipped, not changed
+            lower *= self._gain_array
         lower += self._velocity
         upper[...] = lower
 
