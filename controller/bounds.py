@@ -151,9 +151,11 @@ class CycleBounds:
         arr = np.asarray(value, dtype=float)
         if arr.shape != self._shape:
             raise InputError(what, f"shape ({self.n},)", f"shape {arr.shape}")
-        # NaN / inf propagate through the dot product (so does overflow): only then the exact check
-        if not math.isfinite(np.dot(arr, arr)) and not np.isfinite(arr).all():
-            raise InputError(what, "finite values", arr.tolist())
+        # NaN / inf make the (Python float) sum non-finite (so does overflow): only then the
+        # exact check
+        values = arr.tolist()
+        if not math.isfinite(sum(values)) and not np.isfinite(arr).all():
+            raise InputError(what, "finite values", values)
         return arr
 
     def _apply(self) -> None:

@@ -72,6 +72,7 @@ class FrameTask(Task):
         self._rows = c.axes_rows(axes, c.FRAME_AXES)
         self.axes = tuple(axes)
         self._all = self._rows.size == 6 and bool(np.all(self._rows == np.arange(6)))
+        self._select = c.row_selector(self._rows)  # the rows for the hot path: a slice if it can
         self._has_lin = bool(np.any(self._rows < 3))
         self._has_ang = bool(np.any(self._rows >= 3))
         self.target_fields = {"twist": self.dim, "position": 3, "quaternion": 4}
@@ -150,8 +151,9 @@ class FrameTask(Task):
             A[...] = jac
             _multiply(e, self._gain_array, out=lower)
         else:
-            np.take(jac, self._rows, axis=0, out=A)
-            _multiply(e[self._rows], self._gain_array, out=lower)
+            select = self._select
+            A[...] = jac[select]
+            _multiply(e[select], self._gain_array, out=lower)
         lower += self._twist
         upper[...] = lower
 

@@ -64,6 +64,7 @@ class PointTask(Task):
         self._rows = c.axes_rows(axes, c.LINEAR_AXES)
         self.axes = tuple(axes)
         self._all = self._rows.size == 3 and bool(np.all(self._rows == np.arange(3)))
+        self._select = c.row_selector(self._rows)  # the rows for the hot path: a slice if it can
         self.target_fields = {"velocity": self.dim, "position": 3}
         self._p_target = None if target_position is None else c.vector(target_position, 3,
                                                                        "target_position")
@@ -125,9 +126,10 @@ class PointTask(Task):
             if target is not None:
                 _subtract(target, p, out=lower)
         else:
-            np.take(jac, self._rows, axis=0, out=A)
+            select = self._select
+            A[...] = jac[select]
             if target is not None:
-                _subtract(target[self._rows], p[self._rows], out=lower)
+                _subtract(target[select], p[select], out=lower)
         if target is None:
             lower[...] = self._velocity
         else:

@@ -473,3 +473,25 @@ def test_box_object_is_the_evaluated_one(panda):
     stack = _stack(panda)
     ev = stack.evaluate(Q0)
     assert isinstance(ev.box, Box) and ev.box is stack.bounds._box
+
+
+def test_row_selector_selects_the_same_rows():
+    from tasks._common import row_selector
+
+    x = np.arange(12.0).reshape(6, 2)
+    for rows in ([0, 1, 2, 3, 4, 5], [3, 4, 5], [1], [5, 0, 2], [2, 1], [0, 2]):
+        idx = np.array(rows, dtype=np.intp)
+        sel = row_selector(idx)
+        assert isinstance(sel, slice) == (rows == list(range(rows[0], rows[0] + len(rows))))
+        _same_bits(x[sel], x[idx])
+
+
+def test_box_still_checks_qdot_prev():
+    bounds = CycleBounds([-1.0, -1.0], [1.0, 1.0], 2.0, dt=DT, a_max=10.0)
+    for bad in ([0.0, math.nan], [math.inf, 0.0], [0.0]):
+        with pytest.raises(InputError, match="qdot_prev"):
+            bounds.box([0.0, 0.0], bad)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        box = bounds.box([0.0, 0.0], [1e308, 1e308])  # finite; the sum overflows
+    assert np.all(box.upper <= 2.0)
