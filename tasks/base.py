@@ -17,8 +17,9 @@ import numpy as np
 from controller.errors import InputError
 from controller.problem import _all_true
 
-#: the methods a :meth:`Task.fill` override must agree with
-_ROW_METHODS = ("jacobian", "bounds", "error", "feedforward")
+#: the methods (and the gain, which specialised fills read as ``_gain_array``) a
+#: :meth:`Task.fill` override must agree with
+_ROW_METHODS = ("jacobian", "bounds", "error", "feedforward", "gain")
 #: the dtype a run-time target array must already have to skip ``np.asarray``
 _FLOAT = np.dtype(float)
 
@@ -41,8 +42,8 @@ class Task:
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """A subclass that overrides a row method (``jacobian``, ``bounds``, ``error``,
-        ``feedforward``) below an inherited specialised :meth:`fill` gets the generic
-        :meth:`Task.fill` back, so its override is never bypassed."""
+        ``feedforward``) or ``gain`` below an inherited specialised :meth:`fill` gets the
+        generic :meth:`Task.fill` back, so its override is never bypassed."""
         super().__init_subclass__(**kwargs)
         for klass in cls.__mro__:
             if "fill" in vars(klass):

@@ -495,3 +495,15 @@ def test_box_still_checks_qdot_prev():
         warnings.simplefilter("error")
         box = bounds.box([0.0, 0.0], [1e308, 1e308])  # finite; the sum overflows
     assert np.all(box.upper <= 2.0)
+
+
+def test_a_subclass_redefining_gain_gets_the_generic_fill(panda):
+    from tasks.base import Task
+
+    class Fixed(PostureTask):
+        gain = 3.0  # a plain class attribute: no 0-d gain array behind it
+
+    assert Fixed.fill is Task.fill
+    task = Fixed("p", panda, target=Q0 + 0.1)
+    _, lo, _ = _filled(task, panda)
+    _same_bits(lo, task.bounds(panda)[0])
