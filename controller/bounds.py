@@ -104,7 +104,6 @@ class CycleBounds:
         self._limits = np.vstack((lo, hi))
         self._inv_dt = 1.0 / dt
         self._inv_dt_array = np.array(self._inv_dt)  # 0-d: no scalar conversion per call
-        self._neg_v, self._v = -v, v.copy()
         self._velocity_box = np.vstack((-v, v))  # rule 1 as a (2, n) rule
         # rule 1 as the (2, n) limits of a clip of a (2, n) rule: no broadcast (~0.4 us each)
         self._velocity_box_lower, self._velocity_box_upper = np.vstack((-v, -v)), np.vstack((v, v))

@@ -174,9 +174,9 @@ class Stack:
         """Preallocate the rows of every level and each task's views of them.
 
         All levels share one (rows, n) matrix and one (2, rows) array of lower / upper bounds
-        (both views of one flat buffer); a level's arrays are contiguous row blocks (views) of them, a task's rows views of its
-        level's. The Level objects are built once (:meth:`Level._trusted`) and refilled every
-        cycle.
+        (both views of one flat buffer); a level's arrays are contiguous row blocks (views) of
+        them, a task's rows views of its level's. The Level objects are built once
+        (:meth:`Level._trusted`) and refilled every cycle.
         """
         self._levels: list[Level] = []
         self._plan: list[tuple[Level, list[tuple[Any, Any, np.ndarray, np.ndarray,

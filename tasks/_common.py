@@ -93,8 +93,8 @@ def axes_rows(axes: Any, allowed: dict[str, int], what: str = "axes") -> np.ndar
 
 def row_selector(rows: np.ndarray) -> slice | np.ndarray:
     """``rows`` as a slice when they are consecutive and ascending (basic indexing: a view,
-    ~0.2 us cheaper than a fancy-index copy), else the index array itself; ``x[row_selector(rows)]``
-    has the values of ``x[rows]``."""
+    ~0.2 us cheaper than a fancy-index copy), else the index array itself;
+    ``x[row_selector(rows)]`` has the values of ``x[rows]``."""
     start = int(rows[0])
     if np.array_equal(rows, np.arange(start, start + rows.size)):
         return slice(start, start + rows.size)
@@ -179,6 +179,9 @@ def point_kinematics(robot: Any, fid: int, offset: np.ndarray | None) -> tuple[n
     return placement.translation + r, jac[:3] - skew(r) @ jac[3:]
 
 
+_EMPTY3 = np.zeros(3)  # PlacementViews.views before the first call
+
+
 class PlacementViews:
     """Arrays that alias one frame's placement in a robot's pinocchio data.
 
@@ -210,9 +213,6 @@ class PlacementViews:
         if _address(p) == _address(second.translation) and _address(R) == _address(second.rotation):
             self.data, self.views = data, views  # both reads alias the data: cacheable
         return views
-
-
-_EMPTY3 = np.zeros(3)
 
 
 def _address(arr: np.ndarray) -> int:

@@ -116,8 +116,9 @@ class FrameTask(Task):
     def _pose_error(self, robot: Any) -> np.ndarray:
         """All six error components into the work array (latching held parts first).
 
-        Reads the placement through views of ``robot.data`` (:class:`~tasks._common.PlacementViews`):
-        the same numbers as ``robot.data.oMf[fid]``, without building SE3 / ndarray wrappers.
+        Reads the placement through views of ``robot.data``
+        (:class:`~tasks._common.PlacementViews`): the numbers of ``robot.data.oMf[fid]``,
+        without building SE3 / ndarray wrappers.
         """
         views = self._views
         p, R, R_T = views.views if robot.data is views.data else views(robot)
