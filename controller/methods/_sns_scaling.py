@@ -15,6 +15,7 @@ basis ``Q[:, r:]`` of ``M`` -- no SVD on the hot path.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -25,6 +26,8 @@ _geqrf = lapack.dgeqrf
 _orgqr = lapack.dorgqr
 _trtrs = lapack.dtrtrs
 _posv = lapack.dposv
+_einsum = np.einsum
+_zeros = np.zeros
 
 #: a joint counts as movable by a free space when its row there is longer than 1e-6: pinning a
 #: joint the free space barely moves would need a huge motion of the others
@@ -70,18 +73,21 @@ def factor(M: np.ndarray, threshold: float | None, rcond: float, atol: float = 0
         rank = k
     else:
         rank = int(np.count_nonzero(np.abs(qr.diagonal()) > thr))
+    piv = jpvt - 1
+    # (f2py calls with positional arguments: the default lwork 3 d, overwrite_a for a fresh
+    # array that needs no copy)
     if null:
         if k < d:
-            full = np.zeros((d, d), order="F")
+            full = _zeros((d, d), order="F")
             full[:, :k] = qr
-            Q = _orgqr(full, tau)[0]
+            Q = _orgqr(full, tau, 3 * d, 1)[0]
         else:
             Q = _orgqr(qr[:, :d], tau)[0]
-        return QRFactor(rank, Q[:, :rank], qr, jpvt - 1, Q[:, rank:], thr)
+        return QRFactor(rank, Q[:, :rank], qr, piv, Q[:, rank:], thr)
     if rank == 0:
-        return QRFactor(0, np.zeros((d, 0)), qr, jpvt - 1, None, thr)
+        return QRFactor(0, _zeros((d, 0)), qr, piv, None, thr)
     Q = _orgqr(qr if k == m else qr[:, :k], tau)[0]
-    return QRFactor(rank, Q if rank == k else Q[:, :rank], qr, jpvt - 1, None, thr)
+    return QRFactor(rank, Q if rank == k else Q[:, :rank], qr, piv, None, thr)
 
 
 def level_factor(J: np.ndarray, Z: np.ndarray | None, rcond: float, atol: float, *,
@@ -97,28 +103,29 @@ def level_factor(J: np.ndarray, Z: np.ndarray | None, rcond: float, atol: float,
     """
     if Z is None:
         return factor(J, None, rcond, atol, null=null)
-    thr = max(rcond * float(np.sqrt(np.einsum("ij,ij->", J, J))), atol)
-    return factor(J @ Z, thr, rcond, null=null)
+    thr = max(rcond * math.sqrt(_einsum("ij,ij->", J, J)), atol)
+    return factor(J.dot(Z), thr, rcond, null=null)
 
 
 def coords(f: QRFactor, t: np.ndarray) -> np.ndarray:
     """``z`` (rank,) with ``M^# t = Q1 z``: least squares of ``R_1^T z = Pi^T t``; t is (m,)."""
     r = f.rank
-    tp = t[f.piv]
+    tp = t.take(f.piv)
     if r == tp.shape[0]:  # full row rank: one triangular solve R_11^T z = tp
-        return _trtrs(f.qr[:r, :r], tp, trans=1)[0]
+        # (qr is (d, r), d >= r: dtrtrs reads its leading r x r block, lda = d, no copy)
+        return _trtrs(f.qr, tp, 0, 1)[0]
     # rank-deficient rows: normal equations of the full-column-rank (m, r) matrix R_1^T
     R1 = f.qr[:r, :].copy()
     for i in range(1, r):  # keep the upper trapezoid (LAPACK stores reflectors below it)
         R1[i, :i] = 0.0
-    return _posv(R1 @ R1.T, R1 @ tp)[1]
+    return _posv(R1.dot(R1.T), R1.dot(tp))[1]
 
 
 def lstsq(f: QRFactor, t: np.ndarray) -> np.ndarray:
     """Minimum-norm least-squares solution ``M^# t`` (d,); zeros when the rank is 0."""
     if f.rank == 0:
         return np.zeros(f.Q1.shape[0])
-    return f.Q1 @ coords(f, t)
+    return f.Q1.dot(coords(f, t))
 
 
 class FreeSpace(NamedTuple):
@@ -157,9 +164,9 @@ def free_space(Z: np.ndarray | None, n: int, S: list[int], c: list[float]) -> Fr
         return FreeSpace(Z, F, delta_n, np.einsum("ij,ij->i", Z, Z) > MOVABLE_SQ)
     ns = len(S)
     qr, tau, _, _ = _geqrf(Z[S].T)  # E^T = Q R, (d, ns)
-    full = np.zeros((d, d))
+    full = np.zeros((d, d), order="F")
     full[:, :ns] = qr
-    Q = _orgqr(full, tau)[0]
+    Q = _orgqr(full, tau, overwrite_a=1)[0]
     y_n = Q[:, :ns] @ _trtrs(qr[:ns, :ns], np.asarray(c, dtype=float), trans=1)[0]
     delta_n = Z @ y_n
     Zf = Z @ Q[:, ns:]
@@ -272,14 +279,70 @@ def _increment(f: QRFactor, Z: np.ndarray | None, F: np.ndarray | None, n: int,
     """``Zf (J Zf)^# t`` as an (n,) joint increment (``F``: free joints when ``Z`` is None)."""
     if f.rank == 0:
         return np.zeros(n)
-    x = f.Q1 @ coords(f, t)
+    x = f.Q1.dot(coords(f, t))
     if Z is not None:
-        return Z @ x
+        return Z.dot(x)
     if F is None:
         return x
     out = np.zeros(n)
     out[F] = x
     return out
+
+
+def increment(f: QRFactor, Z: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``Z (J Z)^# t`` (n,) from the factor ``f`` of ``J Z`` (rank > 0)."""
+    return Z.dot(f.Q1.dot(coords(f, t)))
+
+
+#: unit round-off of float64 (bounds for the certified rank decisions below)
+_EPS = 2.3e-16
+
+
+def _fro2_bounds(J: np.ndarray) -> tuple[float, float]:
+    """``|J|_F^2`` by a BLAS dot and a bound on its relative difference to the einsum sum of
+    the rank rules (both sum ``J.size`` non-negative terms)."""
+    v = J.ravel()
+    return float(v.dot(v)), 4.0 * (v.shape[0] + 2) * _EPS
+
+
+def one_dim(J: np.ndarray, z: np.ndarray, t: np.ndarray, rcond: float,
+            atol: float) -> np.ndarray | None:
+    """``z (J z)^# t`` (n,) for a one-dimensional space ``z`` (unit (n,) vector) left by the
+    levels above; None when ``J z`` is numerically zero (rank 0: ``|J z|^2`` at most
+    ``max(rcond^2 |J|_F^2, atol^2)``, with ``|J|_F^2`` summed by einsum; a BLAS sum decides
+    unless it is too close to call)."""
+    Mv = J.dot(z)
+    nn = float(Mv.dot(Mv))
+    fro2, rel = _fro2_bounds(J)
+    lim = max((rcond * rcond) * fro2, atol * atol)
+    if nn > lim * (1.0 + rel):
+        act = True
+    elif nn <= lim * (1.0 - rel):
+        act = False
+    else:
+        act = nn > max((rcond * rcond) * float(_einsum("ij,ij->", J, J)), atol * atol)
+    return z * (float(Mv.dot(t)) / nn) if act else None
+
+
+def one_dim_rank(J: np.ndarray, Mv: np.ndarray, nn: float, rcond: float, atol: float) -> int:
+    """Rank (1 or 0) of the (m, 1) matrix ``J z`` by the rule of :func:`level_factor`, from
+    ``Mv = J z`` (z a unit vector) and ``nn = |Mv|^2``; -1 when too close to call without
+    the QR.
+
+    The rule is ``max_i |(J z)_i| > max(rcond |J|_F, atol)`` (``|R_00|`` of the pivoted QR of a
+    single row is its largest entry); ``max_i |Mv_i|`` lies in ``[|Mv| / sqrt(m), |Mv|]``, and
+    the bounds allow for the round-off of ``|J|_F`` and of the entries of ``J z`` (at most
+    ``~n eps |J|_F`` each, however ``J z`` is formed).
+    """
+    fro2, rel = _fro2_bounds(J)
+    fro = math.sqrt(fro2)
+    err = 2.0 * (J.shape[1] + 2) * _EPS * fro
+    thr = max(rcond * fro, atol)
+    if math.sqrt(nn / Mv.shape[0]) * (1.0 - rel) - err > thr * (1.0 + rel):
+        return 1
+    if math.sqrt(nn) * (1.0 + rel) + err <= thr * (1.0 - rel):
+        return 0
+    return -1
 
 
 def _stay(qd: np.ndarray, Z: np.ndarray | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -291,7 +354,8 @@ def _stay(qd: np.ndarray, Z: np.ndarray | None, lo: np.ndarray, hi: np.ndarray) 
 def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None,
               lo: np.ndarray, hi: np.ndarray, *, rcond: float, atol: float, tol: float,
               null: bool, at_rest: bool = False,
-              box_slack: tuple[np.ndarray, np.ndarray] | None = None) -> LevelResult:
+              box_slack: tuple[np.ndarray, np.ndarray] | None = None,
+              base: QRFactor | None = None) -> LevelResult:
     r"""One SNS level (Flacco, De Luca, Khatib 2015, Alg. 3 with task scaling).
 
     Iterates: with the saturated joints ``S`` pinned, the increment is
@@ -314,31 +378,30 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         null: also compute the null space of ``J Z`` (stored in ``base.null``).
         at_rest: ``qd`` is known to be zero (first level): skips ``J qd``.
         box_slack: ``(lo - tol, hi + tol)`` when the caller has them already.
+        base: :func:`level_factor` of ``J`` and ``Z`` (with this ``null``) when the caller has
+            it already (task levels only).
     """
     n = qd.shape[0]
     task = J is not None
-    base = None
     r0 = 0
     Jqd = None
     if task:
         if J.shape[0] == 0 or J.shape[1] == 0 or (Z is not None and Z.shape[1] == 0):
             return LevelResult(_stay(qd, Z, lo, hi), 1.0, [], [], 0, True, 0, None)
-        Jqd = None if at_rest else J @ qd
+        Jqd = None if at_rest else J.dot(qd)
         t = b if at_rest else b - Jqd
-        if Z is not None and Z.shape[1] == 1 and not null:  # one-dimensional null space
-            z = Z[:, 0]
-            Mv = J @ z
-            nn = float(Mv @ Mv)
-            r0 = int(nn > max((rcond * rcond) * float(np.einsum("ij,ij->", J, J)), atol * atol))
-            full = z * (float(Mv @ t) / nn) if r0 else None
+        if base is None and Z is not None and Z.shape[1] == 1 and not null:  # 1-D null space
+            full = one_dim(J, Z[:, 0], t, rcond, atol)
+            r0 = 0 if full is None else 1
         else:
-            base = level_factor(J, Z, rcond, atol, null=null)
+            if base is None:
+                base = level_factor(J, Z, rcond, atol, null=null)
             r0 = base.rank
             full = _increment(base, Z, None, n, t) if r0 else None
         if full is None:  # rank 0: the level cannot act
             return LevelResult(_stay(qd, Z, lo, hi), 1.0, [], [], 0, True, 0, base)
     else:
-        full = b if Z is None else Z @ (Z.T @ b)
+        full = b if Z is None else Z.dot(Z.T.dot(b))
     new = full if at_rest else qd + full
     lo_t, hi_t = (lo - tol, hi + tol) if box_slack is None else box_slack
     if (new <= hi_t).all() and (new >= lo_t).all():  # the common case: nothing to pin

@@ -23,13 +23,23 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from controller.errors import InputError, MethodError
 from controller.methods._sns_opt import optimal_level
-from controller.methods._sns_scaling import LevelResult, QRFactor, level_factor, lstsq, sns_level
+from controller.methods._sns_scaling import (
+    LevelResult,
+    QRFactor,
+    coords,
+    increment,
+    level_factor,
+    lstsq,
+    one_dim,
+    one_dim_rank,
+    sns_level,
+)
 from controller.problem import (
     BOX_VIOLATED,
     Box,
@@ -41,6 +51,14 @@ from controller.problem import (
 
 _DEFAULTS: dict[str, Any] = {"step": 1.0, "tol": 1e-10, "rcond": 1e-9, "atol": 1e-12,
                              "max_iter": None, "res_tol": 1e-7}
+
+#: try the fast path first (the levels whose unsaturated increment fits the box; exactly what
+#: the plain path computes for them); tests switch it off to compare the two
+_FAST = True
+
+_F64 = np.dtype(np.float64)
+_minimum = np.minimum
+_min_reduce = np.minimum.reduce
 
 
 def _options(options: dict[str, Any]) -> dict[str, Any]:
@@ -78,48 +96,199 @@ def _first_reachable(J: np.ndarray, b: np.ndarray, base: QRFactor | None,
 
 
 def _level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None, lo: np.ndarray,
-           hi: np.ndarray, kw: dict[str, Any], first: bool) -> tuple[LevelResult, bool]:
+           hi: np.ndarray, kw: dict[str, Any], first: bool,
+           base: QRFactor | None = None) -> tuple[LevelResult, bool]:
     """Basic SNS for one level. For the first level with a box excluding 0, when SNS from 0
     does not meet the task unscaled, SNS is also run from ``q0``, the box point nearest 0, as
     if a level above had produced it (the task compensating ``J q0``), and the larger feasible
-    scale is kept (``delta`` is then the whole velocity ``q0 + increment``). Returns the
-    result and whether it is the one from ``q0``."""
-    res = sns_level(J, b, qd, Z, lo, hi, at_rest=first, **kw)
+    scale is kept (``delta`` is then the whole velocity ``q0 + increment``). ``base``: the
+    factor of ``J Z`` when the caller has it. Returns the result and whether it is the one
+    from ``q0``."""
+    res = sns_level(J, b, qd, Z, lo, hi, at_rest=first, base=base, **kw)
     if not first or (res.feasible and res.scale >= 1.0) or (
             np.maximum.reduce(lo, initial=0.0) <= 0.0 <= np.minimum.reduce(hi, initial=0.0)):
         return res, False
     q0 = np.minimum(np.maximum(0.0, lo), hi)
-    alt = sns_level(J, b, q0, Z, lo, hi, at_rest=False, **kw)
+    alt = sns_level(J, b, q0, Z, lo, hi, at_rest=False, base=res.base, **kw)
     it = res.iterations + alt.iterations
     if alt.feasible and (not res.feasible or alt.scale > res.scale):
         return alt._replace(delta=q0 + alt.delta, iterations=it), True
     return res._replace(iterations=it), False
 
 
-def _residuals(levels: Sequence[Level], per_level: list[dict[str, Any]], qd: np.ndarray,
-               res_tol: float) -> tuple[list[float], list[int]]:
-    """Residuals ``|A_k qd - b_k|`` per level and the unmet levels; fills each level's
-    ``residual`` (``|A_k qd - s_k b_k|``), ``met_residual`` and ``met``."""
-    residuals, unmet = [], []
-    for k, (lev, e) in enumerate(zip(levels, per_level)):
-        b, s = lev.lower, e["scale"]
-        y = lev.A @ qd
+#: what is recorded of a level: name, scale, saturated, sides, iterations, rank, feasible,
+#: partial, reachable (the first keys of its ``info["levels"]`` entry, in this order)
+_Record = tuple
+
+
+class _Prefix(NamedTuple):
+    """State after the levels the fast path solved; the plain path goes on from level ``k``.
+
+    Attributes:
+        k: first level left to the plain path (``len(levels)``: none).
+        qd: (n,) velocity of levels ``< k``; ``Z``: null-space basis left by them (or None).
+        scales, records, iterations: their scales, :data:`_Record` s and iterations.
+        base: the factor of level ``k``'s ``J Z`` when the fast path computed it, else None.
+        done: the fast path did everything (every level, and the gradient step if any).
+        margin: when ``done``, ``min(qd - lo, hi - qd)`` of the final ``qd`` if it was
+            computed, else None (then ``clear``).
+        clear: ``done``, and every joint of the final ``qd`` is more than 1e-9 inside its
+            bounds (no clip, nothing at a bound).
+        gradient_scale: 1.0 when the fast path did the gradient step, else None.
+    """
+
+    k: int
+    qd: np.ndarray
+    Z: np.ndarray | None
+    scales: list[float]
+    records: list[_Record]
+    iterations: int
+    base: QRFactor | None = None
+    done: bool = False
+    margin: np.ndarray | None = None
+    clear: bool = False
+    gradient_scale: float | None = None
+
+
+def _fits(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> bool:
+    """``lo - tol <= x <= hi + tol`` (the test of :func:`sns_level`)."""
+    return bool((x <= hi + tol).all() and (x >= lo - tol).all())
+
+
+def _unsaturated(levels: Sequence[Level], lo: np.ndarray, hi: np.ndarray, tol: float,
+                 rcond: float, atol: float, res_tol: float, grad: np.ndarray | None
+                 ) -> _Prefix:
+    """The fast path: the levels (then the gradient step ``grad``) as long as each one's
+    unsaturated increment fits the box, with the plain path's results and records.
+
+    Such a level is exactly what the plain path makes of it: :func:`sns_level` returns the
+    unsaturated increment (scale 1, nothing pinned, one iteration), :func:`_level` keeps it,
+    and Opt-SNS leaves it (the pseudoinverse is optimal). The same kernels compute it, except
+    a one-dimensional null space with levels below (``(J z)^# t = (J z . t) / |J z|^2``
+    instead of a QR; equal to round-off, same rank decision). Stops at the first level that
+    leaves the box or is unusual (an empty first level, a rank-0 or unreachable first level),
+    handing over its factor.
+
+    The box test of a velocity ``x`` is first ``|x|^2 <= (rho - 2e-9)^2`` with ``rho`` the
+    inner radius of the box around 0 (one dot product; then every joint is more than 1e-9
+    inside its bounds), else the per-joint margin.
+    """
+    n = lo.shape[0]
+    nlev = len(levels)
+    scales: list[float] = []
+    records: list[_Record] = []
+    if n == 0 or nlev == 0:
+        return _Prefix(0, np.zeros(n), None, scales, records, 0)
+    rho = float(_min_reduce(_minimum(hi, -lo)))  # < 0 when the box excludes 0
+    lim = rho - 2e-9
+    lim2 = lim * lim * (1.0 - 1e-10) if lim > 0.0 else -1.0
+    # the first level (qd = 0, Z = I)
+    lev = levels[0]
+    J, b = lev.A, lev.lower
+    m = J.shape[0]
+    null = nlev > 1 or grad is not None
+    if m == 0:
+        return _Prefix(0, np.zeros(n), None, scales, records, 0)
+    f = level_factor(J, None, rcond, atol, null=null)
+    r = f.rank
+    if r == 0 or (r < m and not _first_reachable(J, b, f, res_tol)):
+        return _Prefix(0, np.zeros(n), None, scales, records, 0, f)
+    qd = f.Q1.dot(coords(f, b))
+    mg = None
+    if qd.dot(qd) > lim2:
+        mg = _minimum(qd - lo, hi - qd)
+        if not _min_reduce(mg) >= 0.0 and not _fits(qd, lo, hi, tol):
+            return _Prefix(0, np.zeros(n), None, scales, records, 0, f)
+    scales.append(1.0)
+    records.append((lev.name, 1.0, [], [], 1, r, True, 0.0, True))
+    Z = f.null if null else None
+    it = 1
+    for k in range(1, nlev):
+        lev = levels[k]
+        J, b = lev.A, lev.lower
+        d = Z.shape[1]
+        full = None
+        f = None
+        if d and J.shape[0]:
+            null = k < nlev - 1 or grad is not None
+            t = b - J.dot(qd)
+            r = -1
+            if d == 1:
+                z = Z[:, 0]
+                if null:  # (J Z)^# t = (Mv . t) / |Mv|^2, Mv = J z; then no room is left
+                    Mv = J.dot(z)
+                    nn = float(Mv.dot(Mv))
+                    r = one_dim_rank(J, Mv, nn, rcond, atol)
+                    if r > 0:
+                        full = z * (float(Mv.dot(t)) / nn)
+                else:
+                    full = one_dim(J, z, t, rcond, atol)
+                    r = 0 if full is None else 1
+            if r < 0:
+                f = level_factor(J, Z, rcond, atol, null=null)
+                r = f.rank
+                if r:
+                    full = increment(f, Z, t)
+        if full is None:  # rank 0 (or nothing to act on): the level cannot act, qd stays
+            scales.append(1.0)
+            records.append((lev.name, 1.0, [], [], 0, 0, True, 0.0, None))
+            continue
+        new = qd + full
+        if new.dot(new) <= lim2:
+            mg = None
+        else:
+            mg = _minimum(new - lo, hi - new)
+            if not _min_reduce(mg) >= 0.0 and not _fits(new, lo, hi, tol):
+                return _Prefix(k, qd, Z, scales, records, it, f)
+        qd = new
+        it += 1
+        scales.append(1.0)
+        records.append((lev.name, 1.0, [], [], 1, r, True, 0.0, None))
+        if null:
+            Z = Z[:, :0] if f is None else Z.dot(f.null)  # (f None: the 1-D space is used up)
+    if grad is None or Z.shape[1] == 0:  # (no room left for the gradient)
+        return _Prefix(nlev, qd, Z, scales, records, it, None, True, mg, mg is None)
+    new = qd + Z.dot(Z.T.dot(grad))
+    if new.dot(new) <= lim2:
+        mg = None
+    else:
+        mg = _minimum(new - lo, hi - new)
+        if not _min_reduce(mg) >= 0.0 and not _fits(new, lo, hi, tol):
+            return _Prefix(nlev, qd, Z, scales, records, it)
+    return _Prefix(nlev, new, Z, scales, records, it + 1, None, True, mg, mg is None, 1.0)
+
+
+def _finish(levels: Sequence[Level], records: list[_Record], qd: np.ndarray,
+            res_tol: float) -> tuple[list[dict[str, Any]], list[float], list[int], list[int]]:
+    """``info["levels"]`` (each record plus ``residual`` = ``|A_k qd - s_k b_k|``,
+    ``met_residual`` and ``met``), the residuals ``|A_k qd - b_k|``, the unmet levels and
+    the levels whose residual after scaling is above tolerance."""
+    per_level, residuals, unmet, off = [], [], [], []
+    for k, lev in enumerate(levels):
+        name, s, sat, sides, it, rank, feasible, partial, reachable = records[k]
+        b = lev.lower
+        y = lev.A.dot(qd)
         d = y - b
-        r = math.sqrt(d @ d)
+        r = math.sqrt(d.dot(d))
         if s == 1.0:
             r_s = r
         elif s == 0.0:
-            r_s = math.sqrt(y @ y)
+            r_s = math.sqrt(y.dot(y))
         else:
             d = y - s * b
-            r_s = math.sqrt(d @ d)
-        ok = r_s <= res_tol or r_s <= res_tol * math.sqrt(b @ b)  # res_tol * max(1, |b|)
+            r_s = math.sqrt(d.dot(d))
+        ok = r_s <= res_tol or r_s <= res_tol * math.sqrt(b.dot(b))  # res_tol * max(1, |b|)
         met = ok and s >= 1.0 - 1e-9
-        e["residual"], e["met_residual"], e["met"] = r_s, ok, met
+        per_level.append({"name": name, "scale": s, "saturated": sat, "sides": sides,
+                          "iterations": it, "rank": rank, "feasible": feasible,
+                          "partial": partial, "reachable": reachable, "residual": r_s,
+                          "met_residual": ok, "met": met})
         residuals.append(r)
         if not met:
             unmet.append(k)
-    return residuals, unmet
+            if not ok:
+                off.append(k)
+    return per_level, residuals, unmet, off
 
 
 def _at_bound(margin: np.ndarray) -> tuple[int, ...]:
@@ -127,14 +296,37 @@ def _at_bound(margin: np.ndarray) -> tuple[int, ...]:
     return tuple((margin <= 1e-9).nonzero()[0].tolist())
 
 
-def _status(per_level: list[dict[str, Any]], scales: list[float], correction: float,
-            tol: float) -> str:
-    """:func:`controller.problem.priority_status` from the levels whose residual after scaling is
-    above ``res_tol`` (a first level that found no feasible scale has scale 0: ``infeasible``);
-    ``box_violated`` (never expected) when the final clip was larger than ~``1e3 tol``."""
+def _status(off: list[int], scales: list[float], correction: float, tol: float) -> str:
+    """:func:`controller.problem.priority_status` from the levels ``off`` whose residual after
+    scaling is above ``res_tol`` (a first level that found no feasible scale has scale 0:
+    ``infeasible``); ``box_violated`` (never expected) when the final clip was larger than
+    ~``1e3 tol``."""
     if correction > 1e3 * tol + 1e-9:
         return BOX_VIOLATED  # the saturation keeps every level inside: an internal error
-    return priority_status([k for k, e in enumerate(per_level) if not e["met_residual"]], scales)
+    return priority_status(off, scales)
+
+
+def _valid(levels: Sequence[Level], box: Box, gradient: Any) -> np.ndarray | None:
+    """The checks of :func:`controller.problem.check_stack` plus equality levels only; returns
+    the gradient (the caller's array when it is a valid float (n,) array already: sns only
+    reads it)."""
+    lo = box.lower
+    n = lo.shape[0]
+    for lev in levels:
+        if type(lev) is not Level or lev.A.shape[1] != n or not lev.is_equality:
+            break
+    else:
+        if gradient is None:
+            return None
+        if (type(gradient) is np.ndarray and gradient.dtype == _F64
+                and gradient.shape == lo.shape and math.isfinite(gradient.dot(gradient))):
+            return gradient
+    g = check_stack(levels, box, gradient, method="sns")
+    for k, lev in enumerate(levels):
+        if not lev.is_equality:
+            raise MethodError("sns", f"level {k} {lev.name!r} is an inequality level; sns handles "
+                              "equality levels only (use hqp)", level=lev.name or str(k))
+    return g
 
 
 def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: bool = False,
@@ -178,73 +370,79 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
         MethodError: an inequality level (named). InputError: shapes, gradient or options.
     """
     t0 = time.perf_counter()
-    opts = _options(options)
-    g = check_stack(levels, box, gradient, method="sns")
-    for k, lev in enumerate(levels):
-        if not lev.is_equality:
-            raise MethodError("sns", f"level {k} {lev.name!r} is an inequality level; sns handles "
-                              "equality levels only (use hqp)", level=lev.name or str(k))
+    opts = _options(options) if options else _DEFAULTS
+    g = _valid(levels, box, gradient)
     n = box.n
     lo, hi = box.lower, box.upper
     tol, rcond, atol, res_tol = opts["tol"], opts["rcond"], opts["atol"], opts["res_tol"]
-    max_iter = opts["max_iter"] or 10 * n + 10
     want_grad = g is not None and opts["step"] != 0.0
-    slack = (lo - tol, hi + tol)
-    qd = np.zeros(n)
-    Z: np.ndarray | None = None
-    scales: list[float] = []
-    per_level: list[dict[str, Any]] = []
-    total_it = 0
-    kw: dict[str, Any] = {"rcond": rcond, "atol": atol, "tol": tol, "box_slack": slack}
-    for k, lev in enumerate(levels):
-        need_null = k < len(levels) - 1 or want_grad
-        b = lev.lower
-        kw["null"] = need_null
-        res, shifted = _level(lev.A, b, qd, Z, lo, hi, kw, k == 0)
-        reachable = None
-        if k == 0:
-            reachable = res.rank == lev.m or _first_reachable(lev.A, b, res.base, res_tol)
-            if not reachable:  # J qdot = s b only for s = 0: solve J qdot = 0
-                b = np.zeros(lev.m)
-                res, shifted = _level(lev.A, b, qd, Z, lo, hi, kw, True)
-        delta, s, sat, sides, it = res.delta, res.scale, res.saturated, res.sides, res.iterations
-        feasible, partial = res.feasible, res.partial
-        if optimal and res.rank > 0 and (sat or s < 1.0 or shifted):  # else the pinv is optimal
-            base = res.base if res.base is not None else level_factor(lev.A, Z, rcond, atol)
-            opt = optimal_level(lev.A, b, qd, Z, lo, hi, res, base, tol=tol, max_iter=max_iter)
-            delta, s, sat, sides = opt.delta, opt.scale, opt.saturated, opt.sides
-            it += opt.iterations
-            if opt.feasible and not feasible:
-                feasible, partial = True, 0.0
-        if reachable is False:
-            s = 0.0
-        qd = delta if k == 0 else qd + delta
-        if need_null and res.base is not None and res.rank > 0:
-            Z = res.base.null if Z is None else Z @ res.base.null
-        total_it += it
-        scales.append(s)
-        per_level.append({"name": lev.name, "scale": s, "saturated": sat, "sides": sides,
-                          "iterations": it, "rank": res.rank, "feasible": feasible,
-                          "partial": partial, "reachable": reachable})
-    if not levels and not want_grad:
-        qd = np.clip(0.0, lo, hi)  # nothing asked: the smallest velocity in the box
-    grad_scale = None
-    if want_grad and (Z is None or Z.shape[1] > 0):
-        res = sns_level(None, opts["step"] * g, qd, Z, lo, hi, rcond=rcond, atol=atol, tol=tol,
-                        null=False, box_slack=slack)
-        qd = qd + res.delta
-        grad_scale, total_it = res.scale, total_it + res.iterations
+    if _FAST:
+        pre = _unsaturated(levels, lo, hi, tol, rcond, atol, res_tol,
+                           opts["step"] * g if want_grad else None)
+    else:
+        pre = _Prefix(0, np.zeros(n), None, [], [], 0)
+    qd, Z, scales, records, total_it = pre.qd, pre.Z, pre.scales, pre.records, pre.iterations
+    nlev = len(levels)
+    if pre.k < nlev:
+        max_iter = opts["max_iter"] or 10 * n + 10
+        slack = (lo - tol, hi + tol)
+        kw: dict[str, Any] = {"rcond": rcond, "atol": atol, "tol": tol, "box_slack": slack}
+        for k in range(pre.k, nlev):
+            lev = levels[k]
+            need_null = k < nlev - 1 or want_grad
+            b = lev.lower
+            kw["null"] = need_null
+            res, shifted = _level(lev.A, b, qd, Z, lo, hi, kw, k == 0,
+                                  pre.base if k == pre.k else None)
+            reachable = None
+            if k == 0:
+                reachable = res.rank == lev.m or _first_reachable(lev.A, b, res.base, res_tol)
+                if not reachable:  # J qdot = s b only for s = 0: solve J qdot = 0
+                    b = np.zeros(lev.m)
+                    res, shifted = _level(lev.A, b, qd, Z, lo, hi, kw, True, res.base)
+            delta, s, sat, sides, it = res.delta, res.scale, res.saturated, res.sides, res.iterations
+            feasible, partial = res.feasible, res.partial
+            if optimal and res.rank > 0 and (sat or s < 1.0 or shifted):  # else the pinv is optimal
+                base = res.base if res.base is not None else level_factor(lev.A, Z, rcond, atol)
+                opt = optimal_level(lev.A, b, qd, Z, lo, hi, res, base, tol=tol, max_iter=max_iter)
+                delta, s, sat, sides = opt.delta, opt.scale, opt.saturated, opt.sides
+                it += opt.iterations
+                if opt.feasible and not feasible:
+                    feasible, partial = True, 0.0
+            if reachable is False:
+                s = 0.0
+            qd = delta if k == 0 else qd + delta
+            if need_null and res.base is not None and res.rank > 0:
+                Z = res.base.null if Z is None else Z.dot(res.base.null)
+            total_it += it
+            scales.append(s)
+            records.append((lev.name, s, sat, sides, it, res.rank, feasible, partial, reachable))
     correction = 0.0
-    margin = np.minimum(qd - lo, hi - qd)  # distance to the nearest bound, < 0 outside
-    if margin.min(initial=0.0) < 0.0:  # remove round-off beyond the box (<= tol)
-        raw = qd
-        qd = np.minimum(np.maximum(raw, lo), hi)
-        correction = float(np.max(np.abs(qd - raw)))
-        margin = np.minimum(qd - lo, hi - qd)
-    residuals, unmet = _residuals(levels, per_level, qd, res_tol)
+    grad_scale = pre.gradient_scale
+    if pre.clear:  # the fast path did everything, every joint inside its bounds
+        saturated: tuple[int, ...] = ()
+    else:
+        margin = pre.margin  # (None unless the fast path did everything)
+        if not pre.done:
+            if not levels and not want_grad:
+                qd = np.clip(0.0, lo, hi)  # nothing asked: the smallest velocity in the box
+            if want_grad and (Z is None or Z.shape[1] > 0):
+                res = sns_level(None, opts["step"] * g, qd, Z, lo, hi, rcond=rcond, atol=atol,
+                                tol=tol, null=False)
+                qd = qd + res.delta
+                grad_scale, total_it = res.scale, total_it + res.iterations
+        if margin is None:
+            margin = np.minimum(qd - lo, hi - qd)  # distance to the nearest bound, < 0 outside
+        if margin.min(initial=0.0) < 0.0:  # remove round-off beyond the box (<= tol)
+            raw = qd
+            qd = np.minimum(np.maximum(raw, lo), hi)
+            correction = float(np.max(np.abs(qd - raw)))
+            margin = np.minimum(qd - lo, hi - qd)
+        saturated = _at_bound(margin)
+    per_level, residuals, unmet, off = _finish(levels, records, qd, res_tol)
     info = {"iterations": total_it, "levels": per_level, "unmet_levels": unmet,
-            "saturated_sets": [e["saturated"] for e in per_level],
+            "saturated_sets": [rec[2] for rec in records],
             "gradient_scale": grad_scale, "box_correction": correction, "optimal": bool(optimal)}
-    return Solution(qdot=qd, scales=scales, residuals=residuals, saturated=_at_bound(margin),
-                    status=_status(per_level, scales, correction, tol),
+    return Solution(qdot=qd, scales=scales, residuals=residuals, saturated=saturated,
+                    status=_status(off, scales, correction, tol),
                     solve_time=time.perf_counter() - t0, method="sns", info=info)
