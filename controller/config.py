@@ -597,11 +597,11 @@ class _Builder:
 
         robot = self.robot
         if limits["velocity"] is not None:
-            robot.velocity_limits = limits["velocity"].copy()
+            robot.velocity_limits = _read_only(limits["velocity"])
         if limits["acceleration"] is not None:
-            robot.acceleration_limits = limits["acceleration"].copy()
+            robot.acceleration_limits = _read_only(limits["acceleration"])
         lo, up = limits["position"]
-        robot.lower_position_limits, robot.upper_position_limits = lo.copy(), up.copy()
+        robot.lower_position_limits, robot.upper_position_limits = _read_only(lo), _read_only(up)
         try:
             return Stack(robot, levels, objectives, dt=dt, weights=weights,
                          position_margin=self.margin)
@@ -701,3 +701,11 @@ __all__ = [
     "parameters_of",
     "read_source",
 ]
+
+
+def _read_only(values: np.ndarray) -> np.ndarray:
+    """A read-only copy: a robot's limit arrays are replaced, never edited in place (tasks
+    cache what they derive from them by identity)."""
+    arr = np.array(values, dtype=float)
+    arr.flags.writeable = False
+    return arr

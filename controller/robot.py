@@ -139,6 +139,8 @@ class Robot:
         acc = np.full(n, np.inf)
         if acceleration is not None:
             acc = _per_joint(acceleration, n, "acceleration_limits", positive=True)
+        for arr in (lower, upper, vel, acc):  # replaced, never edited in place (caches)
+            arr.flags.writeable = False
         self.lower_position_limits, self.upper_position_limits = lower, upper
         self.velocity_limits, self.acceleration_limits = vel, acc
 

@@ -35,6 +35,12 @@ class MidRangeObjective(Objective):
         self.joints = c.limited_joints(robot, joints)
         self._n = robot.n
         self._scale = self.weight / self.joints.size
+        #: (lower, upper) arrays the constants below were derived from (compared by identity:
+        #: a robot's limit arrays are read-only and replaced when the limits change)
+        self._limits_of: tuple[Any, Any] | None = None
+        self._slope = self._offset = np.zeros(0)
+        every = self.joints.size == self._n and bool(np.all(self.joints == np.arange(self._n)))
+        self._sel: Any = slice(None) if every else self.joints
 
     def _terms(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
         """((q - qbar) / range, 1 / range) on the selected joints, from the robot's limits now."""
@@ -48,7 +54,21 @@ class MidRangeObjective(Objective):
         return -0.5 * self._scale * float(z @ z)
 
     def gradient(self, robot: Any) -> np.ndarray:
-        z, inv_range = self._terms(robot)
+        """dH/dq = slope * q + offset on the selected joints (0 elsewhere), with
+        ``slope = -w / (k range^2)``, ``offset = -slope * qbar``; a new (n,) array."""
+        lo, hi = robot.lower_position_limits, robot.upper_position_limits
+        cached = self._limits_of
+        if cached is None or cached[0] is not lo or cached[1] is not hi or lo.flags.writeable \
+                or hi.flags.writeable:
+            sel = self.joints
+            inv_range = 1.0 / (hi[sel] - lo[sel])
+            self._slope = -self._scale * inv_range * inv_range
+            self._offset = -self._slope * (0.5 * (lo[sel] + hi[sel]))
+            self._limits_of = (lo, hi)
+        if type(self._sel) is slice:  # every joint
+            g = robot.q * self._slope
+            g += self._offset
+            return g
         g = np.zeros(self._n)
-        g[self.joints] = -self._scale * z * inv_range
+        g[self.joints] = self._slope * robot.q[self.joints] + self._offset
         return g

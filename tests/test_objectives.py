@@ -97,6 +97,36 @@ def test_mid_range_value_and_gradient(planar_arm):
     np.testing.assert_allclose(h.gradient(robot), [-(2.0 / 16) / 2, 0.0, (0.5 / 1) / 2])
 
 
+def test_mid_range_gradient_follows_replaced_limits_and_equals_its_formula(panda):
+    """The cached constants are rebuilt when the robot's limits are replaced; the limit
+    arrays themselves cannot be edited in place (that would bypass the cache)."""
+    every = MidRangeObjective("all", panda)
+    some = MidRangeObjective("some", panda, joints=[2, 5])
+    rng = np.random.default_rng(4)
+
+    def formula(robot, joints):
+        lo, hi = robot.lower_position_limits[joints], robot.upper_position_limits[joints]
+        g = np.zeros(robot.n)
+        g[joints] = -((robot.q[joints] - 0.5 * (lo + hi)) / (hi - lo) ** 2) / len(joints)
+        return g
+
+    for _ in range(5):
+        panda.update(rng.uniform(panda.lower_position_limits, panda.upper_position_limits))
+        np.testing.assert_allclose(every.gradient(panda), formula(panda, np.arange(7)),
+                                   rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(some.gradient(panda), formula(panda, np.array([1, 4])),
+                                   rtol=1e-12, atol=1e-15)
+    with pytest.raises(ValueError):
+        panda.lower_position_limits[0] = -10.0
+    old = (panda.lower_position_limits, panda.upper_position_limits)
+    try:
+        panda.lower_position_limits = old[0] - 1.0  # replaced: honoured at the next call
+        np.testing.assert_allclose(every.gradient(panda), formula(panda, np.arange(7)),
+                                   rtol=1e-12, atol=1e-15)
+    finally:
+        panda.lower_position_limits, panda.upper_position_limits = old
+
+
 def test_python_objective_is_called_once_per_configuration(panda):
     CALLS.clear()
     h = PythonObjective("u", panda, function=f"{__name__}:counted_objective", weight=2.0)
