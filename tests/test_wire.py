@@ -368,3 +368,15 @@ def test_invalid_utf8_is_malformed(bad):
     with pytest.raises(PayloadError) as info:
         Command.decode(data)
     assert info.value.reason == "malformed"
+
+
+def test_counter_maps_with_the_same_keys_encode_their_own_values():
+    """The per-key-set layout is cached; the values are not."""
+    a = Status(1, 2, "ok", "hqp", "", 0.0, 0.0, 0.0, 0.0, [], [], [], [], {"x": 1, "y": 2}, "")
+    b = Status(1, 2, "ok", "hqp", "", 0.0, 0.0, 0.0, 0.0, [], [], [], [], {"x": 7, "y": -3}, "")
+    assert Status.decode(a.encode()).counters == {"x": 1, "y": 2}
+    assert Status.decode(b.encode()).counters == {"x": 7, "y": -3}
+    assert a.encode() == zenoh_serialize(a) and b.encode() == zenoh_serialize(b)
+    big = Status(1, 2, "ok", "hqp", "", 0.0, 0.0, 0.0, 0.0, [], [], [], [], {"x": 2**63}, "")
+    with pytest.raises(WireError, match="map<i64>"):
+        big.encode()

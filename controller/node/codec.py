@@ -137,40 +137,72 @@ def _f64s_bytes(value: Any) -> bytes:
     return _leb128_bytes(arr.size) + arr.tobytes()
 
 
+def _f64_bytes(value: Any) -> bytes:
+    return _PACK_F64(float(value))
+
+
+def _str_value_bytes(value: Any) -> bytes:
+    return _str_bytes(str(value))
+
+
+def _i64s_bytes(value: Any) -> bytes:
+    ints = [int(v) for v in value]
+    try:
+        return _leb128_bytes(len(ints)) + struct.pack(f"<{len(ints)}q", *ints)
+    except struct.error:
+        raise WireError("cannot encode an i64[]: a value outside int64") from None
+
+
+def _strs_bytes(value: Any) -> bytes:
+    items = [_str_bytes(str(v)) for v in value]
+    return _leb128_bytes(len(items)) + b"".join(items)
+
+
+@functools.lru_cache(maxsize=64)
+def _i64_map_layout(keys: tuple[Any, ...]) -> tuple[struct.Struct, list[Any]]:
+    """A Struct packing ``(key bytes, value)`` pairs of these keys in one call, and the
+    argument list with the key bytes in place (the values go to the odd slots)."""
+    key_bytes = [_leb128_bytes(len(keys))] + [_str_bytes(str(k)) for k in keys]
+    fmt = "<" + f"{len(key_bytes[0])}s" + "".join(f"{len(kb)}sq" for kb in key_bytes[1:])
+    args: list[Any] = [key_bytes[0]]
+    for kb in key_bytes[1:]:
+        args += [kb, 0]
+    return struct.Struct(fmt), args
+
+
+def _i64_map_bytes(value: Any) -> bytes:
+    """``map<i64>``: count, then (str key, i64 value) pairs; one ``struct`` call for key sets
+    seen before (counters keep their keys from cycle to cycle)."""
+    packer, template = _i64_map_layout(tuple(value))
+    args = template.copy()
+    args[2::2] = [int(v) for v in value.values()]
+    try:
+        return packer.pack(*args)
+    except struct.error:
+        raise WireError("cannot encode a map<i64>: a value outside int64") from None
+
+
+def _f64s_map_bytes(value: Any) -> bytes:
+    parts = [_leb128_bytes(len(value))]
+    for k, v in value.items():
+        parts.append(_str_bytes(str(k)))
+        parts.append(_f64s_bytes(v))
+    return b"".join(parts)
+
+
+#: the zenoh-ext encoder of each kind
+_ENCODERS: dict[str, Any] = {
+    "i64": _i64_bytes, "f64": _f64_bytes, "str": _str_value_bytes, "f64[]": _f64s_bytes,
+    "i64[]": _i64s_bytes, "str[]": _strs_bytes, "map<i64>": _i64_map_bytes,
+    "map<f64[]>": _f64s_map_bytes,
+}
+
+
 def _zext_bytes(kind: str, value: Any) -> bytes:
     """The zenoh-ext bytes of ``value`` as ``kind``: identical to ``z_serialize(_to_z(...))``
     (tests/test_wire.py checks it), built with ``struct`` and numpy instead of converting to
     Python lists and ``zenoh.ext.Int64`` objects first (5-10x cheaper per message)."""
-    if kind == "i64":
-        return _i64_bytes(value)
-    if kind == "f64":
-        return _PACK_F64(float(value))
-    if kind == "str":
-        return _str_bytes(str(value))
-    if kind == "f64[]":
-        return _f64s_bytes(value)
-    if kind == "i64[]":
-        ints = [int(v) for v in value]
-        try:
-            return _leb128_bytes(len(ints)) + struct.pack(f"<{len(ints)}q", *ints)
-        except struct.error:
-            raise WireError("cannot encode an i64[]: a value outside int64") from None
-    if kind == "str[]":
-        items = [_str_bytes(str(v)) for v in value]
-        return _leb128_bytes(len(items)) + b"".join(items)
-    if kind == "map<i64>":
-        parts = [_leb128_bytes(len(value))]
-        for k, v in value.items():
-            parts.append(_str_bytes(str(k)))
-            parts.append(_i64_bytes(v))
-        return b"".join(parts)
-    if kind == "map<f64[]>":
-        parts = [_leb128_bytes(len(value))]
-        for k, v in value.items():
-            parts.append(_str_bytes(str(k)))
-            parts.append(_f64s_bytes(v))
-        return b"".join(parts)
-    raise KeyError(kind)
+    return _ENCODERS[kind](value)
 
 
 def _leb128(data: bytes, pos: int) -> tuple[int, int]:
@@ -324,10 +356,19 @@ class Message:
     OPTIONAL: ClassVar[frozenset[str]] = frozenset()
     FLAT: ClassVar[str | None] = None
 
+    @classmethod
+    def _encoders(cls) -> list[tuple[str, Any]]:
+        """``(field name, zenoh-ext encoder)`` in wire order (built once per class)."""
+        table = cls.__dict__.get("_ENCODER_TABLE")
+        if table is None:
+            table = [(name, _ENCODERS[kind]) for name, kind in cls.SCHEMA]
+            cls._ENCODER_TABLE = table
+        return table
+
     def encode(self, wire: str = "zenoh-ext") -> bytes:
         """The payload bytes of this message in ``wire`` format."""
         if wire == "zenoh-ext":
-            return b"".join([_zext_bytes(kind, getattr(self, name)) for name, kind in self.SCHEMA])
+            return b"".join([encode(getattr(self, name)) for name, encode in self._encoders()])
         if wire == "json":
             obj: dict[str, Any] = {}
             for name, kind in self.SCHEMA:
