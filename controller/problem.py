@@ -18,6 +18,7 @@ import numpy as np
 from controller.errors import InputError
 
 _max_reduce = np.maximum.reduce
+_FLOAT = np.dtype(float)
 _TRUE = b"\x01"
 
 
@@ -274,10 +275,13 @@ def check_stack(levels: Sequence[Level], box: Box, gradient: Any = None, *, meth
                              f"shape {lev.A.shape}")
     if gradient is None:
         return None
-    g = _as_float_array(gradient, "gradient").reshape(-1)
+    if type(gradient) is np.ndarray and gradient.dtype == _FLOAT and gradient.ndim == 1:
+        g = gradient  # the stack's own (n,) float array: no conversion
+    else:
+        g = _as_float_array(gradient, "gradient").reshape(-1)
     if g.shape != (n,):
         raise InputError("gradient", f"shape ({n},)", f"shape {g.shape}")
-    if not np.all(np.isfinite(g)):
+    if not _all_true(np.isfinite(g)):
         raise InputError("gradient", "finite entries", "NaN or inf")
     return g
 
