@@ -216,7 +216,9 @@ def test_mixed_level_with_hqp_and_refused_by_sns():
     assert sol.residuals[0] < 1e-6
     lev = sol.info["levels"][0]
     assert not lev.is_equality and lev.lower[:2] == pytest.approx([0.0, 0.2])
-    assert abs(sol.qdot[0]) <= 0.001 + 1e-9  # the inequality row of the same level holds
+    # the inequality row of the same level holds, to the cascade's row relaxation (ineq_tol
+    # 1e-9) plus the backend's rounding (a warm-started daqp gave 0.001 + 1e-9 + 1e-15)
+    assert abs(sol.qdot[0]) <= 0.001 + 2e-9
     refused = Controller(stack, "sns", fallback=["zero"]).step(q)
     assert refused.info["fallback"] == "zero" and "inequality" in refused.info["errors"][0]
 
