@@ -29,6 +29,16 @@ from scipy.linalg import lapack
 
 from controller.methods._sns_scaling import LevelResult, QRFactor, coords
 
+# (LAPACK called directly with positional arguments; ufunc reductions instead of np.max /
+# np.linalg.norm, whose Python wrappers cost more than the arithmetic at these sizes)
+_geqrf = lapack.dgeqrf
+_orgqr = lapack.dorgqr
+_trtrs = lapack.dtrtrs
+_abs = np.abs
+_where = np.where
+_max_reduce = np.maximum.reduce
+_min_reduce = np.minimum.reduce
+
 
 class OptResult(NamedTuple):
     """Opt-SNS outcome for one level: increment (n,), scale, working set, sides, steps, feasible."""
@@ -49,39 +59,45 @@ class _Working:
         if p > d:  # more equations than unknowns: dependent by construction
             self.ok = False
             return
-        A = np.vstack((C, Zm[W])) if W else C
-        qr, tau, _, _ = lapack.dgeqrf(A.T)
-        self.R = qr[:p, :p]
-        diag = np.abs(self.R.diagonal())
+        A = np.concatenate((C, Zm[W])) if W else C
+        qr, tau, _, _ = _geqrf(A.T)
+        # R is the leading p x p block of qr (d, p): dtrtrs reads it in place (lda = d)
+        self.R = qr
+        diag = _abs(qr.diagonal())
         self.ok = bool(diag.min() > 1e-7 * diag.max())
-        self.Q = lapack.dorgqr(qr, tau)[0]
+        self.Q = _orgqr(qr, tau)[0]
+
+    def forward(self, rhs: np.ndarray) -> np.ndarray:
+        """``w = R^-T rhs``: ``Q w`` is the minimum-norm ``y`` with ``A y = rhs`` and
+        ``R^-1 w`` the multipliers ``nu`` with ``A A^T nu = rhs``."""
+        return _trtrs(self.R, rhs, 0, 1)[0]
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """Minimum-norm ``y`` with ``A y = rhs`` (``Q R^-T rhs``, one triangular solve)."""
-        return self.Q @ lapack.dtrtrs(self.R, rhs, trans=1)[0]
+        return self.Q.dot(_trtrs(self.R, rhs, 0, 1)[0])
 
-    def nu(self, rhs: np.ndarray) -> np.ndarray:
-        """Multipliers ``nu`` with ``A A^T nu = rhs`` (``A^T nu`` solves ``A y = rhs``)."""
-        w = lapack.dtrtrs(self.R, rhs, trans=1)[0]
-        return lapack.dtrtrs(self.R, w)[0]
+    def nu_w(self, w: np.ndarray) -> np.ndarray:
+        """Multipliers ``nu = R^-1 w`` from ``w = R^-T rhs`` (:meth:`forward`)."""
+        return _trtrs(self.R, w)[0]
 
     def express(self, w: np.ndarray) -> tuple[np.ndarray, float]:
         """Coefficients ``alpha`` of ``w`` on the rows of ``A`` and the relative residual."""
-        qw = self.Q.T @ w
-        res = float(np.linalg.norm(w - self.Q @ qw)) / max(float(np.linalg.norm(w)), 1e-300)
-        return lapack.dtrtrs(self.R, qw)[0], res
+        qw = self.Q.T.dot(w)
+        e = w - self.Q.dot(qw)
+        res = math.sqrt(e.dot(e)) / max(math.sqrt(w.dot(w)), 1e-300)
+        return _trtrs(self.R, qw)[0], res
 
 
 def _ratio(free: np.ndarray, x: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
            limit: float) -> tuple[float, int, int]:
     """Largest t <= limit keeping the free entries of ``x + t g`` in [lo, hi]: (t, joint, side)."""
-    eps = 1e-10 * (1.0 + float(np.max(np.abs(g))))
+    eps = 1e-10 * (1.0 + float(_max_reduce(_abs(g))))
     best, who, side = limit, -1, 0
     for sign, bound in ((1, hi), (-1, lo)):
-        cand = free & (sign * g > eps)
+        cand = free & ((g > eps) if sign > 0 else (-g > eps))
         if cand.any():
-            ratio = np.where(cand, (bound - x) / np.where(cand, g, 1.0), np.inf)
-            i = int(np.argmin(ratio))
+            ratio = _where(cand, (bound - x) / _where(cand, g, 1.0), np.inf)
+            i = int(ratio.argmin())
             if ratio[i] < best:
                 best, who, side = max(float(ratio[i]), 0.0), i, sign
     return best, who, side
@@ -108,7 +124,8 @@ class _LevelQP:
         return np.concatenate((target, e))
 
     def _free(self, W: list[int]) -> np.ndarray:
-        free = np.ones(self.n, dtype=bool)
+        free = np.empty(self.n, dtype=bool)
+        free.fill(True)
         free[W] = False
         return free
 
@@ -121,21 +138,22 @@ class _LevelQP:
             ws = _Working(self.C, self.Zm, W)
             if not ws.ok:
                 return None
-            rhs = self._rhs(target, W, sides)
-            y_star = ws.solve(rhs)
+            w = ws.forward(self._rhs(target, W, sides))
+            y_star = ws.Q.dot(w)
             p = y_star - y
-            if np.max(np.abs(p)) <= 1e-12 * (1.0 + np.max(np.abs(y_star))):
+            if _max_reduce(_abs(p)) <= 1e-12 * (1.0 + _max_reduce(_abs(y_star))):
                 y = y_star
                 if not W:
                     return y
-                nu = ws.nu(rhs)
+                nu = ws.nu_w(w)
                 wrong = np.asarray(sides) * nu[r:]  # > 0: wrong sign
-                j = int(np.argmax(wrong))
-                if wrong[j] <= 1e-10 * (1.0 + np.max(np.abs(nu))):
+                j = int(wrong.argmax())
+                if wrong[j] <= 1e-10 * (1.0 + _max_reduce(_abs(nu))):
                     return y
                 del W[j], sides[j]  # the multiplier check: release it
                 continue
-            alpha, who, side = _ratio(self._free(W), self.Zm @ y, self.Zm @ p, self.lo, self.hi, 1.0)
+            alpha, who, side = _ratio(self._free(W), self.Zm.dot(y), self.Zm.dot(p), self.lo,
+                                      self.hi, 1.0)
             y = y + alpha * p
             if who >= 0:
                 W.append(who)
@@ -153,22 +171,22 @@ class _LevelQP:
             ws = _Working(self.C, self.Zm, W)
             if not ws.ok:
                 return None
-            rhs = self._rhs(base + t * direction, W, sides)
-            rhs1 = np.concatenate((direction, np.zeros(len(W))))
-            nu, nu1 = ws.nu(rhs), ws.nu(rhs1)
-            y = ws.solve(rhs)
+            w = ws.forward(self._rhs(base + t * direction, W, sides))
+            w1 = ws.forward(np.concatenate((direction, np.zeros(len(W)))))
+            nu, nu1 = ws.nu_w(w), ws.nu_w(w1)
+            y = ws.Q.dot(w)
             if t >= 1.0:
                 return t, y
-            dt, who, side = _ratio(self._free(W), self.Zm @ y, self.Zm @ ws.solve(rhs1),
+            dt, who, side = _ratio(self._free(W), self.Zm.dot(y), self.Zm.dot(ws.Q.dot(w1)),
                                    self.lo, self.hi, 1.0 - t)
             kind = "end" if who < 0 else "pin"
             if W:
                 sg = np.asarray(sides, dtype=float)
                 mu, mu1 = sg * nu[r:], sg * nu1[r:]  # mu <= 0 is the right sign
-                grow = mu1 > 1e-12 * (1.0 + np.max(np.abs(nu1)))
+                grow = mu1 > 1e-12 * (1.0 + _max_reduce(_abs(nu1)))
                 if grow.any():
-                    ratio = np.where(grow, -mu / np.where(grow, mu1, 1.0), np.inf)
-                    j = int(np.argmin(ratio))
+                    ratio = _where(grow, -mu / _where(grow, mu1, 1.0), np.inf)
+                    j = int(ratio.argmin())
                     if ratio[j] < dt:
                         dt, kind, who = max(float(ratio[j]), 0.0), "release", j
             t = min(1.0, t + dt)
@@ -186,13 +204,13 @@ class _LevelQP:
                 continue
             # the bound met depends on the working set: swap it for a pinned joint that can give
             aw = alpha[r:]
-            cand = side * np.asarray(sides) * aw > 1e-7 * max(1.0, float(np.max(np.abs(alpha))))
+            cand = side * np.asarray(sides) * aw > 1e-7 * max(1.0, float(_max_reduce(_abs(alpha))))
             if not cand.any():
                 return t, y  # largest feasible t reached
-            ratio = np.where(cand, np.abs(nu[r:]) / np.where(cand, np.abs(aw), 1.0), np.inf)
+            ratio = _where(cand, _abs(nu[r:]) / _where(cand, _abs(aw), 1.0), np.inf)
             # Harris-style: among (near-)ties of the ratio test take the largest pivot |alpha_j|
-            tie = float(np.min(ratio)) + 1e-9 * (1.0 + float(np.max(np.abs(nu))))
-            j = int(np.argmax(np.where(cand & (ratio <= tie), np.abs(aw), -1.0)))
+            tie = float(_min_reduce(ratio)) + 1e-9 * (1.0 + float(_max_reduce(_abs(nu))))
+            j = int(_where(cand & (ratio <= tie), _abs(aw), -1.0).argmax())
             W[j], sides[j] = who, side
         return t, y
 

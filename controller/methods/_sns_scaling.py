@@ -28,6 +28,12 @@ _trtrs = lapack.dtrtrs
 _posv = lapack.dposv
 _einsum = np.einsum
 _zeros = np.zeros
+_abs = np.abs
+_where = np.where
+_max_reduce = np.maximum.reduce
+_min_reduce = np.minimum.reduce
+_and_reduce = np.logical_and.reduce
+_or_reduce = np.logical_or.reduce
 
 #: a joint counts as movable by a free space when its row there is longer than 1e-6: pinning a
 #: joint the free space barely moves would need a huge motion of the others
@@ -67,8 +73,15 @@ def factor(M: np.ndarray, threshold: float | None, rcond: float, atol: float = 0
     """
     m, d = M.shape
     qr, jpvt, tau, _, _ = _geqp3(M.T)
-    k = min(m, d)
     thr = max(rcond * abs(qr[0, 0]), atol) if threshold is None else threshold
+    return from_qr(qr, jpvt, tau, m, d, thr, null)
+
+
+def from_qr(qr: np.ndarray, jpvt: np.ndarray, tau: np.ndarray, m: int, d: int, thr: float,
+            null: bool) -> QRFactor:
+    """:func:`factor` from the ``dgeqp3`` output of ``M^T`` ((m, d) ``M``) and the pivot
+    threshold ``thr``."""
+    k = min(m, d)
     if abs(qr[k - 1, k - 1]) > thr:  # pivots are non-increasing: full rank
         rank = k
     else:
@@ -151,14 +164,15 @@ def free_space(Z: np.ndarray | None, n: int, S: list[int], c: list[float]) -> Fr
     With ``E = Z[S]`` (independent rows by construction of the saturation order), the pinning
     motion is ``Z E^# c`` and the free space ``Z ker(E)`` (one QR of ``E^T``).
     """
-    F = np.ones(n, dtype=bool)
-    delta_n = np.zeros(n)
+    F = np.empty(n, dtype=bool)
+    F.fill(True)
+    delta_n = _zeros(n)
     if S:
         F[S] = False
     if Z is None:
         if S:
             delta_n[S] = c
-        return FreeSpace(None, F, delta_n, F.copy())
+        return FreeSpace(None, F, delta_n, F)  # (read only: the free joints are movable)
     d = Z.shape[1]
     if not S:
         return FreeSpace(Z, F, delta_n, np.einsum("ij,ij->i", Z, Z) > MOVABLE_SQ)
@@ -167,9 +181,9 @@ def free_space(Z: np.ndarray | None, n: int, S: list[int], c: list[float]) -> Fr
     full = np.zeros((d, d), order="F")
     full[:, :ns] = qr
     Q = _orgqr(full, tau, overwrite_a=1)[0]
-    y_n = Q[:, :ns] @ _trtrs(qr[:ns, :ns], np.asarray(c, dtype=float), trans=1)[0]
-    delta_n = Z @ y_n
-    Zf = Z @ Q[:, ns:]
+    y_n = Q[:, :ns].dot(_trtrs(qr[:ns, :ns], np.asarray(c, dtype=float), 0, 1)[0])
+    delta_n = Z.dot(y_n)
+    Zf = Z.dot(Q[:, ns:])
     movable = np.einsum("ij,ij->i", Zf, Zf) > MOVABLE_SQ
     movable &= F
     return FreeSpace(Zf, F, delta_n, movable)
@@ -209,27 +223,29 @@ def task_scaling(a: np.ndarray, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray
             treated as not moving and must already fit.
         tol: slack on the bounds [rad/s].
     """
-    absa = np.abs(a)
-    moving = absa > 1e-12 * absa.max()  # all False when a == 0
+    absa = _abs(a)
+    moving = absa > 1e-12 * _max_reduce(absa)  # all False when a == 0
     moving &= movable
     still = ~moving
-    hb = hi - beta + tol  # room left above, with the slack
-    lb = lo - beta - tol  # room left below (<= 0 when inside)
+    hb = hi - beta  # room left above, with the slack
+    hb += tol
+    lb = lo - beta  # room left below (<= 0 when inside)
+    lb -= tol
     pos = a > 0.0
-    up_room = np.where(pos, hb, lb)  # the bound each moving joint runs into as s grows
-    a_safe = a + still  # no division by 0 (those entries are overwritten)
+    up_room = _where(pos, hb, lb)  # the bound each moving joint runs into as s grows
+    a_safe = _where(moving, a, 1.0)  # no division by 0 (those entries are overwritten)
     up = up_room / a_safe
     up[still] = np.inf
     k = int(up.argmin())
     s_hi = float(up[k])
-    inside = (hb >= 0.0) & (lb <= 0.0)
-    if inside.all():  # beta fits: s = 0 fits, every lower limit on s is <= 0
-        s_lo, fits = 0.0, True
+    if _min_reduce(hb) >= 0.0 and _max_reduce(lb) <= 0.0:  # beta fits: s = 0 fits, every
+        s_lo, fits = 0.0, True  # lower limit on s is <= 0
     else:
+        inside = (hb >= 0.0) & (lb <= 0.0)
         dn = (hb + lb - up_room) / a_safe
         dn[still] = -np.inf
         s_lo = float(dn.max())
-        fits = bool((inside | moving).all())  # joints that do not move must fit already
+        fits = bool(_and_reduce(inside | moving))  # joints that do not move must fit already
     if fits and s_hi >= 1.0 and s_lo <= 1.0 + 1e-12:
         return Scaling(1.0, -1, 0)
     if fits and min(s_hi, 1.0) >= max(s_lo, 0.0) - 1e-12:  # a scale in [0, 1) fits
@@ -298,13 +314,6 @@ def increment(f: QRFactor, Z: np.ndarray, t: np.ndarray) -> np.ndarray:
 _EPS = 2.3e-16
 
 
-def _fro2_bounds(J: np.ndarray) -> tuple[float, float]:
-    """``|J|_F^2`` by a BLAS dot and a bound on its relative difference to the einsum sum of
-    the rank rules (both sum ``J.size`` non-negative terms)."""
-    v = J.ravel()
-    return float(v.dot(v)), 4.0 * (v.shape[0] + 2) * _EPS
-
-
 def one_dim(J: np.ndarray, z: np.ndarray, t: np.ndarray, rcond: float,
             atol: float) -> np.ndarray | None:
     """``z (J z)^# t`` (n,) for a one-dimensional space ``z`` (unit (n,) vector) left by the
@@ -313,8 +322,9 @@ def one_dim(J: np.ndarray, z: np.ndarray, t: np.ndarray, rcond: float,
     unless it is too close to call)."""
     Mv = J.dot(z)
     nn = float(Mv.dot(Mv))
-    fro2, rel = _fro2_bounds(J)
-    lim = max((rcond * rcond) * fro2, atol * atol)
+    v = J.ravel()  # |J|_F^2 by a BLAS dot, within rel of the einsum sum (J.size terms >= 0)
+    rel = 4.0 * (v.shape[0] + 2) * _EPS
+    lim = max((rcond * rcond) * float(v.dot(v)), atol * atol)
     if nn > lim * (1.0 + rel):
         act = True
     elif nn <= lim * (1.0 - rel):
@@ -334,8 +344,9 @@ def one_dim_rank(J: np.ndarray, Mv: np.ndarray, nn: float, rcond: float, atol: f
     the bounds allow for the round-off of ``|J|_F`` and of the entries of ``J z`` (at most
     ``~n eps |J|_F`` each, however ``J z`` is formed).
     """
-    fro2, rel = _fro2_bounds(J)
-    fro = math.sqrt(fro2)
+    v = J.ravel()  # |J|_F^2 by a BLAS dot, within rel of the einsum sum (J.size terms >= 0)
+    rel = 4.0 * (v.shape[0] + 2) * _EPS
+    fro = math.sqrt(v.dot(v))
     err = 2.0 * (J.shape[1] + 2) * _EPS * fro
     thr = max(rcond * fro, atol)
     if math.sqrt(nn / Mv.shape[0]) * (1.0 - rel) - err > thr * (1.0 + rel):
@@ -355,7 +366,7 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
               lo: np.ndarray, hi: np.ndarray, *, rcond: float, atol: float, tol: float,
               null: bool, at_rest: bool = False,
               box_slack: tuple[np.ndarray, np.ndarray] | None = None,
-              base: QRFactor | None = None) -> LevelResult:
+              base: QRFactor | None = None, full: np.ndarray | None = None) -> LevelResult:
     r"""One SNS level (Flacco, De Luca, Khatib 2015, Alg. 3 with task scaling).
 
     Iterates: with the saturated joints ``S`` pinned, the increment is
@@ -380,6 +391,9 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         box_slack: ``(lo - tol, hi + tol)`` when the caller has them already.
         base: :func:`level_factor` of ``J`` and ``Z`` (with this ``null``) when the caller has
             it already (task levels only).
+        full: with ``base`` (or for a one-dimensional ``Z`` without ``null``), the unsaturated
+            increment ``Zf (J Zf)^# (b - J qd)`` when the caller has computed it (as this
+            function does) and found that ``qd + full`` leaves the box: saturate at once.
     """
     n = qd.shape[0]
     task = J is not None
@@ -389,6 +403,12 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         if J.shape[0] == 0 or J.shape[1] == 0 or (Z is not None and Z.shape[1] == 0):
             return LevelResult(_stay(qd, Z, lo, hi), 1.0, [], [], 0, True, 0, None)
         Jqd = None if at_rest else J.dot(qd)
+        if full is not None:  # the caller's unsaturated increment, known to leave the box
+            r0 = 1 if base is None else base.rank  # (None: the one-dimensional case)
+            if base is None:
+                base = level_factor(J, Z, rcond, atol)
+            return _saturate(J, b, qd, Z, lo - qd, hi - qd, base, r0, rcond, tol,
+                             np.zeros(J.shape[0]) if at_rest else Jqd, full if at_rest else None)
         t = b if at_rest else b - Jqd
         if base is None and Z is not None and Z.shape[1] == 1 and not null:  # 1-D null space
             full = one_dim(J, Z[:, 0], t, rcond, atol)
@@ -404,18 +424,25 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         full = b if Z is None else Z.dot(Z.T.dot(b))
     new = full if at_rest else qd + full
     lo_t, hi_t = (lo - tol, hi + tol) if box_slack is None else box_slack
-    if (new <= hi_t).all() and (new >= lo_t).all():  # the common case: nothing to pin
+    if _and_reduce(new <= hi_t) and _and_reduce(new >= lo_t):  # the common case: no pinning
         return LevelResult(full, 1.0, [], [], 1, True, r0, base)
     if task and base is None:
         base = level_factor(J, Z, rcond, atol)
     return _saturate(J, b, qd, Z, lo - qd, hi - qd, base, r0, rcond, tol,
-                     np.zeros(J.shape[0]) if task and at_rest else Jqd)
+                     np.zeros(J.shape[0]) if task and at_rest else Jqd,
+                     full if task and at_rest else None)
 
 
 def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None,
               lo_d: np.ndarray, hi_d: np.ndarray, base: QRFactor | None, r0: int,
-              rcond: float, tol: float, Jqd: np.ndarray | None) -> LevelResult:
-    """The saturation loop of :func:`sns_level` once the unsaturated increment left the box."""
+              rcond: float, tol: float, Jqd: np.ndarray | None,
+              a0: np.ndarray | None = None) -> LevelResult:
+    """The saturation loop of :func:`sns_level` once the unsaturated increment left the box.
+
+    ``a0``: at rest (first level, ``qd = 0``, ``Jqd = 0``), the unsaturated increment
+    ``J^# b`` the caller computed and tested: the first step's ``a`` (its ``beta`` is 0, and
+    its box test the caller's).
+    """
     n = qd.shape[0]
     task = J is not None
     thr = base.thr if task else 0.0
@@ -424,37 +451,42 @@ def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
     c: list[float] = []
     best = (-1.0, None, 0)  # scale, delta, number of pinned joints
     it = 0
+    lo_t, hi_t = lo_d - tol, hi_d + tol
     while True:
         if Z is not None and len(S) >= Z.shape[1]:  # the pinned joints use up the null space
             break
         it += 1
         fs = free_space(Z, n, S, c)
-        d_free = int(np.count_nonzero(fs.F)) if Z is None else fs.Zf.shape[1]
-        if task:
+        left = bool(_or_reduce(fs.F)) if Z is None else fs.Zf.shape[1] > 0  # a free motion
+        if a0 is not None and not S:  # at rest: beta = 0 - J^# 0 = 0 exactly
+            a, beta = a0, np.zeros(n)
+            first = full = beta + a
+        elif task:
             if not S:
                 f = base
             else:
-                if d_free == 0:  # every joint pinned: no task rank left
+                if not left:  # every joint pinned: no task rank left
                     break
-                Mf = J[:, fs.F] if Z is None else J @ fs.Zf
+                Mf = J[:, fs.F] if Z is None else J.dot(fs.Zf)
                 f = factor(Mf, thr, rcond)
                 if f.rank < r0:  # pinning the last joint lost task rank: stop
                     break
             F = fs.F if (Z is None and S) else None
             Zf = fs.Zf
             a = _increment(f, Zf, F, n, b)
-            beta = fs.delta_n - _increment(f, Zf, F, n, Jqd + J @ fs.delta_n if S else Jqd)
+            beta = fs.delta_n - _increment(f, Zf, F, n, Jqd + J.dot(fs.delta_n) if S else Jqd)
         else:
             if Z is None:
                 a = np.where(fs.F, b, 0.0)
             else:
-                a = fs.Zf @ (fs.Zf.T @ b) if d_free else np.zeros(n)
+                a = fs.Zf.dot(fs.Zf.T.dot(b)) if left else np.zeros(n)
             beta = fs.delta_n
-        full = beta + a
-        if it == 1:
-            first = full
-        if (full <= hi_d + tol).all() and (full >= lo_d - tol).all():
-            return LevelResult(full, 1.0, S, sides, it, True, r0, base)
+        if a0 is None or S:
+            full = beta + a
+            if it == 1:
+                first = full
+            if _and_reduce(full <= hi_t) and _and_reduce(full >= lo_t):
+                return LevelResult(full, 1.0, S, sides, it, True, r0, base)
         sc = task_scaling(a, beta, lo_d, hi_d, fs.movable, tol)
         if sc.scale >= 1.0:  # fits within the slack of the scaling test
             return LevelResult(full, 1.0, S, sides, it, True, r0, base)
@@ -467,9 +499,10 @@ def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         c = c + [float(hi_d[sc.joint] if sc.side > 0 else lo_d[sc.joint])]
     s_best, d_best, k = best
     if d_best is None:  # nothing fitted: move part of the way, or to the nearest box point
-        if (lo_d <= tol).all() and (hi_d >= -tol).all():
-            sigma = max(task_scaling(first, np.zeros(n), lo_d, hi_d,
-                                     np.ones(n, dtype=bool), tol).scale, 0.0)
+        if _max_reduce(lo_d) <= tol and _min_reduce(hi_d) >= -tol:  # qd is in the box
+            every = np.empty(n, dtype=bool)
+            every.fill(True)
+            sigma = max(task_scaling(first, _zeros(n), lo_d, hi_d, every, tol).scale, 0.0)
             return LevelResult(sigma * first, 0.0, [], [], it, False, r0, base, sigma)
         return LevelResult(np.clip(0.0, lo_d, hi_d), 0.0, [], [], it, False, r0, base)
     return LevelResult(d_best, s_best, S[:k], sides[:k], it, True, r0, base)

@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
+from scipy.linalg import lapack
 
 from controller.errors import InputError, MethodError
 from controller.methods._sns_opt import optimal_level
@@ -33,6 +34,7 @@ from controller.methods._sns_scaling import (
     LevelResult,
     QRFactor,
     coords,
+    from_qr,
     increment,
     level_factor,
     lstsq,
@@ -57,8 +59,12 @@ _DEFAULTS: dict[str, Any] = {"step": 1.0, "tol": 1e-10, "rcond": 1e-9, "atol": 1
 _FAST = True
 
 _F64 = np.dtype(np.float64)
+_geqp3 = lapack.dgeqp3
+_orgqr = lapack.dorgqr
+_trtrs = lapack.dtrtrs
 _minimum = np.minimum
 _min_reduce = np.minimum.reduce
+_and_reduce = np.logical_and.reduce
 
 
 def _options(options: dict[str, Any]) -> dict[str, Any]:
@@ -96,15 +102,16 @@ def _first_reachable(J: np.ndarray, b: np.ndarray, base: QRFactor | None,
 
 
 def _level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None, lo: np.ndarray,
-           hi: np.ndarray, kw: dict[str, Any], first: bool,
-           base: QRFactor | None = None) -> tuple[LevelResult, bool]:
+           hi: np.ndarray, kw: dict[str, Any], first: bool, base: QRFactor | None = None,
+           full: np.ndarray | None = None) -> tuple[LevelResult, bool]:
     """Basic SNS for one level. For the first level with a box excluding 0, when SNS from 0
     does not meet the task unscaled, SNS is also run from ``q0``, the box point nearest 0, as
     if a level above had produced it (the task compensating ``J q0``), and the larger feasible
-    scale is kept (``delta`` is then the whole velocity ``q0 + increment``). ``base``: the
-    factor of ``J Z`` when the caller has it. Returns the result and whether it is the one
-    from ``q0``."""
-    res = sns_level(J, b, qd, Z, lo, hi, at_rest=first, base=base, **kw)
+    scale is kept (``delta`` is then the whole velocity ``q0 + increment``). ``base``,
+    ``full``: the factor of ``J Z`` and the unsaturated increment (known to leave the box)
+    when the caller has them (see :func:`sns_level`). Returns the result and whether it is
+    the one from ``q0``."""
+    res = sns_level(J, b, qd, Z, lo, hi, at_rest=first, base=base, full=full, **kw)
     if not first or (res.feasible and res.scale >= 1.0) or (
             np.maximum.reduce(lo, initial=0.0) <= 0.0 <= np.minimum.reduce(hi, initial=0.0)):
         return res, False
@@ -129,6 +136,8 @@ class _Prefix(NamedTuple):
         qd: (n,) velocity of levels ``< k``; ``Z``: null-space basis left by them (or None).
         scales, records, iterations: their scales, :data:`_Record` s and iterations.
         base: the factor of level ``k``'s ``J Z`` when the fast path computed it, else None.
+        full: level ``k``'s unsaturated increment (as :func:`sns_level` computes it) when the
+            fast path stopped because ``qd + full`` leaves the box, else None.
         done: the fast path did everything (every level, and the gradient step if any).
         margin: when ``done``, ``min(qd - lo, hi - qd)`` of the final ``qd`` if it was
             computed, else None (then ``clear``).
@@ -148,11 +157,12 @@ class _Prefix(NamedTuple):
     margin: np.ndarray | None = None
     clear: bool = False
     gradient_scale: float | None = None
+    full: np.ndarray | None = None
 
 
 def _fits(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> bool:
     """``lo - tol <= x <= hi + tol`` (the test of :func:`sns_level`)."""
-    return bool((x <= hi + tol).all() and (x >= lo - tol).all())
+    return bool(_and_reduce(x <= hi + tol) and _and_reduce(x >= lo - tol))
 
 
 def _unsaturated(levels: Sequence[Level], lo: np.ndarray, hi: np.ndarray, tol: float,
@@ -189,19 +199,34 @@ def _unsaturated(levels: Sequence[Level], lo: np.ndarray, hi: np.ndarray, tol: f
     null = nlev > 1 or grad is not None
     if m == 0:
         return _Prefix(0, np.zeros(n), None, scales, records, 0)
-    f = level_factor(J, None, rcond, atol, null=null)
-    r = f.rank
-    if r == 0 or (r < m and not _first_reachable(J, b, f, res_tol)):
-        return _Prefix(0, np.zeros(n), None, scales, records, 0, f)
-    qd = f.Q1.dot(coords(f, b))
+    qr, jpvt, tau, _, _ = _geqp3(J.T)  # (what level_factor(J, None) does)
+    thr = max(rcond * abs(qr[0, 0]), atol)
+    if null and m < n and abs(qr[m - 1, m - 1]) > thr:  # full row rank, a null space below
+        full = np.zeros((n, n), order="F")  # (factor, inline)
+        full[:, :m] = qr
+        Q = _orgqr(full, tau, 3 * n, 1)[0]
+        piv = jpvt - 1
+        Q1 = Q[:, :m]
+        qd = Q1.dot(_trtrs(qr, b.take(piv), 0, 1)[0])  # (coords: R_11^T z = b[piv])
+        Z = Q[:, m:]
+        f = None
+        r = m
+    else:
+        f = from_qr(qr, jpvt, tau, m, n, thr, null)
+        r = f.rank
+        if r == 0 or (r < m and not _first_reachable(J, b, f, res_tol)):
+            return _Prefix(0, np.zeros(n), None, scales, records, 0, f)
+        qd = f.Q1.dot(coords(f, b))
+        Z = f.null if null else None
     mg = None
     if qd.dot(qd) > lim2:
         mg = _minimum(qd - lo, hi - qd)
         if not _min_reduce(mg) >= 0.0 and not _fits(qd, lo, hi, tol):
-            return _Prefix(0, np.zeros(n), None, scales, records, 0, f)
+            if f is None:
+                f = QRFactor(m, Q1, qr, piv, Z, thr)
+            return _Prefix(0, np.zeros(n), None, scales, records, 0, f, full=qd)
     scales.append(1.0)
     records.append((lev.name, 1.0, [], [], 1, r, True, 0.0, True))
-    Z = f.null if null else None
     it = 1
     for k in range(1, nlev):
         lev = levels[k]
@@ -239,7 +264,9 @@ def _unsaturated(levels: Sequence[Level], lo: np.ndarray, hi: np.ndarray, tol: f
         else:
             mg = _minimum(new - lo, hi - new)
             if not _min_reduce(mg) >= 0.0 and not _fits(new, lo, hi, tol):
-                return _Prefix(k, qd, Z, scales, records, it, f)
+                if f is None and null:  # (the 1-D kernel: the plain path factors)
+                    full = None
+                return _Prefix(k, qd, Z, scales, records, it, f, full=full)
         qd = new
         it += 1
         scales.append(1.0)
@@ -393,7 +420,7 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
             b = lev.lower
             kw["null"] = need_null
             res, shifted = _level(lev.A, b, qd, Z, lo, hi, kw, k == 0,
-                                  pre.base if k == pre.k else None)
+                                  *((pre.base, pre.full) if k == pre.k else (None, None)))
             reachable = None
             if k == 0:
                 reachable = res.rank == lev.m or _first_reachable(lev.A, b, res.base, res_tol)
