@@ -1,6 +1,7 @@
 """QP backends: the registry, agreement with an exact active-set oracle, reuse, failures."""
 
 import itertools
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -169,3 +170,40 @@ def test_definite_shift_is_minimal_and_only_when_needed():
     Hd = definite(H, floor=1e-12)
     assert np.linalg.eigvalsh(Hd).min() > 0 and np.abs(Hd - H).max() <= 1e-8
     np.testing.assert_array_equal(definite(np.eye(2)), np.eye(2))
+
+
+# --- osqp: one cold retry with other settings after an iteration limit -------------------
+@pytest.mark.skipif("osqp" not in INSTALLED, reason="osqp not installed")
+def test_osqp_retries_a_solve_stopped_by_the_iteration_limit_and_says_so():
+    from controller.qp.osqp import OsqpBackend
+
+    class Patient(OsqpBackend):  # the retry may iterate; the first attempt may not
+        retry_settings: ClassVar = {**OsqpBackend.retry_settings, "max_iter": 200000}
+
+    rng = np.random.default_rng(3)
+    H, f, C, lo, hi, lb, ub = random_qp(rng, n=3, m=2)
+    be = Patient(max_iter=1)
+    res = be.solve(H, f, C, lo, hi, lb, ub)
+    assert res.status == "solved (retry)" and res.iterations > 1
+    Cs, los, his = stacked(C, lo, hi, lb, ub)
+    np.testing.assert_allclose(res.x, oracle(H, f, Cs, los, his), atol=1e-5)
+    assert len(be._cache) == 0  # the retry's settings are not kept for the next solve
+    assert be.solve(H, f, C, lo, hi, lb, ub).status == "solved (retry)"
+
+
+@pytest.mark.skipif("osqp" not in INSTALLED, reason="osqp not installed")
+def test_osqp_reports_both_statuses_when_the_retry_fails_too_or_is_off():
+    from controller.qp.osqp import OsqpBackend
+
+    class NoRetry(OsqpBackend):
+        retry_settings = None
+
+    rng = np.random.default_rng(3)
+    qp = random_qp(rng, n=3, m=2)
+    with pytest.raises(SolverError) as err:
+        OsqpBackend(max_iter=1).solve(*qp, level=4)
+    assert err.value.status == "maximum iterations reached; retry: maximum iterations reached"
+    assert err.value.level == 4
+    with pytest.raises(SolverError) as err:
+        NoRetry(max_iter=1).solve(*qp)
+    assert err.value.status == "maximum iterations reached"

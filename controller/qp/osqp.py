@@ -3,6 +3,11 @@
 The matrices are stored with every entry of the pattern (explicit zeros kept), so ``update``
 with new ``Px``/``Ax`` values is always legal. Tolerances are tightened (``eps_abs`` and
 ``eps_rel`` 1e-7) and solution polishing is on, so OSQP agrees with the active-set backends.
+
+A solve that stops at the iteration limit or "solved inaccurate" is retried once, cold, with
+the same tolerances and :data:`OsqpBackend.retry_settings`; only a retry that OSQP reports
+solved is returned (status ``"solved (retry)"``); otherwise the :class:`SolverError` carries
+both statuses (``"<first>; retry: <second>"``).
 """
 
 from __future__ import annotations
@@ -13,6 +18,10 @@ import numpy as np
 
 from controller.errors import SolverError
 from controller.qp.base import QPBackend, QPResult
+
+_SOLVED = 1  # OSQP_SOLVED
+#: OSQP_SOLVED_INACCURATE, OSQP_MAX_ITER_REACHED: worth a retry (an infeasibility is not)
+_RETRY = frozenset((2, 7))
 
 
 class _Workspace:
@@ -51,8 +60,15 @@ class OsqpBackend(QPBackend):
     #: polished solutions agree with the active-set backends either way
     defaults: ClassVar[dict[str, Any]] = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True,
                                           "max_iter": 200000, "polish_refine_iter": 10}
+    #: the retry after an iteration limit / inaccurate stop: OSQP 1.x also stops only when
+    #: the duality gap is below eps (``check_dualgap``), which stalled on the degenerate
+    #: vertices scaling mode leaves (more active rows than variables, multipliers ~1e3);
+    #: without it, Ruiz scaling off, rho 1 and sigma 1e-3 solved 30 of the 32 such QPs of
+    #: 600 random scaled problems (the same tolerances, so the answer is as accurate)
+    retry_settings: ClassVar[dict[str, Any] | None] = {"check_dualgap": 0, "scaling": 0,
+                                                        "rho": 1.0, "sigma": 1e-3}
 
-    def _build(self, key, H, f, C, lo, hi) -> _Workspace:
+    def _build(self, key, H, f, C, lo, hi, settings: dict[str, Any] | None = None) -> _Workspace:
         import osqp
 
         n, m, has_bounds = key
@@ -68,7 +84,7 @@ class OsqpBackend(QPBackend):
         A = _csc(_constraint_values(C, has_bounds), a_rows, counts, (mm, n))
         solver = osqp.OSQP()
         solver.setup(P, f, A, np.zeros(mm), np.zeros(mm), verbose=False, warm_starting=True,
-                     **self.settings)
+                     **(self.settings if settings is None else settings))
         return _Workspace(solver, rows, cols, has_bounds)
 
     def _solve(self, key, H, f, C, lo, hi, lb, ub, level: Any) -> QPResult:
@@ -83,7 +99,15 @@ class OsqpBackend(QPBackend):
                              Ax=_constraint_values(C, ws.has_bounds))
         res = ws.solver.solve(raise_error=False)
         status = str(res.info.status)
-        if res.info.status_val != 1:  # OSQP_SOLVED
-            self._cache.pop(key, None)
+        if res.info.status_val != _SOLVED:
+            self._cache.pop(key, None)  # the next solve of this shape starts cold
+            if res.info.status_val in _RETRY and self.retry_settings is not None:
+                retry = self._build(key, H, f, C, lo, hi, {**self.settings, **self.retry_settings})
+                retry.solver.update(l=l, u=u)
+                again = retry.solver.solve(raise_error=False)
+                if again.info.status_val == _SOLVED:
+                    return QPResult(x=np.array(again.x, dtype=float), status="solved (retry)",
+                                    iterations=int(res.info.iter) + int(again.info.iter))
+                status = f"{status}; retry: {again.info.status}"
             raise SolverError(self.name, "no solution", level=level, status=status)
         return QPResult(x=np.array(res.x, dtype=float), status=status, iterations=int(res.info.iter))
