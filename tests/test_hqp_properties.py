@@ -108,13 +108,27 @@ def oracle_cascade(levels, box, x_hints):
     return norms
 
 
+#: box violation of the cascade's point before the final clip: ~0 for the active-set
+#: backends; osqp stops at eps 1e-7 (max 8.6e-8 over 1500 random stacks)
+RAW_BOX = {"daqp": 1e-9, "quadprog": 1e-9, "osqp": 1e-6, "proxqp": 1e-9}
+#: proxqp does not pass (measured with fresh instances, 2026-12): seed=21, n=5, n_levels=3 is
+#: called PROXQP_PRIMAL_INFEASIBLE at level 2 (solver_failed), and a phase-1 QP of an
+#: infeasible inequality level runs to max_iter for 3-50 s instead of being detected
+#: infeasible (with a warm instance, once a level-1 slack 1.156 against the optimum 1.056)
+PROXQP_LEX = pytest.mark.xfail(run=False, reason="proxqp: spurious infeasibility and multi-second "
+                               "max_iter runs on infeasible phase-1 QPs (see the comment)")
+
+
+@pytest.mark.parametrize("backend", [pytest.param(b, marks=PROXQP_LEX) if b == "proxqp" else b
+                                     for b in installed_backends()])
 @settings(max_examples=30, **SETTINGS)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 6), n_levels=st.integers(2, 3))
-def test_lexicographic_optimality_against_an_independent_cascade(seed, n, n_levels):
+def test_lexicographic_optimality_against_an_independent_cascade(backend, seed, n, n_levels):
     levels, box = random_stack(seed, n, n_levels)
-    sol = hqp(levels, box)
+    # a fresh instance: no warm start carried over from other tests (deterministic)
+    sol = hqp(levels, box, backend=backend_class(backend)())
     assert sol.status in ("ok", "partial", "infeasible"), sol.info
-    assert sol.info["box_violation_raw"] <= 1e-9 and box.contains(sol.qdot, tol=0.0)
+    assert sol.info["box_violation_raw"] <= RAW_BOX[backend] and box.contains(sol.qdot, tol=0.0)
     ref = oracle_cascade(levels, box, [sol.qdot] * n_levels)
     for k, (mine, theirs) in enumerate(zip(sol.info["slacks"], ref)):
         # the oracle starts from hqp's point too, so it can only be better if hqp is not optimal
@@ -197,24 +211,29 @@ def test_every_backend_gives_the_same_solution(seed, n, n_levels):
         assert sol.info["box_violation_raw"] <= 1e-9, (name, sol.info["box_violation_raw"])
 
 
-#: scale agreement with the LP per backend; osqp is left out: in scaling mode its scale QP
-#: still fails now and then (the level then falls back to least squares with scale 1, status
-#: infeasible, or hqp reports solver_failed and the runtime falls back): docs/methods_hqp.md
-SCALE_TOL = {"daqp": 1e-6, "quadprog": 1e-6, "proxqp": 1e-4}
+#: scale agreement with the LP per backend (worst over 2000 random problems of this kind:
+#: 3e-10 for daqp, quadprog and osqp, 3e-5 for proxqp); osqp's scale QP is an LP in disguise
+#: that ADMM sometimes does not finish: it is retried with other settings and, if it still
+#: fails, solved by HiGHS (docs/methods_hqp.md)
+SCALE_TOL = {"daqp": 1e-6, "quadprog": 1e-6, "osqp": 1e-6, "proxqp": 1e-4}
 
 
-@pytest.mark.parametrize("backend", [b for b in SCALE_TOL if b in installed_backends()])
-@settings(max_examples=25, **SETTINGS)
+@pytest.mark.parametrize("backend", installed_backends())
+@settings(max_examples=60, **SETTINGS)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 7), m=st.integers(1, 6),
        in_range=st.booleans(), gain=st.floats(0.1, 20.0))
-def test_scaling_reaches_the_lp_optimal_scale_on_every_accurate_backend(backend, seed, n, m,
-                                                                       in_range, gain):
+def test_scaling_reaches_the_lp_optimal_scale_on_every_backend(backend, seed, n, m, in_range,
+                                                               gain):
     rng = np.random.default_rng(seed)
     m = min(m, n)
     J = rng.standard_normal((m, n))
     v = (J @ rng.standard_normal(n) if in_range else rng.standard_normal(m)) * gain
     box = Box(-rng.uniform(0.1, 1.5, n), rng.uniform(0.1, 1.5, n))
     sol = hqp([Level(J, v), Level(np.eye(n), rng.standard_normal(n))], box,
-              scaling=[True, False], backend=backend)
+              scaling=[True, False], backend=backend_class(backend)())  # fresh: deterministic
+    assert sol.status in ("ok", "scaled", "partial"), (sol.status, sol.info)
+    assert "scale_fallback" not in sol.info  # s = 0 is always feasible here (0 in the box)
     assert sol.scales[0] == pytest.approx(lp_scale(J, v, box), abs=SCALE_TOL[backend])
+    tol = SCALE_TOL[backend]
+    assert np.linalg.norm(J @ sol.qdot - sol.scales[0] * v) <= 10 * tol * (1.0 + np.linalg.norm(v))
     assert box.contains(sol.qdot, tol=0.0)
