@@ -1,7 +1,8 @@
 """The closed-form equality cascade (controller.methods._hqp_fast) against the general one.
 
 The kernel must return exactly the point of the general cascade's optimistic run whenever that
-run needs no QP, and give up (None) exactly when the run does need one.
+run needs no QP, and hand over (a Resume) exactly when the run does need one, at the level
+where the run's own check would start its QPs.
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ from hypothesis import strategies as st
 
 from controller import Box, Level, hqp
 from controller.methods._hqp_cascade import Cascade, run
-from controller.methods._hqp_fast import equality_cascade
-from controller.qp import get_backend
+from controller.methods._hqp_fast import Resume, equality_cascade
+from controller.qp.daqp import DaqpBackend
 
 
 def _random_stack(seed: int) -> tuple[list[Level], Box, np.ndarray | None]:
@@ -38,11 +39,18 @@ def _random_stack(seed: int) -> tuple[list[Level], Box, np.ndarray | None]:
     return levels, Box(lower, upper), gradient
 
 
-def _general(levels: list[Level], box: Box, target: np.ndarray | None) -> Cascade:
+def _general(levels: list[Level], box: Box, target: np.ndarray | None,
+             resume: Resume | None = None) -> Cascade:
+    """The general cascade from the start, or resumed where the kernel handed over (a fresh
+    backend each time: no warm start carried from one to the other)."""
     x0 = np.minimum(np.maximum(box.lower, 0.0), box.upper)
-    cas = Cascade(box.lower, box.upper, x0, get_backend("daqp"), fast=True, reg=1e-10,
+    cas = Cascade(box.lower, box.upper, x0, DaqpBackend(), fast=True, reg=1e-10,
                   rank_tol=1e-10, box_tol=1e-10, ineq_tol=1e-9)
-    run(cas, levels, [False] * len(levels), target, 1e-6)
+    if resume is None:
+        run(cas, levels, [False] * len(levels), target, 1e-6)
+    else:
+        cas.x, cas.Z, cas.at_origin = resume.x, resume.Z, resume.at_origin
+        run(cas, levels, [False] * len(levels), target, 1e-6, start=resume.level, resumed=True)
     return cas
 
 
@@ -54,8 +62,14 @@ def test_kernel_equals_the_general_cascade_or_gives_up_when_it_needs_a_qp(seed):
     out = equality_cascade(levels, x0, not x0.any(), box.lower, box.upper, gradient, 1e-10,
                            1e-10)
     cas = _general(levels, box, gradient)
-    if out is None:
+    if isinstance(out, Resume):
         assert cas.qp_levels, "the kernel gave up on a problem the closed form solves"
+        # it hands over where the general cascade's own check sends it: the same first QP
+        first = cas.qp_levels[0]
+        assert out.level == (len(levels) if first == "final" else first)
+        resumed = _general(levels, box, gradient, resume=out)
+        assert resumed.qp_levels == cas.qp_levels
+        np.testing.assert_allclose(resumed.x, cas.x, rtol=0.0, atol=1e-9)
         return
     x, free, margin, closest = out
     assert not cas.qp_levels

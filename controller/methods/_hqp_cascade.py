@@ -350,21 +350,29 @@ class Cascade:
 
 
 def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np.ndarray | None,
-        tol: float) -> tuple[list[float], list[int]]:
+        tol: float, *, start: int = 0, resumed: bool = False) -> tuple[list[float], list[int]]:
     """Solve ``levels`` (then the final min-norm level) in ``cas``; scales and scale fallbacks.
 
     Equality levels without scaling run optimistically (closed form, one feasibility check
     for the whole run, see the module docstring); a failed run is redone from its first
     infeasible level with QPs, checking level by level from then on.
+
+    ``resumed``: the optimistic run was made already (by
+    :func:`controller.methods._hqp_fast.equality_cascade`) and failed at level ``start``:
+    ``cas`` holds the state before it, the levels above are solved, and the cascade goes on
+    from ``start`` as after a failed run here (level ``start`` by its QP; ``start ==
+    len(levels)``: the final level).
     """
     scales = [1.0] * len(levels)
     cas.target = target
     fallback: list[int] = []
-    optimistic = cas.fast
+    optimistic = cas.fast and not resumed
     pending: list[tuple] = []  # (level, (x, Z, at_origin) before it, rs, rhs, point after it)
     redo: tuple | None = None  # (rs, rhs) of a level whose least-squares point is infeasible
     final_done = False
-    k, L = 0, len(levels)
+    k, L = start, len(levels)
+    if resumed and k < L and cas.dim > 0:
+        redo = cas.factor(levels[k].A, levels[k].lower)
     while True:
         if k < L and cas.dim > 0:
             lev = levels[k]

@@ -18,12 +18,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import lapack
 
 from controller.methods._hqp_linalg import RowSpace
-from controller.problem import Level
+from controller.problem import Level, _all_true
 
 _dgeqp3 = lapack.dgeqp3
 _dorgqr = lapack.dorgqr
@@ -35,10 +36,26 @@ _INF = float("inf")
 _min_reduce = np.minimum.reduce
 
 
+class Resume(NamedTuple):
+    """Where the general cascade takes over when the closed form leaves the box.
+
+    Attributes:
+        level: index of the first level whose closed-form point leaves the box (that level
+            is solved by its QP), or ``len(levels)`` when only the final point does.
+        x: (n,) the point before that level [rad/s]; Z: its freedom (None: every joint).
+        at_origin: True when ``x`` is exactly 0.
+    """
+
+    level: int
+    x: np.ndarray
+    Z: np.ndarray | None
+    at_origin: bool
+
+
 def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,
                      lower: np.ndarray, upper: np.ndarray, target: np.ndarray | None,
                      rank_tol: float, box_tol: float
-                     ) -> tuple[np.ndarray, int, np.ndarray, float] | None:
+                     ) -> tuple[np.ndarray, int, np.ndarray, float] | Resume:
     """The strict-priority solution of equality ``levels`` when it lies inside the box.
 
     Args:
@@ -53,17 +70,23 @@ def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,
     Returns:
         ``(qdot, free_dims, margin, closest)``: the cascade's point, the dimension of the
         freedom left, the (n,) distance of each joint to its nearer bound [rad/s] and its
-        minimum; None when the point is outside the box relaxed by ``box_tol``.
+        minimum; a :class:`Resume` when the point is outside the box relaxed by ``box_tol``
+        (the first level whose closed-form point is outside, as the general cascade's
+        check of an optimistic run finds it, and the state before it).
     """
     Z: np.ndarray | None = None
     r = x.shape[0]
-    for lev in levels:
+    trail = []  # (level, x before, Z before, at_origin before, x after)
+    k = -1
+    for k, lev in enumerate(levels):
         A = lev.A
         m = A.shape[0]
         if m == 0:
             continue
         if r == 0:
+            k -= 1
             break
+        before = (k, x, Z, at_origin)
         M = A if Z is None else A.dot(Z)
         rhs = lev.lower if at_origin else lev.lower - A.dot(x)
         N: np.ndarray | None = None
@@ -99,6 +122,8 @@ def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,
         if N is not None:
             Z = N if Z is None else Z.dot(N)
             r = Z.shape[1]
+        trail.append((*before, x))
+    end = (len(levels) if r > 0 else k + 1, x, Z, at_origin)
     if r > 0:
         d = -x if target is None else target - x
         x = x + (d if Z is None else Z.dot(Z.T.dot(d)))
@@ -106,5 +131,9 @@ def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,
     np.minimum(margin, upper - x, out=margin)
     closest = float(_min_reduce(margin, initial=_INF))
     if not closest >= -box_tol:  # (NaN fails too)
-        return None
+        lb, ub = lower - box_tol, upper + box_tol
+        for level, xb, Zb, ob, xa in trail:
+            if not (_all_true(xa >= lb) and _all_true(xa <= ub)):
+                return Resume(level, xb, Zb, ob)
+        return Resume(*end)
     return x, r, margin, closest

@@ -35,7 +35,7 @@ import numpy as np
 
 from controller.errors import InputError, SolverError, UnknownNameError
 from controller.methods._hqp_cascade import Cascade, run
-from controller.methods._hqp_fast import equality_cascade
+from controller.methods._hqp_fast import Resume, equality_cascade
 from controller.problem import (
     SOLVER_FAILED,
     Box,
@@ -110,17 +110,24 @@ def hqp(
     lower, upper = box.lower, box.upper
     x0 = np.minimum(np.maximum(lower, 0.0), upper)
     target = None if g is None else step * g
+    resume = None
     if fast and not any(flags) and all(lev.is_equality for lev in levels):
         # equality-only stack: the closed-form cascade, exact when its point is in the box
         closed = equality_cascade(levels, x0, not _any(x0), lower, upper, target, rank_tol,
                                   box_tol)
-        if closed is not None:
+        if type(closed) is not Resume:
             return _solution(closed[0], [], [], closed[1], levels, box, be, [1.0] * len(levels),
                              [], tol, t0, closed[2], closed[3])
+        resume = closed
     cas = Cascade(lower, upper, x0, be, fast=fast, reg=regularization, rank_tol=rank_tol,
                   box_tol=box_tol, ineq_tol=ineq_tol)
+    start = 0
+    if resume is not None:  # the levels above resume.level are solved already (closed form)
+        start = resume.level
+        cas.x, cas.Z, cas.at_origin = resume.x, resume.Z, resume.at_origin
     try:
-        scales, fallback = run(cas, levels, flags, target, tol)
+        scales, fallback = run(cas, levels, flags, target, tol, start=start,
+                               resumed=resume is not None)
     except SolverError as err:
         return _failed(cas, levels, box, be, err, t0)
     return _solution(cas.x, cas.qp_levels, cas.iterations, cas.dim, levels, box, be, scales,
