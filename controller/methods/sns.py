@@ -16,6 +16,14 @@ is ``J_1 qdot = 0``, scale 0 (as the LP ``max s : J qdot = s b, box``). Lower le
 least-squares answer of task priority (what they can reach in the space left to them) and are
 listed in ``info["unmet_levels"]`` when not met. Velocities in rad/s (or m/s), task rows in the
 task's units.
+
+Speed: a level whose unsaturated increment already fits the box is exactly what SNS (and
+Opt-SNS) makes of it, so :func:`_unsaturated` solves the levels in order as long as that holds,
+with the same kernels and a minimum of numpy calls (one pivoted QR per level, a division for a
+one-dimensional null space, a norm test against the box's inner radius), and hands over to the
+plain per-level path (:func:`~controller.methods._sns_scaling.sns_level`, with the factor and
+increment it computed) at the first level that saturates: on the Panda shapes (6-D pose on 7
+joints with a gradient; pose + point + posture) about 0.55x and 0.45x of the plain path's time.
 """
 
 from __future__ import annotations
@@ -404,8 +412,9 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
     tol, rcond, atol, res_tol = opts["tol"], opts["rcond"], opts["atol"], opts["res_tol"]
     want_grad = g is not None and opts["step"] != 0.0
     if _FAST:
-        pre = _unsaturated(levels, lo, hi, tol, rcond, atol, res_tol,
-                           opts["step"] * g if want_grad else None)
+        step = opts["step"]
+        grad = None if not want_grad else g if step == 1.0 else step * g  # (read only)
+        pre = _unsaturated(levels, lo, hi, tol, rcond, atol, res_tol, grad)
     else:
         pre = _Prefix(0, np.zeros(n), None, [], [], 0)
     qd, Z, scales, records, total_it = pre.qd, pre.Z, pre.scales, pre.records, pre.iterations
