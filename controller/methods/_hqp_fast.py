@@ -103,7 +103,7 @@ def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,
             qr, jpvt, tau, _work, _info = _dgeqp3(M.T)
             if m < r and abs(qr[m - 1, m - 1]) > rank_tol * max(1.0, abs(qr[0, 0])):
                 # full row rank, freedom left (RowSpace.lstsq's first case, Q formed once)
-                y, _info = _dtrtrs(qr[:m, :m], rhs[jpvt - 1], lower=0, trans=1)
+                y, _info = _dtrtrs(qr[:m, :m], rhs.take(jpvt - 1), 0, 1)  # R' y = rhs[piv]
                 a = np.zeros((r, r), order="F")
                 a[:, :m] = qr
                 Q, _work, _info = _dorgqr(a, tau)
@@ -129,7 +129,7 @@ def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,
         x = x + (d if Z is None else Z.dot(Z.T.dot(d)))
     margin = x - lower
     np.minimum(margin, upper - x, out=margin)
-    closest = float(_min_reduce(margin, initial=_INF))
+    closest = float(_min_reduce(margin)) if margin.size else _INF
     if not closest >= -box_tol:  # (NaN fails too)
         lb, ub = lower - box_tol, upper + box_tol
         for level, xb, Zb, ob, xa in trail:
