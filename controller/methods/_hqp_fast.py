@@ -100,8 +100,10 @@ def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,
             else:
                 z = np.zeros(1)
         else:
-            qr, jpvt, tau, _work, _info = _dgeqp3(M.T)
-            if m < r and abs(qr[m - 1, m - 1]) > rank_tol * max(1.0, abs(qr[0, 0])):
+            qr = None
+            if m < r:
+                qr, jpvt, tau, _work, _info = _dgeqp3(M.T)
+            if qr is not None and abs(qr[m - 1, m - 1]) > rank_tol * max(1.0, abs(qr[0, 0])):
                 # full row rank, freedom left (RowSpace.lstsq's first case, Q formed once)
                 y, _info = _dtrtrs(qr[:m, :m], rhs.take(jpvt - 1), 0, 1)  # R' y = rhs[piv]
                 a = np.zeros((r, r), order="F")
@@ -109,7 +111,8 @@ def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,
                 Q, _work, _info = _dorgqr(a, tau)
                 z = Q[:, :m].dot(y)
                 N = Q[:, m:]
-            else:  # rank deficient, or no freedom left: the general factorization
+            else:  # rank deficient, or as many rows as freedom: the general factorization
+                # (a rank-deficient m < r level is factored twice: rare, and not on the loop)
                 rs = RowSpace(M, rank_tol)
                 z = rs.lstsq(rhs)
                 if rs.rank:
