@@ -29,6 +29,9 @@ def _random_stack(seed: int) -> tuple[list[Level], Box, np.ndarray | None]:
         if m and rng.random() < 0.2:  # an exactly repeated row
             A[-1] = A[0]
         levels.append(Level(A, rng.normal(size=m), name=f"l{k}"))
+    if rng.random() < 0.35:  # a posture of every joint (the kernel's identity shortcut)
+        levels.insert(int(rng.integers(0, len(levels) + 1)),
+                      Level(np.eye(n), rng.normal(size=n), name="posture"))
     width = rng.choice([0.05, 0.5, 3.0, 100.0])
     lower = -rng.uniform(0.0, width, n)
     upper = rng.uniform(0.0, width, n)

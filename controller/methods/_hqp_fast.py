@@ -36,6 +36,19 @@ _INF = float("inf")
 _min_reduce = np.minimum.reduce
 
 
+_EYES: dict[int, np.ndarray] = {}
+
+
+def _is_identity(A: np.ndarray) -> bool:
+    """``A`` is exactly the (n, n) identity (a posture level of every joint)."""
+    n = A.shape[0]
+    eye = _EYES.get(n)
+    if eye is None:
+        eye = _EYES[n] = np.eye(n)
+        eye.flags.writeable = False
+    return bool(A[0, 0] == 1.0) and _all_true(A == eye)
+
+
 class Resume(NamedTuple):
     """Where the general cascade takes over when the closed form leaves the box.
 
@@ -87,9 +100,19 @@ def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,
             k -= 1
             break
         before = (k, x, Z, at_origin)
-        M = A if Z is None else A.dot(Z)
         rhs = lev.lower if at_origin else lev.lower - A.dot(x)
         N: np.ndarray | None = None
+        if m == A.shape[1] and r > 1 and _is_identity(A):
+            # a posture of every joint: M = Z has orthonormal columns, so its least-squares
+            # solution is Z' rhs (no QR) and it takes all the freedom left
+            z = rhs if Z is None else Z.T.dot(rhs)
+            step = z if Z is None else Z.dot(z)
+            x = step if at_origin else x + step
+            at_origin, r = False, 0
+            Z = np.zeros((A.shape[1], 0)) if Z is None else Z[:, :0]
+            trail.append((*before, x))
+            continue
+        M = A if Z is None else A.dot(Z)
         if r == 1:  # one degree of freedom left: RowSpace's one-column rule
             col = M[:, 0]
             nn = float(col.dot(col))
