@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from controller import Box, Level
+from controller.bench.cli import stdout_to_stderr
 from controller.methods.hqp import hqp
 from controller.qp import installed_backends
 
@@ -81,7 +82,8 @@ def main(argv: list[str] | None = None) -> None:
     for label, lv, active in cases:
         problems = sequence(args.cycles, active=active, levels=lv, seed=args.seed)
         for backend in args.backends:
-            runs = [time_calls(problems, backend) for _ in range(max(1, args.repeat))]
+            with stdout_to_stderr():  # OSQP's C code prints "Polishing not needed" on fd 1
+                runs = [time_calls(problems, backend) for _ in range(max(1, args.repeat))]
             p50 = min(np.percentile(t, 50) for t, _ in runs)
             p99 = min(np.percentile(t, 99) for t, _ in runs)
             print(f"{label:34s} {backend:9s} {p50:8.1f} {p99:8.1f} {runs[0][1]:9.0%}")
