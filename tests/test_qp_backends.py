@@ -15,7 +15,7 @@ from controller.qp import (
     get_backend,
     installed_backends,
 )
-from controller.qp.base import definite
+from controller.qp.base import definite, kkt_residuals
 
 INSTALLED = installed_backends()
 
@@ -207,3 +207,86 @@ def test_osqp_reports_both_statuses_when_the_retry_fails_too_or_is_off():
     with pytest.raises(SolverError) as err:
         NoRetry(max_iter=1).solve(*qp)
     assert err.value.status == "maximum iterations reached"
+
+
+# --- the KKT check (controller.qp.base.kkt_residuals) -------------------------------------
+def projection_qp():
+    """min 1/2 ||x - (1, 1, 0)||^2 s.t. x1 + x2 <= 1, |x| <= 1: x* = (.5, .5, 0), z = .5."""
+    H, f = np.eye(3), -np.array([1.0, 1.0, 0.0])
+    C = np.array([[1.0, 1.0, 0.0]])
+    return H, f, C, np.array([-np.inf]), np.array([1.0]), -np.ones(3), np.ones(3)
+
+
+def test_kkt_residuals_vanish_at_the_optimum_and_see_each_kind_of_error():
+    qp = projection_qp()
+    x, z = np.array([0.5, 0.5, 0.0]), np.array([0.5, 0.0, 0.0, 0.0])  # row, then box
+    at_opt = kkt_residuals(*qp, x, z)
+    assert at_opt.primal == 0.0 and at_opt.dual == 0.0 and at_opt.gap == 0.0
+    assert at_opt.z_norm == 0.5 and at_opt.passed(1e-12, 1e-12, 1e-12)
+    # infeasible point: the primal residual is the row's violation
+    assert kkt_residuals(*qp, np.array([0.6, 0.5, 0.0]), z).primal == pytest.approx(0.1)
+    # a multiplier pushing on the infinite lower side is not dual feasible: dropped
+    wrong_sign = kkt_residuals(*qp, x, -z)
+    assert wrong_sign.dual == pytest.approx(0.5) and wrong_sign.z_norm == 0.0
+    # feasible, stationary for its multiplier, but not optimal: only the gap sees it
+    inside = kkt_residuals(*qp, np.array([0.4, 0.4, 0.0]), np.array([0.6, 0.0, 0.0, 0.0]))
+    assert inside.primal == 0.0 and inside.dual == pytest.approx(0.0, abs=1e-15)
+    assert inside.gap == pytest.approx(0.12) and not inside.passed(1e-9, 1e-9, 1e-9)
+    # the gap allowance grows with ||z||_1 times the primal tolerance (complementarity)
+    assert inside.passed(0.2, 1e-9, 1e-9) and not inside.passed(0.19, 1e-9, 1e-9)
+
+
+# --- proxqp: cold solves, every answer KKT-checked, cold retries ------------------------
+needs_proxqp = pytest.mark.skipif("proxqp" not in INSTALLED, reason="proxsuite not installed")
+
+
+@needs_proxqp
+def test_proxqp_never_returns_a_solved_answer_that_fails_the_kkt_check():
+    from controller.qp.proxqp import ProxqpBackend
+
+    rng = np.random.default_rng(3)
+    qp = random_qp(rng, n=3, m=2)
+    sloppy = ProxqpBackend(eps_abs=1e-3, check_duality_gap=False)  # stops far too early
+    with pytest.raises(SolverError) as err:
+        sloppy.solve(*qp, level=1)
+    assert err.value.status == "; retry: ".join(["PROXQP_SOLVED (KKT check failed)"] * 3)
+
+    class Careful(ProxqpBackend):  # the same, but its retry iterates to 1e-9
+        retries: ClassVar = ({"eps_abs": 1e-9, "check_duality_gap": True},)
+
+    res = Careful(eps_abs=1e-3, check_duality_gap=False).solve(*qp)
+    assert res.status == "PROXQP_SOLVED (KKT-verified, retry 1)"
+    np.testing.assert_allclose(res.x, oracle(qp[0], qp[1], *stacked(*qp[2:])), atol=1e-8)
+
+
+@needs_proxqp
+def test_proxqp_retries_cold_after_a_failed_attempt_and_says_so():
+    from controller.qp.proxqp import ProxqpBackend
+
+    rng = np.random.default_rng(3)
+    qp = random_qp(rng, n=3, m=2)
+    be = ProxqpBackend(max_iter=1)  # the first attempt stops at its iteration limit
+    res = be.solve(*qp)
+    assert res.status.endswith("(KKT-verified, retry 1)") and res.iterations > 1
+    np.testing.assert_allclose(res.x, oracle(qp[0], qp[1], *stacked(*qp[2:])), atol=1e-8)
+    H, f = np.eye(2), np.zeros(2)
+    with pytest.raises(SolverError) as err:  # x1 + x2 >= 3 in |x| <= 1: every attempt fails
+        be.solve(H, f, np.array([[1.0, 1.0]]), np.array([3.0]), np.array([np.inf]),
+                 -np.ones(2), np.ones(2), level=("slack", 0))
+    assert err.value.status.count("; retry: ") == 2 and err.value.level == ("slack", 0)
+
+
+@needs_proxqp
+def test_proxqp_answers_do_not_depend_on_what_was_solved_before():
+    from controller.qp.proxqp import ProxqpBackend
+
+    rng = np.random.default_rng(5)
+    used = ProxqpBackend()
+    for _ in range(20):
+        first, second = random_qp(rng, n=4, m=3), random_qp(rng, n=4, m=3)
+        used.solve(*first)
+        after = used.solve(*second)  # same shape: the cached object, updated
+        fresh = ProxqpBackend().solve(*second)
+        assert after.iterations == fresh.iterations
+        np.testing.assert_array_equal(after.x, fresh.x)
+    assert len(used._cache) == 1

@@ -23,6 +23,8 @@ import numpy as np
 from controller.errors import InputError, SolverError
 
 _all = np.logical_and.reduce  # ndarray.all without its Python-level wrapper
+_max = np.maximum.reduce  # likewise ndarray.max
+_sum = np.add.reduce
 
 #: finite stand-in for an infinite bound, for solvers that want finite numbers
 BIG = 1e30
@@ -140,3 +142,75 @@ def definite(H: np.ndarray, *, floor: float = 1e-12) -> np.ndarray:
         except np.linalg.LinAlgError:
             eps = floor * scale if eps == 0.0 else eps * 100.0
     return H + eps * np.eye(H.shape[0])
+
+
+@dataclass
+class KKTResiduals:
+    """How far ``(x, z)`` is from a KKT point of the standard-form QP (absolute values).
+
+    Attributes:
+        primal: largest violation of ``lo <= Cx <= hi`` and ``lb <= x <= ub``.
+        dual: ``||Hx + f + C'z_C + z_box||_inf`` with multipliers that push on an infinite
+            side dropped (they are not dual feasible).
+        gap: duality gap ``x'Hx + f'x + sum(hi [z]+ + lo [z]-)`` (0 at the optimum; with
+            ``dual`` ~0 it bounds the objective's excess over the optimum).
+        dual_scale, gap_scale: the magnitudes the two are compared with (``max |Hx|, |f|,
+            |C'z|`` and ``max |x'Hx|, |f'x|, |support|``).
+        z_norm: ``||z||_1`` of those multipliers.
+    """
+
+    primal: float
+    dual: float
+    gap: float
+    dual_scale: float
+    gap_scale: float
+    z_norm: float
+
+    def passed(self, primal_tol: float, dual_tol: float, gap_tol: float) -> bool:
+        """Primal absolute, dual relative (``dual_tol * (1 + dual_scale)``), gap within
+        ``gap_tol * (1 + gap_scale) + primal_tol * z_norm``.
+
+        The gap is ``x'r + sum_i z_i (b_i - c_i'x)`` (``r`` the dual residual, ``b_i`` the
+        side ``z_i`` pushes on): a point that meets its active rows only to ``primal_tol``
+        has a gap of up to ``primal_tol * ||z||_1`` at an exact multiplier, so that much is
+        what the primal tolerance already allows (complementarity to ``primal_tol``).
+        """
+        return (self.primal <= primal_tol and self.dual <= dual_tol * (1.0 + self.dual_scale)
+                and abs(self.gap) <= gap_tol * (1.0 + self.gap_scale) + primal_tol * self.z_norm)
+
+
+
+def kkt_residuals(H: np.ndarray, f: np.ndarray, C: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                  lb: np.ndarray | None, ub: np.ndarray | None, x: np.ndarray,
+                  z: np.ndarray) -> KKTResiduals:
+    """KKT residuals of a solution ``x`` with multipliers ``z`` (``Hx + f + C'z_C + z_box = 0``).
+
+    ``z`` holds the row multipliers (m,) followed, with bounds, by the box multipliers (n,);
+    positive at an upper side, negative at a lower one. A few vector operations (~15 us at
+    n = 7): cheap enough to check every solve of an iterative backend.
+    """
+    m = C.shape[0]
+    Hx = H.dot(x)
+    if lb is None:
+        y = C.dot(x)
+    elif m:  # the box as n more rows with C = I
+        y = np.concatenate((C.dot(x), x))
+        lo, hi = np.concatenate((lo, lb)), np.concatenate((hi, ub))
+    else:  # the box only
+        y, lo, hi = x, lb, ub
+    side = np.where(z > 0.0, hi, lo)  # the bound each multiplier pushes on
+    valid = np.isfinite(side)  # a multiplier on an infinite side is not dual feasible
+    zs = np.where(valid, z, 0.0)
+    support = float(zs.dot(np.where(valid, side, 0.0)))
+    if m:
+        Cz = C.T.dot(zs[:m])
+        if lb is not None:
+            Cz += zs[m:]
+    else:
+        Cz = zs if lb is not None else np.zeros_like(x)
+    xHx, fx = float(x.dot(Hx)), float(f.dot(x))
+    return KKTResiduals(
+        primal=float(_max(np.maximum(lo - y, y - hi), initial=0.0)),
+        dual=float(_max(np.abs(Hx + f + Cz), initial=0.0)), gap=xHx + fx + support,
+        dual_scale=float(_max(np.abs(np.concatenate((Hx, f, Cz))), initial=0.0)),
+        gap_scale=max(abs(xHx), abs(fx), abs(support)), z_norm=float(_sum(np.abs(zs))))
