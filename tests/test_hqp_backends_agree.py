@@ -73,18 +73,19 @@ def test_scaled_task_with_posture_reaches_the_lp_scale_on_every_backend(backend,
     sol = hqp([Level(J, v), posture], box, scaling=[True, False], backend=backend_class(backend)())
     assert sol.status in (OK, SCALED, PARTIAL), (sol.status, sol.info)
     assert "scale_fallback" not in sol.info
-    assert sol.scales[0] == pytest.approx(lp_scale(J, v, box), abs=1e-4 if backend == "proxqp" else 1e-6)
+    assert sol.scales[0] == pytest.approx(lp_scale(J, v, box), abs=1e-6)
     ref = hqp([Level(J, v), posture], box, scaling=[True, False], backend="daqp")
-    np.testing.assert_allclose(sol.qdot, ref.qdot, atol=1e-3 if backend == "proxqp" else 1e-5)
+    np.testing.assert_allclose(sol.qdot, ref.qdot, atol=1e-5)
     assert box.contains(sol.qdot, tol=0.0)
 
 
 #: residual failures (fresh instances, measured 2026-12 on 2001 random problems: osqp 2,
-#: proxqp 13): the posture QP on the (near) single point the scale leaves; osqp: an
+#: proxqp 7): the posture QP on the (near) single point the scale leaves; osqp: an
 #: ill-conditioned degenerate vertex (smallest singular value of the active rows 2e-5, more
-#: active rows than variables) at the iteration limit, also after its retry; proxqp: a
-#: spurious PROXQP_PRIMAL_INFEASIBLE
-RESIDUAL = [("osqp", 284), ("proxqp", 92)]
+#: active rows than variables) at the iteration limit, also after its retry; proxqp: no
+#: attempt passes its KKT check there (x within 3e-9 of daqp's vertex for seed 84, but a
+#: duality gap of 8.4e-9 against the 6.5e-9 its tolerances allow)
+RESIDUAL = [("osqp", 284), ("proxqp", 84)]
 
 
 @pytest.mark.parametrize(("backend", "seed"), [p for p in RESIDUAL if p[0] in BACKENDS])

@@ -109,21 +109,14 @@ def oracle_cascade(levels, box, x_hints):
 
 
 #: box violation of the cascade's point before the final clip: ~0 for the active-set
-#: backends; osqp stops at eps 1e-7 (max 8.6e-8 over 1500 random stacks)
-RAW_BOX = {"daqp": 1e-9, "quadprog": 1e-9, "osqp": 1e-6, "proxqp": 1e-9}
-#: proxqp does not pass (measured with fresh instances, 2026-12): seed=21, n=5, n_levels=3 is
-#: called PROXQP_PRIMAL_INFEASIBLE at level 2 (solver_failed), and a phase-1 QP of an
-#: infeasible inequality level runs to max_iter for 3-50 s instead of being detected
-#: infeasible (with a warm instance, once a level-1 slack 1.156 against the optimum 1.056)
-PROXQP_LEX = pytest.mark.xfail(run=False, reason="proxqp: spurious infeasibility and multi-second "
-                               "max_iter runs on infeasible phase-1 QPs (see the comment)")
+#: backends; osqp stops at eps 1e-7 (max 8.6e-8 over 1500 random stacks); proxqp's solves
+#: are accepted at a primal residual of 1e-9 each and the cascade widens the box to contain
+#: the current point, so a few QPs in a row can add up (max 1.6e-9 over 1000 random stacks)
+RAW_BOX = {"daqp": 1e-9, "quadprog": 1e-9, "osqp": 1e-6, "proxqp": 5e-9}
 
 
-@pytest.mark.parametrize("backend", [pytest.param(b, marks=PROXQP_LEX) if b == "proxqp" else b
-                                     for b in installed_backends()])
-@settings(max_examples=30, **SETTINGS)
-@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 6), n_levels=st.integers(2, 3))
-def test_lexicographic_optimality_against_an_independent_cascade(backend, seed, n, n_levels):
+def check_lexicographic(backend: str, seed: int, n: int, n_levels: int) -> None:
+    """hqp on ``random_stack(seed, n, n_levels)`` meets the oracle's slacks level by level."""
     levels, box = random_stack(seed, n, n_levels)
     # a fresh instance: no warm start carried over from other tests (deterministic)
     sol = hqp(levels, box, backend=backend_class(backend)())
@@ -136,6 +129,28 @@ def test_lexicographic_optimality_against_an_independent_cascade(backend, seed, 
         assert mine >= theirs - 1e-5 * (1.0 + theirs), (k, mine, theirs)
         if abs(mine - theirs) > 1e-7 * (1.0 + theirs):
             break  # a tiny difference up the hierarchy changes what the next levels can do
+
+
+@pytest.mark.parametrize("backend", installed_backends())
+@settings(max_examples=30, **SETTINGS)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 6), n_levels=st.integers(2, 3))
+def test_lexicographic_optimality_against_an_independent_cascade(backend, seed, n, n_levels):
+    check_lexicographic(backend, seed, n, n_levels)
+
+
+#: stacks proxqp once failed (before its KKT check, cold solves and retries): solver_failed
+#: on a spurious PROXQP_PRIMAL_INFEASIBLE (21, 2299185480), a phase-1 QP of an infeasible
+#: level run to max_iter for 48 s and 3.8 s (3965899313, 4015631560), a "solved" level slack
+#: above the optimum (2030948842: 0.490274 vs 0.490253, 632334446: 2.251393 vs 2.251269 at
+#: level 0, 2936075117: 1.421524 vs 1.421481)
+PROXQP_ONCE_FAILED = [(21, 5, 3), (2299185480, 6, 2), (3965899313, 5, 3), (4015631560, 4, 2),
+                      (2030948842, 5, 3), (632334446, 4, 2), (2936075117, 4, 3)]
+
+
+@pytest.mark.skipif("proxqp" not in installed_backends(), reason="proxsuite not installed")
+@pytest.mark.parametrize(("seed", "n", "n_levels"), PROXQP_ONCE_FAILED)
+def test_stacks_proxqp_once_failed_are_lexicographically_optimal(seed, n, n_levels):
+    check_lexicographic("proxqp", seed, n, n_levels)
 
 
 # --- scaling reaches the LP-optimal scale ---------------------------------------------------
@@ -190,9 +205,9 @@ def test_fast_path_equals_plain_path(seed, n, n_levels, small, use_gradient):
 
 
 # --- every backend gives the same solution ------------------------------------------------
-#: agreement with daqp; proxqp stops on residuals (eps_abs 1e-9) and wanders along the nearly
-#: flat directions of the level Hessians, so it agrees to 1e-4 only
-TOLERANCE = {"daqp": 1e-9, "quadprog": 1e-5, "osqp": 1e-5, "proxqp": 1e-4}
+#: agreement with daqp (proxqp, cold and KKT-checked: worst over 997 random stacks 6.9e-7 on
+#: the slacks, 2.7e-6 on qdot)
+TOLERANCE = {"daqp": 1e-9, "quadprog": 1e-5, "osqp": 1e-5, "proxqp": 1e-5}
 
 
 @settings(max_examples=30, **SETTINGS)
@@ -212,10 +227,11 @@ def test_every_backend_gives_the_same_solution(seed, n, n_levels):
 
 
 #: scale agreement with the LP per backend (worst over 2000 random problems of this kind:
-#: 3e-10 for daqp, quadprog and osqp, 3e-5 for proxqp); osqp's scale QP is an LP in disguise
-#: that ADMM sometimes does not finish: it is retried with other settings and, if it still
-#: fails, solved by HiGHS (docs/methods_hqp.md)
-SCALE_TOL = {"daqp": 1e-6, "quadprog": 1e-6, "osqp": 1e-6, "proxqp": 1e-4}
+#: 3e-10 for daqp, quadprog and osqp; 2.8e-9 for proxqp over 1000, whose KKT check turns
+#: its inaccurate scale QPs into retries); osqp's scale QP is an LP in disguise that ADMM
+#: sometimes does not finish: it is retried with other settings and, if it still fails,
+#: solved by HiGHS (docs/methods_hqp.md)
+SCALE_TOL = {"daqp": 1e-6, "quadprog": 1e-6, "osqp": 1e-6, "proxqp": 1e-6}
 
 
 @pytest.mark.parametrize("backend", installed_backends())
