@@ -10,9 +10,9 @@ rows), it changed no outcome for the better (measured).
 
 ProxQP's own stopping tests are not trusted alone. Measured on the cascade's QPs, it reported
 "solved" 2.8e-4 above the optimum (small primal and dual residuals, large duality gap),
-``PROXQP_PRIMAL_INFEASIBLE`` on feasible problems and, on infeasible ones, detected
-infeasibility on about 60 % only and ran the others to ``max_iter`` (3-50 s at 5000 outer
-iterations of up to 1500 inner ones). So:
+``PROXQP_PRIMAL_INFEASIBLE`` on feasible problems and ran some infeasible ones to
+``max_iter`` instead of detecting infeasibility (3-50 s at 5000 outer iterations of up to 1500
+inner ones; at 300 outer iterations it detects only about 60 % of them). So:
 
 * the duality gap is part of its stopping test (``check_duality_gap``, 1e-9 abs + rel) and the
   iterations are bounded (300 outer x 20 inner, retries 200 x 20; an infeasible problem, which
@@ -27,9 +27,9 @@ iterations of up to 1500 inner ones). So:
   closest feasible point of a feasible problem is its solution, of an infeasible one it fails
   the primal check);
 * if no attempt passes, :class:`SolverError` carries every attempt's status
-  (``"<first>; retry: <second>; retry: <third>"``): an infeasible problem always ends there,
-  and so does a feasible one proxqp cannot solve to these tolerances, never as a wrong
-  "solved" answer.
+  (``"<first>; retry: <second>; retry: <third>"``): a problem infeasible by more than the
+  primal tolerance always ends there, and so does a feasible one proxqp cannot solve to these
+  tolerances, never as a wrong "solved" answer.
 """
 
 from __future__ import annotations
