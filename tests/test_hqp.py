@@ -297,11 +297,15 @@ def test_feasible_rank_deficient_problem_is_met_exactly_at_the_min_norm_point(ba
     np.testing.assert_allclose(sol.qdot, ref, atol=1e-7)
 
 
-@pytest.mark.parametrize("backend", [b for b in BACKENDS if b != "proxqp"])
+#: residual bound of a met level per backend: proxqp's KKT check accepts 1e-9 per QP, which
+#: adds up over the cascade (measured up to 3e-9, all with the certificate passing)
+MET_RESIDUAL = {"proxqp": 5e-9}
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_random_suite_feasible_problems_are_met_at_the_min_norm_point(backend):
     # the first 300 problems of random_1000: ok exactly when the LP scale is 1 (then met to
-    # 1e-9 and the KKT certificate passes), never ok when it is below 1. proxqp is left out:
-    # its eps_abs 1e-9 on the singular level Hessians leaves ~1e-6 errors (docs/methods_hqp.md)
+    # 1e-9, 5e-9 for proxqp, and the KKT certificate passes), never ok when it is below 1
     from pathlib import Path
 
     from controller.compare.random_suite import lp_optimal_scale, make_suite, min_norm_certificate
@@ -317,10 +321,12 @@ def test_random_suite_feasible_problems_are_met_at_the_min_norm_point(backend):
         if s_lp >= 1.0 - 1e-9:
             feasible += 1
             assert sol.status == OK, (p.index, sol.status, sol.residuals)
-            assert float(np.linalg.norm(p.J @ sol.qdot - p.v)) <= 1e-9, p.index
+            residual = float(np.linalg.norm(p.J @ sol.qdot - p.v))
+            assert residual <= MET_RESIDUAL.get(backend, 1e-9), (p.index, residual)
             cert = min_norm_certificate(p.J, p.v, p.box(), sol.qdot, tol=1e-6)
             assert cert.passed, (p.index, cert.reason)
-        elif backend == "osqp":  # OSQP fails some final QPs of unmet levels (known)
+        elif backend in ("osqp", "proxqp"):  # they fail some QPs on thin sets (quantified
+            # in docs/methods_hqp.md): an honest solver_failed, never a wrong "ok"
             assert sol.status in (INFEASIBLE, SOLVER_FAILED), (p.index, sol.status)
         else:
             assert sol.status == INFEASIBLE, (p.index, sol.status)

@@ -63,5 +63,5 @@ def test_hqp_through_the_qp_backends_equals_task_priority(seed, n, n_levels):
     for backend in installed_backends():
         sol = hqp(levels, box, backend=backend, fast=False)
         assert sol.info["qp_levels"]  # the cascade called the QP backend
-        tol = 1e-4 if backend == "proxqp" else 1e-5
+        tol = 1e-5
         np.testing.assert_allclose(sol.qdot, tp.qdot, atol=tol, err_msg=backend)
