@@ -4,9 +4,9 @@ problems that once failed on osqp, and the exact (HiGHS) fallback of the scale s
 import numpy as np
 import pytest
 import scipy.optimize
-from scipy.optimize import linprog
 
 from controller import Box, Level
+from controller.compare.random_suite import lp_optimal_scale
 from controller.errors import SolverError
 from controller.methods.hqp import hqp
 from controller.problem import OK, PARTIAL, SCALED, SOLVER_FAILED
@@ -39,14 +39,11 @@ def test_seed_ex3_doubled_velocity_is_scaled_keeping_direction_on_every_backend(
 
 
 def lp_scale(J, v, box):
-    """max s s.t. J qdot = s v, box, 0 <= s <= 1 (HiGHS)."""
-    m, n = J.shape
-    c = np.zeros(n + 1)
-    c[-1] = -1.0
-    res = linprog(c, A_eq=np.hstack((J, -v[:, None])), b_eq=np.zeros(m),
-                  bounds=list(zip(box.lower, box.upper)) + [(0.0, 1.0)], method="highs")
-    assert res.status == 0
-    return float(res.x[-1])
+    """max s s.t. J qdot = s v, box, 0 <= s <= 1 (HiGHS, through the comparison suite's LP,
+    the oracle the Batch comparison uses)."""
+    s, _ = lp_optimal_scale(J, v, box)
+    assert not np.isnan(s)
+    return s
 
 
 def task_and_posture(seed):
