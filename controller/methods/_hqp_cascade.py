@@ -48,6 +48,9 @@ SLACK_STEPS = 6
 #: right-hand side) of the least-squares image is refined on the least-squares set (exact
 #: when that set is feasible)
 EXACT_GATE = 1e-4
+#: margin [rad/s] around the current point given to a QP once more when the backend failed
+#: on it although the point is feasible (a numerical failure; see Cascade.qp)
+RETRY_MARGIN = 1e-8
 #: closed-form levels checked together (1: each level checked at once, which wastes no work
 #: when an early level needs its QP; larger saves one check per level when none does)
 MAX_RUN = 8
@@ -214,6 +217,7 @@ class Cascade:
                 G = np.hstack((G, np.zeros((G.shape[0], extra))))
         else:
             G = np.zeros((0, nv))
+        widened = sum(part.shape[0] for part in los)  # the box / fixed rows made to hold x
         if rows is not None:
             G = np.vstack((G, rows[0]))
             los.append(rows[1])
@@ -225,7 +229,23 @@ class Cascade:
             self.qp_levels.append(level)
             self.iterations.append(0)
             return z
-        res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=level)
+        try:
+            res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=level)
+        except SolverError:
+            if not at_x or rows is not None:
+                raise
+            # z = 0 is feasible by construction (the box and the fixed rows were widened to
+            # hold the current point), so the failure is numerical: seen with DAQP calling a
+            # level infeasible when the point sat within box_tol of a bound of a nearly
+            # singular level (demo, acceleration-shaped box). Once more with that margin
+            # widened to RETRY_MARGIN; the output is clipped into the box at the end.
+            lo, hi = lo.copy(), hi.copy()
+            np.minimum(lo[:widened], -RETRY_MARGIN, out=lo[:widened])
+            np.maximum(hi[:widened], RETRY_MARGIN, out=hi[:widened])
+            if lb is not None:
+                lb, ub = np.minimum(lb, -RETRY_MARGIN), np.maximum(ub, RETRY_MARGIN)
+            res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=level)
+            level = ("retry", level)
         self.qp_levels.append(level)
         self.iterations.append(res.iterations)
         return res.x

@@ -1,0 +1,84 @@
+"""A level QP the backend fails on although the current point is feasible is retried once.
+
+The recorded case comes from the demo's closed loop (acceleration-shaped box 0.04 rad/s
+wide, excluding 0): DAQP called the orientation level infeasible while the cascade's
+current point, within box_tol (1e-10) of a bound, is feasible by construction.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from controller import Box, Level, hqp
+from controller.errors import SolverError
+from controller.methods import _hqp_cascade
+from controller.methods._hqp_cascade import Cascade
+from controller.qp.daqp import DaqpBackend
+
+CASE = Path(__file__).parent / "data" / "demo_daqp_spurious_infeasible.npz"
+
+
+def _recorded():
+    d = np.load(CASE)
+    levels = [Level(d["A0"], d["b0"], name="position"), Level(d["A1"], d["b1"], name="orientation")]
+    return levels, Box(d["lower"], d["upper"]), d["gradient"]
+
+
+def test_the_recorded_demo_cycle_is_solved_not_failed():
+    levels, box, g = _recorded()
+    sol = hqp(levels, box, gradient=g, backend=DaqpBackend())
+    ref = hqp(levels, box, gradient=g, backend="quadprog")
+    assert sol.status == ref.status == "infeasible"  # the position level cannot be met
+    assert box.violation(sol.qdot) == 0.0
+    np.testing.assert_allclose(sol.qdot, ref.qdot, rtol=0.0, atol=1e-5)
+    np.testing.assert_allclose(sol.residuals, ref.residuals, rtol=0.0, atol=1e-6)
+
+
+class FailsFirst(DaqpBackend):
+    """DAQP that fails its first solve with 'infeasible' (as it did on the recorded case)."""
+
+    def __init__(self):
+        super().__init__()
+        self.calls: list[tuple[np.ndarray, np.ndarray]] = []
+
+    def _solve(self, key, H, f, C, lo, hi, lb, ub, level):
+        self.calls.append((lo.copy(), hi.copy()))
+        if len(self.calls) == 1:
+            raise SolverError(self.name, "no solution", level=level, status="infeasible")
+        return super()._solve(key, H, f, C, lo, hi, lb, ub, level)
+
+
+def _cascade(backend, n=4):
+    lower, upper = np.full(n, -1.0), np.full(n, 1.0)
+    cas = Cascade(lower, upper, np.zeros(n), backend, fast=False, reg=1e-10, rank_tol=1e-10,
+                  box_tol=1e-10, ineq_tol=1e-9)
+    cas.Z = np.eye(n)[:, :3]
+    cas.x = np.array([1.0, 0.2, 0.0, 0.0])  # on the upper bound of joint 0
+    cas.at_origin = False
+    return cas
+
+
+def test_a_qp_at_the_current_point_is_retried_with_a_wider_margin():
+    be = FailsFirst()
+    cas = _cascade(be)
+    z = cas.qp(np.eye(3), -np.ones(3), 1)
+    (lo1, hi1), (lo2, hi2) = be.calls
+    assert np.all(lo2 <= lo1) and np.all(hi2 >= hi1)
+    assert hi2[0] == pytest.approx(_hqp_cascade.RETRY_MARGIN)  # the active bound widened
+    assert hi1[0] == pytest.approx(cas.box_tol)
+    assert cas.qp_levels == [("retry", 1)]
+    x = cas.x + cas.Z @ z
+    assert x[0] <= 1.0 + _hqp_cascade.RETRY_MARGIN + 1e-12
+
+
+def test_no_retry_away_from_the_current_point_or_with_level_rows():
+    cas = _cascade(FailsFirst())
+    with pytest.raises(SolverError):  # base given: z = 0 is not known to be feasible
+        cas.qp(np.eye(3), -np.ones(3), 1, base=np.zeros(4), D=cas.Z)
+    cas = _cascade(FailsFirst())
+    rows = (np.ones((1, 3)), np.array([5.0]), np.array([6.0]))
+    with pytest.raises(SolverError):  # the level's own rows may really be infeasible
+        cas.qp(np.eye(3), np.zeros(3), 1, rows=rows)
