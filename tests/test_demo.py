@@ -69,4 +69,10 @@ def test_demo_runs_and_writes_summary_and_plot(tmp_path, capsys):
     # typically 1-6 mm (the circle's far side reaches the elbow's limit: brief excursions)
     assert np.isfinite(summary["error_mean_mm"]) and summary["error_mean_mm"] < 50.0, text
     assert summary["dropped_inputs"] == 0
+    # every cycle that used the fallback chain says why (the node's status detail)
+    reasons = summary["fallback_reasons"]
+    assert isinstance(reasons, dict) and all(isinstance(k, str) for k in reasons)
+    assert sum(reasons.values()) <= summary["fallbacks"]
+    if summary["fallbacks"] == 0:
+        assert reasons == {}
     assert sorted(summary["files"]) == sorted([str(out / "summary.json"), str(out / "demo.png")])

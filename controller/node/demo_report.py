@@ -83,6 +83,9 @@ def summarize(cfg: Any, rec: Recorder, cmds: list, statuses: list, *, duration: 
         "cycle_time_p50_ms": float(np.percentile(cycle, 50) * 1e3),
         "cycle_time_p99_ms": float(np.percentile(cycle, 99) * 1e3),
         "fallbacks": int(counters.get("fallbacks", 0)),
+        # why: the status detail of each cycle that used the fallback chain (most common first)
+        "fallback_reasons": dict(Counter(s.detail for _, s in statuses
+                                         if s.fallback).most_common(5)),
         "dropped_inputs": int(counters.get("state_dropped", 0) + counters.get("target_dropped", 0)),
         "task": task,
         "circle": {"center_m": list(circle.center), "radius_m": circle.radius,
