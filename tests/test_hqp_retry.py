@@ -1,4 +1,4 @@
-"""A level QP the backend fails on although the current point is feasible is retried once.
+"""Level QPs a backend fails on although they are feasible are retried (the cascade, DAQP).
 
 The recorded case comes from the demo's closed loop (acceleration-shaped box 0.04 rad/s
 wide, excluding 0): DAQP called the orientation level infeasible while the cascade's
@@ -82,3 +82,28 @@ def test_no_retry_away_from_the_current_point_or_with_level_rows():
     rows = (np.ones((1, 3)), np.array([5.0]), np.array([6.0]))
     with pytest.raises(SolverError):  # the level's own rows may really be infeasible
         cas.qp(np.eye(3), np.zeros(3), 1, rows=rows)
+
+
+LEVEL_QP = Path(__file__).parent / "data" / "demo_daqp_level_qp.npz"
+
+
+def test_daqp_retries_a_level_qp_it_called_infeasible(monkeypatch):
+    """The orientation-level QP of another demo cycle (H = M'M + 1e-10 I, cond 2e10; z = 0
+    feasible with margin 1e-10): DAQP's default proximal weight calls it infeasible, the
+    retry with a stronger one solves it, to the optimum quadprog finds."""
+    from controller.qp import daqp as daqp_module
+    from controller.qp.quadprog import QuadprogBackend
+
+    d = np.load(LEVEL_QP)
+    H, f, C, lo, hi = d["H"], d["f"], d["C"], d["lo"], d["hi"]
+    assert np.all(lo <= 0.0) and np.all(hi >= 0.0)  # z = 0 is feasible
+    res = DaqpBackend().solve(H, f, C, lo, hi, level=1)
+    assert res.status.endswith("(retry)")
+    y = C @ res.x
+    assert np.all(y >= lo - 1e-9) and np.all(y <= hi + 1e-9)
+    ref = QuadprogBackend().solve(H, f, C, lo, hi, level=1)
+    obj = lambda x: 0.5 * x @ H @ x + f @ x
+    assert obj(res.x) == pytest.approx(obj(ref.x), rel=1e-6, abs=1e-12)
+    monkeypatch.setattr(daqp_module, "RETRY_EPS_PROX", DaqpBackend.defaults["eps_prox"])
+    with pytest.raises(SolverError):  # without the stronger proximal weight: "infeasible"
+        DaqpBackend().solve(H, f, C, lo, hi, level=1)

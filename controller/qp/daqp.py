@@ -25,6 +25,10 @@ _EXITFLAGS = {
 }
 
 
+#: proximal weight of the one cold retry after an "infeasible" or cycling exit
+RETRY_EPS_PROX = 1e-2
+
+
 class DaqpBackend(QPBackend):
     """DAQP through its Python ``Model`` API (no qpsolvers layer)."""
 
@@ -77,6 +81,36 @@ class DaqpBackend(QPBackend):
         status = _EXITFLAGS.get(int(exitflag), str(exitflag))
         if exitflag <= 0:
             self._cache.pop(key, None)  # do not warm-start the next problem from a failure
+            if exitflag in (-1, -2):  # "infeasible" / cycling: once more, more proximal
+                retried = self._retry(H, f, C, upper, lower, eq)
+                if retried is not None:
+                    return retried
             raise SolverError(self.name, "no solution", level=level, status=status)
         return QPResult(x=np.array(x, dtype=float), status=status,
+                        iterations=int(info.get("iterations", 0)))
+
+    def _retry(self, H, f, C, upper, lower, eq) -> QPResult | None:
+        """A cold solve with ``eps_prox = RETRY_EPS_PROX``, or None when it fails too.
+
+        On the level QPs of the cascade (Hessian ``M'M + 1e-10 I``, cond ~1e10) DAQP called
+        feasible problems infeasible when the point sat within 1e-10 of a bound (the demo's
+        acceleration-shaped box); a stronger proximal term converges to the same minimiser
+        through better conditioned subproblems (more iterations). A truly infeasible problem
+        fails again.
+        """
+        import daqp
+
+        model = daqp.Model()
+        settings = model.settings
+        settings.update({**self.settings, "eps_prox": RETRY_EPS_PROX})
+        model.settings = settings
+        flag = model.setup(H, f, C, upper, lower, np.where(eq, 5, 0).astype(np.intc))
+        flag = flag[0] if isinstance(flag, tuple) else flag
+        if flag < 0:
+            return None
+        x, _fval, exitflag, info = model.solve()
+        if exitflag <= 0:
+            return None
+        return QPResult(x=np.array(x, dtype=float),
+                        status=_EXITFLAGS.get(int(exitflag), str(exitflag)) + " (retry)",
                         iterations=int(info.get("iterations", 0)))
