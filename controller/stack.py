@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -32,6 +33,7 @@ import numpy as np
 from controller.bounds import CycleBounds
 from controller.errors import InputError, UnknownNameError
 from controller.problem import Box, Level
+from tasks.base import Task
 
 #: ``weights`` value meaning W = B(q), the joint-space inertia, evaluated each cycle
 INERTIA = "inertia"
@@ -213,7 +215,9 @@ class Stack:
             plan, row = [], 0
             for task, dim in zip(tasks, dims):
                 rows = slice(row, row + dim)
-                fill = getattr(task, "fill", None)
+                # a task without its own ``fill`` (duck-typed) gets the generic one of
+                # :class:`tasks.base.Task` (jacobian + bounds, shape checked)
+                fill = getattr(task, "fill", None) or partial(Task.fill, task)
                 plan.append((task, fill, A[rows], lower[rows], upper[rows]))
                 row += dim
             self._levels.append(level)
@@ -258,18 +262,8 @@ class Stack:
         """
         robot = self.robot
         robot.update(q)
-        for task, fill, A_rows, lower_rows, upper_rows in self._rows:
-            if fill is not None:  # the task writes its rows in place
-                fill(robot, A_rows, lower_rows, upper_rows)
-                continue
-            J = task.jacobian(robot)
-            if J.shape != A_rows.shape:
-                raise InputError(f"task {task.name!r} jacobian", f"shape {A_rows.shape}",
-                                 f"shape {np.shape(J)}")
-            A_rows[...] = J
-            lo, up = task.bounds(robot)
-            lower_rows[...] = lo
-            upper_rows[...] = up
+        for _task, fill, A_rows, lower_rows, upper_rows in self._rows:
+            fill(robot, A_rows, lower_rows, upper_rows)  # the task writes its rows in place
         # one reduction over every row and bound: finite, the rows are usable. Otherwise one
         # per array, and the exact per-level check runs only when a sum is suspicious (a NaN;
         # +inf and -inf bounds of an inequality level in one sum; an infinite lower sum while
