@@ -45,6 +45,17 @@ def zero_command(box: Box) -> np.ndarray:
     return np.clip(np.zeros(box.n), box.lower, box.upper)
 
 
+def _reported(sol: Solution, ev: EvaluatedStack, fallback: str | None, raw_violation: float,
+              errors: list[str], t0: float) -> Solution:
+    """``sol`` with the controller's entries in ``info`` (see :meth:`Controller.step`)."""
+    info = sol.info
+    if "fallback" in info:  # the method's own internal fallback (e.g. RG -> pinv)
+        info["method_fallback"] = info.pop("fallback")
+    info.update(fallback=fallback, raw_violation=raw_violation, errors=errors, evaluated=ev,
+                levels=ev.levels, box=ev.box, cycle_time=time.perf_counter() - t0)
+    return sol
+
+
 class MethodRunner:
     """One method with its options, ready to be called on an :class:`EvaluatedStack`.
 
@@ -302,12 +313,7 @@ class Controller:
                     and qd.shape == (self.n,) and _all_true(np.isfinite(qd))
                     and _all_true(qd >= box.lower) and _all_true(qd <= box.upper)):
                 # the common case: the configured method's command is inside the box as it is
-                info = sol.info
-                if "fallback" in info:  # the method's own internal fallback (e.g. RG -> pinv)
-                    info["method_fallback"] = info.pop("fallback")
-                info.update(fallback=None, raw_violation=0.0, errors=[], evaluated=ev,
-                            levels=ev.levels, box=box, cycle_time=time.perf_counter() - t0)
-                return sol
+                return _reported(sol, ev, None, 0.0, [], t0)
             first = sol
         return self._step_checked(ev, first, t0)
 
@@ -337,12 +343,8 @@ class Controller:
             if good is None:
                 errors.append(f"{runner.name}: {reason}")
                 continue
-            if "fallback" in good.info:  # the method's own internal fallback (e.g. RG -> pinv)
-                good.info["method_fallback"] = good.info.pop("fallback")
-            good.info.update(fallback=None if k == 0 else runner.name, raw_violation=raw_violation,
-                             errors=errors, evaluated=ev, levels=ev.levels, box=box,
-                             cycle_time=time.perf_counter() - t0)
-            return good
+            return _reported(good, ev, None if k == 0 else runner.name, raw_violation, errors,
+                             t0)
         raise AssertionError("unreachable: the zero fallback always passes the guard")
 
     def solve_raw(self, q: Any, *, method: str | None = None, qdot_prev: Any = None,
