@@ -1,5 +1,6 @@
 """What a fresh clone needs: the files are tracked, CI calls the README's test command."""
 
+import importlib
 import shutil
 import subprocess
 import sys
@@ -52,3 +53,15 @@ def test_pyproject_declares_the_packages_the_script_and_one_version():
     import controller
 
     assert controller.__version__ and sys.modules["controller"].__file__.startswith(str(ROOT))
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler on this machine")
+def test_the_hqp_kernel_is_compiled_where_a_c_compiler_is_found():
+    """pip install builds controller.methods._hqp_ckernel (setup.py) and hqp uses it. The
+    build is optional, so a silent failure would only cost the loop ~15 us a cycle: it fails
+    here instead."""
+    from controller.methods import hqp as hqp_module
+
+    kernel = importlib.import_module("controller.methods._hqp_ckernel")
+    assert hqp_module.COMPILED_KERNEL
+    assert hqp_module._compiled_cascade is kernel.equality_cascade

@@ -10,8 +10,12 @@ every level's unconstrained optimum is then feasible.
 :func:`equality_cascade` is that run and nothing else: the same factorizations
 (:class:`~controller.methods._hqp_linalg.RowSpace`) in the same order, hence the same point,
 without the bookkeeping the general cascade needs to resume with QPs (snapshots, pending runs,
-fixed rows). It returns None when the point leaves the box; the caller then runs the general
-cascade from the start, whose QPs handle the active box.
+fixed rows). When the point leaves the box it returns a :class:`Resume`: the general cascade
+takes over at the first level whose point is outside, and its QPs handle the active box.
+
+:mod:`controller.methods._hqp_ckernel` is the compiled twin of this function (built by
+``setup.py`` where a C compiler is found): hqp calls it first, and this one for the cases it
+declines (a rank-deficient level, a point outside the box) or when it is not built.
 """
 
 from __future__ import annotations

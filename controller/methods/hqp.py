@@ -37,6 +37,9 @@ from controller.errors import InputError, SolverError, UnknownNameError
 from controller.methods._hqp_cascade import Cascade, run
 from controller.methods._hqp_fast import Resume, equality_cascade
 from controller.problem import (
+    INFEASIBLE,
+    OK,
+    PARTIAL,
     SOLVER_FAILED,
     Box,
     Level,
@@ -45,6 +48,14 @@ from controller.problem import (
     priority_status,
 )
 from controller.qp import QPBackend, get_backend
+
+try:  # the compiled closed-form kernel (setup.py builds it where a C compiler is found)
+    from controller.methods._hqp_ckernel import equality_cascade as _compiled_cascade
+except ImportError:  # not built: the same computation in Python (_hqp_fast)
+    _compiled_cascade = None
+
+#: True when the compiled closed-form kernel is in use (else its Python twin, _hqp_fast)
+COMPILED_KERNEL = _compiled_cascade is not None
 
 _INF = float("inf")
 _min_reduce = np.minimum.reduce
@@ -108,10 +119,15 @@ def hqp(
         _bad_option(regularization=regularization, tol=tol, rank_tol=rank_tol, box_tol=box_tol,
                     ineq_tol=ineq_tol, step=step)
     lower, upper = box.lower, box.upper
-    x0 = np.minimum(np.maximum(lower, 0.0), upper)
     target = None if g is None else step * g
     resume = None
-    if fast and not any(flags) and all(lev.is_equality for lev in levels):
+    equality_only = fast and not any(flags) and all(lev.is_equality for lev in levels)
+    if equality_only and _compiled_cascade is not None:
+        compiled = _compiled_cascade(levels, lower, upper, target, rank_tol, box_tol)
+        if compiled is not None:  # (None: a case it declines; the Python kernel takes it)
+            return _closed_solution(compiled, levels, be, tol, t0)
+    x0 = np.minimum(np.maximum(lower, 0.0), upper)
+    if equality_only:
         # equality-only stack: the closed-form cascade, exact when its point is in the box
         closed = equality_cascade(levels, x0, not _any(x0), lower, upper, target, rank_tol,
                                   box_tol)
@@ -214,6 +230,22 @@ def _solution(qdot: np.ndarray, qp_levels: list[Any], iterations: list[int | Non
         info["scale_fallback"] = fallback
     return Solution(qdot=qdot, scales=scales, residuals=residuals, saturated=saturated,
                     status=status, solve_time=time.perf_counter() - t0, method="hqp", info=info)
+
+
+def _closed_solution(compiled: tuple[np.ndarray, int, np.ndarray, float, float, list[float]],
+                     levels: Sequence[Level], be: QPBackend, tol: float, t0: float) -> Solution:
+    """The Solution of the compiled kernel's output (what :func:`_solution` makes of the
+    Python kernel's point, with the margins, the clipping and the slacks done in C)."""
+    qdot, free_dims, margin, closest, raw, slacks = compiled
+    unmet = [k for k, sl in enumerate(slacks) if sl > tol]
+    # priority_status with every scale 1
+    status = OK if not unmet else INFEASIBLE if unmet[0] == 0 else PARTIAL
+    saturated = () if closest > 1e-9 else tuple((margin <= 1e-9).nonzero()[0].tolist())
+    info = {"backend": be.name, "slacks": slacks, "qp_levels": [], "iterations": [],
+            "box_violation_raw": raw, "free_dims": free_dims, "unmet_levels": unmet}
+    return Solution(qdot=qdot, scales=[1.0] * len(levels), residuals=slacks.copy(),
+                    saturated=saturated, status=status, solve_time=time.perf_counter() - t0,
+                    method="hqp", info=info)
 
 
 def _failed(cas: Cascade, levels: Sequence[Level], box: Box, be: QPBackend, err: SolverError,

@@ -1,0 +1,364 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
+# cython: initializedcheck=False, nonecheck=False
+"""The closed-form HQP equality cascade, compiled: one call per control cycle.
+
+The same computation as :func:`controller.methods._hqp_fast.equality_cascade` (read its
+docstring first), in C: the same LAPACK factorizations (``dgeqp3``, ``dtrtrs``, ``dorgqr``,
+``dgels``, called through :mod:`scipy.linalg.cython_lapack`) in the same order and the same
+rank rules, so the same point up to the rounding of the small matrix products (plain loops
+here, BLAS there; the difference is ~1e-16 relative). On top, it computes what
+:func:`controller.methods.hqp._solution` needs of that point (the box margins and each
+level's slack), so a cycle of the common case makes one call instead of about sixty.
+
+It handles the cases of the control loop and declines the rest, returning None so that the
+caller runs the Python kernel (which also builds the hand-over to the general cascade):
+
+* a level with a rank-deficient restriction ``A Z`` (near a singularity: rare in a loop),
+* a point outside the box relaxed by ``box_tol`` (the general cascade's QPs take over),
+* arrays that are not C-contiguous float64 of the expected shapes (never the case for the
+  levels :class:`controller.stack.Stack` builds; the Python kernel accepts anything).
+
+Storage: ``A`` (m x n) is row-major as numpy holds it; the freedom ``Z`` (n x r), the
+factored ``M' = (A Z)'`` (r x m) and ``Q`` (r x r) are column-major, as LAPACK wants them.
+"""
+
+from libc.math cimport fabs, sqrt, INFINITY
+from libc.stdlib cimport free, malloc
+from libc.string cimport memcpy, memset
+
+cimport numpy as cnp
+from scipy.linalg.cython_lapack cimport dgels, dgeqp3, dorgqr, dtrtrs
+
+cnp.import_array()
+
+#: block size assumed for the LAPACK workspaces (any size is valid; larger is not faster
+#: on matrices this small)
+cdef int _NB = 64
+
+
+cdef inline bint _usable(object arr, int ndim) noexcept:
+    """``arr`` is an aligned C-contiguous float64 ndarray with ``ndim`` dimensions."""
+    if type(arr) is not cnp.ndarray:
+        return False
+    cdef cnp.ndarray a = <cnp.ndarray>arr
+    return (cnp.PyArray_NDIM(a) == ndim and cnp.PyArray_TYPE(a) == cnp.NPY_DOUBLE
+            and cnp.PyArray_ISCARRAY_RO(a))
+
+
+def equality_cascade(list levels, object lower_obj, object upper_obj, object target_obj,
+                     double rank_tol, double box_tol):
+    """The strict-priority solution of equality ``levels`` when it lies inside the box.
+
+    Args:
+        levels: equality :class:`~controller.problem.Level` objects, highest priority first
+            (``A qdot = lower``), each of ``n`` columns.
+        lower_obj, upper_obj: (n,) the box [rad/s]; the cascade starts at its point closest
+            to 0.
+        target_obj: (n,) the final level's target (``step * gradient``), or None (min-norm).
+        rank_tol: rank threshold of the QRs (as in ``RowSpace``).
+        box_tol: relaxation of the box in the feasibility check [rad/s].
+
+    Returns:
+        ``(qdot, free_dims, margin, closest, raw, slacks)``: the point clipped into the box
+        (when it left it by at most ``box_tol``), the dimension of the freedom left, the (n,)
+        distance of each joint to its nearer bound [rad/s], its minimum, the box violation
+        before clipping [rad/s], and the list of each level's slack ``||A qdot - b||``;
+        None when the case is declined (see the module docstring).
+    """
+    if not (_usable(lower_obj, 1) and _usable(upper_obj, 1)):
+        return None
+    cdef cnp.ndarray lower_a = <cnp.ndarray>lower_obj
+    cdef cnp.ndarray upper_a = <cnp.ndarray>upper_obj
+    cdef int n = <int>cnp.PyArray_DIM(lower_a, 0)
+    if cnp.PyArray_DIM(upper_a, 0) != n or n == 0:
+        return None
+    cdef const double* lo = <const double*>cnp.PyArray_DATA(lower_a)
+    cdef const double* up = <const double*>cnp.PyArray_DATA(upper_a)
+    cdef const double* tg = NULL
+    if target_obj is not None:
+        if not _usable(target_obj, 1) or cnp.PyArray_DIM(<cnp.ndarray>target_obj, 0) != n:
+            return None
+        tg = <const double*>cnp.PyArray_DATA(<cnp.ndarray>target_obj)
+
+    # every level's arrays, checked before any arithmetic
+    cdef Py_ssize_t nlev = len(levels)
+    cdef int k, i, j, l, m, mmax = 0
+    cdef object lev
+    cdef cnp.ndarray A_a, b_a
+    As = []
+    bs = []
+    for lev in levels:
+        A_obj = lev.A
+        b_obj = lev.lower
+        if not (_usable(A_obj, 2) and _usable(b_obj, 1)):
+            return None
+        A_a = <cnp.ndarray>A_obj
+        b_a = <cnp.ndarray>b_obj
+        m = <int>cnp.PyArray_DIM(A_a, 0)
+        if cnp.PyArray_DIM(A_a, 1) != n or cnp.PyArray_DIM(b_a, 0) != m:
+            return None
+        if m > mmax:
+            mmax = m
+        As.append(A_a)
+        bs.append(b_a)
+
+    cdef cnp.npy_intp dims[1]
+    dims[0] = n
+    cdef cnp.ndarray x_out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+    cdef cnp.ndarray margin_out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+    cdef double* x = <double*>cnp.PyArray_DATA(x_out)
+    cdef double* mg = <double*>cnp.PyArray_DATA(margin_out)
+
+    # one block of work memory: Z, Znew, Q (n*n each), Mt (n*mmax), M (mmax*n), rhs, y (mmax),
+    # z, step, tau (n), LAPACK work; jpvt separately (ints)
+    cdef int lwork = _NB * (n + mmax + 2) + 3 * (n + mmax) + 1
+    cdef Py_ssize_t size = 3 * n * n + 2 * n * mmax + 2 * mmax + 3 * n + lwork
+    cdef double* mem = <double*>malloc(size * sizeof(double))
+    cdef int* jpvt = <int*>malloc((mmax + 1) * sizeof(int))
+    if mem == NULL or jpvt == NULL:
+        free(mem)
+        free(jpvt)
+        raise MemoryError()
+    cdef double* Z = mem
+    cdef double* Znew = Z + n * n
+    cdef double* Q = Znew + n * n
+    cdef double* Mt = Q + n * n
+    cdef double* Mc = Mt + n * mmax
+    cdef double* rhs = Mc + n * mmax
+    cdef double* y = rhs + mmax
+    cdef double* z = y + mmax
+    cdef double* step = z + n
+    cdef double* tau = step + n
+    cdef double* work = tau + n
+
+    cdef bint have_Z = False  # False: the freedom is every joint (Z = I)
+    cdef bint at_origin = True
+    cdef bint identity, full, has_null
+    cdef int r = n, p, info = 0, one = 1, nrhs = 1, new_r
+    cdef double s, nn, big, thr, closest, raw
+    cdef const double* A
+    cdef const double* b
+    cdef double* tmp
+    cdef char uplo = b'U'
+    cdef char trans_t = b'T'
+    cdef char diag_n = b'N'
+    cdef char trans_n = b'N'
+    cdef bint declined = False
+
+    for i in range(n):  # the point of the box closest to 0
+        s = 0.0
+        if s < lo[i]:
+            s = lo[i]
+        if s > up[i]:
+            s = up[i]
+        x[i] = s
+        if s != 0.0:
+            at_origin = False
+
+    try:
+        for k in range(nlev):
+            A_a = <cnp.ndarray>As[k]
+            b_a = <cnp.ndarray>bs[k]
+            A = <const double*>cnp.PyArray_DATA(A_a)
+            b = <const double*>cnp.PyArray_DATA(b_a)
+            m = <int>cnp.PyArray_DIM(A_a, 0)
+            if m == 0:
+                continue
+            if r == 0:
+                break
+            for i in range(m):  # rhs = b - A x
+                s = b[i]
+                if not at_origin:
+                    for j in range(n):
+                        s -= A[i * n + j] * x[j]
+                rhs[i] = s
+            has_null = False
+            new_r = r
+            identity = m == n and r > 1 and A[0] == 1.0
+            if identity:
+                for i in range(n):
+                    for j in range(n):
+                        if A[i * n + j] != (1.0 if i == j else 0.0):
+                            identity = False
+                            break
+                    if not identity:
+                        break
+            if identity:
+                # a posture of every joint: z = Z' rhs takes all the freedom left
+                if have_Z:
+                    for j in range(r):
+                        s = 0.0
+                        for i in range(n):
+                            s += Z[j * n + i] * rhs[i]
+                        z[j] = s
+                else:
+                    memcpy(z, rhs, n * sizeof(double))
+                new_r = 0
+            else:
+                # Mt = (A Z)' (r x m, column-major: Mt[j + i r] = (A Z)[i, j])
+                for i in range(m):
+                    for j in range(r):
+                        if have_Z:
+                            s = 0.0
+                            for l in range(n):
+                                s += A[i * n + l] * Z[j * n + l]
+                        else:
+                            s = A[i * n + j]
+                        Mt[j + i * r] = s
+                if r == 1:  # one degree of freedom left: RowSpace's one-column rule
+                    nn = 0.0
+                    for i in range(m):
+                        nn += Mt[i] * Mt[i]
+                    big = sqrt(nn)
+                    if big > rank_tol * (big if big > 1.0 else 1.0):
+                        s = 0.0
+                        for i in range(m):
+                            s += Mt[i] * rhs[i]
+                        z[0] = s / nn
+                        new_r = 0
+                    else:
+                        z[0] = 0.0
+                else:
+                    if m >= r:  # keep M (m x r, column-major) for dgels before dgeqp3 overwrites Mt
+                        for i in range(m):
+                            for j in range(r):
+                                Mc[i + j * m] = Mt[j + i * r]
+                    memset(jpvt, 0, m * sizeof(int))
+                    dgeqp3(&r, &m, Mt, &r, jpvt, tau, work, &lwork, &info)
+                    if info != 0:
+                        declined = True
+                        break
+                    p = m if m < r else r
+                    thr = fabs(Mt[0])
+                    thr = rank_tol * (thr if thr > 1.0 else 1.0)
+                    if not fabs(Mt[(p - 1) + (p - 1) * r]) > thr:
+                        declined = True  # rank deficient: the Python kernel's RowSpace
+                        break
+                    if p == m:  # full row rank: z = Q1 R11^{-T} rhs[piv]
+                        for i in range(m):
+                            y[i] = rhs[jpvt[i] - 1]
+                        dtrtrs(&uplo, &trans_t, &diag_n, &m, &nrhs, Mt, &r, y, &m, &info)
+                        if info != 0:
+                            declined = True
+                            break
+                        # Q (r x r) from the reflectors: the first m columns of Mt, rest 0
+                        memset(Q, 0, r * r * sizeof(double))
+                        for j in range(m):
+                            memcpy(&Q[j * r], &Mt[j * r], r * sizeof(double))
+                        dorgqr(&r, &r, &m, Q, &r, tau, work, &lwork, &info)
+                        if info != 0:
+                            declined = True
+                            break
+                        for i in range(r):
+                            s = 0.0
+                            for j in range(m):
+                                s += Q[i + j * r] * y[j]
+                            z[i] = s
+                        if m < r:
+                            has_null = True
+                            new_r = r - m
+                        else:
+                            new_r = 0
+                    else:  # full column rank, more rows than freedom: QR least squares
+                        memcpy(y, rhs, m * sizeof(double))
+                        dgels(&trans_n, &m, &r, &nrhs, Mc, &m, y, &m, work, &lwork, &info)
+                        if info != 0:
+                            declined = True
+                            break
+                        memcpy(z, y, r * sizeof(double))
+                        new_r = 0
+            # x += Z z (the level's step in the freedom left)
+            if have_Z:
+                for i in range(n):
+                    s = 0.0
+                    for j in range(r):
+                        s += Z[j * n + i] * z[j]
+                    step[i] = s
+            else:
+                memcpy(step, z, n * sizeof(double))
+            if at_origin:
+                memcpy(x, step, n * sizeof(double))
+                at_origin = False
+            else:
+                for i in range(n):
+                    x[i] = x[i] + step[i]
+            if has_null:  # Z <- Z Q2 (Q2 = Q[:, m:], r x new_r)
+                if have_Z:
+                    for j in range(new_r):
+                        for i in range(n):
+                            s = 0.0
+                            for l in range(r):
+                                s += Z[l * n + i] * Q[l + (m + j) * r]
+                            Znew[j * n + i] = s
+                    tmp = Z
+                    Z = Znew
+                    Znew = tmp
+                else:
+                    memcpy(Z, &Q[m * r], n * new_r * sizeof(double))
+                    have_Z = True
+            r = new_r
+        if declined:
+            return None
+
+        if r > 0:  # the last level: min-norm, or closest to the target, in the freedom left
+            for i in range(n):
+                step[i] = (tg[i] if tg != NULL else 0.0) - x[i]
+            if have_Z:
+                for j in range(r):
+                    s = 0.0
+                    for i in range(n):
+                        s += Z[j * n + i] * step[i]
+                    z[j] = s
+                for i in range(n):
+                    s = 0.0
+                    for j in range(r):
+                        s += Z[j * n + i] * z[j]
+                    x[i] = x[i] + s
+            else:
+                for i in range(n):
+                    x[i] = x[i] + step[i]
+
+        closest = INFINITY
+        for i in range(n):
+            s = x[i] - lo[i]
+            if up[i] - x[i] < s:
+                s = up[i] - x[i]
+            mg[i] = s
+            if s < closest:
+                closest = s
+        if not closest >= -box_tol:  # (NaN fails too): the general cascade's QPs take over
+            return None
+        raw = 0.0
+        if closest < 0.0:  # only by the cascade's box tolerance: project
+            raw = -closest
+            closest = INFINITY
+            for i in range(n):
+                if x[i] < lo[i]:
+                    x[i] = lo[i]
+                if x[i] > up[i]:
+                    x[i] = up[i]
+                s = x[i] - lo[i]
+                if up[i] - x[i] < s:
+                    s = up[i] - x[i]
+                mg[i] = s
+                if s < closest:
+                    closest = s
+
+        slacks = []
+        for k in range(nlev):
+            A_a = <cnp.ndarray>As[k]
+            b_a = <cnp.ndarray>bs[k]
+            A = <const double*>cnp.PyArray_DATA(A_a)
+            b = <const double*>cnp.PyArray_DATA(b_a)
+            m = <int>cnp.PyArray_DIM(A_a, 0)
+            nn = 0.0
+            for i in range(m):
+                s = -b[i]
+                for j in range(n):
+                    s += A[i * n + j] * x[j]
+                nn += s * s
+            slacks.append(sqrt(nn))
+        return x_out, r, margin_out, closest, raw, slacks
+    finally:
+        free(mem)
+        free(jpvt)

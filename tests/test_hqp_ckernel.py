@@ -1,0 +1,122 @@
+"""The compiled closed-form kernel (controller.methods._hqp_ckernel) against its Python twin.
+
+The compiled kernel must return the Python kernel's point (the same factorizations; only the
+rounding of the small products differs) whenever it answers, answer on every full-rank
+equality stack whose point is inside the box, decline (None) exactly the cases it leaves to
+Python, and give through ``hqp`` the same Solution as the Python path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_hqp_fast_kernel import _random_stack  # the same random stacks
+
+from controller import Box, Level, hqp
+from controller.methods import hqp as hqp_module
+from controller.methods._hqp_fast import Resume
+from controller.methods._hqp_fast import equality_cascade as python_cascade
+from controller.qp.daqp import DaqpBackend
+
+try:
+    from controller.methods._hqp_ckernel import equality_cascade as compiled_cascade
+except ImportError:  # not built (no C compiler at install): tests/test_packaging.py says so
+    compiled_cascade = None
+
+pytestmark = pytest.mark.skipif(compiled_cascade is None, reason="the kernel is not compiled")
+
+
+def _rounding(x: np.ndarray) -> float:
+    """Agreement expected of two roundings of the same factorizations: 1e-10 relative (the
+    products are summed in another order; random levels have condition numbers up to ~1e4)."""
+    return 1e-10 * max(1.0, float(np.abs(x).max(initial=0.0)))
+
+
+def _python(levels, box, target):
+    x0 = np.minimum(np.maximum(box.lower, 0.0), box.upper)
+    return python_cascade(levels, x0, not x0.any(), box.lower, box.upper, target, 1e-10, 1e-10)
+
+
+def _assert_same_point(out, ref, levels, box):
+    x, free, margin, closest, raw, slacks = out
+    rx = np.minimum(np.maximum(ref[0], box.lower), box.upper)
+    np.testing.assert_allclose(x, rx, rtol=0.0, atol=_rounding(rx))
+    assert free == ref[1]
+    np.testing.assert_array_equal(margin, np.minimum(x - box.lower, box.upper - x))
+    assert closest == float(margin.min()) and closest >= 0.0
+    assert raw == pytest.approx(max(0.0, -ref[3]), abs=_rounding(rx))
+    assert len(slacks) == len(levels)
+    for lev, s in zip(levels, slacks):
+        assert s == pytest.approx(float(np.linalg.norm(lev.A @ x - lev.lower)), rel=1e-12,
+                                  abs=_rounding(x))
+    assert box.violation(x) == 0.0
+
+
+@settings(max_examples=400, deadline=None, derandomize=True)
+@given(st.integers(0, 2**32 - 1))
+def test_compiled_equals_python_or_declines_what_python_hands_over(seed):
+    levels, box, gradient = _random_stack(seed)
+    out = compiled_cascade(levels, box.lower, box.upper, gradient, 1e-10, 1e-10)
+    ref = _python(levels, box, gradient)
+    if isinstance(ref, Resume):  # the general cascade's QPs are needed: never answered in C
+        assert out is None
+    elif out is not None:
+        _assert_same_point(out, ref, levels, box)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(st.integers(0, 2**32 - 1))
+def test_compiled_answers_every_full_rank_stack_inside_the_box(seed):
+    """Generic (full-rank) levels of any shape, a posture level, a wide box: no decline."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 12))
+    levels = [Level(rng.normal(size=(m, n)), rng.normal(size=m) * 0.1, name=f"l{k}")
+              for k, m in enumerate(rng.integers(0, n + 3, size=int(rng.integers(1, 5))))]
+    if rng.random() < 0.5:
+        levels.append(Level(np.eye(n), rng.normal(size=n) * 0.1, name="posture"))
+    box = Box.symmetric(np.full(n, 1e6))
+    target = rng.normal(size=n) if rng.random() < 0.5 else None
+    out = compiled_cascade(levels, box.lower, box.upper, target, 1e-10, 1e-10)
+    ref = _python(levels, box, target)
+    assert not isinstance(ref, Resume) and out is not None
+    _assert_same_point(out, ref, levels, box)
+
+
+def test_a_rank_deficient_level_and_unusual_arrays_are_declined():
+    rng = np.random.default_rng(1)
+    box = Box.symmetric(np.full(5, 10.0))
+    row = rng.normal(size=5)
+    deficient = [Level(np.vstack([row, 2.0 * row]), [0.1, 0.2], name="twice")]
+    assert compiled_cascade(deficient, box.lower, box.upper, None, 1e-10, 1e-10) is None
+    fortran = [Level(np.asfortranarray(rng.normal(size=(2, 5))), [0.1, 0.2], name="F")]
+    assert not fortran[0].A.flags.c_contiguous or fortran[0].A.shape[0] == 1
+    assert compiled_cascade(fortran, box.lower, box.upper, None, 1e-10, 1e-10) is None
+    assert compiled_cascade([], box.lower[:0], box.upper[:0], None, 1e-10, 1e-10) is None
+    # and hqp still answers them (the Python kernel), as it does without the compiled one
+    for levels in (deficient, fortran):
+        sol = hqp(levels, box)
+        assert sol.status == "ok" and sol.info["qp_levels"] == []
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(st.integers(0, 2**32 - 1))
+def test_hqp_gives_the_same_solution_with_and_without_the_compiled_kernel(seed):
+    levels, box, gradient = _random_stack(seed)
+    # a fresh backend each: no warm start carried from one run to the other
+    with_c = hqp(levels, box, gradient=gradient, backend=DaqpBackend())
+    saved = hqp_module._compiled_cascade
+    hqp_module._compiled_cascade = None
+    try:
+        without = hqp(levels, box, gradient=gradient, backend=DaqpBackend())
+    finally:
+        hqp_module._compiled_cascade = saved
+    assert with_c.status == without.status and with_c.saturated == without.saturated
+    np.testing.assert_allclose(with_c.qdot, without.qdot, rtol=0.0, atol=_rounding(without.qdot))
+    np.testing.assert_allclose(with_c.residuals, without.residuals, rtol=0.0,
+                               atol=_rounding(without.qdot))
+    for key in ("qp_levels", "free_dims", "unmet_levels", "backend"):
+        assert with_c.info[key] == without.info[key], key
+    assert with_c.info["box_violation_raw"] == pytest.approx(without.info["box_violation_raw"],
+                                                             abs=_rounding(without.qdot))
