@@ -56,12 +56,16 @@ def test_pyproject_declares_the_packages_the_script_and_one_version():
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler on this machine")
-def test_the_hqp_kernel_is_compiled_where_a_c_compiler_is_found():
-    """pip install builds controller.methods._hqp_ckernel (setup.py) and hqp uses it. The
-    build is optional, so a silent failure would only cost the loop ~15 us a cycle: it fails
-    here instead."""
+def test_the_kernels_are_compiled_where_a_c_compiler_is_found():
+    """pip install builds controller.methods._hqp_ckernel and _sns_ckernel (setup.py) and hqp
+    and sns use them. The build is optional, so a silent failure would only cost the loop
+    ~10-15 us a cycle: it fails here instead."""
     from controller.methods import hqp as hqp_module
+    from controller.methods import sns as sns_module
 
     kernel = importlib.import_module("controller.methods._hqp_ckernel")
     assert hqp_module.COMPILED_KERNEL
     assert hqp_module._compiled_cascade is kernel.equality_cascade
+    kernel = importlib.import_module("controller.methods._sns_ckernel")
+    assert sns_module.COMPILED_KERNEL
+    assert sns_module._compiled_unsaturated is kernel.sns_unsaturated

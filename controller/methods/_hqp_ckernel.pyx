@@ -45,7 +45,7 @@ cdef inline bint _usable(object arr, int ndim) noexcept:
             and cnp.PyArray_ISCARRAY_RO(a))
 
 
-def equality_cascade(list levels, object lower_obj, object upper_obj, object target_obj,
+def equality_cascade(levels, object lower_obj, object upper_obj, object target_obj,
                      double rank_tol, double box_tol):
     """The strict-priority solution of equality ``levels`` when it lies inside the box.
 

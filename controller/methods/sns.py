@@ -59,6 +59,14 @@ from controller.problem import (
     priority_status,
 )
 
+try:  # the compiled unsaturated path (setup.py builds it where a C compiler is found)
+    from controller.methods._sns_ckernel import sns_unsaturated as _compiled_unsaturated
+except ImportError:  # not built: the Python fast path (_unsaturated) does the same
+    _compiled_unsaturated = None
+
+#: True when the compiled unsaturated path is in use
+COMPILED_KERNEL = _compiled_unsaturated is not None
+
 _DEFAULTS: dict[str, Any] = {"step": 1.0, "tol": 1e-10, "rcond": 1e-9, "atol": 1e-12,
                              "max_iter": None, "res_tol": 1e-7}
 
@@ -326,6 +334,33 @@ def _finish(levels: Sequence[Level], records: list[_Record], qd: np.ndarray,
     return per_level, residuals, unmet, off
 
 
+def _compiled_solution(compiled: tuple[Any, ...], levels: Sequence[Level], res_tol: float,
+                       tol: float, optimal: bool, t0: float) -> Solution:
+    """The Solution of the compiled unsaturated path's output: what :func:`sns` makes of the
+    Python fast path's records when it did everything (every scale 1, nothing saturated, no
+    clip), with the residuals computed in C."""
+    qd, margin, ranks, residuals, b_norms, iterations, gradient_step = compiled
+    per_level, unmet = [], []
+    for k, lev in enumerate(levels):
+        rank = ranks[k]
+        r = residuals[k]
+        ok = r <= res_tol or r <= res_tol * b_norms[k]  # res_tol * max(1, |b|), as _finish
+        per_level.append({"name": lev.name, "scale": 1.0, "saturated": [], "sides": [],
+                          "iterations": 1 if rank >= 0 else 0, "rank": max(rank, 0),
+                          "feasible": True, "partial": 0.0, "reachable": True if k == 0 else None,
+                          "residual": r, "met_residual": ok, "met": ok})
+        if not ok:
+            unmet.append(k)
+    scales = [1.0] * len(levels)
+    info = {"iterations": iterations, "levels": per_level, "unmet_levels": unmet,
+            "saturated_sets": [lev["saturated"] for lev in per_level],
+            "gradient_scale": 1.0 if gradient_step else None, "box_correction": 0.0,
+            "optimal": bool(optimal)}
+    return Solution(qdot=qd, scales=scales, residuals=residuals, saturated=_at_bound(margin),
+                    status=_status(unmet, scales, 0.0, tol), solve_time=time.perf_counter() - t0,
+                    method="sns", info=info)
+
+
 def _at_bound(margin: np.ndarray) -> tuple[int, ...]:
     """Joints within 1e-9 of a bound (the rule of ``Box.saturated``, from the margins)."""
     return tuple((margin <= 1e-9).nonzero()[0].tolist())
@@ -414,6 +449,10 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
     if _FAST:
         step = opts["step"]
         grad = None if not want_grad else g if step == 1.0 else step * g  # (read only)
+        if _compiled_unsaturated is not None:
+            compiled = _compiled_unsaturated(levels, lo, hi, grad, rcond, atol)
+            if compiled is not None:  # (None: a case it declines; the Python path takes it)
+                return _compiled_solution(compiled, levels, res_tol, tol, optimal, t0)
         pre = _unsaturated(levels, lo, hi, tol, rcond, atol, res_tol, grad)
     else:
         pre = _Prefix(0, np.zeros(n), None, [], [], 0)

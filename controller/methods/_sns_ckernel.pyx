@@ -1,0 +1,376 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
+# cython: initializedcheck=False, nonecheck=False
+"""SNS when no joint saturates, compiled: the common case of the control loop in one call.
+
+The same computation as the fast path of :func:`controller.methods.sns._unsaturated` (read
+its docstring first) when it solves every level (and the gradient step) with each point
+inside the box: the same LAPACK factorizations (``dgeqp3``, ``dtrtrs``, ``dorgqr`` through
+:mod:`scipy.linalg.cython_lapack`), the same rank rules, the same one-dimensional shortcut,
+so the same point up to the rounding of the small products (plain loops here, BLAS there).
+On top it returns what :func:`controller.methods.sns.sns` builds its Solution from: the box
+margins, each level's rank and residual ``|A qdot - b|`` and ``|b|``.
+
+Every decision that rounding could tip is taken only when it is clear by a relative margin of
+1e-8 (rank tests against their thresholds); anything else is declined (None) and the caller
+runs the Python path, which then takes the same decision with its own rounding. Declined:
+
+* a point (after any level, or after the gradient step) with a joint outside its bounds, even
+  within ``tol``: the saturation of the plain path takes over;
+* a first level that is empty, rank deficient or with more rows than joints (it may be
+  unreachable); a lower level ``J Z`` that is rank deficient or has more rows than freedom
+  (the plain path's normal equations); a rank decision too close to its threshold;
+* arrays that are not C-contiguous float64 of the expected shapes.
+"""
+
+from libc.math cimport fabs, sqrt, INFINITY
+from libc.stdlib cimport free, malloc
+from libc.string cimport memcpy, memset
+
+cimport numpy as cnp
+from scipy.linalg.cython_lapack cimport dgeqp3, dorgqr, dtrtrs
+
+cnp.import_array()
+
+cdef int _NB = 64
+#: unit round-off of float64, as in controller.methods._sns_scaling
+cdef double _EPS = 2.3e-16
+#: relative margin by which a rank decision must be clear to be taken here
+cdef double _CLEAR = 1e-8
+
+
+cdef inline bint _usable(object arr, int ndim) noexcept:
+    """``arr`` is an aligned C-contiguous float64 ndarray with ``ndim`` dimensions."""
+    if type(arr) is not cnp.ndarray:
+        return False
+    cdef cnp.ndarray a = <cnp.ndarray>arr
+    return (cnp.PyArray_NDIM(a) == ndim and cnp.PyArray_TYPE(a) == cnp.NPY_DOUBLE
+            and cnp.PyArray_ISCARRAY_RO(a))
+
+
+cdef inline bint _inside(const double* x, const double* lo, const double* up, int n,
+                         double lim2) noexcept:
+    """Every joint of ``x`` within its bounds (first the inner-radius test of the Python
+    path: ``|x|^2 <= lim2`` means every joint is more than 1e-9 inside)."""
+    cdef int i
+    cdef double s = 0.0
+    for i in range(n):
+        s += x[i] * x[i]
+    if s <= lim2:
+        return True
+    for i in range(n):
+        if not (x[i] >= lo[i] and x[i] <= up[i]):
+            return False
+    return True
+
+
+def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
+                    double rcond, double atol):
+    """The SNS solution of equality ``levels`` when no joint needs to saturate.
+
+    Args:
+        levels: equality :class:`~controller.problem.Level` objects, highest priority first
+            (``A qdot = lower``), each of ``n`` columns.
+        lower_obj, upper_obj: (n,) the box [rad/s].
+        grad_obj: (n,) the gradient step (``step * gradient``) of the last level, or None.
+        rcond, atol: the rank tolerances of :func:`controller.methods.sns.sns`.
+
+    Returns:
+        ``(qdot, margin, ranks, residuals, b_norms, iterations)``: the velocity [rad/s], the
+        (n,) distance of each joint to its nearer bound [rad/s], per level its rank in the
+        freedom left (-1: the level could not act: no freedom, no rows, or rank 0 below the
+        first), ``|A qdot - b|`` and ``|b|``, and the number of increments applied (the
+        gradient step included); None when declined (see the module docstring).
+    """
+    if not (_usable(lower_obj, 1) and _usable(upper_obj, 1)):
+        return None
+    cdef cnp.ndarray lower_a = <cnp.ndarray>lower_obj
+    cdef cnp.ndarray upper_a = <cnp.ndarray>upper_obj
+    cdef int n = <int>cnp.PyArray_DIM(lower_a, 0)
+    cdef Py_ssize_t nlev = len(levels)
+    if cnp.PyArray_DIM(upper_a, 0) != n or n == 0 or nlev == 0:
+        return None
+    cdef const double* lo = <const double*>cnp.PyArray_DATA(lower_a)
+    cdef const double* up = <const double*>cnp.PyArray_DATA(upper_a)
+    cdef const double* gr = NULL
+    if grad_obj is not None:
+        if not _usable(grad_obj, 1) or cnp.PyArray_DIM(<cnp.ndarray>grad_obj, 0) != n:
+            return None
+        gr = <const double*>cnp.PyArray_DATA(<cnp.ndarray>grad_obj)
+
+    cdef int k, i, j, l, m, mmax = 0
+    cdef cnp.ndarray A_a, b_a
+    As = []
+    bs = []
+    for lev in levels:
+        A_obj = lev.A
+        b_obj = lev.lower
+        if not (_usable(A_obj, 2) and _usable(b_obj, 1)):
+            return None
+        A_a = <cnp.ndarray>A_obj
+        b_a = <cnp.ndarray>b_obj
+        m = <int>cnp.PyArray_DIM(A_a, 0)
+        if cnp.PyArray_DIM(A_a, 1) != n or cnp.PyArray_DIM(b_a, 0) != m:
+            return None
+        if m > mmax:
+            mmax = m
+        As.append(A_a)
+        bs.append(b_a)
+
+    cdef cnp.npy_intp dims[1]
+    dims[0] = n
+    cdef cnp.ndarray x_out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+    cdef cnp.ndarray margin_out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+    cdef double* qd = <double*>cnp.PyArray_DATA(x_out)
+    cdef double* mg = <double*>cnp.PyArray_DATA(margin_out)
+
+    cdef int lwork = _NB * (n + mmax + 2) + 3 * (n + mmax) + 1
+    cdef Py_ssize_t size = 3 * n * n + n * mmax + 2 * mmax + 4 * n + lwork
+    cdef double* mem = <double*>malloc(size * sizeof(double))
+    cdef int* jpvt = <int*>malloc((mmax + 1) * sizeof(int))
+    if mem == NULL or jpvt == NULL:
+        free(mem)
+        free(jpvt)
+        raise MemoryError()
+    cdef double* Z = mem           # (n x d), column-major, leading dimension n
+    cdef double* Znew = Z + n * n
+    cdef double* Q = Znew + n * n  # (d x d), column-major
+    cdef double* Mt = Q + n * n    # (d x m): (J Z)'
+    cdef double* t = Mt + n * mmax  # (m,)
+    cdef double* y = t + mmax      # (m,)
+    cdef double* z = y + mmax      # (d,)
+    cdef double* full = z + n      # (n,) the level's increment
+    cdef double* new = full + n    # (n,)
+    cdef double* tau = new + n     # (n,) Householder scalars
+    cdef double* work = tau + n
+
+    cdef int d = n, r, info = 0, nrhs = 1, it = 0
+    cdef bint null, have_Z = False, acted
+    cdef double s, nn, fro2, fro, rel, err, thr, lim, lim2, rho, big
+    cdef const double* A
+    cdef const double* b
+    cdef double* tmp
+    cdef char uplo = b'U'
+    cdef char trans_t = b'T'
+    cdef char diag_n = b'N'
+    ranks = []
+
+    # the inner radius of the box around 0 (as the Python path: < 0 when it excludes 0)
+    rho = INFINITY
+    for i in range(n):
+        s = up[i] if up[i] < -lo[i] else -lo[i]
+        if s < rho:
+            rho = s
+    lim = rho - 2e-9
+    lim2 = lim * lim * (1.0 - 1e-10) if lim > 0.0 else -1.0
+
+    try:
+        # ---- the first level (qd = 0, Z = I)
+        A_a = <cnp.ndarray>As[0]
+        b_a = <cnp.ndarray>bs[0]
+        A = <const double*>cnp.PyArray_DATA(A_a)
+        b = <const double*>cnp.PyArray_DATA(b_a)
+        m = <int>cnp.PyArray_DIM(A_a, 0)
+        null = nlev > 1 or gr != NULL
+        if m == 0 or m > n:
+            return None
+        for i in range(m):  # Mt = J' (n x m), the same matrix f2py hands dgeqp3
+            for j in range(n):
+                Mt[j + i * n] = A[i * n + j]
+        memset(jpvt, 0, m * sizeof(int))
+        dgeqp3(&n, &m, Mt, &n, jpvt, tau, work, &lwork, &info)
+        if info != 0:
+            return None
+        thr = rcond * fabs(Mt[0])
+        if thr < atol:
+            thr = atol
+        # the same QR output as the Python path's: its rank decision is taken bit for bit
+        if not fabs(Mt[(m - 1) + (m - 1) * n]) > thr:
+            return None  # rank deficient: maybe unreachable, the plain path decides
+        for i in range(m):
+            y[i] = b[jpvt[i] - 1]
+        dtrtrs(&uplo, &trans_t, &diag_n, &m, &nrhs, Mt, &n, y, &m, &info)
+        if info != 0:
+            return None
+        memset(Q, 0, n * n * sizeof(double))
+        for j in range(m):
+            memcpy(&Q[j * n], &Mt[j * n], n * sizeof(double))
+        dorgqr(&n, &n, &m, Q, &n, tau, work, &lwork, &info)
+        if info != 0:
+            return None
+        for i in range(n):
+            s = 0.0
+            for j in range(m):
+                s += Q[i + j * n] * y[j]
+            qd[i] = s
+        if not _inside(qd, lo, up, n, lim2):
+            return None
+        if null:
+            d = n - m
+            memcpy(Z, &Q[m * n], n * d * sizeof(double))
+            have_Z = True
+        ranks.append(m)
+        it = 1
+
+        # ---- the levels below, in the freedom Z (n x d) left by those above
+        for k in range(1, nlev):
+            A_a = <cnp.ndarray>As[k]
+            b_a = <cnp.ndarray>bs[k]
+            A = <const double*>cnp.PyArray_DATA(A_a)
+            b = <const double*>cnp.PyArray_DATA(b_a)
+            m = <int>cnp.PyArray_DIM(A_a, 0)
+            acted = False
+            r = 0
+            if d > 0 and m > 0:
+                null = k < nlev - 1 or gr != NULL
+                for i in range(m):  # t = b - J qd
+                    s = b[i]
+                    for j in range(n):
+                        s -= A[i * n + j] * qd[j]
+                    t[i] = s
+                fro2 = 0.0
+                for i in range(m * n):
+                    fro2 += A[i] * A[i]
+                for i in range(m):  # Mt = (J Z)' (d x m)
+                    for j in range(d):
+                        s = 0.0
+                        for l in range(n):
+                            s += A[i * n + l] * Z[j * n + l]
+                        Mt[j + i * d] = s
+                if d == 1:  # (J z)^# t = (J z . t) / |J z|^2; no room is left after it
+                    nn = 0.0
+                    for i in range(m):
+                        nn += Mt[i] * Mt[i]
+                    rel = 4.0 * (m * n + 2) * _EPS + _CLEAR
+                    if null:  # one_dim_rank's certified rule, with the margin _CLEAR
+                        fro = sqrt(fro2)
+                        err = 2.0 * (n + 2) * _EPS * fro
+                        thr = rcond * fro
+                        if thr < atol:
+                            thr = atol
+                        if sqrt(nn / m) * (1.0 - rel) - err > thr * (1.0 + rel):
+                            acted = True
+                        elif not sqrt(nn) * (1.0 + rel) + err <= thr * (1.0 - rel):
+                            return None  # too close to call here
+                    else:  # one_dim's rule
+                        lim = rcond * rcond * fro2
+                        if lim < atol * atol:
+                            lim = atol * atol
+                        if nn > lim * (1.0 + rel):
+                            acted = True
+                        elif not nn <= lim * (1.0 - rel):
+                            return None
+                    if acted:
+                        s = 0.0
+                        for i in range(m):
+                            s += Mt[i] * t[i]
+                        s = s / nn
+                        for i in range(n):
+                            full[i] = Z[i] * s
+                        r = 1
+                        if null:
+                            d = 0  # the one-dimensional freedom is used up
+                else:  # level_factor: pivoted QR of (J Z)', rank against rcond |J|_F
+                    if m > d:
+                        return None  # more rows than freedom: the plain path's normal equations
+                    thr = rcond * sqrt(fro2)
+                    if thr < atol:
+                        thr = atol
+                    memset(jpvt, 0, m * sizeof(int))
+                    dgeqp3(&d, &m, Mt, &d, jpvt, tau, work, &lwork, &info)
+                    if info != 0:
+                        return None
+                    if not fabs(Mt[(m - 1) + (m - 1) * d]) > thr * (1.0 + _CLEAR):
+                        return None  # rank deficient, or too close to call: the plain path
+                    for i in range(m):
+                        y[i] = t[jpvt[i] - 1]
+                    dtrtrs(&uplo, &trans_t, &diag_n, &m, &nrhs, Mt, &d, y, &m, &info)
+                    if info != 0:
+                        return None
+                    memset(Q, 0, d * d * sizeof(double))
+                    for j in range(m):
+                        memcpy(&Q[j * d], &Mt[j * d], d * sizeof(double))
+                    dorgqr(&d, &d, &m, Q, &d, tau, work, &lwork, &info)
+                    if info != 0:
+                        return None
+                    for j in range(d):  # z = Q1 y (d,), then full = Z z
+                        s = 0.0
+                        for l in range(m):
+                            s += Q[j + l * d] * y[l]
+                        z[j] = s
+                    for i in range(n):
+                        s = 0.0
+                        for j in range(d):
+                            s += Z[j * n + i] * z[j]
+                        full[i] = s
+                    acted = True
+                    r = m
+                    if null:  # Z <- Z Q2 (Q2 = Q[:, m:], d x (d - m))
+                        for j in range(d - m):
+                            for i in range(n):
+                                s = 0.0
+                                for l in range(d):
+                                    s += Z[l * n + i] * Q[l + (m + j) * d]
+                                Znew[j * n + i] = s
+                        tmp = Z
+                        Z = Znew
+                        Znew = tmp
+                        d = d - m
+            if not acted:
+                ranks.append(-1)
+                continue
+            for i in range(n):
+                new[i] = qd[i] + full[i]
+            if not _inside(new, lo, up, n, lim2):
+                return None
+            memcpy(qd, new, n * sizeof(double))
+            it += 1
+            ranks.append(r)
+
+        # ---- the gradient step in the freedom left: qd + Z Z' grad
+        if gr != NULL and d > 0:
+            for j in range(d):
+                s = 0.0
+                for i in range(n):
+                    s += Z[j * n + i] * gr[i]
+                z[j] = s
+            for i in range(n):
+                s = 0.0
+                for j in range(d):
+                    s += Z[j * n + i] * z[j]
+                new[i] = qd[i] + s
+            if not _inside(new, lo, up, n, lim2):
+                return None
+            memcpy(qd, new, n * sizeof(double))
+            it += 1
+            gradient_step = True
+        else:
+            gradient_step = False
+
+        for i in range(n):
+            s = qd[i] - lo[i]
+            if up[i] - qd[i] < s:
+                s = up[i] - qd[i]
+            mg[i] = s
+        residuals = []
+        b_norms = []
+        for k in range(nlev):
+            A_a = <cnp.ndarray>As[k]
+            b_a = <cnp.ndarray>bs[k]
+            A = <const double*>cnp.PyArray_DATA(A_a)
+            b = <const double*>cnp.PyArray_DATA(b_a)
+            m = <int>cnp.PyArray_DIM(A_a, 0)
+            nn = 0.0
+            big = 0.0
+            for i in range(m):
+                s = -b[i]
+                for j in range(n):
+                    s += A[i * n + j] * qd[j]
+                nn += s * s
+                big += b[i] * b[i]
+            residuals.append(sqrt(nn))
+            b_norms.append(sqrt(big))
+        return x_out, margin_out, ranks, residuals, b_norms, it, gradient_step
+    finally:
+        free(mem)
+        free(jpvt)
+
