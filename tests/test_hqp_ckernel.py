@@ -120,3 +120,15 @@ def test_hqp_gives_the_same_solution_with_and_without_the_compiled_kernel(seed):
         assert with_c.info[key] == without.info[key], key
     assert with_c.info["box_violation_raw"] == pytest.approx(without.info["box_violation_raw"],
                                                              abs=_rounding(without.qdot))
+
+
+def test_any_sequence_of_levels_is_taken():
+    rng = np.random.default_rng(5)
+    levels = [Level(rng.normal(size=(3, 6)), rng.normal(size=3) * 0.1, name="a"),
+              Level(np.eye(6), rng.normal(size=6) * 0.1, name="posture")]
+    box = Box.symmetric(np.full(6, 10.0))
+    as_list = compiled_cascade(levels, box.lower, box.upper, None, 1e-10, 1e-10)
+    as_tuple = compiled_cascade(tuple(levels), box.lower, box.upper, None, 1e-10, 1e-10)
+    assert as_list is not None and as_tuple is not None
+    np.testing.assert_array_equal(as_list[0], as_tuple[0])
+    assert hqp(tuple(levels), box).status == hqp(levels, box).status == "partial"
