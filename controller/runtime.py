@@ -40,6 +40,26 @@ _METHOD_ERRORS = (RedctlError, np.linalg.LinAlgError, ArithmeticError)
 _FLOAT = np.dtype(float)
 
 
+def _finite(qdot: np.ndarray) -> bool:
+    """True when every entry of the float array ``qdot`` is finite.
+
+    NaN / inf make the Python float sum non-finite (~0.2 us, half a ufunc and reduction);
+    only then the exact check runs, so a finite ``qdot`` whose sum overflows still passes.
+    """
+    return math.isfinite(sum(qdot.tolist())) or _all_true(np.isfinite(qdot))
+
+
+def _inside(qdot: np.ndarray, box: Box, true_bytes: bytes) -> bool:
+    """True when ``box.lower <= qdot <= box.upper`` for every joint (NaN compares False).
+
+    ``true_bytes`` is ``b"\\x01" * n``, the bytes of an all-True (n,) boolean array: each
+    comparison's bytes are compared with it (what ``_all_true`` does, without building the
+    reference each call).
+    """
+    return ((qdot >= box.lower).tobytes() == true_bytes
+            and (qdot <= box.upper).tobytes() == true_bytes)
+
+
 def zero_command(box: Box) -> np.ndarray:
     """The point of ``box`` closest to 0 [rad/s] (0 where the box contains it)."""
     return np.clip(np.zeros(box.n), box.lower, box.upper)
@@ -175,6 +195,8 @@ class Controller:
         self.stack = stack
         self.robot = stack.robot
         self.n = stack.n
+        self._shape = (self.n,)
+        self._true_bytes = b"\x01" * self.n  # an all-True (n,) bool array's bytes (_inside)
         self.joint_names = list(self.robot.joint_names)
         self.dt = stack.dt
         self.guard_tolerance = tol
@@ -268,9 +290,9 @@ class Controller:
         qdot = sol.qdot
         if violation is None:
             qdot = np.asarray(qdot, dtype=float)
-            if qdot.shape != (self.n,):
+            if qdot.shape != self._shape:
                 return None, f"qdot of shape {qdot.shape}"
-            if not np.isfinite(qdot).all():
+            if not _finite(qdot):
                 return None, "non-finite qdot"
             violation = box.violation(qdot)
         v = violation
@@ -309,9 +331,9 @@ class Controller:
             first: Solution | str = f"{self._primary.name}: {exc}"
         else:
             qd = sol.qdot
-            if (sol.status != SOLVER_FAILED and type(qd) is np.ndarray and qd.dtype == _FLOAT
-                    and qd.shape == (self.n,) and _all_true(np.isfinite(qd))
-                    and _all_true(qd >= box.lower) and _all_true(qd <= box.upper)):
+            if (sol.status != SOLVER_FAILED and type(qd) is np.ndarray and qd.dtype is _FLOAT
+                    and qd.shape == self._shape and _inside(qd, box, self._true_bytes)
+                    and _finite(qd)):
                 # the common case: the configured method's command is inside the box as it is
                 return _reported(sol, ev, None, 0.0, [], t0)
             first = sol
@@ -337,7 +359,7 @@ class Controller:
                 qd = sol.qdot
                 if type(qd) is not np.ndarray or qd.dtype != _FLOAT:
                     qd = np.asarray(qd, dtype=float)
-                if qd.shape == (self.n,) and _all_true(np.isfinite(qd)):
+                if qd.shape == self._shape and _finite(qd):
                     raw_violation = v = box.violation(qd)
             good, reason = self._guarded(sol, box, violation=v)
             if good is None:
