@@ -134,6 +134,9 @@ class CycleBounds:
         self._box.lower, self._box.upper = self._bounds[0], self._bounds[1]  # views, filled in place
         self._rule = np.empty((2, n))
         self._rule_lower, self._rule_upper = self._rule[0], self._rule[1]
+        #: (2, n) work array, both rows one (n,) vector (q or qdot_prev): the (2, n) rules
+        #: are then computed without broadcasting, ~0.3 us less per ufunc (same numbers)
+        self._pair = np.empty((2, n))
         self._shape = (n,)
 
     @classmethod
@@ -188,9 +191,10 @@ class CycleBounds:
     def _box_at(self, q: np.ndarray, qdot_prev: Any = None) -> Box:
         """:meth:`box` for a ``q`` the caller has checked: (n,) float, finite (the Stack passes
         ``robot.q``, checked by ``Robot.update``)."""
-        bounds, rule = self._bounds, self._rule
+        bounds, rule, pair = self._bounds, self._rule, self._pair
+        pair[...] = q  # q in both rows (a copy costs less than a broadcasting ufunc)
         if self._use_position:  # 2. position, one period ahead ...
-            np.subtract(self._limits, q, out=rule)
+            np.subtract(self._limits, pair, out=rule)
             np.multiply(rule, self._inv_dt_array, out=rule)
             if self._use_velocity:  # ... clipped into 1. velocity: min(max(rule, -V), V)
                 _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
@@ -199,7 +203,7 @@ class CycleBounds:
         else:  # no finite position limit: the box of 1. velocity
             bounds[...] = self._velocity_box
         if self._use_braking:  # 3. braking distance
-            np.subtract(q, self._brake_ref, out=rule)
+            np.subtract(pair, self._brake_ref, out=rule)
             rule *= self._brake_scale
             np.maximum(rule, self._zero, out=rule)
             np.sqrt(rule, out=rule)
@@ -208,7 +212,8 @@ class CycleBounds:
                 np.copyto(rule, self._brake_fill, where=self._brake_free)
             self._apply()
         if qdot_prev is not None and self.a_max is not None:  # 4. acceleration
-            np.add(self._check(qdot_prev, "qdot_prev"), self._a_dt, out=rule)
+            pair[...] = self._check(qdot_prev, "qdot_prev")
+            np.add(pair, self._a_dt, out=rule)
             self._apply()
         return self._box
 

@@ -164,7 +164,7 @@ class FrameTask(Task):
 
     def _apply_target(self, key: str, value: np.ndarray) -> None:
         if key == "twist":
-            self._twist[:] = value
+            self._twist[...] = value
             if self._latched_p:
                 self._p_target, self._latched_p = None, False
             if self._latched_R:

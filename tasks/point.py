@@ -143,7 +143,7 @@ class PointTask(Task):
 
     def _apply_target(self, key: str, value: np.ndarray) -> None:
         if key == "velocity":
-            self._velocity[:] = value
+            self._velocity[...] = value
             if self._latched:
                 self._p_target, self._latched = None, False
             self._latch = False

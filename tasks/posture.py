@@ -96,7 +96,7 @@ class PostureTask(Task):
 
     def _apply_target(self, key: str, value: np.ndarray) -> None:
         if key == "velocity":
-            self._velocity[:] = value
+            self._velocity[...] = value
         else:
             self._target = value.copy()
 
