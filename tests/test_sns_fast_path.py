@@ -232,3 +232,41 @@ def test_gradient_validation_is_unchanged():
     g = np.array([0.1, 0.2, 0.3])
     sns([Level(J, [0.1])], box, gradient=g, step=2.0)
     np.testing.assert_array_equal(g, [0.1, 0.2, 0.3])  # not modified
+
+
+@settings(**SETTINGS)
+@given(st.integers(0, 2**32 - 1), st.booleans())
+def test_a_posture_level_is_solved_without_a_qr_and_equals_the_plain_path(seed, optimal):
+    """A posture of every joint below levels that leave d > 1 freedom: the fast path's
+    ``Z Z' t`` (rank d, certified by identity_rank_is_clear) against the plain path's QR."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 12))
+    levels = []
+    free = n
+    while free > 2 and len(levels) < 2:
+        m = int(rng.integers(1, free - 1))
+        levels.append(Level(rng.standard_normal((m, n)), rng.standard_normal(m) * 0.2,
+                            name=f"l{len(levels)}"))
+        free -= m
+    levels.append(Level(np.eye(n), rng.standard_normal(n) * 0.3, name="posture"))
+    width = float(rng.choice([100.0, 2.0, 0.3]))
+    box = Box.symmetric(np.full(n, width))
+    gradient = rng.standard_normal(n) if rng.random() < 0.3 else None
+    pre = sns_module._unsaturated(levels, box.lower, box.upper, 1e-10, 1e-9, 1e-12, 1e-7,
+                                  gradient)
+    if pre.done:
+        assert pre.records[-1][5] == free  # the posture level's rank: the freedom it had
+    fast, plain = _both(levels, box, gradient=gradient, optimal=optimal)
+    _assert_same(fast, plain)
+
+
+def test_identity_rank_is_clear_is_the_qr_rank():
+    """The certificate holds where it claims: the QR of an orthonormal Z' has rank d."""
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        n = int(rng.integers(2, 40))
+        d = int(rng.integers(1, n + 1))
+        Z = np.linalg.qr(rng.standard_normal((n, d)))[0]
+        assert sns_module.identity_rank_is_clear(n, d, 1e-9, 1e-12)
+        assert level_factor(np.eye(n), Z, 1e-9, 1e-12).rank == d
+    assert not sns_module.identity_rank_is_clear(100, 50, 0.02, 1e-12)  # a huge rcond

@@ -9,13 +9,26 @@ from typing import Any
 import numpy as np
 
 from controller.errors import InputError, MethodError
-from controller.problem import BOX_VIOLATED, OK, Box, Level, Solution, finish
+from controller.problem import BOX_VIOLATED, OK, Box, Level, Solution, _all_true, finish
 
 #: box tolerance of the status, as in :func:`controller.problem.finish` [rad/s]
 BOX_TOL = 1e-7
 
 #: validator: (method, option name, value) -> normalised value, raising InputError
 Validator = Callable[[str, str, Any], Any]
+
+
+_EYES: dict[int, np.ndarray] = {}
+
+
+def is_identity(A: np.ndarray) -> bool:
+    """``A`` is exactly the (n, n) identity (a posture level of every joint)."""
+    n = A.shape[0]
+    eye = _EYES.get(n)
+    if eye is None:
+        eye = _EYES[n] = np.eye(n)
+        eye.flags.writeable = False
+    return n > 0 and A.shape == eye.shape and bool(A[0, 0] == 1.0) and _all_true(A == eye)
 
 
 def _fail(method: str, name: str, expected: str, value: Any) -> InputError:

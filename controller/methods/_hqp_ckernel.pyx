@@ -5,8 +5,8 @@
 The same computation as :func:`controller.methods._hqp_fast.equality_cascade` (read its
 docstring first), in C: the same LAPACK factorizations (``dgeqp3``, ``dtrtrs``, ``dorgqr``,
 ``dgels``, called through :mod:`scipy.linalg.cython_lapack`) in the same order and the same
-rank rules, so the same point up to the rounding of the small matrix products (plain loops
-here, BLAS there; the difference is ~1e-16 relative). On top, it computes what
+rank rules, and the products by BLAS (``dgemv``, ``dgemm`` through
+:mod:`scipy.linalg.cython_blas`), so the same point up to rounding (~1e-16 relative). On top, it computes what
 :func:`controller.methods.hqp._solution` needs of that point (the box margins and each
 level's slack), so a cycle of the common case makes one call instead of about sixty.
 
@@ -27,6 +27,7 @@ from libc.stdlib cimport free, malloc
 from libc.string cimport memcpy, memset
 
 cimport numpy as cnp
+from scipy.linalg.cython_blas cimport dgemm, dgemv
 from scipy.linalg.cython_lapack cimport dgels, dgeqp3, dorgqr, dtrtrs
 
 cnp.import_array()
@@ -143,6 +144,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
     cdef char trans_t = b'T'
     cdef char diag_n = b'N'
     cdef char trans_n = b'N'
+    cdef double one_d = 1.0, zero_d = 0.0, minus_one = -1.0
     cdef bint declined = False
 
     for i in range(n):  # the point of the box closest to 0
@@ -166,12 +168,9 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                 continue
             if r == 0:
                 break
-            for i in range(m):  # rhs = b - A x
-                s = b[i]
-                if not at_origin:
-                    for j in range(n):
-                        s -= A[i * n + j] * x[j]
-                rhs[i] = s
+            memcpy(rhs, b, m * sizeof(double))  # rhs = b - A x (A row-major = A' for BLAS)
+            if not at_origin:
+                dgemv(&trans_t, &n, &m, &minus_one, <double*>A, &n, x, &one, &one_d, rhs, &one)
             has_null = False
             new_r = r
             identity = m == n and r > 1 and A[0] == 1.0
@@ -186,25 +185,17 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
             if identity:
                 # a posture of every joint: z = Z' rhs takes all the freedom left
                 if have_Z:
-                    for j in range(r):
-                        s = 0.0
-                        for i in range(n):
-                            s += Z[j * n + i] * rhs[i]
-                        z[j] = s
+                    dgemv(&trans_t, &n, &r, &one_d, Z, &n, rhs, &one, &zero_d, z, &one)
                 else:
                     memcpy(z, rhs, n * sizeof(double))
                 new_r = 0
             else:
                 # Mt = (A Z)' (r x m, column-major: Mt[j + i r] = (A Z)[i, j])
-                for i in range(m):
-                    for j in range(r):
-                        if have_Z:
-                            s = 0.0
-                            for l in range(n):
-                                s += A[i * n + l] * Z[j * n + l]
-                        else:
-                            s = A[i * n + j]
-                        Mt[j + i * r] = s
+                if have_Z:  # Mt = Z' A'
+                    dgemm(&trans_t, &trans_n, &r, &m, &n, &one_d, Z, &n, <double*>A, &n,
+                          &zero_d, Mt, &r)
+                else:
+                    memcpy(Mt, A, m * n * sizeof(double))
                 if r == 1:  # one degree of freedom left: RowSpace's one-column rule
                     nn = 0.0
                     for i in range(m):
@@ -249,11 +240,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                         if info != 0:
                             declined = True
                             break
-                        for i in range(r):
-                            s = 0.0
-                            for j in range(m):
-                                s += Q[i + j * r] * y[j]
-                            z[i] = s
+                        dgemv(&trans_n, &r, &m, &one_d, Q, &r, y, &one, &zero_d, z, &one)
                         if m < r:
                             has_null = True
                             new_r = r - m
@@ -269,11 +256,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                         new_r = 0
             # x += Z z (the level's step in the freedom left)
             if have_Z:
-                for i in range(n):
-                    s = 0.0
-                    for j in range(r):
-                        s += Z[j * n + i] * z[j]
-                    step[i] = s
+                dgemv(&trans_n, &n, &r, &one_d, Z, &n, z, &one, &zero_d, step, &one)
             else:
                 memcpy(step, z, n * sizeof(double))
             if at_origin:
@@ -284,12 +267,8 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                     x[i] = x[i] + step[i]
             if has_null:  # Z <- Z Q2 (Q2 = Q[:, m:], r x new_r)
                 if have_Z:
-                    for j in range(new_r):
-                        for i in range(n):
-                            s = 0.0
-                            for l in range(r):
-                                s += Z[l * n + i] * Q[l + (m + j) * r]
-                            Znew[j * n + i] = s
+                    dgemm(&trans_n, &trans_n, &n, &new_r, &r, &one_d, Z, &n, &Q[m * r], &r,
+                          &zero_d, Znew, &n)
                     tmp = Z
                     Z = Znew
                     Znew = tmp
@@ -303,17 +282,9 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
         if r > 0:  # the last level: min-norm, or closest to the target, in the freedom left
             for i in range(n):
                 step[i] = (tg[i] if tg != NULL else 0.0) - x[i]
-            if have_Z:
-                for j in range(r):
-                    s = 0.0
-                    for i in range(n):
-                        s += Z[j * n + i] * step[i]
-                    z[j] = s
-                for i in range(n):
-                    s = 0.0
-                    for j in range(r):
-                        s += Z[j * n + i] * z[j]
-                    x[i] = x[i] + s
+            if have_Z:  # x += Z (Z' d)
+                dgemv(&trans_t, &n, &r, &one_d, Z, &n, step, &one, &zero_d, z, &one)
+                dgemv(&trans_n, &n, &r, &one_d, Z, &n, z, &one, &one_d, x, &one)
             else:
                 for i in range(n):
                     x[i] = x[i] + step[i]
@@ -351,12 +322,11 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
             A = <const double*>cnp.PyArray_DATA(A_a)
             b = <const double*>cnp.PyArray_DATA(b_a)
             m = <int>cnp.PyArray_DIM(A_a, 0)
+            memcpy(rhs, b, m * sizeof(double))  # A x - b
+            dgemv(&trans_t, &n, &m, &one_d, <double*>A, &n, x, &one, &minus_one, rhs, &one)
             nn = 0.0
             for i in range(m):
-                s = -b[i]
-                for j in range(n):
-                    s += A[i * n + j] * x[j]
-                nn += s * s
+                nn += rhs[i] * rhs[i]
             slacks.append(sqrt(nn))
         return x_out, r, margin_out, closest, raw, slacks
     finally:

@@ -27,6 +27,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import lapack
 
+from controller.methods._common import is_identity
 from controller.methods._hqp_linalg import RowSpace
 from controller.problem import Level, _all_true
 
@@ -38,19 +39,6 @@ _NO_FREEDOM = np.zeros((1, 0))
 _NO_FREEDOM.flags.writeable = False
 _INF = float("inf")
 _min_reduce = np.minimum.reduce
-
-
-_EYES: dict[int, np.ndarray] = {}
-
-
-def _is_identity(A: np.ndarray) -> bool:
-    """``A`` is exactly the (n, n) identity (a posture level of every joint)."""
-    n = A.shape[0]
-    eye = _EYES.get(n)
-    if eye is None:
-        eye = _EYES[n] = np.eye(n)
-        eye.flags.writeable = False
-    return bool(A[0, 0] == 1.0) and _all_true(A == eye)
 
 
 class Resume(NamedTuple):
@@ -106,7 +94,7 @@ def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,
         before = (k, x, Z, at_origin)
         rhs = lev.lower if at_origin else lev.lower - A.dot(x)
         N: np.ndarray | None = None
-        if m == A.shape[1] and r > 1 and _is_identity(A):
+        if m == A.shape[1] and r > 1 and is_identity(A):
             # a posture of every joint: M = Z has orthonormal columns, so its least-squares
             # solution is Z' rhs (no QR) and it takes all the freedom left
             z = rhs if Z is None else Z.T.dot(rhs)

@@ -5,8 +5,9 @@
 The same computation as the fast path of :func:`controller.methods.sns._unsaturated` (read
 its docstring first) when it solves every level (and the gradient step) with each point
 inside the box: the same LAPACK factorizations (``dgeqp3``, ``dtrtrs``, ``dorgqr`` through
-:mod:`scipy.linalg.cython_lapack`), the same rank rules, the same one-dimensional shortcut,
-so the same point up to the rounding of the small products (plain loops here, BLAS there).
+:mod:`scipy.linalg.cython_lapack`), the same rank rules, the same one-dimensional and identity
+shortcuts, and the products by BLAS (``dgemv``, ``dgemm`` through
+:mod:`scipy.linalg.cython_blas`), so the same point up to rounding.
 On top it returns what :func:`controller.methods.sns.sns` builds its Solution from: the box
 margins, each level's rank and residual ``|A qdot - b|`` and ``|b|``.
 
@@ -18,7 +19,9 @@ runs the Python path, which then takes the same decision with its own rounding. 
   within ``tol``: the saturation of the plain path takes over;
 * a first level that is empty, rank deficient or with more rows than joints (it may be
   unreachable); a lower level ``J Z`` that is rank deficient or has more rows than freedom
-  (the plain path's normal equations); a rank decision too close to its threshold;
+  (the plain path's normal equations), except a posture of every joint (``J = I``: ``J Z``
+  has orthonormal columns, see :func:`controller.methods.sns.identity_rank_is_clear`); a
+  rank decision too close to its threshold;
 * arrays that are not C-contiguous float64 of the expected shapes.
 """
 
@@ -27,6 +30,7 @@ from libc.stdlib cimport free, malloc
 from libc.string cimport memcpy, memset
 
 cimport numpy as cnp
+from scipy.linalg.cython_blas cimport dgemm, dgemv
 from scipy.linalg.cython_lapack cimport dgeqp3, dorgqr, dtrtrs
 
 cnp.import_array()
@@ -152,6 +156,10 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
     cdef char uplo = b'U'
     cdef char trans_t = b'T'
     cdef char diag_n = b'N'
+    cdef char trans_n = b'N'
+    cdef int one = 1
+    cdef double one_d = 1.0, zero_d = 0.0, minus_one = -1.0
+    cdef bint identity
     ranks = []
 
     # the inner radius of the box around 0 (as the Python path: < 0 when it excludes 0)
@@ -197,11 +205,7 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
         dorgqr(&n, &n, &m, Q, &n, tau, work, &lwork, &info)
         if info != 0:
             return None
-        for i in range(n):
-            s = 0.0
-            for j in range(m):
-                s += Q[i + j * n] * y[j]
-            qd[i] = s
+        dgemv(&trans_n, &n, &m, &one_d, Q, &n, y, &one, &zero_d, qd, &one)  # qd = Q1 y
         if not _inside(qd, lo, up, n, lim2):
             return None
         if null:
@@ -222,21 +226,42 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
             r = 0
             if d > 0 and m > 0:
                 null = k < nlev - 1 or gr != NULL
-                for i in range(m):  # t = b - J qd
-                    s = b[i]
-                    for j in range(n):
-                        s -= A[i * n + j] * qd[j]
-                    t[i] = s
-                fro2 = 0.0
-                for i in range(m * n):
-                    fro2 += A[i] * A[i]
-                for i in range(m):  # Mt = (J Z)' (d x m)
-                    for j in range(d):
-                        s = 0.0
-                        for l in range(n):
-                            s += A[i * n + l] * Z[j * n + l]
-                        Mt[j + i * d] = s
-                if d == 1:  # (J z)^# t = (J z . t) / |J z|^2; no room is left after it
+                memcpy(t, b, m * sizeof(double))  # t = b - J qd (J row-major = J' for BLAS)
+                dgemv(&trans_t, &n, &m, &minus_one, <double*>A, &n, qd, &one, &one_d, t, &one)
+                identity = m == n and d > 1 and A[0] == 1.0
+                if identity:
+                    for i in range(n):
+                        for j in range(n):
+                            if A[i * n + j] != (1.0 if i == j else 0.0):
+                                identity = False
+                                break
+                        if not identity:
+                            break
+                if identity:
+                    # a posture of every joint: (J Z)^# t = Z' t (identity_rank_is_clear)
+                    thr = rcond * sqrt(<double>n)
+                    if thr < atol:
+                        thr = atol
+                    if not 1.0 / sqrt(<double>(n - d + 1)) > thr * (1.0 + 1e-8):
+                        return None
+                    dgemv(&trans_t, &n, &d, &one_d, Z, &n, t, &one, &zero_d, z, &one)
+                    dgemv(&trans_n, &n, &d, &one_d, Z, &n, z, &one, &zero_d, full, &one)
+                    acted = True
+                    r = d
+                    if null:
+                        d = 0  # it takes all the freedom left
+                elif d > 1 and m > d:
+                    return None  # more rows than freedom: the plain path's normal equations
+                else:
+                    fro2 = 0.0
+                    for i in range(m * n):
+                        fro2 += A[i] * A[i]
+                    # Mt = (J Z)' = Z' J' (d x m)
+                    dgemm(&trans_t, &trans_n, &d, &m, &n, &one_d, Z, &n, <double*>A, &n,
+                          &zero_d, Mt, &d)
+                if identity:
+                    pass
+                elif d == 1:  # (J z)^# t = (J z . t) / |J z|^2; no room is left after it
                     nn = 0.0
                     for i in range(m):
                         nn += Mt[i] * Mt[i]
@@ -270,8 +295,6 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
                         if null:
                             d = 0  # the one-dimensional freedom is used up
                 else:  # level_factor: pivoted QR of (J Z)', rank against rcond |J|_F
-                    if m > d:
-                        return None  # more rows than freedom: the plain path's normal equations
                     thr = rcond * sqrt(fro2)
                     if thr < atol:
                         thr = atol
@@ -292,25 +315,15 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
                     dorgqr(&d, &d, &m, Q, &d, tau, work, &lwork, &info)
                     if info != 0:
                         return None
-                    for j in range(d):  # z = Q1 y (d,), then full = Z z
-                        s = 0.0
-                        for l in range(m):
-                            s += Q[j + l * d] * y[l]
-                        z[j] = s
-                    for i in range(n):
-                        s = 0.0
-                        for j in range(d):
-                            s += Z[j * n + i] * z[j]
-                        full[i] = s
+                    # z = Q1 y (d,), then full = Z z
+                    dgemv(&trans_n, &d, &m, &one_d, Q, &d, y, &one, &zero_d, z, &one)
+                    dgemv(&trans_n, &n, &d, &one_d, Z, &n, z, &one, &zero_d, full, &one)
                     acted = True
                     r = m
                     if null:  # Z <- Z Q2 (Q2 = Q[:, m:], d x (d - m))
-                        for j in range(d - m):
-                            for i in range(n):
-                                s = 0.0
-                                for l in range(d):
-                                    s += Z[l * n + i] * Q[l + (m + j) * d]
-                                Znew[j * n + i] = s
+                        l = d - m
+                        dgemm(&trans_n, &trans_n, &n, &l, &d, &one_d, Z, &n, &Q[m * d], &d,
+                              &zero_d, Znew, &n)
                         tmp = Z
                         Z = Znew
                         Znew = tmp
@@ -328,16 +341,9 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
 
         # ---- the gradient step in the freedom left: qd + Z Z' grad
         if gr != NULL and d > 0:
-            for j in range(d):
-                s = 0.0
-                for i in range(n):
-                    s += Z[j * n + i] * gr[i]
-                z[j] = s
-            for i in range(n):
-                s = 0.0
-                for j in range(d):
-                    s += Z[j * n + i] * z[j]
-                new[i] = qd[i] + s
+            dgemv(&trans_t, &n, &d, &one_d, Z, &n, <double*>gr, &one, &zero_d, z, &one)
+            memcpy(new, qd, n * sizeof(double))
+            dgemv(&trans_n, &n, &d, &one_d, Z, &n, z, &one, &one_d, new, &one)
             if not _inside(new, lo, up, n, lim2):
                 return None
             memcpy(qd, new, n * sizeof(double))
@@ -359,13 +365,12 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
             A = <const double*>cnp.PyArray_DATA(A_a)
             b = <const double*>cnp.PyArray_DATA(b_a)
             m = <int>cnp.PyArray_DIM(A_a, 0)
+            memcpy(t, b, m * sizeof(double))  # A qd - b
+            dgemv(&trans_t, &n, &m, &one_d, <double*>A, &n, qd, &one, &minus_one, t, &one)
             nn = 0.0
             big = 0.0
             for i in range(m):
-                s = -b[i]
-                for j in range(n):
-                    s += A[i * n + j] * qd[j]
-                nn += s * s
+                nn += t[i] * t[i]
                 big += b[i] * b[i]
             residuals.append(sqrt(nn))
             b_norms.append(sqrt(big))

@@ -37,6 +37,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from controller.errors import InputError, MethodError
+from controller.methods._common import is_identity
 from controller.methods._sns_opt import optimal_level
 from controller.methods._sns_scaling import (
     LevelResult,
@@ -176,6 +177,18 @@ class _Prefix(NamedTuple):
     full: np.ndarray | None = None
 
 
+def identity_rank_is_clear(n: int, d: int, rcond: float, atol: float) -> bool:
+    """Whether the identity level's ``J Z = Z`` ((n, d), orthonormal columns) certainly has
+    rank ``d`` under :func:`~controller.methods._sns_scaling.level_factor`'s rule.
+
+    The pivoted QR of ``Z'`` has ``R`` with orthonormal rows, and pivoting picks the largest
+    remaining column, so its last pivot is at least ``1 / sqrt(n - d + 1)``; the threshold is
+    ``max(rcond |I|_F, atol) = max(rcond sqrt(n), atol)`` (a relative margin of 1e-8 on top).
+    """
+    thr = max(rcond * math.sqrt(n), atol)
+    return 1.0 / math.sqrt(n - d + 1) > thr * (1.0 + 1e-8)
+
+
 def _fits(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> bool:
     """``lo - tol <= x <= hi + tol`` (the test of :func:`sns_level`)."""
     return bool(_and_reduce(x <= hi + tol) and _and_reduce(x >= lo - tol))
@@ -265,6 +278,11 @@ def _unsaturated(levels: Sequence[Level], lo: np.ndarray, hi: np.ndarray, tol: f
                 else:
                     full = one_dim(J, z, t, rcond, atol)
                     r = 0 if full is None else 1
+            elif J.shape[0] == n and is_identity(J) and identity_rank_is_clear(n, d, rcond, atol):
+                # a posture of every joint: J Z = Z has orthonormal columns (rank d), so
+                # (J Z)^# t = Z' t, no QR; it takes all the freedom left (Z = Z[:, :0] below)
+                full = Z.dot(Z.T.dot(t))
+                r = d
             if r < 0:
                 f = level_factor(J, Z, rcond, atol, null=null)
                 r = f.rank
@@ -280,8 +298,8 @@ def _unsaturated(levels: Sequence[Level], lo: np.ndarray, hi: np.ndarray, tol: f
         else:
             mg = _minimum(new - lo, hi - new)
             if not _min_reduce(mg) >= 0.0 and not _fits(new, lo, hi, tol):
-                if f is None and null:  # (the 1-D kernel: the plain path factors)
-                    full = None
+                if f is None and (null or r > 1):  # (1-D kernel or identity level: the
+                    full = None  # plain path factors; it takes a bare full as one-dimensional)
                 return _Prefix(k, qd, Z, scales, records, it, f, full=full)
         qd = new
         it += 1
