@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from controller.bounds import _clip
 from controller.errors import InputError, RedctlError, UnknownNameError
 from controller.problem import SOLVER_FAILED, Box, Solution, _all_true, finish
 from controller.stack import INERTIA, EvaluatedStack, Stack
@@ -49,15 +50,15 @@ def _finite(qdot: np.ndarray) -> bool:
     return math.isfinite(sum(qdot.tolist())) or _all_true(np.isfinite(qdot))
 
 
-def _inside(qdot: np.ndarray, box: Box, true_bytes: bytes) -> bool:
-    """True when ``box.lower <= qdot <= box.upper`` for every joint (NaN compares False).
+def _inside(qdot: np.ndarray, box: Box, work: np.ndarray) -> bool:
+    """True when ``box.lower <= qdot <= box.upper`` for every joint, for a finite ``qdot``.
 
-    ``true_bytes`` is ``b"\\x01" * n``, the bytes of an all-True (n,) boolean array: each
-    comparison's bytes are compared with it (what ``_all_true`` does, without building the
-    reference each call).
+    Clipping into the box leaves such a ``qdot`` unchanged, bit for bit: one clip ufunc into
+    the (n,) ``work`` array and a bytes comparison (~0.3 us; two comparisons ~0.6 us). A zero
+    at a zero bound may come out of the clip with the other sign: False, and the caller's
+    exact path decides. A NaN passes a clip unchanged: the caller checks finiteness too.
     """
-    return ((qdot >= box.lower).tobytes() == true_bytes
-            and (qdot <= box.upper).tobytes() == true_bytes)
+    return _clip(qdot, box.lower, box.upper, out=work).tobytes() == qdot.tobytes()
 
 
 def zero_command(box: Box) -> np.ndarray:
@@ -71,8 +72,14 @@ def _reported(sol: Solution, ev: EvaluatedStack, fallback: str | None, raw_viola
     info = sol.info
     if "fallback" in info:  # the method's own internal fallback (e.g. RG -> pinv)
         info["method_fallback"] = info.pop("fallback")
-    info.update(fallback=fallback, raw_violation=raw_violation, errors=errors, evaluated=ev,
-                levels=ev.levels, box=ev.box, cycle_time=time.perf_counter() - t0)
+    # item by item: half the cost of ``info.update(**entries)`` (no keyword dict), same order
+    info["fallback"] = fallback
+    info["raw_violation"] = raw_violation
+    info["errors"] = errors
+    info["evaluated"] = ev
+    info["levels"] = ev.levels
+    info["box"] = ev.box
+    info["cycle_time"] = time.perf_counter() - t0
     return sol
 
 
@@ -196,7 +203,7 @@ class Controller:
         self.robot = stack.robot
         self.n = stack.n
         self._shape = (self.n,)
-        self._true_bytes = b"\x01" * self.n  # an all-True (n,) bool array's bytes (_inside)
+        self._work = np.empty(self.n)  # the clipped command of the guard's fast check (_inside)
         self.joint_names = list(self.robot.joint_names)
         self.dt = stack.dt
         self.guard_tolerance = tol
@@ -332,7 +339,7 @@ class Controller:
         else:
             qd = sol.qdot
             if (sol.status != SOLVER_FAILED and type(qd) is np.ndarray and qd.dtype is _FLOAT
-                    and qd.shape == self._shape and _inside(qd, box, self._true_bytes)
+                    and qd.shape == self._shape and _inside(qd, box, self._work)
                     and _finite(qd)):
                 # the common case: the configured method's command is inside the box as it is
                 return _reported(sol, ev, None, 0.0, [], t0)
