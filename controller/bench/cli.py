@@ -61,7 +61,15 @@ def machine() -> dict[str, Any]:
     threads = sorted(set(blas_threads().values()))
     return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
             "date": time.strftime("%Y-%m-%d %H:%M"),
-            "blas_threads": ",".join(map(str, threads)) or "?"}
+            "blas_threads": ",".join(map(str, threads)) or "?", "kernels": compiled_kernels()}
+
+
+def compiled_kernels() -> str:
+    """Which hot paths run compiled (setup.py builds them where a C compiler is found)."""
+    from controller.methods import hqp, sns
+
+    names = [name for name, module in (("hqp", hqp), ("sns", sns)) if module.COMPILED_KERNEL]
+    return "compiled kernels: " + (", ".join(names) if names else "none (Python twins)")
 
 
 @contextlib.contextmanager
@@ -126,11 +134,13 @@ def run(args: argparse.Namespace) -> int:
     info = machine()
     if args.markdown:
         print(f"Measured {info['date']}: {info['nproc']} cores, {info['cpu']}, Python "
-              f"{info['python']}, BLAS threads {info['blas_threads']}; whole run {wall:.1f} s.\n")
+              f"{info['python']}, BLAS threads {info['blas_threads']}, {info['kernels']}; "
+              f"whole run {wall:.1f} s.\n")
         print(format_markdown(rows))
         return 0
     print(f"redctl bench {info['date']}: {info['nproc']} cores, {info['cpu']}, "
-          f"Python {info['python']}, BLAS threads {info['blas_threads']}; {wall:.1f} s")
+          f"Python {info['python']}, BLAS threads {info['blas_threads']}, {info['kernels']}; "
+          f"{wall:.1f} s")
     if args.cycles < MIN_CYCLES:
         print(f"note: {args.cycles} cycles per case (< {MIN_CYCLES}): a smoke run, not a "
               "measurement")
