@@ -130,9 +130,11 @@ class MethodRunner:
     def __call__(self, ev: EvaluatedStack) -> Solution:
         """Solve; the raw method output (no guard)."""
         if self.weights is None and not self.primary_only and self._call is not None:
-            # the common case: every level, no weights (the callee gets its own kwargs dict)
-            return self._call(ev.levels, ev.box, gradient=ev.gradient,
-                              **({} if self._options_bound else self.options))
+            # the common case: every level, no weights (the callee gets its own kwargs dict);
+            # no options: a plain call (``**{}`` costs ~0.12 us)
+            if self._options_bound or not self.options:
+                return self._call(ev.levels, ev.box, gradient=ev.gradient)
+            return self._call(ev.levels, ev.box, gradient=ev.gradient, **self.options)
         levels = ev.levels[:1] if self.primary_only else ev.levels
         if self._call is None:  # "zero"
             t0 = time.perf_counter()

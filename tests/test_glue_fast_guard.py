@@ -151,3 +151,24 @@ def test_step_equals_the_general_guard_on_random_configurations(panda, monkeypat
         plain = plain_ctl.step(q, qdot_prev=qd)
         assert qdot.tobytes() == plain.qdot.tobytes()
         _assert_same_step(sol, plain)
+
+
+def test_method_runner_passes_the_current_options_in_a_fresh_dict(panda):
+    """The plain call without options gives the method what ``**options`` gave it."""
+    seen = []
+
+    def method(levels, box, *, gradient=None, **options):
+        seen.append(dict(options))
+        options["mutated"] = True  # the callee's own dict: the runner's is not touched
+        return finish(0.5 * (box.lower + box.upper), levels, box, method="m",
+                      t0=time.perf_counter())
+
+    ev = _stack(panda).evaluate(Q0)
+    runner = runtime.MethodRunner(method, {"a": 1})
+    runner(ev)
+    runner.options["b"] = 2  # options edited after construction are used
+    runner(ev)
+    runner.options.clear()
+    runner(ev)
+    assert seen == [{"a": 1}, {"a": 1, "b": 2}, {}]
+    assert runner.options == {}
