@@ -60,10 +60,23 @@ def test_compiled_equals_python_or_declines_what_python_hands_over(seed):
     levels, box, gradient = _random_stack(seed)
     out = compiled_cascade(levels, box.lower, box.upper, gradient, 1e-10, 1e-10)
     ref = _python(levels, box, gradient)
-    if isinstance(ref, Resume):  # the general cascade's QPs are needed: never answered in C
-        assert out is None
+    if isinstance(ref, Resume):  # the general cascade's QPs are needed: the same hand-over
+        if out is not None:  # (None: declined, e.g. a rank-deficient level)
+            _assert_same_resume(out, ref)
     elif out is not None:
+        assert not isinstance(out, Resume)
         _assert_same_point(out, ref, levels, box)
+
+
+def _assert_same_resume(out, ref):
+    assert isinstance(out, Resume)
+    assert out.level == ref.level and out.at_origin == ref.at_origin
+    np.testing.assert_allclose(out.x, ref.x, rtol=0.0, atol=_rounding(ref.x))
+    if ref.Z is None:
+        assert out.Z is None
+    else:  # the same basis (the same factorizations), to rounding
+        assert out.Z.shape == ref.Z.shape
+        np.testing.assert_allclose(out.Z, ref.Z, rtol=0.0, atol=1e-9)
 
 
 @settings(max_examples=300, deadline=None, derandomize=True)
@@ -82,6 +95,32 @@ def test_compiled_answers_every_full_rank_stack_inside_the_box(seed):
     ref = _python(levels, box, target)
     assert not isinstance(ref, Resume) and out is not None
     _assert_same_point(out, ref, levels, box)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(st.integers(0, 2**32 - 1))
+def test_a_point_outside_the_box_hands_over_like_the_python_kernel(seed):
+    """Generic levels in a tight box: the compiled kernel's Resume is the Python one."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 10))
+    levels = [Level(rng.normal(size=(m, n)), rng.normal(size=m), name=f"l{k}")
+              for k, m in enumerate(rng.integers(0, n + 1, size=int(rng.integers(1, 4))))]
+    if rng.random() < 0.5:
+        levels.insert(int(rng.integers(0, len(levels) + 1)),
+                      Level(np.eye(n), rng.normal(size=n), name="posture"))
+    lower = -rng.uniform(0.0, 0.5, n)
+    upper = rng.uniform(0.0, 0.5, n)
+    if rng.random() < 0.2:  # a box that excludes 0
+        lower, upper = lower + 0.6, upper + 0.6
+    box = Box(lower, upper)
+    target = rng.normal(size=n) if rng.random() < 0.3 else None
+    out = compiled_cascade(levels, box.lower, box.upper, target, 1e-10, 1e-10)
+    ref = _python(levels, box, target)
+    assert out is not None  # generic levels: never declined
+    if isinstance(ref, Resume):
+        _assert_same_resume(out, ref)
+    else:
+        _assert_same_point(out, ref, levels, box)
 
 
 def test_a_rank_deficient_level_and_unusual_arrays_are_declined():

@@ -10,11 +10,12 @@ rank rules, and the products by BLAS (``dgemv``, ``dgemm`` through
 :func:`controller.methods.hqp._solution` needs of that point (the box margins and each
 level's slack), so a cycle of the common case makes one call instead of about sixty.
 
-It handles the cases of the control loop and declines the rest, returning None so that the
-caller runs the Python kernel (which also builds the hand-over to the general cascade):
+When the point leaves the box relaxed by ``box_tol`` it returns the same hand-over to the
+general cascade as the Python kernel (a :class:`~controller.methods._hqp_fast.Resume`: the
+first level whose point is outside, and the state before it), whose QPs then handle the
+active box. It declines the rest, returning None so that the caller runs the Python kernel:
 
 * a level with a rank-deficient restriction ``A Z`` (near a singularity: rare in a loop),
-* a point outside the box relaxed by ``box_tol`` (the general cascade's QPs take over),
 * arrays that are not C-contiguous float64 of the expected shapes (never the case for the
   levels :class:`controller.stack.Stack` builds; the Python kernel accepts anything).
 
@@ -27,6 +28,8 @@ from libc.stdlib cimport free, malloc
 from libc.string cimport memcpy, memset
 
 cimport numpy as cnp
+
+from controller.methods._hqp_fast import Resume
 from scipy.linalg.cython_blas cimport dgemm, dgemv
 from scipy.linalg.cython_lapack cimport dgels, dgeqp3, dorgqr, dtrtrs
 
@@ -44,6 +47,26 @@ cdef inline bint _usable(object arr, int ndim) noexcept:
     cdef cnp.ndarray a = <cnp.ndarray>arr
     return (cnp.PyArray_NDIM(a) == ndim and cnp.PyArray_TYPE(a) == cnp.NPY_DOUBLE
             and cnp.PyArray_ISCARRAY_RO(a))
+
+
+cdef object _vector(const double* v, int n):
+    """A new (n,) array holding ``v``."""
+    cdef cnp.npy_intp dims[1]
+    dims[0] = n
+    cdef cnp.ndarray out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+    memcpy(cnp.PyArray_DATA(out), v, n * sizeof(double))
+    return out
+
+
+cdef object _matrix(const double* M, int n, int r):
+    """A new (n, r) array (Fortran order) holding the column-major ``M`` (leading dim n)."""
+    cdef cnp.npy_intp dims[2]
+    dims[0] = n
+    dims[1] = r
+    cdef cnp.ndarray out = cnp.PyArray_EMPTY(2, dims, cnp.NPY_DOUBLE, 1)
+    if r > 0:
+        memcpy(cnp.PyArray_DATA(out), M, n * r * sizeof(double))
+    return out
 
 
 def equality_cascade(levels, object lower_obj, object upper_obj, object target_obj,
@@ -64,7 +87,8 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
         (when it left it by at most ``box_tol``), the dimension of the freedom left, the (n,)
         distance of each joint to its nearer bound [rad/s], its minimum, the box violation
         before clipping [rad/s], and the list of each level's slack ``||A qdot - b||``;
-        None when the case is declined (see the module docstring).
+        a :class:`~controller.methods._hqp_fast.Resume` when the point is outside the box
+        relaxed by ``box_tol``; None when the case is declined (see the module docstring).
     """
     if not (_usable(lower_obj, 1) and _usable(upper_obj, 1)):
         return None
@@ -113,7 +137,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
     # one block of work memory: Z, Znew, Q (n*n each), Mt (n*mmax), M (mmax*n), rhs, y (mmax),
     # z, step, tau (n), LAPACK work; jpvt separately (ints)
     cdef int lwork = _NB * (n + mmax + 2) + 3 * (n + mmax) + 1
-    cdef Py_ssize_t size = 3 * n * n + 2 * n * mmax + 2 * mmax + 3 * n + lwork
+    cdef Py_ssize_t size = 3 * n * n + 2 * n * mmax + 2 * mmax + 4 * n + lwork
     cdef double* mem = <double*>malloc(size * sizeof(double))
     cdef int* jpvt = <int*>malloc((mmax + 1) * sizeof(int))
     if mem == NULL or jpvt == NULL:
@@ -130,7 +154,8 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
     cdef double* z = y + mmax
     cdef double* step = z + n
     cdef double* tau = step + n
-    cdef double* work = tau + n
+    cdef double* xprev = tau + n  # x before the current level (for a hand-over)
+    cdef double* work = xprev + n
 
     cdef bint have_Z = False  # False: the freedom is every joint (Z = I)
     cdef bint at_origin = True
@@ -146,6 +171,11 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
     cdef char trans_n = b'N'
     cdef double one_d = 1.0, zero_d = 0.0, minus_one = -1.0
     cdef bint declined = False
+    # the hand-over (see Resume): the first level whose point leaves the relaxed box
+    cdef int first_out = -1, end_level = <int>nlev, r_prev
+    cdef bint at_origin_prev, have_Z_prev, at_origin_end
+    snap_x = snap_Z = None
+    snap_origin = False
 
     for i in range(n):  # the point of the box closest to 0
         s = 0.0
@@ -167,7 +197,10 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
             if m == 0:
                 continue
             if r == 0:
+                end_level = k
                 break
+            memcpy(xprev, x, n * sizeof(double))
+            at_origin_prev, have_Z_prev, r_prev = at_origin, have_Z, r
             memcpy(rhs, b, m * sizeof(double))  # rhs = b - A x (A row-major = A' for BLAS)
             if not at_origin:
                 dgemv(&trans_t, &n, &m, &minus_one, <double*>A, &n, x, &one, &one_d, rhs, &one)
@@ -276,8 +309,19 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                     memcpy(Z, &Q[m * r], n * new_r * sizeof(double))
                     have_Z = True
             r = new_r
+            if first_out < 0:
+                for i in range(n):
+                    if not (x[i] >= lo[i] - box_tol and x[i] <= up[i] + box_tol):
+                        first_out = k  # snapshot the state before this level
+                        snap_x = _vector(xprev, n)
+                        snap_origin = at_origin_prev
+                        if have_Z_prev:  # (after a Z update, the old Z is in Znew)
+                            snap_Z = _matrix(Znew if has_null else Z, n, r_prev)
+                        break
         if declined:
             return None
+        at_origin_end = at_origin
+        memcpy(xprev, x, n * sizeof(double))  # x at the end of the levels
 
         if r > 0:  # the last level: min-norm, or closest to the target, in the freedom left
             for i in range(n):
@@ -298,7 +342,11 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
             if s < closest:
                 closest = s
         if not closest >= -box_tol:  # (NaN fails too): the general cascade's QPs take over
-            return None
+            if first_out >= 0:  # at the first level whose point is outside
+                return Resume(first_out, snap_x, snap_Z, snap_origin)
+            # only the final point is outside: the final level is solved by a QP
+            return Resume(end_level, _vector(xprev, n),
+                          _matrix(Z, n, r) if have_Z or r == 0 else None, at_origin_end)
         raw = 0.0
         if closest < 0.0:  # only by the cascade's box tolerance: project
             raw = -closest

@@ -124,10 +124,12 @@ def hqp(
     equality_only = fast and not any(flags) and all(lev.is_equality for lev in levels)
     if equality_only and _compiled_cascade is not None:
         compiled = _compiled_cascade(levels, lower, upper, target, rank_tol, box_tol)
-        if compiled is not None:  # (None: a case it declines; the Python kernel takes it)
+        if type(compiled) is Resume:  # its point leaves the box: the general cascade resumes
+            resume = compiled
+        elif compiled is not None:  # (None: a case it declines; the Python kernel takes it)
             return _closed_solution(compiled, levels, be, tol, t0)
     x0 = np.minimum(np.maximum(lower, 0.0), upper)
-    if equality_only:
+    if equality_only and resume is None:
         # equality-only stack: the closed-form cascade, exact when its point is in the box
         closed = equality_cascade(levels, x0, not _any(x0), lower, upper, target, rank_tol,
                                   box_tol)
