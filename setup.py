@@ -1,24 +1,53 @@
 """Build of redctl's compiled kernels (optional): the hot paths of hqp and sns.
 
-Everything else is in pyproject.toml. Each kernel is a Cython extension calling LAPACK through
-scipy.linalg.cython_lapack; when it cannot be compiled (no C compiler), the install goes on
-without it and redctl runs the same computation in Python (controller.methods._hqp_fast and
-the fast path of controller.methods.sns).
+Everything else is in pyproject.toml. Each kernel is a Cython extension calling LAPACK and
+BLAS through scipy.linalg.cython_lapack / cython_blas; when it cannot be compiled (no C
+compiler, a failing compiler), the install goes on without it and redctl runs the same
+computation in Python (controller.methods._hqp_fast and the fast path of
+controller.methods.sns). ``redctl bench`` prints which kernels are compiled.
 """
 
 from __future__ import annotations
 
+import sys
+
 import numpy
 from Cython.Build import cythonize
 from setuptools import Extension, setup
+from setuptools.command.build_ext import build_ext
 
 #: (module, source): the closed-form HQP cascade and unsaturated SNS
 KERNELS = [("controller.methods._hqp_ckernel", "controller/methods/_hqp_ckernel.pyx"),
            ("controller.methods._sns_ckernel", "controller/methods/_sns_ckernel.pyx")]
 
-setup(ext_modules=cythonize(
-    [Extension(name, [source], include_dirs=[numpy.get_include()],
-               define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
-               extra_compile_args=["-O2"], optional=True)
-     for name, source in KERNELS],
-    language_level=3, quiet=True))
+
+class OptionalBuildExt(build_ext):
+    """build_ext that leaves out (with a warning) a kernel whose compilation fails.
+
+    setuptools' own ``Extension(optional=True)`` was not honoured by the editable install
+    (``pip install -e``) with a failing compiler: the whole install stopped. A failed kernel
+    is also dropped from the extensions, so that no step looks for its library afterwards.
+    """
+
+    def build_extensions(self) -> None:
+        built = []
+        for ext in self.extensions:
+            try:
+                self.build_extension(ext)
+            except Exception as exc:  # noqa: BLE001 - any compiler failure: go on without it
+                print(f"warning: {ext.name} not compiled ({exc}); its Python twin is used",
+                      file=sys.stderr)
+            else:
+                built.append(ext)
+        self.extensions = built
+
+
+setup(
+    ext_modules=cythonize(
+        [Extension(name, [source], include_dirs=[numpy.get_include()],
+                   define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
+                   extra_compile_args=["-O2"], optional=True)
+         for name, source in KERNELS],
+        language_level=3, quiet=True),
+    cmdclass={"build_ext": OptionalBuildExt},
+)

@@ -1,6 +1,7 @@
 """What a fresh clone needs: the files are tracked, CI calls the README's test command."""
 
 import importlib
+import os
 import shutil
 import subprocess
 import sys
@@ -22,7 +23,9 @@ def tracked() -> set[str]:
 
 def test_the_files_a_fresh_clone_needs_are_tracked():
     files = tracked()
-    for name in ("README.md", "pyproject.toml", "Makefile", ".ci/run", "controller/py.typed",
+    for name in ("README.md", "pyproject.toml", "setup.py", "Makefile", ".ci/run",
+                 "controller/methods/_hqp_ckernel.pyx", "controller/methods/_sns_ckernel.pyx",
+                 "controller/py.typed",
                  "tasks/py.typed", "config/seed/ex3_4r.yaml", "config/seed/ex4_3r.yaml",
                  "config/seed/ex1_elbow_3r.yaml", "config/panda.yaml", "config/ur5.yaml"):
         assert name in files, f"{name} is not tracked by git: a fresh clone would miss it"
@@ -69,3 +72,22 @@ def test_the_kernels_are_compiled_where_a_c_compiler_is_found():
     kernel = importlib.import_module("controller.methods._sns_ckernel")
     assert sns_module.COMPILED_KERNEL
     assert sns_module._compiled_unsaturated is kernel.sns_unsaturated
+
+
+def test_the_install_goes_on_when_the_kernels_cannot_be_compiled(tmp_path):
+    """setup.py with a compiler that always fails: exit 0, a warning per kernel, no library
+    (redctl then runs the Python twins). setuptools' ``optional=True`` alone stopped the
+    editable install."""
+    pytest.importorskip("Cython")
+    (tmp_path / "controller" / "methods").mkdir(parents=True)
+    shutil.copy(ROOT / "setup.py", tmp_path)
+    for pyx in (ROOT / "controller" / "methods").glob("*.pyx"):
+        shutil.copy(pyx, tmp_path / "controller" / "methods")
+    false = shutil.which("false") or "/bin/false"
+    env = {**os.environ, "CC": false}
+    out = subprocess.run([sys.executable, "setup.py", "build_ext", "--inplace"], cwd=tmp_path,
+                         env=env, capture_output=True, text=True, timeout=300, check=False)
+    assert out.returncode == 0, out.stderr[-2000:]
+    for name in ("_hqp_ckernel", "_sns_ckernel"):
+        assert f"controller.methods.{name} not compiled" in out.stderr
+    assert not list(tmp_path.rglob("*.so"))
