@@ -25,6 +25,7 @@ def test_the_files_a_fresh_clone_needs_are_tracked():
     files = tracked()
     for name in ("README.md", "pyproject.toml", "setup.py", "Makefile", ".ci/run",
                  "controller/methods/_hqp_ckernel.pyx", "controller/methods/_sns_ckernel.pyx",
+                 "controller/methods/_ckernel_common.pxi", "MANIFEST.in",
                  "controller/py.typed",
                  "tasks/py.typed", "config/seed/ex3_4r.yaml", "config/seed/ex4_3r.yaml",
                  "config/seed/ex1_elbow_3r.yaml", "config/panda.yaml", "config/ur5.yaml"):
@@ -81,8 +82,9 @@ def test_the_install_goes_on_when_the_kernels_cannot_be_compiled(tmp_path):
     pytest.importorskip("Cython")
     (tmp_path / "controller" / "methods").mkdir(parents=True)
     shutil.copy(ROOT / "setup.py", tmp_path)
-    for pyx in (ROOT / "controller" / "methods").glob("*.pyx"):
-        shutil.copy(pyx, tmp_path / "controller" / "methods")
+    for pattern in ("*.pyx", "*.pxi"):
+        for source in (ROOT / "controller" / "methods").glob(pattern):
+            shutil.copy(source, tmp_path / "controller" / "methods")
     false = shutil.which("false") or "/bin/false"
     env = {**os.environ, "CC": false}
     out = subprocess.run([sys.executable, "setup.py", "build_ext", "--inplace"], cwd=tmp_path,

@@ -30,6 +30,8 @@ from libc.string cimport memcpy, memset
 cimport numpy as cnp
 
 from controller.methods._hqp_fast import Resume
+
+include "_ckernel_common.pxi"
 from scipy.linalg.cython_blas cimport dgemm, dgemv
 from scipy.linalg.cython_lapack cimport dgels, dgeqp3, dorgqr, dtrtrs
 
@@ -38,15 +40,6 @@ cnp.import_array()
 #: block size assumed for the LAPACK workspaces (any size is valid; larger is not faster
 #: on matrices this small)
 cdef int _NB = 64
-
-
-cdef inline bint _usable(object arr, int ndim) noexcept:
-    """``arr`` is an aligned C-contiguous float64 ndarray with ``ndim`` dimensions."""
-    if type(arr) is not cnp.ndarray:
-        return False
-    cdef cnp.ndarray a = <cnp.ndarray>arr
-    return (cnp.PyArray_NDIM(a) == ndim and cnp.PyArray_TYPE(a) == cnp.NPY_DOUBLE
-            and cnp.PyArray_ISCARRAY_RO(a))
 
 
 cdef object _vector(const double* v, int n):
@@ -107,25 +100,13 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
 
     # every level's arrays, checked before any arithmetic
     cdef Py_ssize_t nlev = len(levels)
-    cdef int k, i, j, l, m, mmax = 0
-    cdef object lev
+    cdef int k, i, j, l, m
     cdef cnp.ndarray A_a, b_a
-    As = []
-    bs = []
-    for lev in levels:
-        A_obj = lev.A
-        b_obj = lev.lower
-        if not (_usable(A_obj, 2) and _usable(b_obj, 1)):
-            return None
-        A_a = <cnp.ndarray>A_obj
-        b_a = <cnp.ndarray>b_obj
-        m = <int>cnp.PyArray_DIM(A_a, 0)
-        if cnp.PyArray_DIM(A_a, 1) != n or cnp.PyArray_DIM(b_a, 0) != m:
-            return None
-        if m > mmax:
-            mmax = m
-        As.append(A_a)
-        bs.append(b_a)
+    cdef list As = []
+    cdef list bs = []
+    cdef int mmax = _level_arrays(levels, n, As, bs)
+    if mmax < 0:
+        return None
 
     cdef cnp.npy_intp dims[1]
     dims[0] = n
@@ -259,18 +240,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                         declined = True  # rank deficient: the Python kernel's RowSpace
                         break
                     if p == m:  # full row rank: z = Q1 R11^{-T} rhs[piv]
-                        for i in range(m):
-                            y[i] = rhs[jpvt[i] - 1]
-                        dtrtrs(&uplo, &trans_t, &diag_n, &m, &nrhs, Mt, &r, y, &m, &info)
-                        if info != 0:
-                            declined = True
-                            break
-                        # Q (r x r) from the reflectors: the first m columns of Mt, rest 0
-                        memset(Q, 0, r * r * sizeof(double))
-                        for j in range(m):
-                            memcpy(&Q[j * r], &Mt[j * r], r * sizeof(double))
-                        dorgqr(&r, &r, &m, Q, &r, tau, work, &lwork, &info)
-                        if info != 0:
+                        if _row_space_solve(r, m, Mt, jpvt, tau, rhs, y, Q, work, lwork):
                             declined = True
                             break
                         dgemv(&trans_n, &r, &m, &one_d, Q, &r, y, &one, &zero_d, z, &one)
@@ -370,12 +340,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
             A = <const double*>cnp.PyArray_DATA(A_a)
             b = <const double*>cnp.PyArray_DATA(b_a)
             m = <int>cnp.PyArray_DIM(A_a, 0)
-            memcpy(rhs, b, m * sizeof(double))  # A x - b
-            dgemv(&trans_t, &n, &m, &one_d, <double*>A, &n, x, &one, &minus_one, rhs, &one)
-            nn = 0.0
-            for i in range(m):
-                nn += rhs[i] * rhs[i]
-            slacks.append(sqrt(nn))
+            slacks.append(sqrt(_residual_sq(A, b, x, m, n, rhs)))
         return x_out, r, margin_out, closest, raw, slacks
     finally:
         free(mem)

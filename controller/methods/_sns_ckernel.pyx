@@ -35,20 +35,13 @@ from scipy.linalg.cython_lapack cimport dgeqp3, dorgqr, dtrtrs
 
 cnp.import_array()
 
+include "_ckernel_common.pxi"
+
 cdef int _NB = 64
 #: unit round-off of float64, as in controller.methods._sns_scaling
 cdef double _EPS = 2.3e-16
 #: relative margin by which a rank decision must be clear to be taken here
 cdef double _CLEAR = 1e-8
-
-
-cdef inline bint _usable(object arr, int ndim) noexcept:
-    """``arr`` is an aligned C-contiguous float64 ndarray with ``ndim`` dimensions."""
-    if type(arr) is not cnp.ndarray:
-        return False
-    cdef cnp.ndarray a = <cnp.ndarray>arr
-    return (cnp.PyArray_NDIM(a) == ndim and cnp.PyArray_TYPE(a) == cnp.NPY_DOUBLE
-            and cnp.PyArray_ISCARRAY_RO(a))
 
 
 cdef inline bint _inside(const double* x, const double* lo, const double* up, int n,
@@ -101,24 +94,13 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
             return None
         gr = <const double*>cnp.PyArray_DATA(<cnp.ndarray>grad_obj)
 
-    cdef int k, i, j, l, m, mmax = 0
+    cdef int k, i, j, l, m
     cdef cnp.ndarray A_a, b_a
-    As = []
-    bs = []
-    for lev in levels:
-        A_obj = lev.A
-        b_obj = lev.lower
-        if not (_usable(A_obj, 2) and _usable(b_obj, 1)):
-            return None
-        A_a = <cnp.ndarray>A_obj
-        b_a = <cnp.ndarray>b_obj
-        m = <int>cnp.PyArray_DIM(A_a, 0)
-        if cnp.PyArray_DIM(A_a, 1) != n or cnp.PyArray_DIM(b_a, 0) != m:
-            return None
-        if m > mmax:
-            mmax = m
-        As.append(A_a)
-        bs.append(b_a)
+    cdef list As = []
+    cdef list bs = []
+    cdef int mmax = _level_arrays(levels, n, As, bs)
+    if mmax < 0:
+        return None
 
     cdef cnp.npy_intp dims[1]
     dims[0] = n
@@ -194,16 +176,7 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
         # the same QR output as the Python path's: its rank decision is taken bit for bit
         if not fabs(Mt[(m - 1) + (m - 1) * n]) > thr:
             return None  # rank deficient: maybe unreachable, the plain path decides
-        for i in range(m):
-            y[i] = b[jpvt[i] - 1]
-        dtrtrs(&uplo, &trans_t, &diag_n, &m, &nrhs, Mt, &n, y, &m, &info)
-        if info != 0:
-            return None
-        memset(Q, 0, n * n * sizeof(double))
-        for j in range(m):
-            memcpy(&Q[j * n], &Mt[j * n], n * sizeof(double))
-        dorgqr(&n, &n, &m, Q, &n, tau, work, &lwork, &info)
-        if info != 0:
+        if _row_space_solve(n, m, Mt, jpvt, tau, b, y, Q, work, lwork):
             return None
         dgemv(&trans_n, &n, &m, &one_d, Q, &n, y, &one, &zero_d, qd, &one)  # qd = Q1 y
         if not _inside(qd, lo, up, n, lim2):
@@ -304,16 +277,7 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
                         return None
                     if not fabs(Mt[(m - 1) + (m - 1) * d]) > thr * (1.0 + _CLEAR):
                         return None  # rank deficient, or too close to call: the plain path
-                    for i in range(m):
-                        y[i] = t[jpvt[i] - 1]
-                    dtrtrs(&uplo, &trans_t, &diag_n, &m, &nrhs, Mt, &d, y, &m, &info)
-                    if info != 0:
-                        return None
-                    memset(Q, 0, d * d * sizeof(double))
-                    for j in range(m):
-                        memcpy(&Q[j * d], &Mt[j * d], d * sizeof(double))
-                    dorgqr(&d, &d, &m, Q, &d, tau, work, &lwork, &info)
-                    if info != 0:
+                    if _row_space_solve(d, m, Mt, jpvt, tau, t, y, Q, work, lwork):
                         return None
                     # z = Q1 y (d,), then full = Z z
                     dgemv(&trans_n, &d, &m, &one_d, Q, &d, y, &one, &zero_d, z, &one)
@@ -365,14 +329,10 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
             A = <const double*>cnp.PyArray_DATA(A_a)
             b = <const double*>cnp.PyArray_DATA(b_a)
             m = <int>cnp.PyArray_DIM(A_a, 0)
-            memcpy(t, b, m * sizeof(double))  # A qd - b
-            dgemv(&trans_t, &n, &m, &one_d, <double*>A, &n, qd, &one, &minus_one, t, &one)
-            nn = 0.0
             big = 0.0
             for i in range(m):
-                nn += t[i] * t[i]
                 big += b[i] * b[i]
-            residuals.append(sqrt(nn))
+            residuals.append(sqrt(_residual_sq(A, b, qd, m, n, t)))
             b_norms.append(sqrt(big))
         return x_out, margin_out, ranks, residuals, b_norms, it, gradient_step
     finally:
