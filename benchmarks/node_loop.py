@@ -9,7 +9,9 @@ status over zenoh (loopback, peer mode). Printed at the end:
   arrival of the first command computed from it (``Command.state_stamp_ns``), so it includes
   the wait for the node's next cycle (up to one period), the compute and both transports;
 * compute time p50 / p99: the node's whole cycle (``Status.cycle_time_s``: inputs, solve,
-  guard, encode, publish) and the solve alone (``Status.solve_time_s``).
+  guard, encode, publish) and the solve alone (``Status.solve_time_s``);
+* the share of each command status (``ok``; ``infeasible`` when the first level cannot be met
+  inside the box, e.g. once the arm has run into its joint limits: hqp then solves level QPs).
 
 Usage: ``python benchmarks/node_loop.py [--duration 60] [--rate 1000] [--config FILE]``.
 """
@@ -22,6 +24,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -96,6 +99,9 @@ def main(argv: list[str] | None = None) -> int:
           f"p99 {np.percentile(cycle, 99) * ms:6.3f} ms")
     print(f"  solve ({last.method:>4})       p50 {np.percentile(solve, 50) * ms:6.3f} ms   "
           f"p99 {np.percentile(solve, 99) * ms:6.3f} ms")
+    kinds = Counter(s.status for s in statuses)
+    print("  command statuses   " + ", ".join(f"{kind} {100 * count / len(statuses):.1f} %"
+                                             for kind, count in kinds.most_common()))
     print(f"  node exit rc {node.returncode}")
     return 0 if node.returncode == 0 else 1
 
