@@ -32,6 +32,7 @@ test: $(VENV)/.stamp-test
 bench: $(VENV)/.stamp-dev
 	$(VENV)/bin/redctl bench --cycles 2000
 	$(PY) benchmarks/node_loop.py --duration 60
+	$(PY) benchmarks/node_loop.py --duration 60 --circle 0.05
 
 lint: $(VENV)/.stamp-dev
 	$(VENV)/bin/ruff check controller tasks tests benchmarks

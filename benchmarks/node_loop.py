@@ -13,7 +13,10 @@ status over zenoh (loopback, peer mode). Printed at the end:
 * the share of each command status (``ok``; ``infeasible`` when the first level cannot be met
   inside the box, e.g. once the arm has run into its joint limits: hqp then solves level QPs).
 
-Usage: ``python benchmarks/node_loop.py [--duration 60] [--rate 1000] [--config FILE]``.
+Usage: ``python benchmarks/node_loop.py [--duration 60] [--rate 1000] [--config FILE]
+[--circle R]``; ``make bench`` runs it twice: with the config's one-shot hand twist (which
+drives the arm into its joint limits after ~6 s: then most cycles solve level QPs) and with
+``--circle 0.05`` (a 5 cm circle streamed as hand targets: the closed form nearly always).
 """
 
 from __future__ import annotations
@@ -23,9 +26,11 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -39,6 +44,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", default=str(ROOT / "config" / "panda.yaml"))
     parser.add_argument("--spin", type=float, default=None, help="node busy-wait [s] (serve's)")
     parser.add_argument("--status-every", type=int, default=1, help="node status decimation")
+    parser.add_argument("--circle", type=float, default=0.0, metavar="R",
+                        help="stream a hand target on a horizontal circle of radius R [m] "
+                             "(period 4 s, ~200 Hz, as redctl demo) instead of the config's "
+                             "one-shot target (0: none)")
     args = parser.parse_args(argv)
 
     from controller.node.cli_common import load_node_config, namespace_of
@@ -64,6 +73,11 @@ def main(argv: list[str] | None = None) -> int:
             if not client.wait_for(lambda: client.last_command() is not None, 60.0):
                 raise SystemExit(f"node did not start: {node.stderr.read().decode()}")
             with Background(sim):
+                stop = threading.Event()
+                streamer = threading.Thread(target=_stream_circle, daemon=True,
+                                            args=(client, cfg, args.circle, stop))
+                if args.circle > 0.0:  # from the start, through the warm-up
+                    streamer.start()
                 time.sleep(1.0)  # warm-up: not measured
                 cmds0 = len(client.snapshot()[0])
                 lat0 = sim.latencies().size
@@ -72,6 +86,9 @@ def main(argv: list[str] | None = None) -> int:
                 t0 = time.perf_counter()
                 time.sleep(args.duration)
                 elapsed = time.perf_counter() - t0
+                stop.set()  # (the streamer ends before the session closes)
+                if streamer.is_alive():
+                    streamer.join()
                 cmds, statuses = client.snapshot()
                 lat = sim.latencies()[lat0:]
             client.close()
@@ -88,7 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     stale = last.counters["stale_cycles"] - status0.counters["stale_cycles"]
     fallbacks = last.counters["fallbacks"] - status0.counters["fallbacks"]
     ms = 1e3
-    print(f"node loop: {cfg.file} ({cfg.method}), {args.rate:.0f} Hz nominal, {elapsed:.1f} s, "
+    target = f"circle r = {args.circle} m" if args.circle > 0.0 else "config target"
+    print(f"node loop: {cfg.file} ({cfg.method}, {target}), {args.rate:.0f} Hz nominal, "
+          f"{elapsed:.1f} s, "
           f"load average {load0[0]:.2f} / {os.cpu_count()} cores at start")
     print(f"  achieved rate      {len(cmds) / elapsed:8.1f} Hz ({len(cmds)} commands)")
     print(f"  deadline misses    {misses:8d} ({100 * misses / max(len(cmds), 1):.2f} % of cycles), "
@@ -104,6 +123,24 @@ def main(argv: list[str] | None = None) -> int:
                                              for kind, count in kinds.most_common()))
     print(f"  node exit rc {node.returncode}")
     return 0 if node.returncode == 0 else 1
+
+
+def _stream_circle(client: Any, cfg: Any, radius: float, stop: threading.Event) -> None:
+    """Send the tracked task a circle target (through the hand's start position) at ~200 Hz
+    until ``stop`` is set: the node then tracks a moving target instead of running into its
+    joint limits under the config's constant twist."""
+    from controller.node.demo import Circle, target_fields, tracking_task
+    from controller.node.sim import initial_configuration
+
+    robot, task = cfg.robot, tracking_task(cfg.stack)
+    robot.update(initial_configuration(cfg))
+    start = robot.point_position(task.frame)
+    circle = Circle(center=tuple(start - np.array([radius, 0.0, 0.0])), radius=radius,
+                    period=4.0, start=tuple(start), approach=0.0)
+    t0 = time.perf_counter()
+    while not stop.wait(0.005):
+        p, v = circle.reference(time.perf_counter() - t0)
+        client.send_target(task.name, **target_fields(task, p, v))
 
 
 if __name__ == "__main__":
