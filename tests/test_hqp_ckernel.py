@@ -1,9 +1,10 @@
-"""The compiled closed-form kernel (controller.methods._hqp_ckernel) against its Python twin.
+"""The compiled hqp kernels (controller.methods._hqp_ckernel) against their Python twins.
 
 The compiled kernel must return the Python kernel's point (the same factorizations; only the
 rounding of the small products differs) whenever it answers, answer on every full-rank
 equality stack whose point is inside the box, decline (None) exactly the cases it leaves to
-Python, and give through ``hqp`` the same Solution as the Python path.
+Python, and give through ``hqp`` the same Solution as the Python path. The compiled
+one-dimensional level QP and point report (of the general cascade) equal their Python twins.
 """
 
 from __future__ import annotations
@@ -21,9 +22,10 @@ from controller.methods._hqp_fast import equality_cascade as python_cascade
 from controller.qp.daqp import DaqpBackend
 
 try:
-    from controller.methods._hqp_ckernel import equality_cascade as compiled_cascade
+    from controller.methods import _hqp_ckernel as compiled
 except ImportError:  # not built (no C compiler at install): tests/test_packaging.py says so
-    compiled_cascade = None
+    compiled = None
+compiled_cascade = None if compiled is None else compiled.equality_cascade
 
 pytestmark = pytest.mark.skipif(compiled_cascade is None, reason="the kernel is not compiled")
 
@@ -171,3 +173,79 @@ def test_any_sequence_of_levels_is_taken():
     assert as_list is not None and as_tuple is not None
     np.testing.assert_array_equal(as_list[0], as_tuple[0])
     assert hqp(tuple(levels), box).status == hqp(levels, box).status == "partial"
+
+
+@settings(max_examples=400, deadline=None, derandomize=True)
+@given(st.integers(0, 2**32 - 1))
+def test_compiled_interval_qp_equals_the_python_one(seed):
+    """The one-dimensional level QP: the same z (the same operations in the same order) or
+    the same failure, with rows through 0 or not, zero rows, infinite bounds, z bounds."""
+    from controller.errors import SolverError
+    from controller.methods import _hqp_cascade as cascade
+
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(0, 6))
+    g = rng.normal(size=m) * rng.choice([1e-3, 1.0, 1e3])
+    if m and rng.random() < 0.3:
+        g[int(rng.integers(m))] = 0.0
+    lo = -rng.uniform(0.0, 2.0, m)
+    hi = rng.uniform(0.0, 2.0, m)
+    if m and rng.random() < 0.3:  # rows that z = 0 does not satisfy
+        lo[0], hi[0] = (0.5, 1.0) if rng.random() < 0.5 else (-1.0, -0.5)
+    if m and rng.random() < 0.2:
+        lo[-1] = -np.inf
+    bounds = (np.array([-rng.uniform(0, 3)]), np.array([rng.uniform(0, 3)])) \
+        if rng.random() < 0.5 else (None, None)
+    h = float(rng.choice([0.0, rng.uniform(0.0, 5.0)]))
+    f = float(rng.normal())
+
+    def solve():
+        try:
+            return cascade._interval_qp(h, f, g, lo, hi, *bounds, "lev")
+        except SolverError as err:
+            return err.status
+
+    compiled = solve()
+    saved = cascade._compiled_interval_qp
+    cascade._compiled_interval_qp = None
+    try:
+        plain = solve()
+    finally:
+        cascade._compiled_interval_qp = saved
+    if isinstance(plain, str):
+        assert compiled == plain
+    else:
+        assert not isinstance(compiled, str)
+        np.testing.assert_array_equal(compiled, plain)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(st.integers(0, 2**32 - 1))
+def test_point_report_equals_the_python_margins_clip_and_slacks(seed):
+    from controller.methods.hqp import _clipped, _slacks
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 9))
+    levels = []
+    for k in range(int(rng.integers(0, 4))):
+        m = int(rng.integers(0, n + 2))
+        A = rng.normal(size=(m, n))
+        if rng.random() < 0.5:
+            levels.append(Level(A, rng.normal(size=m), name=f"eq{k}"))
+        else:
+            lower = rng.normal(size=m) - 1.0
+            upper = lower + rng.uniform(0.0, 2.0, m)
+            if m and rng.random() < 0.3:
+                upper[0] = np.inf
+            levels.append(Level(A, lower=lower, upper=upper, name=f"in{k}"))
+    box = Box(-rng.uniform(0.1, 1.0, n), rng.uniform(0.1, 1.0, n))
+    qdot = rng.uniform(-1.2, 1.2, n)  # often a little outside the box
+    out = compiled.point_report(levels, qdot, box.lower, box.upper)
+    before = qdot.copy()
+    x, margin, closest, raw = _clipped(qdot, box.lower, box.upper, None, 0.0)
+    slacks, _ = _slacks(levels, x, [1.0] * len(levels), True)
+    np.testing.assert_array_equal(qdot, before)  # the input is not modified
+    np.testing.assert_array_equal(out[0], x)
+    np.testing.assert_array_equal(out[1], margin)
+    assert out[2] == closest and out[3] == raw
+    np.testing.assert_allclose(out[4], slacks, rtol=1e-12, atol=1e-14)

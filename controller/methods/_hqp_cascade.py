@@ -28,6 +28,11 @@ from controller.methods._hqp_linalg import ZERO_ENTRY, RowSpace
 from controller.problem import Level, _all_true
 from controller.qp.base import QPBackend
 
+try:  # the compiled one-dimensional QP (controller.methods._hqp_ckernel, built by setup.py)
+    from controller.methods._hqp_ckernel import interval_qp as _compiled_interval_qp
+except ImportError:  # not built: _interval_qp computes it in Python
+    _compiled_interval_qp = None
+
 # the ufunc reductions themselves (ndarray.any adds a Python-level wrapper, ~0.5 us)
 _any = np.logical_or.reduce
 _min_reduce = np.minimum.reduce
@@ -574,7 +579,18 @@ def _scale_lp(cas: Cascade, base: np.ndarray, D: np.ndarray, maximise_first: boo
 
 def _interval_qp(h: float, f: float, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                  lb: np.ndarray | None, ub: np.ndarray | None, level: Any) -> np.ndarray:
-    """``min 1/2 h z^2 + f z`` s.t. ``lo <= g z <= hi`` (and ``lb <= z <= ub``), z scalar."""
+    """``min 1/2 h z^2 + f z`` s.t. ``lo <= g z <= hi`` (and ``lb <= z <= ub``), z scalar.
+
+    Computed by the compiled twin of this function when it is built and takes the arrays
+    (the same operations in the same order), else below.
+    """
+    if _compiled_interval_qp is not None:
+        out = _compiled_interval_qp(h, f, g, lo, hi, lb, ub)
+        if out is not None:
+            z, status = out
+            if status == 0:
+                return np.array([z])
+            _interval_failed(status == 1, level)
     z_lo, z_hi = -np.inf, np.inf
     if lb is not None:
         z_lo, z_hi = float(lb[0]), float(ub[0])
@@ -599,17 +615,21 @@ def _interval_qp(h: float, f: float, g: np.ndarray, lo: np.ndarray, hi: np.ndarr
             if zero.any() and (np.any(lo[zero] > 0.0) or np.any(hi[zero] < 0.0)):
                 z_lo = np.inf
     if z_lo > z_hi:
-        raise SolverError("interval", "infeasible one-dimensional level QP", level=level,
-                          status="infeasible")
+        _interval_failed(True, level)
     if h > 0.0:
         z = -f / h
     else:  # linear (or zero) objective: the bound it decreases towards, else 0
         z = np.inf if f < 0.0 else (-np.inf if f > 0.0 else 0.0)
     z = min(max(z, z_lo), z_hi)
     if not np.isfinite(z):
-        raise SolverError("interval", "unbounded one-dimensional level QP", level=level,
-                          status="unbounded")
+        _interval_failed(False, level)
     return np.array([z])
+
+
+def _interval_failed(infeasible: bool, level: Any) -> None:
+    """Raise the SolverError of an infeasible (else unbounded) one-dimensional level QP."""
+    what = "infeasible" if infeasible else "unbounded"
+    raise SolverError("interval", f"{what} one-dimensional level QP", level=level, status=what)
 
 
 def _ratio(cas: Cascade, xc: np.ndarray, d: np.ndarray) -> float | None:

@@ -42,6 +42,35 @@ cnp.import_array()
 cdef int _NB = 64
 
 
+cdef inline bint _usable_1d(object arr) noexcept:
+    return _usable(arr, 1)
+
+
+cdef double _margins(const double* x, const double* lo, const double* up, int n,
+                     double* mg) noexcept:
+    """``mg = min(x - lo, up - x)`` (n,) [rad/s]; returns its minimum (inf for n = 0)."""
+    cdef int i
+    cdef double s, closest = INFINITY
+    for i in range(n):
+        s = x[i] - lo[i]
+        if up[i] - x[i] < s:
+            s = up[i] - x[i]
+        mg[i] = s
+        if s < closest:
+            closest = s
+    return closest
+
+
+cdef void _clip_into(double* x, const double* lo, const double* up, int n) noexcept:
+    """``x = min(max(x, lo), up)`` in place (numpy's order)."""
+    cdef int i
+    for i in range(n):
+        if x[i] < lo[i]:
+            x[i] = lo[i]
+        if x[i] > up[i]:
+            x[i] = up[i]
+
+
 cdef object _vector(const double* v, int n):
     """A new (n,) array holding ``v``."""
     cdef cnp.npy_intp dims[1]
@@ -303,14 +332,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                 for i in range(n):
                     x[i] = x[i] + step[i]
 
-        closest = INFINITY
-        for i in range(n):
-            s = x[i] - lo[i]
-            if up[i] - x[i] < s:
-                s = up[i] - x[i]
-            mg[i] = s
-            if s < closest:
-                closest = s
+        closest = _margins(x, lo, up, n, mg)
         if not closest >= -box_tol:  # (NaN fails too): the general cascade's QPs take over
             if first_out >= 0:  # at the first level whose point is outside
                 return Resume(first_out, snap_x, snap_Z, snap_origin)
@@ -320,18 +342,8 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
         raw = 0.0
         if closest < 0.0:  # only by the cascade's box tolerance: project
             raw = -closest
-            closest = INFINITY
-            for i in range(n):
-                if x[i] < lo[i]:
-                    x[i] = lo[i]
-                if x[i] > up[i]:
-                    x[i] = up[i]
-                s = x[i] - lo[i]
-                if up[i] - x[i] < s:
-                    s = up[i] - x[i]
-                mg[i] = s
-                if s < closest:
-                    closest = s
+            _clip_into(x, lo, up, n)
+            closest = _margins(x, lo, up, n, mg)
 
         slacks = []
         for k in range(nlev):
@@ -345,3 +357,163 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
     finally:
         free(mem)
         free(jpvt)
+
+
+def point_report(levels, object qdot_obj, object lower_obj, object upper_obj):
+    """What :func:`controller.methods.hqp._solution` needs of a cascade's point, in one call.
+
+    Args:
+        levels: :class:`~controller.problem.Level` objects (equality or inequality), each of
+            ``n`` columns.
+        qdot_obj: (n,) the cascade's point [rad/s] (not modified).
+        lower_obj, upper_obj: (n,) the box [rad/s].
+
+    Returns:
+        ``(qdot, margin, closest, raw, slacks)``: a new (n,) array, the point clipped into the
+        box when it leaves it (by the cascade's or a backend's tolerance), the (n,) distance
+        of each joint to its nearer bound [rad/s], its minimum (inf for n = 0), the violation
+        before clipping [rad/s], and each level's slack against its unscaled rows,
+        ``|max(l - A qdot, 0) + max(A qdot - u, 0)|`` (``|A qdot - b|`` for an equality level);
+        None when an array is not a C-contiguous float64 one of the expected shape.
+    """
+    if not (_usable(qdot_obj, 1) and _usable(lower_obj, 1) and _usable(upper_obj, 1)):
+        return None
+    cdef int n = <int>cnp.PyArray_DIM(<cnp.ndarray>qdot_obj, 0)
+    if cnp.PyArray_DIM(<cnp.ndarray>lower_obj, 0) != n or \
+            cnp.PyArray_DIM(<cnp.ndarray>upper_obj, 0) != n:
+        return None
+    cdef list As = []
+    cdef list los = []
+    cdef int mmax = _level_arrays(levels, n, As, los)
+    if mmax < 0:
+        return None
+    cdef list ups = []
+    cdef cnp.ndarray u_a
+    for k, lev in enumerate(levels):
+        u_obj = lev.upper
+        if not _usable(u_obj, 1) or cnp.PyArray_DIM(<cnp.ndarray>u_obj, 0) != \
+                cnp.PyArray_DIM(<cnp.ndarray>As[k], 0):
+            return None
+        ups.append(u_obj)
+    cdef const double* lo = <const double*>cnp.PyArray_DATA(<cnp.ndarray>lower_obj)
+    cdef const double* up = <const double*>cnp.PyArray_DATA(<cnp.ndarray>upper_obj)
+    x_out = _vector(<const double*>cnp.PyArray_DATA(<cnp.ndarray>qdot_obj), n)
+    cdef cnp.npy_intp dims[1]
+    dims[0] = n
+    cdef cnp.ndarray margin_out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+    cdef double* x = <double*>cnp.PyArray_DATA(<cnp.ndarray>x_out)
+    cdef double* mg = <double*>cnp.PyArray_DATA(margin_out)
+    cdef double closest = _margins(x, lo, up, n, mg)
+    cdef double raw = 0.0
+    if closest < 0.0:  # project (as _solution: whatever the amount)
+        raw = -closest
+        _clip_into(x, lo, up, n)
+        closest = _margins(x, lo, up, n, mg)
+    cdef double* w = <double*>malloc((mmax + 1) * sizeof(double))
+    if w == NULL:
+        raise MemoryError()
+    cdef int i, m, one = 1
+    cdef double s, d, nn, one_d = 1.0, zero_d = 0.0
+    cdef char trans_t = b'T'
+    cdef const double* A
+    cdef const double* l
+    cdef const double* u
+    slacks = []
+    try:
+        for k in range(len(As)):
+            A = <const double*>cnp.PyArray_DATA(<cnp.ndarray>As[k])
+            l = <const double*>cnp.PyArray_DATA(<cnp.ndarray>los[k])
+            u = <const double*>cnp.PyArray_DATA(<cnp.ndarray>ups[k])
+            m = <int>cnp.PyArray_DIM(<cnp.ndarray>As[k], 0)
+            if m:
+                dgemv(&trans_t, &n, &m, &one_d, <double*>A, &n, x, &one, &zero_d, w, &one)
+            nn = 0.0
+            for i in range(m):
+                d = l[i] - w[i]
+                s = d if d > 0.0 else 0.0
+                d = w[i] - u[i]
+                if d > 0.0:
+                    s += d
+                nn += s * s
+            slacks.append(sqrt(nn))
+    finally:
+        free(w)
+    return x_out, margin_out, closest, raw, slacks
+
+
+def interval_qp(double h, double f, object g_obj, object lo_obj, object hi_obj,
+                object lb_obj, object ub_obj):
+    """``min 1/2 h z^2 + f z`` s.t. ``lo <= g z <= hi`` (and ``lb <= z <= ub``), z scalar.
+
+    The computation of :func:`controller.methods._hqp_cascade._interval_qp` (the same
+    divisions and products in the same order), for (m,) float64 ``g``, ``lo``, ``hi`` and
+    (1,) ``lb``, ``ub`` or None. Returns ``(z, status)``: status 0 solved, 1 infeasible,
+    2 unbounded; None when an array is not as expected.
+    """
+    cdef cnp.ndarray g_a, lo_a, hi_a
+    if not (_usable_1d(g_obj) and _usable_1d(lo_obj) and _usable_1d(hi_obj)):
+        return None
+    g_a, lo_a, hi_a = <cnp.ndarray>g_obj, <cnp.ndarray>lo_obj, <cnp.ndarray>hi_obj
+    cdef Py_ssize_t m = cnp.PyArray_DIM(g_a, 0)
+    if cnp.PyArray_DIM(lo_a, 0) != m or cnp.PyArray_DIM(hi_a, 0) != m:
+        return None
+    cdef double z_lo = -INFINITY, z_hi = INFINITY, z, t1, t2, inv, a, b
+    if lb_obj is not None:
+        if not (_usable_1d(lb_obj) and _usable_1d(ub_obj)):
+            return None
+        z_lo = (<const double*>cnp.PyArray_DATA(<cnp.ndarray>lb_obj))[0]
+        z_hi = (<const double*>cnp.PyArray_DATA(<cnp.ndarray>ub_obj))[0]
+    cdef const double* g = <const double*>cnp.PyArray_DATA(g_a)
+    cdef const double* lo = <const double*>cnp.PyArray_DATA(lo_a)
+    cdef const double* hi = <const double*>cnp.PyArray_DATA(hi_a)
+    cdef Py_ssize_t i
+    cdef bint inside = True
+    cdef double lo_pos = -INFINITY, hi_pos = INFINITY
+    for i in range(m):
+        if not (lo[i] < 0.0 and hi[i] > 0.0):
+            inside = False
+            break
+    if m and inside:  # z = 0 strictly inside every row: the interval by products with 1/g
+        for i in range(m):
+            if g[i] == 0.0:
+                continue  # (-inf, inf): no constraint
+            inv = 1.0 / g[i]
+            t1 = lo[i] * inv
+            t2 = hi[i] * inv
+            a = t1 if t1 < t2 else t2
+            b = t2 if t1 < t2 else t1
+            if a > z_lo:
+                z_lo = a
+            if b < z_hi:
+                z_hi = b
+    elif m:
+        for i in range(m):
+            if g[i] > 0.0:
+                a, b = lo[i] / g[i], hi[i] / g[i]
+            elif g[i] < 0.0:
+                a, b = hi[i] / g[i], lo[i] / g[i]
+            else:
+                if lo[i] > 0.0 or hi[i] < 0.0:
+                    lo_pos = INFINITY  # a zero row that 0 does not satisfy: infeasible
+                continue
+            if a > lo_pos:
+                lo_pos = a
+            if b < hi_pos:
+                hi_pos = b
+        if lo_pos > z_lo:
+            z_lo = lo_pos
+        if hi_pos < z_hi:
+            z_hi = hi_pos
+    if z_lo > z_hi:
+        return 0.0, 1
+    if h > 0.0:
+        z = -f / h
+    else:  # linear (or zero) objective: the bound it decreases towards, else 0
+        z = INFINITY if f < 0.0 else (-INFINITY if f > 0.0 else 0.0)
+    if z < z_lo:
+        z = z_lo
+    if z > z_hi:
+        z = z_hi
+    if not (z - z == 0.0):  # not finite
+        return 0.0, 2
+    return z, 0

@@ -51,8 +51,9 @@ from controller.qp import QPBackend, get_backend
 
 try:  # the compiled closed-form kernel (setup.py builds it where a C compiler is found)
     from controller.methods._hqp_ckernel import equality_cascade as _compiled_cascade
-except ImportError:  # not built: the same computation in Python (_hqp_fast)
-    _compiled_cascade = None
+    from controller.methods._hqp_ckernel import point_report as _compiled_report
+except ImportError:  # not built: the same computation in Python (_hqp_fast, _solution)
+    _compiled_cascade = _compiled_report = None
 
 #: True when the compiled closed-form kernel is in use (else its Python twin, _hqp_fast)
 COMPILED_KERNEL = _compiled_cascade is not None
@@ -196,31 +197,16 @@ def _solution(qdot: np.ndarray, qp_levels: list[Any], iterations: list[int | Non
     by the cascade's tolerance); ``margin`` (n,), the distance of each joint to its nearer
     bound, and its minimum ``closest``, when the caller has them."""
     lower, upper = box.lower, box.upper
-    if margin is None:
-        margin = qdot - lower
-        np.minimum(margin, upper - qdot, out=margin)
-        closest = float(_min_reduce(margin, initial=_INF))
-    if closest < 0.0:  # only by the cascade's box tolerance (or the backend's): project
-        raw = -closest
-        qdot = np.minimum(np.maximum(qdot, lower), upper)
-        margin = np.minimum(qdot - lower, upper - qdot)
-        closest = float(_min_reduce(margin, initial=_INF))
-    else:
-        raw = 0.0
-    if all(s == 1.0 for s in scales):
-        slacks = []
-        for lev in levels:
-            if lev.is_equality:  # _slack inlined: the common case of the hot path
-                w = lev.A.dot(qdot)
-                w -= lev.lower
-                slacks.append(math.sqrt(w.dot(w)))
-            else:
-                slacks.append(_slack(lev, qdot, 1.0))
+    unscaled = all(s == 1.0 for s in scales)
+    report = None
+    if margin is None and unscaled and _compiled_report is not None:
+        report = _compiled_report(levels, qdot, lower, upper)  # (None: unusual arrays)
+    if report is not None:  # margins, clip and slacks in one compiled call
+        qdot, margin, closest, raw, slacks = report
         residuals = slacks.copy()
     else:
-        slacks = [_slack(lev, qdot, s) for lev, s in zip(levels, scales)]
-        residuals = [sl if s == 1.0 else _slack(lev, qdot, 1.0)
-                     for lev, s, sl in zip(levels, scales, slacks)]
+        qdot, margin, closest, raw = _clipped(qdot, lower, upper, margin, closest)
+        slacks, residuals = _slacks(levels, qdot, scales, unscaled)
     unmet = [k for k, sl in enumerate(slacks) if sl > tol]
     status = priority_status(unmet, scales)
     # the rule of Box.saturated (tolerance 1e-9), without its per-element Python loop
@@ -232,6 +218,43 @@ def _solution(qdot: np.ndarray, qp_levels: list[Any], iterations: list[int | Non
         info["scale_fallback"] = fallback
     return Solution(qdot=qdot, scales=scales, residuals=residuals, saturated=saturated,
                     status=status, solve_time=time.perf_counter() - t0, method="hqp", info=info)
+
+
+def _slacks(levels: Sequence[Level], qdot: np.ndarray, scales: list[float],
+            unscaled: bool) -> tuple[list[float], list[float]]:
+    """(each level's slack against its scaled target, against its full target)."""
+    if unscaled:
+        slacks = []
+        for lev in levels:
+            if lev.is_equality:  # _slack inlined: the common case
+                w = lev.A.dot(qdot)
+                w -= lev.lower
+                slacks.append(math.sqrt(w.dot(w)))
+            else:
+                slacks.append(_slack(lev, qdot, 1.0))
+        return slacks, slacks.copy()
+    slacks = [_slack(lev, qdot, s) for lev, s in zip(levels, scales)]
+    residuals = [sl if s == 1.0 else _slack(lev, qdot, 1.0)
+                 for lev, s, sl in zip(levels, scales, slacks)]
+    return slacks, residuals
+
+
+def _clipped(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+             margin: np.ndarray | None, closest: float) -> tuple[np.ndarray, np.ndarray, float,
+                                                                float]:
+    """``(qdot, margin, closest, raw)``: the point clipped into the box when it leaves it (by
+    the cascade's or the backend's tolerance), its margins, their minimum and the violation
+    before clipping [rad/s]; ``margin`` / ``closest`` are computed unless given."""
+    if margin is None:
+        margin = qdot - lower
+        np.minimum(margin, upper - qdot, out=margin)
+        closest = float(_min_reduce(margin, initial=_INF))
+    if closest < 0.0:  # project
+        raw = -closest
+        qdot = np.minimum(np.maximum(qdot, lower), upper)
+        margin = np.minimum(qdot - lower, upper - qdot)
+        return qdot, margin, float(_min_reduce(margin, initial=_INF)), raw
+    return qdot, margin, closest, 0.0
 
 
 def _closed_solution(compiled: tuple[np.ndarray, int, np.ndarray, float, float, list[float]],
