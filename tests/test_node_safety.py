@@ -138,7 +138,10 @@ def test_input_checker_counts_by_reason():
 # ---------------------------------------------------------------- watchdogs
 def test_no_state_ever_gives_stale_zero_commands():
     with rig() as r:
-        assert r.client.wait_for(lambda: len(commands(r.client)) >= 20, 5.0)
+        # (each cycle publishes its command, then its status: wait for the status too)
+        assert r.client.wait_for(lambda: len(commands(r.client)) >= 20
+                                 and (s := r.client.last_status()) is not None
+                                 and s.counters["stale_cycles"] >= 20, 5.0)
         status = r.client.last_status()
     cmds = commands(r.client)
     assert all(c.status == STALE_STATE and not c.qdot.any() and c.state_stamp_ns == 0 for c in cmds)
@@ -398,7 +401,9 @@ def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
                 lambda s=stamp: any(c.state_stamp_ns == s for c in commands(client)), 2.0)
             time.sleep(0.005)
         assert client.wait_for(lambda: client.last_status().counters["fallbacks"] >= 10, 2.0)
-        status = client.last_status()
+        # the last status of a solved cycle: on a slow machine the state may have timed out
+        # since the last one was sent (then the node holds still: stale, no method)
+        status = next(s for _, s in reversed(client.snapshot()[1]) if s.method)
         assert status.method == backup and status.fallback == backup
         assert status.status not in (STALE_STATE, GUARD_REJECTED, STEP_ERROR)
     # replay the node's history on the backup method alone: the same commands
