@@ -41,6 +41,16 @@ cdef int _level_arrays(object levels, int n, list As, list bs):
     return mmax
 
 
+cdef inline int _level_rows(list As, list bs, Py_ssize_t k, const double** A,
+                            const double** b):
+    """Level ``k`` of the lists :func:`_level_arrays` filled: its ``A`` and ``b`` data in
+    ``A[0]`` / ``b[0]``; returns its row count m."""
+    cdef cnp.ndarray A_a = <cnp.ndarray>As[k]
+    A[0] = <const double*>cnp.PyArray_DATA(A_a)
+    b[0] = <const double*>cnp.PyArray_DATA(<cnp.ndarray>bs[k])
+    return <int>cnp.PyArray_DIM(A_a, 0)
+
+
 cdef int _row_space_solve(int r, int m, double* Mt, const int* jpvt, double* tau,
                           const double* rhs, double* y, double* Q, double* work,
                           int lwork) noexcept:

@@ -130,7 +130,6 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
     # every level's arrays, checked before any arithmetic
     cdef Py_ssize_t nlev = len(levels)
     cdef int k, i, j, l, m
-    cdef cnp.ndarray A_a, b_a
     cdef list As = []
     cdef list bs = []
     cdef int mmax = _level_arrays(levels, n, As, bs)
@@ -199,11 +198,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
 
     try:
         for k in range(nlev):
-            A_a = <cnp.ndarray>As[k]
-            b_a = <cnp.ndarray>bs[k]
-            A = <const double*>cnp.PyArray_DATA(A_a)
-            b = <const double*>cnp.PyArray_DATA(b_a)
-            m = <int>cnp.PyArray_DIM(A_a, 0)
+            m = _level_rows(As, bs, k, &A, &b)
             if m == 0:
                 continue
             if r == 0:
@@ -347,11 +342,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
 
         slacks = []
         for k in range(nlev):
-            A_a = <cnp.ndarray>As[k]
-            b_a = <cnp.ndarray>bs[k]
-            A = <const double*>cnp.PyArray_DATA(A_a)
-            b = <const double*>cnp.PyArray_DATA(b_a)
-            m = <int>cnp.PyArray_DIM(A_a, 0)
+            m = _level_rows(As, bs, k, &A, &b)
             slacks.append(sqrt(_residual_sq(A, b, x, m, n, rhs)))
         return x_out, r, margin_out, closest, raw, slacks
     finally:

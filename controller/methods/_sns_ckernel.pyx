@@ -95,7 +95,6 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
         gr = <const double*>cnp.PyArray_DATA(<cnp.ndarray>grad_obj)
 
     cdef int k, i, j, l, m
-    cdef cnp.ndarray A_a, b_a
     cdef list As = []
     cdef list bs = []
     cdef int mmax = _level_arrays(levels, n, As, bs)
@@ -155,11 +154,7 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
 
     try:
         # ---- the first level (qd = 0, Z = I)
-        A_a = <cnp.ndarray>As[0]
-        b_a = <cnp.ndarray>bs[0]
-        A = <const double*>cnp.PyArray_DATA(A_a)
-        b = <const double*>cnp.PyArray_DATA(b_a)
-        m = <int>cnp.PyArray_DIM(A_a, 0)
+        m = _level_rows(As, bs, 0, &A, &b)
         null = nlev > 1 or gr != NULL
         if m == 0 or m > n:
             return None
@@ -190,11 +185,7 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
 
         # ---- the levels below, in the freedom Z (n x d) left by those above
         for k in range(1, nlev):
-            A_a = <cnp.ndarray>As[k]
-            b_a = <cnp.ndarray>bs[k]
-            A = <const double*>cnp.PyArray_DATA(A_a)
-            b = <const double*>cnp.PyArray_DATA(b_a)
-            m = <int>cnp.PyArray_DIM(A_a, 0)
+            m = _level_rows(As, bs, k, &A, &b)
             acted = False
             r = 0
             if d > 0 and m > 0:
@@ -324,11 +315,7 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
         residuals = []
         b_norms = []
         for k in range(nlev):
-            A_a = <cnp.ndarray>As[k]
-            b_a = <cnp.ndarray>bs[k]
-            A = <const double*>cnp.PyArray_DATA(A_a)
-            b = <const double*>cnp.PyArray_DATA(b_a)
-            m = <int>cnp.PyArray_DIM(A_a, 0)
+            m = _level_rows(As, bs, k, &A, &b)
             big = 0.0
             for i in range(m):
                 big += b[i] * b[i]
