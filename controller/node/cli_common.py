@@ -97,11 +97,17 @@ def _first(*values: Any) -> Any:
 
 
 def session_settings(cfg: Any, args: argparse.Namespace, *, role: str) -> Any:
-    """Zenoh settings from the YAML ``node:`` block and the CLI endpoints / config file."""
+    """Zenoh settings from the YAML ``node:`` block and the CLI endpoints / config file.
+
+    Raises:
+        EndpointConflictError: the zenoh config and the YAML set different endpoints (docs/node.md,
+            "Endpoint precedence"); ``redctl`` exits with code 2.
+    """
     from controller.node.session import SessionSettings
 
     return SessionSettings.from_sources(cfg.node, listen=args.listen, connect=args.connect,
-                                        zenoh_config=args.zenoh_config, role=role)
+                                        zenoh_config=args.zenoh_config, role=role,
+                                        yaml_file=getattr(cfg, "file", None))
 
 
 @contextmanager

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from controller.blas import limit_blas_threads
 from controller.node.cli_common import (
@@ -38,20 +39,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Serve until SIGINT/SIGTERM or ``--duration``; 0 on a clean stop."""
     limit_blas_threads(1)  # small matrices: BLAS threads cost more than they save
+    import zenoh
+
     from controller.node.node import ControlNode
     from controller.runtime import Controller
 
     cfg = load_node_config(args.config, rate_hz=args.rate)
+    settings = session_settings(cfg, args, role="node")  # endpoint conflicts first: exit 2
     controller = Controller.from_config(cfg, method=args.method, solver=args.solver)
     options = node_options(cfg, args)
-    settings = session_settings(cfg, args, role="node")
-    with stop_on_signals() as stop, settings.open() as session:
+    zenoh_cfg = settings.zenoh_config_object()
+    with stop_on_signals() as stop, zenoh.open(zenoh_cfg) as session:
         node = ControlNode(controller, session, options,
                            description={"file": cfg.file, "config": cfg.raw})
         if not args.quiet:
             print(f"redctl serve: {options.namespace} at {node.rate_hz:g} Hz, method "
                   f"{controller.method} (fallback {', '.join(controller.fallback)}), wire "
-                  f"{options.wire}, listen {list(settings.listen) or 'default'}", file=sys.stderr)
+                  f"{options.wire}, {endpoints_line(zenoh_cfg, settings)}", file=sys.stderr)
         try:
             node.run(duration=args.duration, stop=stop)
         finally:
@@ -64,6 +68,24 @@ def run(args: argparse.Namespace) -> int:
               f"{c['fallbacks']} fallbacks", file=sys.stderr)
     return 0
 
+
+def endpoints_line(zenoh_cfg: Any, settings: Any) -> str:
+    """``listening on [...] (from ...)`` and, if any, ``connecting to [...] (from ...)``.
+
+    The endpoints are read back from the config the session was opened with (zenoh does not
+    open a session whose listen endpoints cannot be bound); ``settings.origin`` says where
+    they came from.
+    """
+    from controller.node.session import configured_endpoints
+
+    parts = []
+    for kind, verb in (("listen", "listening on"), ("connect", "connecting to")):
+        eps = configured_endpoints(zenoh_cfg, kind)
+        if kind == "connect" and not eps:
+            continue
+        where = settings.origin.get(kind)
+        parts.append(f"{verb} {eps}" + (f" (from {where})" if where else ""))
+    return ", ".join(parts)
 
 
 if __name__ == "__main__":

@@ -4,8 +4,12 @@ Defaults need no router: the control node *listens* on ``tcp/127.0.0.1:7447`` an
 participant (simulator, robot driver, target generator) *connects* to it, listening itself on
 an ephemeral loopback port. A zenoh JSON5 config file (``--zenoh-config`` or YAML
 ``node.zenoh_config``, a path or an inline mapping) replaces these defaults as a whole (router
-mode, TLS, user/password, access control: see docs/node.md); endpoints given explicitly still
-override the file's.
+mode, TLS, user/password, access control: see docs/node.md).
+
+Endpoint precedence, for ``listen`` and ``connect`` separately (docs/node.md, "Endpoint
+precedence"): an explicit ``--listen`` / ``--connect`` wins; otherwise, when both the zenoh
+config and the YAML (``node.listen`` / ``node.connect``) set endpoints and they differ, the
+settings are refused (:class:`EndpointConflictError`); otherwise the one that is set is used.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from typing import Any
 
 import zenoh
 
-from controller.errors import ConfigError, ConfigProblem
+from controller.errors import ConfigError, ConfigProblem, RedctlError
 
 #: default port of the control node (zenoh's usual port)
 DEFAULT_PORT = 7447
@@ -41,6 +45,32 @@ def free_tcp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+class EndpointConflictError(ConfigError):
+    """The zenoh config and the YAML set different endpoints, and the CLI chose none.
+
+    A :class:`~controller.errors.ConfigError` (``redctl`` exits with code 2).
+
+    Attributes:
+        file: the YAML file (``"<node settings>"`` when not known).
+        kind: ``"listen"`` or ``"connect"``.
+        sources: ``(where, endpoints)`` of each side, e.g.
+            ``("--zenoh-config z.json5 (listen/endpoints)", ("tls/127.0.0.1:7447",))``.
+    """
+
+    def __init__(self, kind: str, sources: Sequence[tuple[str, Sequence[str]]], *,
+                 file: str = "<node settings>"):
+        self.kind = kind
+        self.sources = [(where, tuple(eps)) for where, eps in sources]
+        self.file = file
+        self.problems = [ConfigProblem(where, f"{kind} endpoints", value=list(eps))
+                         for where, eps in self.sources]
+        sides = "; ".join(f"{where} = {list(eps)}" for where, eps in self.sources)
+        RedctlError.__init__(
+            self,
+            f"conflicting {kind} endpoints: {sides} (expected the same endpoints in both, or "
+            f"only one of them set; or choose with --{kind} EP, which overrides both)")
 
 
 def _check_endpoints(value: Any, path: str, problems: list[ConfigProblem]) -> tuple[str, ...]:
@@ -78,6 +108,8 @@ class SessionSettings:
         role: ``"node"`` (listens on :data:`DEFAULT_NODE_ENDPOINT` by default) or ``"client"``
             (connects to it by default and listens on an ephemeral loopback port).
         extra: zenoh config key -> JSON-encodable value, inserted last (e.g. auth settings).
+        origin: ``"listen"`` / ``"connect"`` -> where those endpoints came from (for the start
+            line), e.g. ``"--listen (overrides node.listen = [...])"``; empty when not known.
     """
 
     listen: tuple[str, ...] = ()
@@ -86,6 +118,7 @@ class SessionSettings:
     mode: str = "peer"
     role: str = "node"
     extra: Mapping[str, Any] = field(default_factory=dict)
+    origin: Mapping[str, str] = field(default_factory=dict, compare=False)
 
     @classmethod
     def from_sources(
@@ -96,15 +129,25 @@ class SessionSettings:
         connect: Sequence[str] | None = None,
         zenoh_config: str | None = None,
         role: str = "node",
+        yaml_file: str | None = None,
     ) -> SessionSettings:
-        """Merge a YAML ``node:`` block (``RedctlConfig.node``) with CLI values (CLI wins).
+        """Merge a YAML ``node:`` block (``RedctlConfig.node``), a zenoh config and CLI values.
 
         A node listens on ``node.listen`` and connects to ``node.connect``. A client (simulator,
         demo) reading the same YAML connects to the node's ``node.listen`` endpoints and to
         ``node.connect`` (a shared router, say), and listens on an ephemeral loopback port.
 
+        Endpoints, for ``listen`` and ``connect`` separately: the CLI's when given; else those
+        of the zenoh config (``zenoh_config``, else ``node.zenoh_config``: a file's
+        ``listen/endpoints`` / ``connect/endpoints``, or the mapping's) and of the YAML, which
+        must agree (the same endpoints, in any order) when both set some; else the one set.
+        ``yaml_file`` only names the YAML in messages.
+
         Raises:
-            ConfigError: a malformed endpoint, an unknown mode or role, a missing config file.
+            EndpointConflictError: the zenoh config and the YAML set different endpoints and
+                the CLI gave none of that kind.
+            ConfigError: a malformed endpoint, an unknown mode or role, a missing or invalid
+                config file.
         """
         node_cfg = dict(node_cfg or {})
         problems: list[ConfigProblem] = []
@@ -118,25 +161,70 @@ class SessionSettings:
         yaml_connect = _check_endpoints(node_cfg.get("connect"), "node.connect", problems)
         cli_listen = _check_endpoints(listen, "--listen", problems)
         cli_connect = _check_endpoints(connect, "--connect", problems)
+        of_yaml = f" of {yaml_file}" if yaml_file else ""
         if role == "client":
-            lis = cli_listen
-            con = cli_connect or yaml_listen + yaml_connect
             mode = "peer" if mode == "router" else mode
+            yaml_eps = {"listen": ((), ""),
+                        "connect": (yaml_listen + yaml_connect, f"node.listen + node.connect{of_yaml}")}
         else:
-            lis = cli_listen or yaml_listen
-            con = cli_connect or yaml_connect
+            yaml_eps = {"listen": (yaml_listen, f"node.listen{of_yaml}"),
+                        "connect": (yaml_connect, f"node.connect{of_yaml}")}
         base = zenoh_config if zenoh_config is not None else node_cfg.get("zenoh_config")
+        base_name = "--zenoh-config" if zenoh_config is not None else "node.zenoh_config"
+        file_eps: dict[str, tuple[str, ...] | None] = {"listen": None, "connect": None}
+        base_where = ""  # "KIND/endpoints of <the zenoh config>", KIND: listen or connect
         if isinstance(base, (str, Path)):
-            if not Path(base).is_file():
-                problems.append(ConfigProblem("--zenoh-config" if zenoh_config else "node.zenoh_config",
-                                              "file not found", value=str(base)))
             base = str(base)
-        elif base is not None and not isinstance(base, Mapping):
+            if not Path(base).is_file():
+                problems.append(ConfigProblem(base_name, "file not found", value=base))
+            else:
+                try:
+                    parsed = zenoh.Config.from_file(base)
+                except zenoh.ZError as exc:
+                    problems.append(ConfigProblem(
+                        base_name, f"not a valid zenoh config file: {exc}", value=base,
+                        expected="a zenoh JSON5 configuration"))
+                else:
+                    file_eps = {kind: _explicit_endpoints(parsed, kind) for kind in file_eps}
+            base_where = f"KIND/endpoints of {base_name} {base}"
+        elif isinstance(base, Mapping):
+            leaves = _leaves(base)
+            for kind in file_eps:
+                value = leaves.get(f"{kind}/endpoints")
+                file_eps[kind] = _check_endpoints(value, f"node.zenoh_config {kind}/endpoints",
+                                                  problems) if value is not None else None
+            base_where = f"node.zenoh_config KIND/endpoints{of_yaml}"
+        elif base is not None:
             problems.append(ConfigProblem("node.zenoh_config", "wrong type", value=base,
                                           expected="a file path or a mapping"))
         if problems:
             raise ConfigError("<node settings>", problems)
-        return cls(listen=lis, connect=con, zenoh_config=base, mode=mode, role=role)
+        chosen: dict[str, tuple[str, ...]] = {}
+        origin: dict[str, str] = {}
+        for kind, cli in (("listen", cli_listen), ("connect", cli_connect)):
+            from_yaml, yaml_where = yaml_eps[kind]
+            from_file = file_eps[kind]
+            file_where = base_where.replace("KIND", kind, 1) if from_file is not None else ""
+            others = [(w, e) for w, e in ((file_where, from_file), (yaml_where, from_yaml)) if e]
+            if cli:
+                chosen[kind] = cli
+                origin[kind] = f"--{kind}" + (
+                    ", overriding " + " and ".join(f"{w} = {list(e)}" for w, e in others)
+                    if others else "")
+            elif from_file and from_yaml and set(from_file) != set(from_yaml):
+                raise EndpointConflictError(kind, [(file_where, from_file), (yaml_where, from_yaml)],
+                                            file=yaml_file or "<node settings>")
+            elif from_yaml:
+                chosen[kind] = from_yaml
+                origin[kind] = yaml_where + (f" (the same as {file_where})" if from_file else "")
+            else:
+                # the zenoh config's own endpoints (left in place), or the role's default
+                chosen[kind] = ()
+                origin[kind] = file_where if from_file else (
+                    f"zenoh's default ({base_name} {base} sets no {kind}/endpoints)"
+                    if isinstance(base, str) else "default")
+        return cls(listen=chosen["listen"], connect=chosen["connect"], zenoh_config=base,
+                   mode=mode, role=role, origin=origin)
 
     def zenoh_config_object(self) -> zenoh.Config:
         """The :class:`zenoh.Config` these settings describe.
@@ -170,6 +258,26 @@ class SessionSettings:
     def open(self) -> zenoh.Session:
         """Open a zenoh session with these settings (close it, or use it in a ``with``)."""
         return zenoh.open(self.zenoh_config_object())
+
+
+def configured_endpoints(cfg: zenoh.Config, kind: str) -> list[str]:
+    """The ``listen`` or ``connect`` endpoints a :class:`zenoh.Config` holds, for its mode.
+
+    Read back from the config a session was opened with, this is where it listens: zenoh 1.10
+    refuses to open a session when one of its listen endpoints cannot be bound. (Its Python API
+    reports the bound locators only through the admin space, which the node does not enable.)
+    """
+    value = json.loads(cfg.get_json(f"{kind}/endpoints"))
+    if isinstance(value, Mapping):  # mode-dependent: {"router": [...], "peer": [...], ...}
+        value = value.get(json.loads(cfg.get_json("mode")) or "peer") or []
+    return [str(ep) for ep in value]
+
+
+def _explicit_endpoints(cfg: zenoh.Config, kind: str) -> tuple[str, ...] | None:
+    """The endpoints a config file sets for ``kind``, None when it leaves zenoh's default."""
+    if cfg.get_json(f"{kind}/endpoints") == zenoh.Config().get_json(f"{kind}/endpoints"):
+        return None
+    return tuple(configured_endpoints(cfg, kind)) or None
 
 
 def _leaves(mapping: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
