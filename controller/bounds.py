@@ -6,21 +6,33 @@ acceleration limit ``A`` and position limits shrunk by ``margin`` (``q_lo = q_mi
 
 1. velocity:      ``-V <= qdot <= V``
 2. position:      ``(q_lo - q)/dt <= qdot <= (q_hi - q)/dt``  (the next position stays in range)
-3. braking:       ``-sqrt(2 A (q - q_lo)) <= qdot <= sqrt(2 A (q_hi - q))``  (a stop at the limit
-                  is possible at deceleration A; the root's argument is clamped at 0 out of range)
+3. braking:       ``-b(q - q_lo) <= qdot <= b(q_hi - q)``: ``b(d)`` is the largest speed from
+                  which braking at ``A`` in whole periods (speeds ``v, v - A dt, ...``, each
+                  held for ``dt``) stops within the distance ``d``:
+                  ``b(d) = A dt (K/2 + x/(K+1))`` with ``x = d / (A dt^2)`` and
+                  ``K = floor((sqrt(1 + 8x) - 1) / 2)`` (0 for ``d <= 0``). It is the exact
+                  discrete form of ``sqrt(2 A d)`` (smaller by about ``A dt / 2``); it implies
+                  rule 2, and it is consistent with rule 4: a command inside this box,
+                  integrated over one period, leaves the next cycle's braking bound reachable
+                  at acceleration ``A``. So on an arm that follows its commands the rules never
+                  conflict.
 4. acceleration:  ``qdot_prev - A dt <= qdot <= qdot_prev + A dt``
 
 Rules 3 and 4 need ``a_max``; rule 4 also ``qdot_prev``. The box is never empty: the rules are
-applied in this priority order, each one clipped into the box left by the ones before it
-(``lower = clip(l_k, lower, upper)``, ``upper = clip(u_k, lower, upper)``). Where a rule does not
-fit, the box shrinks to the point of the higher-priority box nearest to it, so:
+applied in the priority order velocity, acceleration, position, braking (1, 4, 2, 3), each one
+clipped into the box left by the ones before it (``lower = clip(l_k, lower, upper)``,
+``upper = clip(u_k, lower, upper)``). Where a rule does not fit, the box shrinks to the point of
+the higher-priority box nearest to it, so:
 
 * velocity limits always hold;
+* acceleration limits always hold (for a ``qdot_prev`` inside the velocity limits): a real arm
+  faults on a velocity jump, so two consecutive commands never differ by more than ``A dt``;
 * a joint beyond ``q_hi`` gets ``upper < 0`` (it may only move back; it is sent back at
-  ``(q - q_hi)/dt``, capped at V), mirrored below ``q_lo``;
-* the braking rule gives way to the position rule, and the acceleration rule gives way first
-  (e.g. a joint too fast near a limit brakes harder than ``A``); acceleration limits hold
-  whenever they are compatible with rules 1-3.
+  ``(q - q_hi)/dt``, capped at V and at the acceleration bound), mirrored below ``q_lo``;
+* where the position or braking rule does not fit in the acceleration box (a joint too fast
+  near a limit, a measured position past a limit), the acceleration rule wins: the joint brakes
+  at ``A``. Such joints are listed in :attr:`CycleBounds.conflicts` for the cycle, so the node
+  can report it.
 
 Infinite limits are allowed (no constraint). All operations are vectorised;
 :class:`CycleBounds` is built once and fills preallocated arrays every cycle.
@@ -42,6 +54,11 @@ except ImportError:  # pragma: no cover - numpy without numpy._core
     def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, out: np.ndarray) -> np.ndarray:
         np.maximum(x, lo, out=out)
         return np.minimum(out, hi, out=out)
+
+
+#: a rule that misses the acceleration box by less than this is not a conflict: rounding
+#: [rad/s or m/s]
+CONFLICT_TOLERANCE = 1e-9
 
 
 def _vector(value: Any, n: int | None, what: str) -> np.ndarray:
@@ -121,9 +138,13 @@ class CycleBounds:
             free = ~(np.isfinite(a) & np.isfinite(self._limits))
             self._brake_free = free
             self._brake_ref = np.where(free, 0.0, self._limits)
-            two_a = np.where(free, 0.0, 2.0 * a)
-            self._brake_scale = two_a * np.array([[1.0], [-1.0]])  # row 1: 2A (q_hi - q)
-            self._brake_sign = np.repeat([[-1.0], [1.0]], n, axis=1)  # (2, n): no broadcast
+            a_dt = np.where(np.isfinite(a), a, 0.0) * dt
+            # x = d / (A dt^2) from (q - ref): row 0 d = q - q_lo, row 1 d = q_hi - q
+            inv = np.where(free, 0.0, 1.0 / np.where(free, 1.0, a_dt * dt))
+            self._brake_x = inv * np.array([[1.0], [-1.0]])
+            self._brake_step = np.where(free, 0.0, a_dt) * np.array([[-1.0], [1.0]])
+            self._brake_k = np.empty((2, n))
+            self._brake_k1 = np.empty((2, n))
             self._brake_fill = np.where(free, np.array([[-np.inf], [np.inf]]), 0.0)
             self._use_braking = not bool(free.all())
             self._any_free = bool(free.any())
@@ -138,6 +159,12 @@ class CycleBounds:
         #: are then computed without broadcasting, ~0.3 us less per ufunc (same numbers)
         self._pair = np.empty((2, n))
         self._shape = (n,)
+        self._conflict = np.zeros(n, dtype=bool)
+        self._conflict_work = np.zeros(n, dtype=bool)
+        self._gap = np.zeros(n)
+        #: joints whose position or braking rule did not fit in the acceleration box in the
+        #: last :meth:`box` call (the acceleration rule won there); empty on most cycles
+        self.conflicts: tuple[int, ...] = ()
 
     @classmethod
     def from_robot(cls, robot: Any, *, dt: float, margin: float = 0.0,
@@ -172,6 +199,18 @@ class CycleBounds:
         np.minimum(rule_upper, upper, out=rule_upper)
         self._bounds[...] = self._rule
 
+    def _apply_under_acceleration(self) -> None:
+        """:meth:`_apply` for a rule of lower priority than the acceleration rule, recording
+        the joints where it does not fit (``rule lower > upper`` or ``rule upper < lower``)."""
+        conflict, work, gap = self._conflict, self._conflict_work, self._gap
+        np.subtract(self._rule_lower, self._box.upper, out=gap)
+        np.greater(gap, CONFLICT_TOLERANCE, out=work)
+        np.logical_or(conflict, work, out=conflict)
+        np.subtract(self._box.lower, self._rule_upper, out=gap)
+        np.greater(gap, CONFLICT_TOLERANCE, out=work)
+        np.logical_or(conflict, work, out=conflict)
+        self._apply()
+
     def box(self, q: Any, qdot_prev: Any = None) -> Box:
         """The box of this cycle at position ``q`` after command ``qdot_prev``.
 
@@ -192,29 +231,52 @@ class CycleBounds:
         """:meth:`box` for a ``q`` the caller has checked: (n,) float, finite (the Stack passes
         ``robot.q``, checked by ``Robot.update``)."""
         bounds, rule, pair = self._bounds, self._rule, self._pair
-        pair[...] = q  # q in both rows (a copy costs less than a broadcasting ufunc)
-        if self._use_position:  # 2. position, one period ahead ...
-            np.subtract(self._limits, pair, out=rule)
-            np.multiply(rule, self._inv_dt_array, out=rule)
-            if self._use_velocity:  # ... clipped into 1. velocity: min(max(rule, -V), V)
+        accelerated = qdot_prev is not None and self.a_max is not None
+        if accelerated:  # 4. acceleration, clipped into 1. velocity
+            pair[...] = self._check(qdot_prev, "qdot_prev")
+            np.add(pair, self._a_dt, out=rule)
+            if self._use_velocity:
                 _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
             else:
                 bounds[...] = rule
-        else:  # no finite position limit: the box of 1. velocity
+            apply = self._apply_under_acceleration
+            self._conflict[:] = False
+        else:
             bounds[...] = self._velocity_box
-        if self._use_braking:  # 3. braking distance
+            apply = self._apply
+        pair[...] = q  # q in both rows (a copy costs less than a broadcasting ufunc)
+        if self._use_position:  # 2. position, one period ahead
+            np.subtract(self._limits, pair, out=rule)
+            np.multiply(rule, self._inv_dt_array, out=rule)
+            if accelerated:
+                apply()
+            elif self._use_velocity:  # clipped into 1. velocity: min(max(rule, -V), V)
+                _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
+            else:
+                bounds[...] = rule
+        if self._use_braking:  # 3. braking distance, in whole periods
+            k, k1 = self._brake_k, self._brake_k1
             np.subtract(pair, self._brake_ref, out=rule)
-            rule *= self._brake_scale
-            np.maximum(rule, self._zero, out=rule)
-            np.sqrt(rule, out=rule)
-            rule *= self._brake_sign
+            rule *= self._brake_x
+            np.maximum(rule, self._zero, out=rule)  # x >= 0
+            np.multiply(rule, 8.0, out=k)
+            k += 1.0
+            np.sqrt(k, out=k)
+            k -= 1.0
+            k *= 0.5
+            np.floor(k, out=k)  # K
+            np.add(k, 1.0, out=k1)
+            rule /= k1  # x / (K + 1)
+            k *= 0.5
+            rule += k  # K/2 + x/(K+1)
+            rule *= self._brake_step  # -b(q - q_lo) and b(q_hi - q)
             if self._any_free:
                 np.copyto(rule, self._brake_fill, where=self._brake_free)
-            self._apply()
-        if qdot_prev is not None and self.a_max is not None:  # 4. acceleration
-            pair[...] = self._check(qdot_prev, "qdot_prev")
-            np.add(pair, self._a_dt, out=rule)
-            self._apply()
+            apply()
+        if accelerated and self._conflict.any():
+            self.conflicts = tuple(np.flatnonzero(self._conflict).tolist())
+        elif self.conflicts:
+            self.conflicts = ()
         return self._box
 
 

@@ -47,8 +47,15 @@ DH_KEYS = ("alpha", "a", "d", "theta", "type", "mass", "com", "inertia")
 CONTROL_KEYS = ("rate_hz", "dt", "guard_tolerance", "position_margin")
 LIMIT_KEYS = ("velocity", "acceleration", "position")
 METHOD_KEYS = ("name", "options", "fallback")
+#: the node's plausibility ranges (controller.node.plausibility.Ranges): key -> (default, minimum,
+#: strictly above the minimum)
+NODE_RANGE_KEYS: dict[str, tuple[float, float, bool]] = {
+    "state_tolerance": (0.05, 0.0, False), "state_velocity_factor": (2.0, 1.0, False),
+    "target_reach_margin": (0.5, 0.0, False), "max_linear_speed": (2.0, 0.0, True),
+    "max_angular_speed": (2.0 * float(np.pi), 0.0, True),
+}
 NODE_KEYS = ("namespace", "state_timeout", "target_timeout", "listen", "connect", "zenoh_config",
-             "wire", "mode")
+             "wire", "mode", *NODE_RANGE_KEYS)
 NODE_MODES = ("peer", "client", "router")
 #: the last resort of every fallback chain: hold still (the box point closest to 0)
 ZERO = "zero"
@@ -56,7 +63,8 @@ DEFAULT_RATE_HZ = 100.0
 DEFAULT_METHOD = "hqp"
 DEFAULT_NODE: dict[str, Any] = {"namespace": "redctl", "state_timeout": 0.1, "target_timeout": 0.5,
                                 "listen": [], "connect": [], "zenoh_config": None,
-                                "wire": "zenoh-ext", "mode": "peer"}
+                                "wire": "zenoh-ext", "mode": "peer",
+                                **{k: v[0] for k, v in NODE_RANGE_KEYS.items()}}
 
 
 @dataclass
@@ -380,6 +388,10 @@ class _Builder:
         for key in ("state_timeout", "target_timeout"):
             node[key] = check_number(sec.get(key), f"node.{key}", self.p, default=node[key],
                                      positive=True)
+        for key, (default, low, strict) in NODE_RANGE_KEYS.items():
+            value = check_number(sec.get(key), f"node.{key}", self.p, default=default,
+                                 positive=strict and low == 0.0, minimum=None if strict else low)
+            node[key] = default if value is None else value
         for key in ("listen", "connect"):
             val = sec.get(key)
             val = [val] if isinstance(val, str) else val

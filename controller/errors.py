@@ -58,6 +58,20 @@ class InputError(RedctlError, ValueError):
         super().__init__(msg)
 
 
+class NonFiniteRowsError(InputError):
+    """A level's rows came out NaN or inf this cycle (usually from an absurd target).
+
+    Attributes:
+        level: the level's name.
+        tasks: names of the tasks of that level whose own rows are not finite.
+    """
+
+    def __init__(self, level: str, tasks: Sequence[str], *, detail: str = ""):
+        super().__init__(f"level {level!r}", "finite rows", "NaN or inf", detail=detail)
+        self.level = level
+        self.tasks = tuple(tasks)
+
+
 class ConfigError(RedctlError):
     """One or more errors in a YAML configuration.
 

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from controller.bounds import CycleBounds
-from controller.errors import InputError, UnknownNameError
+from controller.errors import InputError, NonFiniteRowsError, UnknownNameError
 from controller.problem import Box, Level
 from tasks.base import Task
 
@@ -275,8 +275,8 @@ class Stack:
             l_sum, u_sum = self._bounds_all.dot(self._ones_rows).tolist()
             if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (
                     self._any_equality and not math.isfinite(l_sum)):
-                for level, _plan in self._plan:
-                    self._check_rows(level)
+                for level, plan in self._plan:
+                    self._check_rows(level, plan)
         box = self.bounds._box_at(robot.q, qdot_prev)  # q checked by robot.update
         gradient = self._gradient
         if gradient is not None:
@@ -294,15 +294,18 @@ class Stack:
                                                             self.weights_spec, robot.q)
         return ev
 
-    def _check_rows(self, level: Level) -> None:
-        """Raise InputError naming the level when its rows are not usable."""
-        bad = not np.isfinite(level.A).all() or np.isnan(level.lower).any() \
-            or np.isnan(level.upper).any()
-        if level.is_equality:
-            bad = bad or not np.isfinite(level.lower).all()
-        if bad:
-            raise InputError(f"level {level.name!r}", "finite rows", "NaN or inf",
-                             detail=f"at q = {self.robot.q.tolist()}")
+    def _check_rows(self, level: Level, plan: list) -> None:
+        """Raise NonFiniteRowsError naming the level and its tasks whose rows are not usable."""
+        if self._rows_bad(level.A, level.lower, level.upper, level.is_equality):
+            tasks = [task.name for task, _fill, A, lower, upper in plan
+                     if self._rows_bad(A, lower, upper, level.is_equality)]
+            raise NonFiniteRowsError(level.name, tasks, detail=f"at q = {self.robot.q.tolist()}")
+
+    @staticmethod
+    def _rows_bad(A: np.ndarray, lower: np.ndarray, upper: np.ndarray, equality: bool) -> bool:
+        """Rows with a non-finite entry, a NaN bound, or (equality) an infinite bound."""
+        bad = not np.isfinite(A).all() or np.isnan(lower).any() or np.isnan(upper).any()
+        return bad or (equality and not np.isfinite(lower).all())
 
     def objective_value(self) -> float:
         """Sum of the objectives' (weighted) values at the last evaluated configuration."""

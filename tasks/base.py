@@ -151,6 +151,13 @@ class Task:
     def reset_target(self) -> None:
         """Fall back to the safe reference (used when a target times out): zero feedforward."""
 
+    def hold(self) -> None:
+        """Drop every run-time reference and hold still where the task is now: zero
+        feedforward and, for tasks with a pose or position target, the current one latched at
+        the next evaluation. Used when a target made the task's rows unusable (non-finite);
+        tasks without such a target just :meth:`reset_target`."""
+        self.reset_target()
+
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r})"
 

@@ -182,6 +182,13 @@ class FrameTask(Task):
         self._latch = (self._p_target is None and self._has_lin) or (
             self._R_target is None and self._has_ang)
 
+    def hold(self) -> None:
+        """Zero the twist and drop the pose target: the current pose is held (latched)."""
+        self._twist[:] = 0.0
+        self._p_target = self._R_target = None
+        self._latched_p = self._latched_R = False
+        self._latch = self._has_lin or self._has_ang
+
     def _latch_pose(self, p: np.ndarray, R: np.ndarray) -> None:
         """Hold the current position ``p`` (3,) / rotation ``R`` (3, 3) where there is no target."""
         if self._p_target is None and self._has_lin:

@@ -154,3 +154,8 @@ class PointTask(Task):
         """Zero the velocity; keep the position target or latch the current position."""
         self._velocity[:] = 0.0
         self._latch = self._p_target is None
+
+    def hold(self) -> None:
+        """Zero the velocity and drop the position target: the current position is held."""
+        self._velocity[:] = 0.0
+        self._p_target, self._latched, self._latch = None, False, True

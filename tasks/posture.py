@@ -103,3 +103,8 @@ class PostureTask(Task):
     def reset_target(self) -> None:
         """Zero the velocity; the position target is kept."""
         self._velocity[:] = 0.0
+
+    def hold(self) -> None:
+        """Zero the velocity and drop the position target: the current joints are held."""
+        self._velocity[:] = 0.0
+        self._target = None

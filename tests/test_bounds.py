@@ -54,50 +54,105 @@ def test_box_is_never_empty_and_within_velocity_limits(case):
     assert np.all(box.lower >= -v_max) and np.all(box.upper <= v_max)
 
 
+def _bounds_of(case, **kw):
+    """(the box of ``case``, the joints whose position / braking rule conflicted with the
+    acceleration rule)."""
+    q, q_min, q_max, v_max, a_max, qdot_prev, dt = case
+    cb = CycleBounds(q_min, q_max, v_max, dt=dt, a_max=a_max, **kw)
+    box = cb.box(q, qdot_prev)
+    return Box(box.lower, box.upper), cb.conflicts
+
+
 @SETTINGS
 @given(joint_cases(inside=True), st.lists(st.floats(0.0, 1.0), min_size=7, max_size=7))
-def test_integrating_inside_the_box_never_leaves_the_range(case, frac):
+def test_integrating_inside_the_box_never_leaves_the_range_without_a_conflict(case, frac):
+    """Every joint whose rules did not conflict with the acceleration rule stays in range over
+    the next period (the conflicting ones are listed, and brake at A instead)."""
     q, q_min, q_max, *_, dt = case
-    box = _box(case)
+    box, conflicts = _bounds_of(case)
+    fine = np.ones(q.size, dtype=bool)
+    fine[list(conflicts)] = False
     qdot = box.lower + np.array(frac[: q.size]) * (box.upper - box.lower)
     for candidate in (qdot, box.lower, box.upper):
         q_next = q + candidate * dt
         tol = 1e-12 * (1.0 + np.abs(q))
-        assert np.all(q_next <= q_max + tol) and np.all(q_next >= q_min - tol)
+        assert np.all((q_next <= q_max + tol)[fine]) and np.all((q_next >= q_min - tol)[fine])
+
+
+@SETTINGS
+@given(st.integers(0, 2**32 - 1), st.sampled_from([1e-3, 2e-3, 1e-2]))
+def test_an_arm_that_follows_its_commands_never_meets_a_conflict(seed, dt):
+    """From rest inside the range, any command inside each cycle's box, integrated exactly:
+    no rule ever conflicts, the range and the acceleration bound always hold."""
+    rng = np.random.default_rng(seed)
+    n = 4
+    q_min = rng.uniform(-2.0, -0.01, n)
+    q_max = q_min + rng.uniform(0.01, 3.0, n)
+    v_max, a_max = rng.uniform(0.1, 3.0, n), rng.uniform(0.5, 40.0, n)
+    cb = CycleBounds(q_min, q_max, v_max, dt=dt, a_max=a_max)
+    q, qd = q_min + rng.uniform(0.0, 1.0, n) * (q_max - q_min), np.zeros(n)
+    for _ in range(300):
+        box = cb.box(q, qd)
+        assert cb.conflicts == ()
+        pick = rng.choice(3, n)  # lower bound, upper bound or a random point: adversarial
+        new = np.where(pick == 0, box.lower, np.where(pick == 1, box.upper, box.lower
+                       + rng.uniform(0.0, 1.0, n) * (box.upper - box.lower)))
+        assert np.all(np.abs(new - qd) <= a_max * dt * (1 + 1e-12) + 1e-15)
+        qd = new
+        q = q + qd * dt
+        tol = 1e-12 * (1.0 + np.abs(q))
+        assert np.all(q <= q_max + tol) and np.all(q >= q_min - tol)
 
 
 @SETTINGS
 @given(joint_cases(inside=False))
 def test_a_joint_beyond_its_limit_may_only_move_back(case):
-    q, q_min, q_max, v_max, *_, dt = case
-    box = _box(case)
+    """Sent back at the one-period rate, capped at the velocity limit and, when the previous
+    command is known, at the acceleration bound from it (the joint brakes first: reported)."""
+    q, q_min, q_max, v_max, a_max, qdot_prev, dt = case
+    box, conflicts = _bounds_of(case)
     above, below = q > q_max, q < q_min
-    assert np.all(box.upper[above] < 0.0) and np.all(box.lower[below] > 0.0)
-    # sent back at least at the one-period rate, capped at the velocity limit
     back_up = np.maximum((q_max - q)[above] / dt, -v_max[above])
     back_lo = np.minimum((q_min - q)[below] / dt, v_max[below])
-    assert np.all(box.upper[above] <= back_up * (1 - 1e-12))
-    assert np.all(box.lower[below] >= back_lo * (1 - 1e-12))
-    assert np.all(box.lower >= -v_max) and np.all(box.upper <= v_max)
+    if qdot_prev is not None:  # the acceleration window, inside the velocity limits
+        acc_lo = np.clip(qdot_prev - a_max * dt, -v_max, v_max)
+        acc_up = np.clip(qdot_prev + a_max * dt, -v_max, v_max)
+        back_up = np.maximum(back_up, acc_lo[above])
+        back_lo = np.minimum(back_lo, acc_up[below])
+        movable_up, movable_lo = acc_lo[above] < 0.0, acc_up[below] > 0.0
+        stuck = np.flatnonzero(above)[~movable_up].tolist() + \
+            np.flatnonzero(below)[~movable_lo].tolist()
+        assert set(stuck) <= set(conflicts)
+    else:
+        movable_up, movable_lo = np.ones(above.sum(), bool), np.ones(below.sum(), bool)
+    assert np.all(box.upper[above][movable_up] < 0.0)
+    assert np.all(box.lower[below][movable_lo] > 0.0)
+    assert np.all(box.upper[above] <= back_up + 1e-12 * (1 + np.abs(back_up)))
+    assert np.all(box.lower[below] >= back_lo - 1e-12 * (1 + np.abs(back_lo)))
 
 
 @SETTINGS
 @given(joint_cases())
-def test_acceleration_limits_hold_whenever_compatible(case):
+def test_acceleration_limits_always_hold(case):
+    """Velocity first, then acceleration: the box always lies in the acceleration window
+    (clipped to the velocity limits). Where rules 2-3 fit in it, the box is their
+    intersection; where they do not, the box is the point of the window nearest to them and
+    the joint is reported as a conflict."""
     q, q_min, q_max, v_max, a_max, qdot_prev, dt = case
     if qdot_prev is None:
         qdot_prev = np.zeros(q.size)
-    without = _box((q, q_min, q_max, v_max, a_max, None, dt))  # rules 1-3 only
-    box = _box((q, q_min, q_max, v_max, a_max, qdot_prev, dt))
-    acc_lo, acc_up = qdot_prev - a_max * dt, qdot_prev + a_max * dt
+    without, _ = _bounds_of((q, q_min, q_max, v_max, a_max, None, dt))  # rules 1-3 only
+    box, conflicts = _bounds_of((q, q_min, q_max, v_max, a_max, qdot_prev, dt))
+    acc_lo = np.clip(qdot_prev - a_max * dt, -v_max, v_max)
+    acc_up = np.clip(qdot_prev + a_max * dt, -v_max, v_max)
+    assert np.all(box.lower >= acc_lo) and np.all(box.upper <= acc_up)
     fits = (np.maximum(acc_lo, without.lower) <= np.minimum(acc_up, without.upper))
-    # compatible: the box is exactly the intersection, so inside the acceleration window
     np.testing.assert_allclose(box.lower[fits], np.maximum(acc_lo, without.lower)[fits])
     np.testing.assert_allclose(box.upper[fits], np.minimum(acc_up, without.upper)[fits])
-    # not compatible: the box is the point of rules 1-3 nearest to the acceleration window
+    assert set(np.flatnonzero(~fits).tolist()) <= set(conflicts)
     for i in np.flatnonzero(~fits):
         assert box.lower[i] == box.upper[i]
-        nearest = without.upper[i] if acc_lo[i] > without.upper[i] else without.lower[i]
+        nearest = acc_lo[i] if acc_lo[i] > without.upper[i] else acc_up[i]
         assert box.lower[i] == pytest.approx(nearest)
 
 
@@ -110,25 +165,52 @@ def test_without_acceleration_limits_the_box_is_position_and_velocity(case):
     np.testing.assert_allclose(box.upper, np.minimum((q_max - q) / dt, v_max))
 
 
+def _stops_within(v, d, a, dt):
+    """Braking from ``v`` at ``a`` in whole periods of ``dt`` travels at most ``d``."""
+    travelled = 0.0
+    while v > 0.0:
+        travelled += v * dt
+        v -= a * dt
+    return travelled <= d * (1 + 1e-12)
+
+
+def _braking(a, d, dt):
+    """The largest speed from which braking at A in whole periods stops within d, found by
+    bisection on the simulated stop (an oracle independent of the closed form)."""
+    out = []
+    for a_i, d_i in zip(np.broadcast_to(a, np.shape(d)).tolist(), np.atleast_1d(d).tolist()):
+        lo, hi = 0.0, 1.0 + 2.0 * np.sqrt(2 * a_i * max(d_i, 0.0))
+        for _ in range(100 if d_i > 0.0 else 0):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if _stops_within(mid, d_i, a_i, dt) else (lo, mid)
+        out.append(lo)
+    return np.array(out)
+
+
 def test_shaped_bounds_formula_in_range():
-    """max((q_min - q)/dt, -V, -sqrt(2 A (q - q_min))) and its mirror, term by term."""
+    """max((q_min - q)/dt, -V, -b(q - q_min)) and its mirror, term by term."""
     q_min, q_max = np.array([-1.0, -1.0, -1.0]), np.array([1.0, 1.0, 1.0])
     q = np.array([0.0, 0.995, -0.9])
     v, a, dt = np.array([2.0, 2.0, 2.0]), np.array([10.0, 100.0, 0.5]), 0.01
     box = cycle_box(q, dt=dt, q_min=q_min, q_max=q_max, v_max=v, a_max=a)
-    expected_up = np.minimum.reduce([(q_max - q) / dt, v, np.sqrt(2 * a * (q_max - q))])
-    expected_lo = np.maximum.reduce([(q_min - q) / dt, -v, -np.sqrt(2 * a * (q - q_min))])
+    expected_up = np.minimum.reduce([(q_max - q) / dt, v, _braking(a, q_max - q, dt)])
+    expected_lo = np.maximum.reduce([(q_min - q) / dt, -v, -_braking(a, q - q_min, dt)])
     np.testing.assert_allclose(box.upper, expected_up)
     np.testing.assert_allclose(box.lower, expected_lo)
-    # joint 1: the one-period position rule is the tightest (0.5), joint 2: braking (0.316)
-    assert box.upper[1] == pytest.approx(0.5) and box.lower[2] == pytest.approx(-np.sqrt(0.1))
+    # joint 1: the one-period position rule is the tightest (0.5), joint 2: braking (0.3137)
+    assert box.upper[1] == pytest.approx(0.5)
+    assert -box.lower[2] == pytest.approx(np.sqrt(0.1), abs=0.5 * 0.5 * 0.01)  # ~sqrt(2 A d)
 
 
-def test_priorities_on_a_fast_joint_near_its_limit():
-    """Braking beats acceleration: a joint at 0.9 rad/s, 1 cm from the limit, must brake hard."""
-    box = cycle_box([1.99], dt=0.01, q_min=[-2.0], q_max=[2.0], v_max=[1.0], a_max=[5.0],
-                    qdot_prev=[0.9])
-    assert box.lower[0] == box.upper[0] == pytest.approx(np.sqrt(2 * 5.0 * 0.01))
+def test_acceleration_beats_position_on_a_fast_joint_near_its_limit():
+    """A joint at 0.9 rad/s, 1 cm from the limit cannot stop there at A: it brakes at A (no
+    velocity jump), and the conflict is reported."""
+    cb = CycleBounds([-2.0], [2.0], [1.0], dt=0.01, a_max=[5.0])
+    box = cb.box([1.99], [0.9])
+    assert box.lower[0] == box.upper[0] == pytest.approx(0.9 - 5.0 * 0.01)
+    assert cb.conflicts == (0,)
+    cb.box([0.0], [0.9])
+    assert cb.conflicts == ()  # per cycle
 
 
 def test_margin_shrinks_the_range_and_infinite_limits_are_free():
@@ -161,6 +243,7 @@ def test_closed_loop_with_adversarial_commands_stays_in_range():
     q, qd = np.array([0.0]), np.array([0.0])
     for _ in range(3000):
         qd = cb.box(q, qd).upper.copy()
+        assert cb.conflicts == ()  # it follows its commands: the rules never conflict
         q = q + qd * 1e-3
         assert q[0] <= 1.0 + 1e-12
     assert q[0] == pytest.approx(1.0, abs=1e-3) and abs(qd[0]) < 0.2

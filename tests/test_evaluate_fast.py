@@ -89,7 +89,8 @@ def _point_reference(task: PointTask, robot: Robot, p_target, velocity):
 
 
 def _reference_box(bounds: CycleBounds, q: np.ndarray, qdot_prev) -> tuple[np.ndarray, np.ndarray]:
-    """The box as computed before the fast path: every rule a (2, n) array, broadcast."""
+    """The box written plainly: every rule a (2, n) array, broadcast, applied in the priority
+    order velocity, acceleration, position, braking (controller.bounds)."""
     lo, hi, v = bounds.q_lo, bounds.q_hi, bounds.v_max
     limits = np.vstack((lo, hi))
     box = np.vstack((-v, v))
@@ -99,21 +100,23 @@ def _reference_box(bounds: CycleBounds, q: np.ndarray, qdot_prev) -> tuple[np.nd
         rule = np.minimum(rule, box[1])
         box[...] = rule
 
-    rule = (limits - q) * (1.0 / bounds.dt)
-    box[...] = np.minimum(np.maximum(rule, -v), v)
-    if bounds.a_max is not None:
-        a = bounds.a_max
+    a = bounds.a_max
+    if a is not None and qdot_prev is not None:
+        apply(np.asarray(qdot_prev, float) + np.vstack((-a * bounds.dt, a * bounds.dt)))
+    apply((limits - q) * (1.0 / bounds.dt))
+    if a is not None:
         free = ~(np.isfinite(a) & np.isfinite(limits))
         if not free.all():
-            ref = np.where(free, 0.0, limits)
-            scale = np.where(free, 0.0, 2.0 * a) * np.array([[1.0], [-1.0]])
-            rule = (q - ref) * scale
-            rule = np.sqrt(np.maximum(rule, 0.0)) * np.array([[-1.0], [1.0]])
+            a_dt = np.where(np.isfinite(a), a, 0.0) * bounds.dt
+            inv = np.where(free, 0.0, 1.0 / np.where(free, 1.0, a_dt * bounds.dt))
+            x = np.maximum((q - np.where(free, 0.0, limits)) * (inv * np.array([[1.0], [-1.0]])),
+                           0.0)
+            k = np.floor((np.sqrt(x * 8.0 + 1.0) - 1.0) * 0.5)
+            rule = (x / (k + 1.0) + k * 0.5) * (np.where(free, 0.0, a_dt)
+                                                * np.array([[-1.0], [1.0]]))
             if free.any():
                 np.copyto(rule, np.where(free, np.array([[-np.inf], [np.inf]]), 0.0), where=free)
             apply(rule)
-        if qdot_prev is not None:
-            apply(np.asarray(qdot_prev, float) + np.vstack((-a * bounds.dt, a * bounds.dt)))
     return box[0], box[1]
 
 

@@ -78,10 +78,14 @@ def namespace_of(cfg: Any, override: str | None = None) -> str:
 
 def node_options(cfg: Any, args: argparse.Namespace) -> Any:
     """:class:`~controller.node.node.NodeOptions` from the YAML ``node:`` block and ``args``."""
+    from controller.config import NODE_RANGE_KEYS
     from controller.node.node import NodeOptions
+    from controller.node.plausibility import Ranges
 
     node = cfg.node
+    ranges = Ranges(**{key: node.get(key, default) for key, (default, _, _) in NODE_RANGE_KEYS.items()})
     return NodeOptions(
+        ranges=ranges,
         namespace=namespace_of(cfg, getattr(args, "namespace", None)),
         wire=_first(getattr(args, "wire", None), node.get("wire"), "zenoh-ext"),
         state_timeout=_first(getattr(args, "state_timeout", None), node.get("state_timeout"), 0.1),

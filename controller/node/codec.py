@@ -57,6 +57,12 @@ NON_FINITE = "non_finite"
 UNKNOWN_FIELD = "unknown_field"
 UNKNOWN_TASK = "unknown_task"
 REJECTED = "rejected"
+#: a joint state outside the joint limits (or too fast) by more than the plausibility ranges
+OUT_OF_RANGE = "out_of_range"
+#: a joint state stamped at or before the epoch (stamps are > 0; 0 means "no state")
+BAD_STAMP = "bad_stamp"
+#: a joint state stamped before the last accepted one
+OUT_OF_ORDER = "out_of_order"
 DROP_REASONS: tuple[str, ...] = (
     OVERSIZED, MALFORMED, WRONG_LENGTH, NON_FINITE, UNKNOWN_FIELD, UNKNOWN_TASK, REJECTED,
 )

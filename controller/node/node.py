@@ -16,25 +16,47 @@ steps the controller, re-checks the command (finite, inside the box) and publish
 Watchdogs: a joint state older than ``state_timeout`` (or none yet) makes the node ramp the
 command to zero within the acceleration bounds (status ``stale_state``); a streamed target
 older than ``target_timeout`` is reset (``Controller.reset_target``: zero feedforward).
+Staleness is measured on the node's own clock, from the *arrival* of the last accepted state
+(``time.perf_counter`` in the zenoh callback), never from the sender's stamp.
+
+Inputs are checked on arrival (:class:`~controller.node.safety.InputChecker`): malformed,
+non-finite, implausible (:mod:`controller.node.plausibility`: joints outside their limits, a
+target out of reach, a twist too fast) and out-of-order states are dropped and counted; the
+last good input stays in force. If a level's rows still come out non-finite, the targets of
+its offending tasks are dropped (``Task.hold``: hold still where they are) and the cycle is
+solved again at once, so a target never stops the robot for a cycle.
+
+Every published command is acceleration-continuous: it differs from the previous one by at
+most ``a_max * dt`` per joint (the controller's box puts the acceleration rule above the
+position rule; the node's final check verifies it, and the stop ramp keeps it).
+
+Python threads: the zenoh callbacks and the loop share the interpreter lock. With the default
+switch interval (5 ms) a callback thread that wants the lock while the loop computes waits up
+to 5 ms, and the loop, once it handed the lock over, waits as long to get it back: measured
+on a 2-core VM with a client in the same process, ``Controller.step`` p99 4 ms instead of
+0.5 ms. While :meth:`ControlNode.run` runs it lowers the switch interval to
+``NodeOptions.switch_interval_s`` (default 1e-4 s; None leaves it alone) and restores it after.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import sys
 import threading
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import zenoh
 
-from controller.errors import InputError, RedctlError, UnknownNameError
+from controller.errors import InputError, NonFiniteRowsError, RedctlError, UnknownNameError
 from controller.node import WIRE_FORMATS
 from controller.node.clock import RateClock
 from controller.node.keys import Keys
+from controller.node.plausibility import Plausibility, Ranges
 from controller.node.safety import (
     Counters,
     InputChecker,
@@ -44,6 +66,7 @@ from controller.node.safety import (
     drop_counter_names,
 )
 from controller.node.wire import ENCODINGS, Command, Status, finite_or
+from tasks import TASK_TYPES
 
 if TYPE_CHECKING:
     from typing_extensions import Self
@@ -56,8 +79,9 @@ GUARD_REJECTED = "guard_rejected"
 STEP_ERROR = "step_error"
 #: counters of the node besides the input drop counters
 NODE_COUNTERS: tuple[str, ...] = (
-    "cycles", "commands", "stale_cycles", "target_applied", "target_timeouts", "fallbacks",
-    "guard_rejected", "step_errors", "publish_errors", "deadline_misses", "skipped_cycles",
+    "cycles", "commands", "stale_cycles", "target_applied", "target_timeouts", "target_holds",
+    "fallbacks", "guard_rejected", "step_errors", "publish_errors", "deadline_misses",
+    "skipped_cycles", "bound_conflicts",
 )
 
 
@@ -72,6 +96,10 @@ class NodeOptions:
         target_timeout: streamed targets older than this are reset [s].
         status_every: publish the status every N cycles (1: every cycle).
         spin_s: the loop spins this long before each deadline instead of sleeping [s].
+        ranges: plausibility ranges of joint states and targets
+            (:class:`~controller.node.plausibility.Ranges`).
+        switch_interval_s: the interpreter's thread switch interval while the loop runs [s]
+            (``sys.setswitchinterval``; it is only ever lowered), or None: left alone.
     """
 
     namespace: str
@@ -80,6 +108,8 @@ class NodeOptions:
     target_timeout: float = 0.5
     status_every: int = 1
     spin_s: float = 2e-4
+    ranges: Ranges = field(default_factory=Ranges)
+    switch_interval_s: float | None = 1e-4
 
     def __post_init__(self) -> None:
         bad_chars = set("*$?#") & set(self.namespace)
@@ -96,6 +126,11 @@ class NodeOptions:
         if isinstance(self.status_every, bool) or not isinstance(self.status_every, int) \
                 or self.status_every < 1:
             raise InputError("status_every", "an integer >= 1", self.status_every)
+        if not isinstance(self.ranges, Ranges):
+            raise InputError("ranges", "a controller.node.plausibility.Ranges", self.ranges)
+        si = self.switch_interval_s
+        if si is not None and not (isinstance(si, (int, float)) and math.isfinite(si) and si > 0):
+            raise InputError("switch_interval_s", "a finite number > 0 [s] or None", si)
 
 
 class ControlNode:
@@ -124,13 +159,19 @@ class ControlNode:
         self.dt = float(controller.dt)
         self.rate_hz = 1.0 / self.dt
         self.ramp = StopRamp(stack.acceleration_limits, self.dt)
+        a = np.asarray(self.ramp.acceleration_limits, dtype=float)
+        #: largest change of a joint velocity between two commands [rad/s]; None: no limit
+        self._max_step = a * self.dt if np.isfinite(a).any() else None
         v = np.abs(np.asarray(stack.velocity_limits, dtype=float))
         self._v_lo, self._v_hi = -v, v
         self.state_watchdog = Watchdog(options.state_timeout)
         self.target_watchdog = Watchdog(options.target_timeout)
         self.counters = Counters([*drop_counter_names(), *NODE_COUNTERS])
         fields = {name: dict(task.target_fields) for name, task in stack.tasks.items()}
-        self.checker = InputChecker(self.n, fields, wire=options.wire, counters=self.counters)
+        self.plausibility = Plausibility(stack.robot, stack.tasks, options.ranges)
+        self.checker = InputChecker(self.n, fields, wire=options.wire, counters=self.counters,
+                                    plausibility=self.plausibility,
+                                    order_window=options.state_timeout)
         self.clock = RateClock(self.rate_hz, spin_s=options.spin_s)
         self._lock = threading.Lock()  # inputs, shared with the zenoh callbacks
         self._pub_lock = threading.Lock()  # publishing vs close()
@@ -141,6 +182,7 @@ class ControlNode:
         self._last_qdot = np.zeros(self.n)
         self._seq = -1
         self._last_error = ""
+        self._notes: list[str] = []  # this cycle's reasons for the status detail
         self._times = np.zeros(max(int(record), 0))  # cycle compute times [s]
         self._n_times = 0
         self._latency = np.zeros(max(int(record), 0))  # state arrival -> command publish [s]
@@ -197,8 +239,13 @@ class ControlNode:
             "velocity_limits": self._v_hi.tolist(),
             "acceleration_limits": [finite_or(a, -1.0) for a in self.ramp.acceleration_limits],
             "levels": [{"name": name, "tasks": [t.name for t in tasks]} for name, tasks in stack.levels],
-            "tasks": {name: {"type": type(t).__name__, "target_fields": dict(t.target_fields)}
+            "tasks": {name: {"type": _yaml_type(t), "target_fields": dict(t.target_fields)}
                       for name, t in stack.tasks.items()},
+            "plausibility": {"state_tolerance": self.options.ranges.state_tolerance,
+                             "state_velocity_factor": self.options.ranges.state_velocity_factor,
+                             "target_reach_margin": self.options.ranges.target_reach_margin,
+                             "max_linear_speed": self.options.ranges.max_linear_speed,
+                             "max_angular_speed": self.options.ranges.max_angular_speed},
             "keys": {"state": self.keys.state, "target": self.keys.target("<task>"),
                      "cmd": self.keys.cmd, "status": self.keys.status,
                      "config": self.keys.config, "alive": self.keys.alive},
@@ -215,8 +262,8 @@ class ControlNode:
         for task, fields in pending.items():
             try:
                 self.controller.set_target(task, **fields)
-            except (InputError, UnknownNameError):
-                self.checker.rejected_target()
+            except (InputError, UnknownNameError) as exc:
+                self.checker.rejected_target(str(exc))
                 continue
             self.counters.inc("target_applied")
             self._timed_out.discard(task)
@@ -247,7 +294,7 @@ class ControlNode:
             state = latest[0]
             state_stamp = state.stamp_ns
             try:
-                sol = self.controller.step(state.position, qdot_prev=self._last_qdot)
+                sol = self._step(state.position)
             except RedctlError as exc:
                 self.counters.inc("step_errors")
                 self._last_error = str(exc)
@@ -259,7 +306,12 @@ class ControlNode:
                     lo, hi = np.maximum(lo, box.lower), np.minimum(hi, box.upper)
                 if sol.info.get("fallback"):
                     self.counters.inc("fallbacks")
-        if not command_is_safe(qdot, lo, hi):
+        conflicts = self.controller.stack.bounds.conflicts if sol is not None else ()
+        if conflicts:
+            self.counters.inc("bound_conflicts")
+            self._note(f"joints {list(conflicts)}: the position limit and the "
+                               "acceleration limit conflict; the acceleration limit wins")
+        if not command_is_safe(qdot, lo, hi, previous=self._last_qdot, max_step=self._max_step):
             # the ramp from the last (safe) command stays between it and 0: inside the limits
             self.counters.inc("guard_rejected")
             qdot, status = self.ramp.next(self._last_qdot), GUARD_REJECTED
@@ -281,7 +333,27 @@ class ControlNode:
         self._used_stamp = state_stamp
         if self._seq % self.options.status_every == 0:
             self._put(self._pub_status, self._status(cmd, sol, age, elapsed))
+            self._notes.clear()
         return cmd, sol
+
+    def _note(self, text: str) -> None:
+        """Keep ``text`` for the detail of the next status (a few at most)."""
+        if len(self._notes) < 4 and text not in self._notes:
+            self._notes.append(text)
+
+    def _step(self, position: np.ndarray) -> Any:
+        """``Controller.step`` from the last command; when a level's rows are not finite, the
+        offending tasks' targets are dropped (held) and the step is run again, once."""
+        try:
+            return self.controller.step(position, qdot_prev=self._last_qdot)
+        except NonFiniteRowsError as exc:
+            if not exc.tasks:
+                raise
+            for task in exc.tasks:
+                self.controller.stack.task(task).hold()
+                self.counters.inc("target_holds")
+            self._note(f"{exc}; targets of {list(exc.tasks)} dropped, holding still")
+        return self.controller.step(position, qdot_prev=self._last_qdot)
 
     def _put(self, publisher: zenoh.Publisher, message: Any) -> None:
         payload = message.encode(self.options.wire)
@@ -312,27 +384,38 @@ class ControlNode:
         )
 
     def _detail(self, cmd: Command, sol: Any) -> str:
-        """The reasons behind a fallback or a stop this cycle (bounded length)."""
+        """The reasons behind a fallback, a stop, a rejected input or a bound conflict since
+        the last status (bounded length)."""
+        parts = []
         if cmd.status == STEP_ERROR:
-            text = self._last_error
+            parts.append(self._last_error)
         elif cmd.status == GUARD_REJECTED:
-            text = "the command failed the node's final check (finite, inside the box)"
+            parts.append("the command failed the node's final check (finite, inside the box, "
+                         "within a_max * dt of the previous command)")
         elif sol is not None and sol.info.get("fallback"):
-            text = "; ".join(str(e) for e in sol.info.get("errors", ()))
-        else:
-            return ""
-        return text[:500]
+            parts.append("; ".join(str(e) for e in sol.info.get("errors", ())))
+        parts += self._notes
+        parts += self.checker.take_notes()
+        return " | ".join(parts)[:500]
 
     # ------------------------------------------------------------------ the loop
     def run(self, *, duration: float | None = None, stop: threading.Event | None = None) -> None:
         """Run cycles at ``1 / dt`` until ``stop`` is set or ``duration`` [s] has passed."""
         stop = stop if stop is not None else threading.Event()
-        t_start = self.clock.start()
-        while not stop.is_set():
-            self.cycle()
-            if duration is not None and time.perf_counter() - t_start >= duration:
-                break
-            self.clock.wait()
+        interval = sys.getswitchinterval()
+        wanted = self.options.switch_interval_s
+        if wanted is not None and wanted < interval:
+            sys.setswitchinterval(wanted)
+        try:
+            t_start = self.clock.start()
+            while not stop.is_set():
+                self.cycle()
+                if duration is not None and time.perf_counter() - t_start >= duration:
+                    break
+                self.clock.wait()
+        finally:
+            if wanted is not None and wanted < interval:
+                sys.setswitchinterval(interval)
 
     def stats(self) -> dict[str, float]:
         """Loop statistics: cycles, deadline misses, and when recorded: cycle compute time and
@@ -375,3 +458,8 @@ class ControlNode:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+
+def _yaml_type(task: Any) -> str:
+    """The YAML ``type:`` name of a task (its class name for a task class not in the registry)."""
+    return next((name for name, cls in TASK_TYPES.items() if type(task) is cls),
+                type(task).__name__)

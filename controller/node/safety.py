@@ -8,17 +8,23 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
 
 from controller.errors import InputError
+from controller.node.plausibility import Plausibility
 from controller.node.wire import (
+    BAD_STAMP,
     DROP_REASONS,
     MALFORMED,
     NON_FINITE,
+    OUT_OF_ORDER,
+    OUT_OF_RANGE,
     OVERSIZED,
+    REJECTED,
     UNKNOWN_FIELD,
     UNKNOWN_TASK,
     WRONG_LENGTH,
@@ -90,14 +96,20 @@ class Watchdog:
 
 
 def command_is_safe(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray, *,
-                    tol: float = 1e-9) -> bool:
-    """The final check before publishing: ``qdot`` finite and inside ``[lower, upper]`` (+ tol)."""
-    return bool(
+                    tol: float = 1e-9, previous: np.ndarray | None = None,
+                    max_step: np.ndarray | None = None) -> bool:
+    """The final check before publishing: ``qdot`` finite and inside ``[lower, upper]`` (+ tol),
+    and, with ``previous`` and ``max_step`` (per joint, ``a_max * dt``), no joint changed by more
+    than ``max_step`` (+ tol) since the previous command: acceleration-continuous."""
+    ok = bool(
         qdot.shape == lower.shape
         and np.isfinite(qdot).all()
         and (qdot >= lower - tol).all()
         and (qdot <= upper + tol).all()
     )
+    if ok and previous is not None and max_step is not None:
+        ok = bool((np.abs(qdot - previous) <= max_step + tol).all())
+    return ok
 
 
 class Counters:
@@ -123,7 +135,8 @@ class Counters:
 
 #: the drop reasons each input kind can have
 INPUT_DROP_REASONS: dict[str, tuple[str, ...]] = {
-    "state": (OVERSIZED, MALFORMED, WRONG_LENGTH, NON_FINITE, UNKNOWN_FIELD),
+    "state": (OVERSIZED, MALFORMED, WRONG_LENGTH, NON_FINITE, UNKNOWN_FIELD, OUT_OF_RANGE,
+              BAD_STAMP, OUT_OF_ORDER),
     "target": DROP_REASONS,
 }
 
@@ -136,32 +149,80 @@ def drop_counter_names() -> list[str]:
     return names
 
 
+#: a joint state stamped more than this ahead of the node's wall clock is a bad stamp: it would
+#: make every later (true) state look out of order [ns]
+MAX_STAMP_LEAD_NS = 3600 * 10**9
+
+
 class InputChecker:
     """Decodes and validates incoming payloads, counting every drop by reason.
+
+    Checks, in order: size, decoding, lengths, finiteness, the stamp (> 0 and at most
+    :data:`MAX_STAMP_LEAD_NS` ahead of the node's wall clock: ``bad_stamp``), then
+    plausibility (:mod:`controller.node.plausibility`) and, for states, the order of stamps: a
+    state stamped before the last accepted one is dropped (``out_of_order``) while that one is
+    fresh (arrived less than ``order_window`` ago; after that any stamp starts a new sequence,
+    so a sender whose clock stepped back is not locked out). A dropped input changes nothing:
+    the last good one stays in force (and a state ages towards the watchdog).
 
     Args:
         n: number of joints of the robot.
         target_fields: task name -> that task's ``target_fields`` (field name -> length).
         wire: ``"zenoh-ext"`` or ``"json"``.
         counters: where the ``state_*`` and ``target_*`` counts go.
+        plausibility: the range checks, or None (none: decoding checks only).
+        order_window: how long the last accepted state's stamp orders later ones [s] (the
+            node passes its state timeout).
     """
 
     def __init__(self, n: int, target_fields: Mapping[str, Mapping[str, int]], *, wire: str,
-                 counters: Counters) -> None:
+                 counters: Counters, plausibility: Plausibility | None = None,
+                 order_window: float = math.inf) -> None:
         self.n = int(n)
         self.target_fields = {k: dict(v) for k, v in target_fields.items()}
         self.wire = wire
         self.counters = counters
+        self.plausibility = plausibility
+        self._lock = threading.Lock()
+        self.order_window = float(order_window)
+        self._last_stamp = 0  # stamp_ns of the last accepted state
+        self._last_arrival = -math.inf  # its arrival [perf_counter s]
+        self._notes: list[str] = []  # why inputs were rejected, for the next status detail
 
     def _drop(self, kind: str, exc: PayloadError) -> None:
         self.counters.inc(f"{kind}_dropped")
         self.counters.inc(f"{kind}_{exc.reason}")
+        if exc.reason in (REJECTED, OUT_OF_RANGE, OUT_OF_ORDER, BAD_STAMP):
+            with self._lock:
+                if len(self._notes) < 8:
+                    self._notes.append(f"{kind} {exc.reason}: {exc.detail}")
+
+    def take_notes(self) -> list[str]:
+        """The reasons of the inputs rejected since the last call (at most 8), oldest first."""
+        with self._lock:
+            notes, self._notes = self._notes, []
+        return notes
 
     def state(self, payload: bytes) -> JointState | None:
         """The decoded, validated joint state, or None (counted) when it must be dropped."""
         self.counters.inc("state_received")
         try:
-            return JointState.decode(payload, self.wire).validate(self.n)
+            state = JointState.decode(payload, self.wire).validate(self.n)
+            if self.plausibility is not None:
+                why = self.plausibility.state(state.position, state.velocity)
+                if why is not None:
+                    raise PayloadError(OUT_OF_RANGE, why)
+            if state.stamp_ns > time.time_ns() + MAX_STAMP_LEAD_NS:
+                raise PayloadError(BAD_STAMP, f"stamp_ns {state.stamp_ns} more than "
+                                   f"{MAX_STAMP_LEAD_NS // 10**9} s ahead of the node's clock")
+            now = time.perf_counter()
+            with self._lock:
+                if state.stamp_ns < self._last_stamp and \
+                        now - self._last_arrival <= self.order_window:
+                    raise PayloadError(OUT_OF_ORDER, f"stamp_ns {state.stamp_ns} before the last "
+                                       f"accepted state's {self._last_stamp}")
+                self._last_stamp, self._last_arrival = state.stamp_ns, now
+            return state
         except PayloadError as exc:
             self._drop("state", exc)
             return None
@@ -173,12 +234,16 @@ class InputChecker:
             fields = self.target_fields.get(task)
             if fields is None:
                 raise PayloadError(UNKNOWN_TASK, f"no task {task!r}; known: {sorted(self.target_fields)}")
-            return Target.decode(payload, self.wire).validate(fields)
+            target = Target.decode(payload, self.wire).validate(fields)
+            if self.plausibility is not None:
+                why = self.plausibility.target(task, target.fields)
+                if why is not None:
+                    raise PayloadError(REJECTED, why)
+            return target
         except PayloadError as exc:
             self._drop("target", exc)
             return None
 
-    def rejected_target(self) -> None:
+    def rejected_target(self, why: str = "") -> None:
         """Count a target the controller refused (``set_target`` raised)."""
-        self.counters.inc("target_dropped")
-        self.counters.inc("target_rejected")
+        self._drop("target", PayloadError(REJECTED, why or "refused by the task"))

@@ -14,11 +14,14 @@ from typing import ClassVar
 import numpy as np
 
 from controller.node.codec import (
+    BAD_STAMP,
     DROP_REASONS,
     ENCODINGS,
     MALFORMED,
     MAX_PAYLOAD_BYTES,
     NON_FINITE,
+    OUT_OF_ORDER,
+    OUT_OF_RANGE,
     OVERSIZED,
     REJECTED,
     UNKNOWN_FIELD,
@@ -29,9 +32,26 @@ from controller.node.codec import (
 )
 
 __all__ = [
-    "DROP_REASONS", "ENCODINGS", "MALFORMED", "MAX_PAYLOAD_BYTES", "NON_FINITE", "OVERSIZED",
-    "REJECTED", "UNKNOWN_FIELD", "UNKNOWN_TASK", "WRONG_LENGTH", "Command", "JointState",
-    "Message", "PayloadError", "Status", "Target", "finite_or",
+    "BAD_STAMP",
+    "DROP_REASONS",
+    "ENCODINGS",
+    "MALFORMED",
+    "MAX_PAYLOAD_BYTES",
+    "NON_FINITE",
+    "OUT_OF_ORDER",
+    "OUT_OF_RANGE",
+    "OVERSIZED",
+    "REJECTED",
+    "UNKNOWN_FIELD",
+    "UNKNOWN_TASK",
+    "WRONG_LENGTH",
+    "Command",
+    "JointState",
+    "Message",
+    "PayloadError",
+    "Status",
+    "Target",
+    "finite_or",
 ]
 
 
@@ -69,6 +89,8 @@ class JointState(Message):
             raise PayloadError(WRONG_LENGTH, f"velocity has {self.velocity.size} values, expected 0 or {n}")
         _require_finite(self.position, "position")
         _require_finite(self.velocity, "velocity")
+        if self.stamp_ns <= 0:
+            raise PayloadError(BAD_STAMP, f"stamp_ns {self.stamp_ns} <= 0 (0 means no state)")
         return self
 
 
