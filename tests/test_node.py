@@ -71,11 +71,18 @@ def command_for(client: NodeClient, stamp: int):
     return None
 
 
+def first_status_from(statuses, seq: int):
+    """The first status received of a cycle ``>= seq`` (None when none arrived)."""
+    return next((s for s in statuses if s.seq >= seq), None)
+
+
 @pytest.mark.parametrize("wire", ["zenoh-ext", "json"])
 def test_state_in_command_out_equals_controller_step(wire):
     """Every command computed from a state equals ``Controller.step`` replayed on the same
-    history (the state it names and the command before it), and it arrives within one period
-    plus scheduling slack."""
+    history (the state it names and the command before it), and a new state is used by the
+    next cycle that starts after it arrives -- counted in cycles from the node's own status
+    (one per cycle), not timed: the transport delay to the node is the machine's, not the
+    node's, so the arrival is located by the status counter ``state_received`` instead."""
     ref = Controller.from_config(load_config(PANDA))  # its own stack: same YAML, same targets
     cfg = load_config(PANDA)
     rng = np.random.default_rng(7)
@@ -83,21 +90,28 @@ def test_state_in_command_out_equals_controller_step(wire):
               "twist": [0.02, 0.0, 0.0, 0.0, 0.0, 0.0]}
     ref.set_target("hand", **target)
     states: dict[int, np.ndarray] = {}
-    latencies = []
-    with running_node(wire=wire, target_timeout=60.0, record=10_000) as (node, client, _):
+    sent: list[int] = []  # stamps in the order sent: the i-th is the node's state_received i
+    with running_node(wire=wire, target_timeout=60.0) as (node, client, _):
         wait_connected(client)
         client.send_target("hand", **target)
-        assert client.wait_for(lambda: node.counters["target_applied"] >= 1, 2.0)
+        assert client.wait_for(lambda: node.counters["target_applied"] >= 1, 10.0)
+        # statuses too (their subscriber may match later than the commands'): the arrival of
+        # each state is located by the status stream, so it must run before the first state
+        assert client.wait_for(lambda: client.last_status() is not None, 10.0)
         for _ in range(15):
             q = cfg.q0 + rng.normal(0.0, 0.05, 7)
-            sent = time.perf_counter()
             stamp = client.send_state(q)
             states[stamp] = q
-            assert client.wait_for(lambda s=stamp: command_for(client, s) is not None, 2.0)
-            latencies.append(command_for(client, stamp)[0] - sent)
+            sent.append(stamp)
+            assert client.wait_for(lambda s=stamp: command_for(client, s) is not None, 10.0)
             time.sleep(0.01)
-        stats = node.stats()
+        # the status of the cycle that used the last state (published after its command)
+        last_use = command_for(client, sent[-1])[1].seq
+        assert client.wait_for(
+            lambda: first_status_from([s for _, s in client.snapshot()[1]], last_use) is not None,
+            10.0)
     cmds = [c for _, c in client.snapshot()[0]]
+    statuses = [s for _, s in client.snapshot()[1]]
     first = next(k for k, c in enumerate(cmds) if c.state_stamp_ns)
     assert first > 0 and [c.seq for c in cmds[first - 1:]] == list(
         range(cmds[first - 1].seq, cmds[-1].seq + 1))  # nothing lost from there on
@@ -111,12 +125,29 @@ def test_state_in_command_out_equals_controller_step(wire):
         np.testing.assert_allclose(cmd.scales, expected.scales, atol=1e-12)
         stepped += 1
     assert stepped >= 15
-    period = node.dt
-    # node side: a new state is used by the next cycle (wait <= one period, plus compute)
-    assert stats["latency_p50_s"] < period + 0.002, stats
-    # end to end (publish -> command received, same process): one period plus slack
-    assert np.median(latencies) < period + 0.010, latencies
-    assert max(latencies) < period + 0.25, latencies
+    # a new state is used by the next cycle that starts after it arrives. A cycle's status is
+    # built at its end, after its command: cycle p, the last whose status does not count the
+    # state yet (state_received < i), read its input before the state arrived; cycle m, the
+    # first whose status counts it, ended after the arrival, so cycle m + 1 reads it. The one
+    # way a correct node reads it later: its callback thread, between counting the state and
+    # storing it, lost the GIL to the loop by a forced switch (the loop had waited the switch
+    # interval for it, 5 ms > the period): a late cycle, which the node's clock counts as a
+    # deadline miss. Skipped slots run no cycle: they cannot account for a command. A node that
+    # read its input every 10th cycle fails this at once on a quiet machine (and mostly on a
+    # loaded one, where its misses widen the bound).
+    first_use: dict[int, int] = {}
+    for c in cmds:
+        first_use.setdefault(c.state_stamp_ns, c.seq)
+    assert statuses[-1].counters["state_received"] == len(sent)
+    assert statuses[-1].counters["state_dropped"] == 0
+    for i, stamp in enumerate(sent, start=1):
+        k = first_use[stamp]
+        base = [s for s in statuses if s.counters["state_received"] < i][-1]
+        p = base.seq
+        m = min(s.seq for s in statuses if s.counters["state_received"] >= i)
+        misses = (first_status_from(statuses, k).counters["deadline_misses"]
+                  - base.counters["deadline_misses"])  # at the waits after cycles p .. k - 1
+        assert p < k <= m + 1 + misses, (i, p, m, k, misses)
 
 
 def test_status_reports_solution_and_counters():
