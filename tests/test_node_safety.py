@@ -148,7 +148,28 @@ def test_no_state_ever_gives_stale_zero_commands():
     assert status.state_age_s == -1.0 and status.counters["stale_cycles"] >= 20
 
 
+def lost_slots(status) -> int:
+    """Deadline misses + skipped cycles the node's clock had counted when it built ``status``."""
+    return status.counters["deadline_misses"] + status.counters["skipped_cycles"]
+
+
+def first_status_from(statuses, seq):
+    """The first status received of a cycle ``>= seq`` (None when none arrived)."""
+    return next((s for s in statuses if s.seq >= seq), None)
+
+
 def test_stale_state_ramps_to_zero_within_bound_then_control_resumes():
+    """The joint states stop: the node ramps the command to zero, exactly as the ramp counts;
+    they resume: control resumes at the next cycle.
+
+    Staleness is measured on the node's arrival clock: ``time.perf_counter`` read in the
+    node's zenoh callback when a state arrives (``ControlNode._on_state``; the latest is
+    ``node._state[1]``); a cycle is stale when it starts more than ``state_timeout`` after
+    that. The node runs in this process, so that clock is the client's receipt clock too, and
+    each status gives its cycle's start on it: arrival + ``state_age_s``. The simulator's
+    publication time is not that clock (the delivery lies in between). Margins are whole
+    periods from the node's own counters (deadline misses, skipped cycles), never seconds.
+    """
     with rig(sim=True) as r:
         node, client = r.node, r.client
         period, timeout = node.dt, node.options.state_timeout
@@ -158,38 +179,60 @@ def test_stale_state_ramps_to_zero_within_bound_then_control_resumes():
                                and c.status != STALE_STATE and np.abs(c.qdot).max() > 0.02, 10.0)
         time.sleep(0.2)
         r.loops[1].stop()  # the simulator stops: no more joint states
-        t_last = r.sim.last_publish
         assert client.wait_for(lambda: (c := client.last_command()) is not None
-                               and c.status == STALE_STATE and not c.qdot.any(), 2.0)
-        time.sleep(0.05)
-        timeline = client.snapshot()[0]
-        onset = next(k for k, (t, c) in enumerate(timeline) if t > t_last and c.status == STALE_STATE)
-        zero = next(k for k in range(onset, len(timeline)) if not timeline[k][1].qdot.any())
-        moving = timeline[onset - 1][1].qdot
+                               and c.status == STALE_STATE and not c.qdot.any(), 10.0)
+        last_state, arrival = node._state  # the node's arrival clock [perf_counter s]
+        seq = client.last_command().seq
+        # a few more cycles, and the status of each cycle up to there
+        assert client.wait_for(lambda: client.last_status().seq > seq + 2, 10.0)
+        timeline, received = client.snapshot()
+        assert node._state[1] == arrival  # no state arrived meanwhile
+        statuses = {s.seq: s for _, s in received}
+        cmds = [c for _, c in timeline]
+        onset = max(k for k, c in enumerate(cmds) if c.status != STALE_STATE) + 1
+        # the last state used is the last that arrived: the stale cycles are measured from it
+        assert cmds[onset - 1].state_stamp_ns == last_state.stamp_ns
+        zero = next(k for k in range(onset, len(timeline)) if not cmds[k].qdot.any())
+        moving = cmds[onset - 1].qdot
         # exact in cycles: the ramp takes cycles_to_stop(last command) cycles
         assert zero - onset + 1 == node.ramp.cycles_to_stop(moving) >= 2
-        # in time: state_timeout + two periods + ramp time (+ the periods the loop itself lost,
-        # as its status reports them: the ramp counts cycles), plus scheduling slack
-        late = {s.seq: s.counters["deadline_misses"] + s.counters["skipped_cycles"]
-                for _, s in client.snapshot()[1]}
-        before = max(k for k, (t, _) in enumerate(timeline) if t <= t_last)
-        lost = late[timeline[zero][1].seq] - late[timeline[before][1].seq]
-        slack = 0.03 + lost * period
-        bound = timeout + 2 * period + node.ramp.time_to_stop(moving)
-        assert timeline[onset][0] - t_last <= timeout + 2 * period + slack
-        assert timeline[zero][0] - t_last <= bound + slack, (timeline[zero][0] - t_last, bound, lost)
-        assert timeline[onset][0] - t_last >= timeout  # not before the timeout
-        assert_commands_safe([c for _, c in timeline], node._v_hi, a_dt)
-        # the states resume: control resumes at once
+        # in time, on the node's clock: each cycle from the onset on began at arrival + its
+        # state age, before its command reached the client
+        assert all(c.seq in statuses for c in cmds[onset - 1:zero + 1]), "a status was lost"
+        start = {c.seq: arrival + statuses[c.seq].state_age_s for c in cmds[onset:zero + 1]}
+        for t, c in timeline[onset:zero + 1]:
+            assert arrival < start[c.seq] <= t
+        # not before the timeout: the onset cycle began after arrival + timeout (its command's
+        # receipt, later still, is checked against the same clock independently of the age)
+        assert timeline[onset][0] - arrival > timeout
+        assert statuses[cmds[onset].seq].state_age_s > timeout
+        assert statuses[cmds[onset - 1].seq].state_age_s <= timeout  # the first cycle past it
+        # not later than the first cycle past the timeout, plus the ramp: a cycle starts at most
+        # one period after the last, plus the periods its clock lost (late cycles, skipped slots)
+        lost = (lost_slots(first_status_from(list(statuses.values()), cmds[zero].seq + 1))
+                - lost_slots(statuses[cmds[onset - 1].seq]))
+        assert start[cmds[onset].seq] - arrival < timeout + (2 + lost) * period, lost
+        bound = timeout + 2 * period + node.ramp.time_to_stop(moving) + lost * period
+        assert start[cmds[zero].seq] - arrival < bound, (start[cmds[zero].seq] - arrival, bound)
+        assert_commands_safe(cmds, node._v_hi, a_dt)
+        # the states resume: control resumes at the next cycle after the first one arrives
+        received_before = node.counters["state_received"]
         n_before = len(timeline)
-        t_resume = time.perf_counter()
         r.loops[1] = Background(r.sim).start()
-        assert client.wait_for(lambda: client.last_command().status != STALE_STATE, 2.0)
-        t_back = next(t for t, c in client.snapshot()[0][n_before:] if c.status != STALE_STATE)
-        # starting the simulator thread and its first delivery take scheduling time on a
-        # loaded 2-core machine (87 ms seen once): a generous bound, far below state_timeout x 5
-        assert t_back - t_resume < 0.5
-        assert client.wait_for(lambda: np.abs(client.last_command().qdot).max() > 0.02, 2.0)
+        assert client.wait_for(lambda: client.last_command().status != STALE_STATE, 10.0)
+        seq = client.last_command().seq
+        assert client.wait_for(lambda: client.last_status().seq >= seq, 10.0)
+        timeline, received = client.snapshot()
+        back = next(c.seq for _, c in timeline[n_before:] if c.status != STALE_STATE)
+        after = [s for _, s in received]
+        base = [s for s in after if s.counters["state_received"] <= received_before][-1]
+        m = min(s.seq for s in after if s.counters["state_received"] > received_before)
+        # as in test_node: cycle m's status first counts the new state, cycle m + 1 reads it,
+        # later only when the loop ran late (a first state stale on a late cycle waits for
+        # the next one: the late slots are counted)
+        lost = lost_slots(first_status_from(after, back)) - lost_slots(base)
+        assert base.seq < back <= m + 1 + lost, (base.seq, m, back, lost)
+        assert client.wait_for(lambda: np.abs(client.last_command().qdot).max() > 0.02, 10.0)
         assert_commands_safe(commands(client), node._v_hi, a_dt)
 
 
