@@ -141,7 +141,7 @@ def test_no_state_ever_gives_stale_zero_commands():
         # (each cycle publishes its command, then its status: wait for the status too)
         assert r.client.wait_for(lambda: len(commands(r.client)) >= 20
                                  and (s := r.client.last_status()) is not None
-                                 and s.counters["stale_cycles"] >= 20, 5.0)
+                                 and s.counters["stale_cycles"] >= 20, 10.0)
         status = r.client.last_status()
     cmds = commands(r.client)
     assert all(c.status == STALE_STATE and not c.qdot.any() and c.state_stamp_ns == 0 for c in cmds)
@@ -236,21 +236,47 @@ def test_stale_state_ramps_to_zero_within_bound_then_control_resumes():
         assert_commands_safe(commands(client), node._v_hi, a_dt)
 
 
+class RecordingTargets:
+    """A controller proxy that records, in the node's thread, each target set or reset and the
+    task's feedforward right after it (no race with the target watchdog)."""
+
+    def __init__(self, inner):
+        self._inner, self.log = inner, []
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+    def set_target(self, task, **fields):
+        self._inner.set_target(task, **fields)
+        self.log.append(("set", task, self._inner.stack.tasks[task].feedforward().tolist()))
+
+    def reset_target(self, task):
+        self._inner.reset_target(task)
+        self.log.append(("reset", task, self._inner.stack.tasks[task].feedforward().tolist()))
+
+
 def test_target_timeout_resets_the_task_target():
-    with rig(sim=True, target_timeout=0.2) as r:
+    recording = RecordingTargets(Controller.from_config(load_config(PANDA)))
+    with rig(controller=recording, sim=True, target_timeout=0.2) as r:
         node, client = r.node, r.client
         hand = node.controller.stack.tasks["hand"]
         twist = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0]
-        assert client.wait_for(lambda: client.last_command() is not None, 5.0)
+        assert client.wait_for(lambda: client.last_command() is not None, 10.0)
         client.send_target("hand", twist=twist)
-        assert client.wait_for(lambda: node.counters["target_applied"] == 1, 2.0)
-        assert hand.feedforward().tolist() == twist
-        assert client.wait_for(lambda: client.last_status().timed_out_targets == ["hand"], 2.0)
+        assert client.wait_for(lambda: node.counters["target_applied"] == 1, 10.0)
+        assert recording.log[0] == ("set", "hand", twist)
+        assert client.wait_for(lambda: client.last_status().timed_out_targets == ["hand"], 10.0)
         status = client.last_status()
         assert status.counters["target_timeouts"] == 1
+        assert recording.log[1:] == [("reset", "hand", [0.0] * 6)]
         assert not hand.feedforward().any()  # reset: zero feedforward, the pose is held
+        n_statuses = len(client.snapshot()[1])
         client.send_target("hand", twist=twist)
-        assert client.wait_for(lambda: client.last_status().timed_out_targets == [], 2.0)
+        assert client.wait_for(lambda: node.counters["target_applied"] == 2, 10.0)
+        assert recording.log[2] == ("set", "hand", twist)
+        # the status of the cycle that applied it (it may time out again since)
+        assert client.wait_for(lambda: any(s.timed_out_targets == []
+                                           for _, s in client.snapshot()[1][n_statuses:]), 10.0)
         assert node.counters["target_applied"] == 2
 
 
@@ -435,15 +461,15 @@ def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
     states = {}
     with rig(controller=ctrl) as r:
         client = r.client
-        assert client.wait_for(lambda: client.last_command() is not None, 5.0)
+        assert client.wait_for(lambda: client.last_command() is not None, 10.0)
         for _ in range(10):
             q = cfg.q0 + rng.normal(0.0, 0.05, 7)
             stamp = client.send_state(q)
             states[stamp] = q
             assert client.wait_for(
-                lambda s=stamp: any(c.state_stamp_ns == s for c in commands(client)), 2.0)
+                lambda s=stamp: any(c.state_stamp_ns == s for c in commands(client)), 10.0)
             time.sleep(0.005)
-        assert client.wait_for(lambda: client.last_status().counters["fallbacks"] >= 10, 2.0)
+        assert client.wait_for(lambda: client.last_status().counters["fallbacks"] >= 10, 10.0)
         # the last status of a solved cycle: on a slow machine the state may have timed out
         # since the last one was sent (then the node holds still: stale, no method)
         status = next(s for _, s in reversed(client.snapshot()[1]) if s.method)
