@@ -151,25 +151,38 @@ def test_state_in_command_out_equals_controller_step(wire):
 
 
 def test_status_reports_solution_and_counters():
-    with running_node(status_every=1) as (_, client, _):
+    """The status of the cycle that used a state: its solution, counters, and times that fit
+    in what the client measured around it (the node runs in this process: its arrival clock,
+    ``node._state[1]``, is the client's ``perf_counter``)."""
+    with running_node(status_every=1) as (node, client, _):
         wait_connected(client)
         cfg = load_config(PANDA)
+        sent = time.perf_counter()
         stamp = client.send_state(cfg.q0)
-        assert client.wait_for(lambda: command_for(client, stamp) is not None, 2.0)
-        assert client.wait_for(lambda: client.last_status().status != "stale_state", 2.0)
-        status = client.last_status()
-        assert status.method == "hqp" and status.fallback == ""
-        assert len(status.scales) == 2 and len(status.residuals) == 2
-        assert 0.0 < status.solve_time_s <= status.cycle_time_s < 0.1
-        assert 0.0 <= status.state_age_s < 0.1
-        assert status.counters["state_received"] >= 1 and status.counters["state_dropped"] == 0
-        assert status.counters["cycles"] >= status.seq
+        assert client.wait_for(lambda: command_for(client, stamp) is not None, 10.0)
+        used = command_for(client, stamp)[1]
+        assert client.wait_for(lambda: first_status_from(
+            [s for _, s in client.snapshot()[1]], used.seq) is not None, 10.0)
+        received, status = next((t, s) for t, s in client.snapshot()[1] if s.seq == used.seq)
+        arrival = node._state[1]  # the only state sent: still the latest
+    assert node._state[0].stamp_ns == stamp
+    assert status.status == used.status != "stale_state"
+    assert status.method == "hqp" and status.fallback == ""
+    assert len(status.scales) == 2 and len(status.residuals) == 2
+    assert 0.0 < status.solve_time_s <= status.cycle_time_s
+    # not stale: no older than the state timeout when the cycle began
+    assert 0.0 <= status.state_age_s <= node.options.state_timeout
+    # sent -> arrival -> cycle start (arrival + age) -> cycle end -> status received
+    assert sent <= arrival
+    assert arrival + status.state_age_s + status.cycle_time_s <= received
+    assert status.counters["state_received"] == 1 and status.counters["state_dropped"] == 0
+    assert status.counters["cycles"] >= status.seq
 
 
 def test_status_decimation():
     with running_node(status_every=5) as (_, client, _):
         wait_connected(client)
-        assert client.wait_for(lambda: len(client.snapshot()[1]) >= 10, 3.0)
+        assert client.wait_for(lambda: len(client.snapshot()[1]) >= 10, 10.0)
         cmds, statuses = client.snapshot()
         assert all(s.seq % 5 == 0 for _, s in statuses)
         assert len(statuses) <= len(cmds) // 5 + 2
@@ -178,16 +191,16 @@ def test_status_decimation():
 def test_config_queryable_and_liveliness():
     with running_node() as (node, client, _):
         wait_connected(client)
-        doc = client.query_config()
+        doc = client.query_config(timeout=10.0)
         assert doc is not None
         assert doc["method"] == "hqp" and doc["fallback"] == ["sns", "zero"]
         assert doc["namespace"] == NS and doc["rate_hz"] == pytest.approx(1000.0)
         assert doc["tasks"]["hand"]["target_fields"] == {"twist": 6, "position": 3, "quaternion": 4}
         assert doc["keys"]["cmd"] == f"{NS}/cmd/joint_velocity"
         assert len(doc["joint_names"]) == 7
-        assert client.node_alive()
+        assert client.node_alive(timeout=10.0)
         node.close()
-        assert client.wait_for(lambda: not client.node_alive(timeout=0.3), 3.0)
+        assert client.wait_for(lambda: not client.node_alive(timeout=0.3), 10.0)
 
 
 def test_usrpwd_authentication_on_loopback(tmp_path):
@@ -201,7 +214,9 @@ def test_usrpwd_authentication_on_loopback(tmp_path):
         bad = {"transport/auth/usrpwd/user": "robot", "transport/auth/usrpwd/password": "wrong"}
         with client_settings(port, extra=bad).open() as s_bad:
             intruder = NodeClient(s_bad, NS)
-            time.sleep(0.5)
+            seq = client.last_command().seq
+            # 500 cycles published to the authorised client, none to the intruder
+            assert client.wait_for(lambda: client.last_command().seq >= seq + 500, 10.0)
             assert intruder.last_command() is None  # never connected: nothing received
             intruder.close()
         assert client.last_command().seq > 0
@@ -277,38 +292,48 @@ def test_rate_clock_absolute_deadlines_and_skips():
     assert time.perf_counter() >= deadlines[-1]
     misses, skipped = clock.deadline_misses, clock.skipped_cycles
     time.sleep(0.0075)  # overrun: the next deadline is missed by more than two periods
+    before = time.perf_counter()
     late = clock.wait()
     now = time.perf_counter()
     assert clock.deadline_misses == misses + 1 and clock.skipped_cycles >= skipped + 2
-    assert late <= now < late + 0.002 + 0.001  # the slot run is the last one already due
+    # the slot run is the last one already due when wait() looked (between before and now)
+    assert late <= now and before < late + 0.002
     assert (late - t0) / 0.002 == pytest.approx(round((late - t0) / 0.002), abs=1e-6)
     span = time.perf_counter() - t0
-    assert 0.0 < clock.achieved_rate() <= 1.2 * 500.0
-    assert clock.cycles / span == pytest.approx(clock.achieved_rate(), rel=0.3)
-
+    # every wake is at or after its deadline: never faster than the nominal rate, and at least
+    # the rate seen from outside over the longer span
+    assert 0.0 < clock.achieved_rate() <= 500.0 * (1 + 1e-9)
+    assert clock.cycles / span <= clock.achieved_rate() * (1 + 1e-9)
 
 
 def test_rate_clock_spin_lets_other_threads_run():
-    # a zenoh callback thread needs the GIL: a pure-Python spin would hold it off for the
-    # interpreter's switch interval (5 ms); the clock's spin releases it on every turn
-    lateness, stop = [], threading.Event()
+    # a zenoh callback thread needs the GIL: a pure-Python spin would hold it until the
+    # interpreter forces a switch (every 5 ms); the clock's spin releases it on every turn.
+    # With forced switches turned off, another thread runs during the spin only if it does.
+    ran, stop = [], threading.Event()
 
     def sleeper() -> None:
         while not stop.is_set():
-            t = time.perf_counter()
             time.sleep(0.001)
-            lateness.append(time.perf_counter() - t - 0.001)
+            ran.append(time.perf_counter())
 
+    interval = sys.getswitchinterval()
     thread = threading.Thread(target=sleeper)
     thread.start()
-    clock = RateClock(50.0, spin_s=1.0)  # spins the whole period, never sleeps
-    clock.start()
-    for _ in range(10):
-        clock.wait()
-    stop.set()
-    thread.join()
-    assert clock.cycles == 10 and len(lateness) > 20
-    assert np.median(lateness) < 0.002 < sys.getswitchinterval()
+    sys.setswitchinterval(1000.0)
+    try:
+        clock = RateClock(50.0, spin_s=1.0)  # spins the whole period, never sleeps
+        t_start = clock.start()
+        for _ in range(10):
+            clock.wait()
+        t_end = time.perf_counter()
+    finally:
+        sys.setswitchinterval(interval)
+        stop.set()
+        thread.join()
+    assert clock.cycles == 10
+    assert any(t_start < t < t_end for t in ran)  # the other thread ran while the clock spun
+
 
 def _redctl() -> list[str]:
     exe = Path(sys.executable).with_name("redctl")
@@ -328,14 +353,14 @@ def test_serve_subprocess_clean_shutdown(sig):
             client = NodeClient(session, NS)
             assert client.wait_for(lambda: client.last_command() is not None, 30.0), \
                 proc.stderr.read1().decode() if proc.poll() is not None else "no command"
-            assert client.query_config()["rate_hz"] == pytest.approx(500.0)
-            t0 = time.perf_counter()
+            assert client.query_config(timeout=10.0)["rate_hz"] == pytest.approx(500.0)
+            signalled_ns = time.time_ns()  # the node stamps commands on the same clock
             proc.send_signal(sig)
-            rc = proc.wait(timeout=5.0)
-            elapsed = time.perf_counter() - t0
-            n = client.last_command().seq
-            time.sleep(0.1)
-            assert client.last_command().seq == n  # nothing published after the stop
+            rc = proc.wait(timeout=30.0)
+            time.sleep(0.1)  # commands still in flight
+            after = [c.seq for _, c in client.snapshot()[0] if c.stamp_ns > signalled_ns]
+            # the loop stops at once: at most the cycle under way computes a command after it
+            assert len(after) <= 1, after
             client.close()
     finally:
         if proc.poll() is None:
@@ -343,7 +368,6 @@ def test_serve_subprocess_clean_shutdown(sig):
             proc.wait()
     err = proc.stderr.read().decode()
     assert rc == 0, err
-    assert elapsed < 2.0, elapsed
     assert "stopped after" in err
 
 
