@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import threading
@@ -15,7 +16,6 @@ import zenoh
 
 from controller.config import load_config
 from controller.errors import InputError
-from controller.node.client import Background
 from controller.node.keys import Keys
 from controller.node.session import client_settings, free_tcp_port, node_settings
 from controller.node.sim import Simulator, initial_configuration
@@ -35,6 +35,7 @@ class FakeNode:
         self.states: list[tuple[float, int, JointState]] = []  # (perf_counter, time_ns, state)
         self.lock = threading.Lock()
         self.answer = answer
+        self.answer_from_ns = 0  # answer only the states stamped from then on
         self.seq = 0
         self.sub = session.declare_subscriber(self.keys.state, self._on_state)
 
@@ -42,7 +43,7 @@ class FakeNode:
         state = JointState.decode(sample.payload.to_bytes())
         with self.lock:
             self.states.append((time.perf_counter(), time.time_ns(), state))
-        if self.answer:  # echo a zero command computed "from" this state
+        if self.answer and state.stamp_ns >= self.answer_from_ns:  # a zero command "from" it
             self.command([0.0] * state.position.size, state_stamp_ns=state.stamp_ns)
 
     def command(self, qdot, *, state_stamp_ns: int = 0) -> None:
@@ -70,7 +71,7 @@ def sim_and_node(*, answer=False, **sim_kwargs):
             fake.close()
 
 
-def wait(predicate, timeout=3.0):
+def wait(predicate, timeout=10.0):
     end = time.perf_counter() + timeout
     while not predicate():
         if time.perf_counter() > end:
@@ -87,7 +88,8 @@ def connected(sim, fake):
 
 
 def test_integrates_the_latest_command_and_clips_at_the_limits():
-    with sim_and_node() as (sim, fake):
+    # commands never time out here: the steps below may come late on a loaded machine
+    with sim_and_node(cmd_timeout=3600.0) as (sim, fake):
         connected(sim, fake)
         fake.command([0.5, -0.25, 0.8])
         assert wait(lambda: sim.counters["cmd_received"] >= 2)
@@ -123,16 +125,31 @@ def test_stale_or_bad_commands_mean_zero_velocity():
 
 
 def test_latency_delays_publication():
-    with sim_and_node(latency=0.05) as (sim, fake):
-        t0 = time.perf_counter()
-        while time.perf_counter() - t0 < 0.3:
+    """A state is published at the first step at least ``latency`` after its own step -- in
+    steps, each bracketed by this test's clock -- and never received before stamp + latency."""
+    latency = 0.05
+    with sim_and_node(latency=latency) as (sim, fake):
+        steps = []  # (perf_counter before, after, states published so far)
+        end = time.perf_counter() + 60.0
+        while len(fake.states) <= 20 and time.perf_counter() < end:
+            before = time.perf_counter()
             sim.step()
+            steps.append((before, time.perf_counter(), sim.counters["states"]))
             time.sleep(0.002)
-        assert wait(lambda: len(fake.states) > 20)
         with fake.lock:
             delays = [(arrival_ns - state.stamp_ns) * 1e-9 for _, arrival_ns, state in fake.states]
-    assert min(delays) >= 0.05
-    assert np.median(delays) < 0.05 + 0.02
+    assert len(delays) > 20
+    assert min(delays) >= latency
+    # states go out in the order they were made: the one of step i is the (i + 1)-th published
+    checked = 0
+    for i, (before_i, after_i, _) in enumerate(steps):
+        j = next((j for j, (_, _, n) in enumerate(steps) if n >= i + 1), None)
+        if j is None:
+            break  # not due yet when the loop ended
+        assert j > i and steps[j][1] >= before_i + latency  # not before it was due
+        assert steps[j - 1][0] < after_i + latency  # not held past a step where it was due
+        checked += 1
+    assert checked > 20
 
 
 def test_noise_is_seeded_and_only_on_the_published_positions():
@@ -147,11 +164,27 @@ def test_noise_is_seeded_and_only_on_the_published_positions():
 
 
 def test_state_to_command_latency_is_measured():
-    with sim_and_node(answer=True, record=1000) as (sim, _):
-        with Background(sim):
-            assert wait(lambda: sim.latencies().size >= 50, 5.0)
-        lat = sim.latencies()
-    assert (lat > 0).all() and np.median(lat) < 0.05
+    """For each state, the simulator records the time from its publication to the arrival of
+    the first command computed from it: checked against this test's clock around each round
+    trip (the fake node answers each state at once)."""
+    with sim_and_node(answer=True, record=1000) as (sim, fake):
+        fake.answer_from_ns = 2**63  # not the states of the connection
+        connected(sim, fake)
+        fake.answer_from_ns = time.time_ns()
+        for _ in range(50):
+            n = sim.latencies().size
+            before = time.time_ns()
+            state = sim.step()
+            stepped = time.time_ns()
+            assert wait(lambda n=n: sim.latencies().size > n)
+            observed = time.time_ns()
+            lat = sim.latencies()
+            assert lat.size == n + 1  # one sample per state answered
+            with fake.lock:
+                received = next(ns for _, ns, s in fake.states if s.stamp_ns == state.stamp_ns)
+            # published during step(); answered after the fake received it; seen here after
+            assert lat[n] > 0
+            assert (received - stepped) * 1e-9 <= lat[n] <= (observed - before) * 1e-9
 
 
 def test_validation_and_initial_configuration():
@@ -185,5 +218,9 @@ def test_sim_cli_publishes_states_and_stops():
             capture_output=True, text=True, timeout=60, check=False)
         sub.undeclare()
     assert proc.returncode == 0, proc.stderr
-    assert "redctl sim: stopped after" in proc.stderr
-    assert len(got) > 50 and got[-1].position.size == 7
+    match = re.search(r"redctl sim: stopped after (\d+) states", proc.stderr)
+    assert match, proc.stderr
+    # every state received was published, in order (the first may precede the subscription)
+    assert 0 < len(got) <= int(match.group(1)) and got[-1].position.size == 7
+    stamps = [s.stamp_ns for s in got]
+    assert stamps == sorted(set(stamps))
