@@ -15,6 +15,7 @@ import math
 import os
 import time
 from collections import deque
+from collections.abc import Callable
 
 from controller.errors import InputError
 
@@ -56,8 +57,18 @@ class RateClock:
         """The deadline :meth:`wait` will wait for [s, perf_counter]."""
         return self._t0 + (self._k + 1) * self.period
 
-    def wait(self) -> float:
-        """Block until the next deadline; returns that deadline [s, perf_counter]."""
+    def wait(self, idle: Callable[[float], None] | None = None) -> float:
+        """Block until the next deadline; returns that deadline [s, perf_counter].
+
+        Args:
+            idle: called first, when the deadline is still ahead, with the time by which it
+                must return (the deadline less ``spin_s`` and a margin of a tenth of the
+                period) [s, perf_counter]: work that may use the slack of the period.
+        """
+        if idle is not None:
+            limit = self._t0 + (self._k + 1) * self.period - self.spin_s - 0.1 * self.period
+            if time.perf_counter() < limit:
+                idle(limit)
         self._k += 1
         deadline = self._t0 + self._k * self.period
         now = time.perf_counter()

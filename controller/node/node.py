@@ -1,9 +1,10 @@
 """The control node: joint states and targets in over zenoh, joint velocity commands out.
 
 One :class:`ControlNode` wraps a :class:`controller.runtime.Controller` and a zenoh session.
-Zenoh callbacks decode and validate every input on arrival (counting drops) and keep only the
-latest joint state and the latest fields of each task target; the fixed-rate loop reads them,
-steps the controller, re-checks the command (finite, inside the box) and publishes it. Keys
+Inputs wait in zenoh's own queues (FIFO channels, no Python callback); each cycle first takes
+every queued input, decodes and validates it (counting drops) and keeps the latest joint state
+and the latest fields of each task target, then steps the controller, re-checks the command
+(finite, inside the box, within ``a_max * dt`` of the last one) and publishes it. Keys
 (``<ns>`` = namespace, default ``redctl/<robot name>``):
 
 - in  ``<ns>/state/joints``        :class:`~controller.node.wire.JointState`
@@ -17,7 +18,8 @@ Watchdogs: a joint state older than ``state_timeout`` (or none yet) makes the no
 command to zero within the acceleration bounds (status ``stale_state``); a streamed target
 older than ``target_timeout`` is reset (``Controller.reset_target``: zero feedforward).
 Staleness is measured on the node's own clock, from the *arrival* of the last accepted state
-(``time.perf_counter`` in the zenoh callback), never from the sender's stamp.
+(``time.perf_counter`` when the loop took it from the queue, at the start of the first cycle
+after it reached the process), never from the sender's stamp.
 
 Inputs are checked on arrival (:class:`~controller.node.safety.InputChecker`): malformed,
 non-finite, implausible (:mod:`controller.node.plausibility`: joints outside their limits, a
@@ -30,12 +32,14 @@ Every published command is acceleration-continuous: it differs from the previous
 most ``a_max * dt`` per joint (the controller's box puts the acceleration rule above the
 position rule; the node's final check verifies it, and the stop ramp keeps it).
 
-Python threads: the zenoh callbacks and the loop share the interpreter lock. With the default
-switch interval (5 ms) a callback thread that wants the lock while the loop computes waits up
-to 5 ms, and the loop, once it handed the lock over, waits as long to get it back: measured
-on a 2-core VM with a client in the same process, ``Controller.step`` p99 4 ms instead of
-0.5 ms. While :meth:`ControlNode.run` runs it lowers the switch interval to
-``NodeOptions.switch_interval_s`` (default 1e-4 s; None leaves it alone) and restores it after.
+Python threads: the node runs no Python in zenoh's threads (its inputs are queued in Rust and
+taken by the loop), but a program that embeds it may (a client's callbacks, other threads).
+They share the interpreter lock: with the default switch interval (5 ms) a thread that wants
+the lock while the loop computes waits up to 5 ms, and the loop, once it handed the lock
+over, waits as long to get it back. Measured on a 2-core VM with a client in the same process:
+``Controller.step`` p99 4 ms instead of 0.5 ms. While :meth:`ControlNode.run` runs it lowers
+the switch interval to ``NodeOptions.switch_interval_s`` (default 1e-4 s; None leaves it
+alone) and restores it after.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ import math
 import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -77,6 +82,11 @@ STALE_STATE = "stale_state"
 GUARD_REJECTED = "guard_rejected"
 #: command status when ``Controller.step`` raised a RedctlError (stop ramp)
 STEP_ERROR = "step_error"
+#: zenoh's queue of each input key, and the most inputs the node holds unvalidated: samples
+#: beyond that are dropped by zenoh before the node sees them (not counted). The node
+#: validates ~20,000 malformed inputs per second beside a 1 kHz loop on a slow 2-core VM
+INPUT_QUEUE = 4096
+STATE, TARGET = 0, 1  # the kinds of input in the backlog
 #: counters of the node besides the input drop counters
 NODE_COUNTERS: tuple[str, ...] = (
     "cycles", "commands", "stale_cycles", "target_applied", "target_timeouts", "target_holds",
@@ -173,7 +183,6 @@ class ControlNode:
                                     plausibility=self.plausibility,
                                     order_window=options.state_timeout)
         self.clock = RateClock(self.rate_hz, spin_s=options.spin_s)
-        self._lock = threading.Lock()  # inputs, shared with the zenoh callbacks
         self._pub_lock = threading.Lock()  # publishing vs close()
         self._state: tuple[Any, float] | None = None  # (JointState, arrival [perf_counter s])
         self._pending: dict[str, dict[str, np.ndarray]] = {}
@@ -196,27 +205,67 @@ class ControlNode:
                                                   congestion_control=drop, express=False)
         self._pub_status = session.declare_publisher(self.keys.status, encoding=encoding,
                                                      congestion_control=drop, express=False)
-        self._subs = [
-            session.declare_subscriber(self.keys.state, self._on_state),
-            session.declare_subscriber(self.keys.target_prefix + "**", self._on_target),
-        ]
+        self._state_sub = session.declare_subscriber(
+            self.keys.state, zenoh.handlers.FifoChannel(INPUT_QUEUE))
+        self._target_sub = session.declare_subscriber(
+            self.keys.target_prefix + "**", zenoh.handlers.FifoChannel(INPUT_QUEUE))
+        self._subs = [self._state_sub, self._target_sub]
+        #: inputs taken from zenoh, not validated yet: (STATE or TARGET, arrival, sample,
+        #: the last accepted stamp before it); its states are superseded (only counted)
+        self._backlog: deque[tuple[int, float, zenoh.Sample, int]] = deque()
+        #: the share of a cycle spent on validating inputs before the solve [s]; the rest of
+        #: the backlog is validated in the slack before the next deadline (RateClock.wait)
+        self._input_budget = 0.2 * self.dt
         self._queryable = session.declare_queryable(self.keys.config, self._on_config_query)
         self._token = session.liveliness().declare_token(self.keys.alive)
 
-    # ------------------------------------------------------------------ zenoh callbacks
-    def _on_state(self, sample: zenoh.Sample) -> None:
-        arrival = time.perf_counter()
-        state = self.checker.state(sample.payload.to_bytes())
-        if state is not None:
-            with self._lock:
-                self._state = (state, arrival)
+    # ------------------------------------------------------------------ inputs
+    def _take_inputs(self, until: float, now: float | None = None) -> None:
+        """Take the inputs zenoh has queued (stamped with the time taken: their arrival) and
+        validate them, counting drops, until ``until`` [s, perf_counter] or all are done.
 
-    def _on_target(self, sample: zenoh.Sample) -> None:
-        arrival = time.perf_counter()
-        task = str(sample.key_expr)[len(self.keys.target_prefix):]
-        target = self.checker.target(task, sample.payload.to_bytes())
-        if target is not None:
-            with self._lock:
+        States are searched newest first: the newest one that passes every check becomes
+        the state, and the older ones of the batch are superseded (validated later only to be
+        counted). So a flood of bad states delays no good one behind it. Targets are applied
+        in arrival order (their fields accumulate). What the time does not allow waits in the
+        backlog for the next call (the slack before the next deadline, or the next cycle).
+        ``now``: the arrival time to give them (default: the time of the call)."""
+        if self._closed:
+            return
+        now = time.perf_counter() if now is None else now
+        try:
+            states = []
+            receive = self._state_sub.try_recv
+            while len(states) + len(self._backlog) < INPUT_QUEUE \
+                    and (sample := receive()) is not None:
+                states.append(sample)
+            receive = self._target_sub.try_recv
+            while len(self._backlog) < INPUT_QUEUE and (sample := receive()) is not None:
+                self._backlog.append((TARGET, now, sample, 0))
+        except zenoh.ZError:  # close() undeclared the subscribers meanwhile
+            return
+        check, before = self.checker.state, self.checker.last_stamp
+        for k in range(len(states) - 1, -1, -1):
+            state = check(states[k].payload.to_bytes())
+            if state is not None or time.perf_counter() > until:
+                if state is not None:
+                    self._state = (state, now)
+                self._backlog.extend((STATE, now, s, before) for s in states[:k])
+                break
+        self._work_backlog(until)
+
+    def _work_backlog(self, until: float) -> None:
+        """Validate backlog inputs in order until ``until`` [s, perf_counter] or none is left:
+        superseded states are only counted, targets are kept for the next cycle."""
+        backlog, prefix = self._backlog, len(self.keys.target_prefix)
+        while backlog and time.perf_counter() <= until:
+            kind, arrival, sample, before = backlog.popleft()
+            if kind == STATE:
+                self.checker.state(sample.payload.to_bytes(), superseded=before)
+                continue
+            task = str(sample.key_expr)[prefix:]
+            target = self.checker.target(task, sample.payload.to_bytes())
+            if target is not None:
                 self._pending.setdefault(task, {}).update(target.fields)
                 self._target_arrival[task] = arrival
 
@@ -256,9 +305,8 @@ class ControlNode:
 
     # ------------------------------------------------------------------ one cycle
     def _apply_targets(self, now: float) -> None:
-        with self._lock:
-            pending, self._pending = self._pending, {}
-            arrivals = dict(self._target_arrival)
+        pending, self._pending = self._pending, {}
+        arrivals = self._target_arrival
         for task, fields in pending.items():
             try:
                 self.controller.set_target(task, **fields)
@@ -280,9 +328,9 @@ class ControlNode:
         """
         t0 = time.perf_counter()
         self.counters.inc("cycles")
+        self._take_inputs(t0 + self._input_budget, t0)
         self._apply_targets(t0)
-        with self._lock:
-            latest = self._state
+        latest = self._state
         sol, status, state_stamp, age = None, STALE_STATE, 0, -1.0
         lo, hi = self._v_lo, self._v_hi
         if latest is not None:
@@ -412,7 +460,7 @@ class ControlNode:
                 self.cycle()
                 if duration is not None and time.perf_counter() - t_start >= duration:
                     break
-                self.clock.wait()
+                self.clock.wait(self._take_inputs)
         finally:
             if wanted is not None and wanted < interval:
                 sys.setswitchinterval(interval)

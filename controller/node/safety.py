@@ -203,8 +203,19 @@ class InputChecker:
             notes, self._notes = self._notes, []
         return notes
 
-    def state(self, payload: bytes) -> JointState | None:
-        """The decoded, validated joint state, or None (counted) when it must be dropped."""
+    @property
+    def last_stamp(self) -> int:
+        """``stamp_ns`` of the last accepted state (0: none yet)."""
+        return self._last_stamp
+
+    def state(self, payload: bytes, *, superseded: int | None = None) -> JointState | None:
+        """The decoded, validated joint state, or None (counted) when it must be dropped.
+
+        ``superseded``: a newer state of the same batch was already accepted, and this is the
+        stamp of the state accepted before that batch: the payload is checked (out of order
+        when stamped before it) and its drop counted, but it does not enter the order of
+        stamps (the state is returned, to be discarded).
+        """
         self.counters.inc("state_received")
         try:
             state = JointState.decode(payload, self.wire).validate(self.n)
@@ -215,6 +226,11 @@ class InputChecker:
             if state.stamp_ns > time.time_ns() + MAX_STAMP_LEAD_NS:
                 raise PayloadError(BAD_STAMP, f"stamp_ns {state.stamp_ns} more than "
                                    f"{MAX_STAMP_LEAD_NS // 10**9} s ahead of the node's clock")
+            if superseded is not None:
+                if state.stamp_ns < superseded:
+                    raise PayloadError(OUT_OF_ORDER, f"stamp_ns {state.stamp_ns} before the "
+                                       f"last accepted state's {superseded}")
+                return state
             now = time.perf_counter()
             with self._lock:
                 if state.stamp_ns < self._last_stamp and \
