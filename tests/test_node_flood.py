@@ -85,6 +85,13 @@ def test_flood_of_malformed_input_keeps_the_rate_and_no_warning_reaches_stderr(t
                 assert client.wait_for(lambda: (s := client.last_status()) is not None
                                        and s.status != "stale_state"
                                        and s.counters["cycles"] > 1000, WAIT)
+                doc = client.query_config(timeout=WAIT)  # as a client written from the docs
+                assert {k: t["type"] for k, t in doc["tasks"].items()} == {"hand": "frame",
+                                                                           "elbow": "point"}
+                assert doc["tasks"]["hand"]["target_fields"] == {"twist": 6, "position": 3,
+                                                                 "quaternion": 4}
+                assert doc["config"]["q0"][1] == -np.pi / 4 and doc["config"]["q0"][3] == \
+                    -3 * np.pi / 4
                 before0 = time.time()
                 time.sleep(2.0)
                 before1 = time.time()

@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     zenoh_cfg = settings.zenoh_config_object()
     with stop_on_signals() as stop, zenoh.open(zenoh_cfg) as session:
         node = ControlNode(controller, session, options,
-                           description={"file": cfg.file, "config": cfg.raw})
+                           description={"file": cfg.file, "config": served_config(cfg)})
         if not args.quiet:
             print(f"redctl serve: {options.namespace} at {node.rate_hz:g} Hz, method "
                   f"{controller.method} (fallback {', '.join(controller.fallback)}), wire "
@@ -92,3 +92,12 @@ if __name__ == "__main__":
     from controller.node.cli_common import run_as_module
 
     sys.exit(run_as_module("serve"))
+
+
+def served_config(cfg: Any) -> dict[str, Any]:
+    """The YAML as parsed, with ``q0`` as numbers [rad or m] (the YAML may hold expressions
+    such as ``"-pi/4"``)."""
+    raw = dict(cfg.raw)
+    if "q0" in raw:
+        raw["q0"] = [float(x) for x in cfg.q0]
+    return raw
