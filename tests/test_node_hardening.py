@@ -12,6 +12,7 @@ from controller.config import load_config
 from controller.node.client import Background
 from controller.node.node import STALE_STATE, STEP_ERROR, NodeOptions
 from controller.node.plausibility import Plausibility, Ranges, chain_reach
+from controller.node.safety import command_is_safe
 from test_node_safety import PANDA, assert_commands_safe, commands, rig
 
 WAIT = 20.0  # liveness bound of every wait [s]: generous, a slow machine only waits longer
@@ -66,6 +67,14 @@ def test_plausibility_of_each_field_kind():
     assert p.state(hi + 0.04, np.zeros(0)) is None  # within the tolerance
     assert "joint 0" in p.state(np.full(7, 10.0), np.zeros(0))
     assert "velocity" in p.state(0.5 * (lo + hi), 2.1 * robot.velocity_limits)
+
+
+def test_final_check_includes_the_acceleration_step():
+    lo, hi, step = -np.ones(2), np.ones(2), np.array([0.01, 0.02])
+    prev = np.array([0.5, -0.5])
+    assert command_is_safe(prev + [0.01, -0.02], lo, hi, previous=prev, max_step=step)
+    assert not command_is_safe(prev + [0.011, 0.0], lo, hi, previous=prev, max_step=step)
+    assert command_is_safe(prev + [0.011, 0.0], lo, hi)  # without a previous command: box only
 
 
 # ---------------------------------------------------------------- targets
