@@ -4,16 +4,17 @@ non-finite rows, and acceleration-continuous commands in every regime (docs/node
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
+from test_node_safety import PANDA, assert_commands_safe, commands, rig
 
 from controller.config import load_config
 from controller.node.client import Background
 from controller.node.node import STALE_STATE, STEP_ERROR, NodeOptions
 from controller.node.plausibility import Plausibility, Ranges, chain_reach
 from controller.node.safety import command_is_safe
-from test_node_safety import PANDA, assert_commands_safe, commands, rig
 
 WAIT = 20.0  # liveness bound of every wait [s]: generous, a slow machine only waits longer
 
@@ -98,7 +99,7 @@ def test_an_absurd_position_target_is_rejected_and_the_last_good_one_tracked():
             lambda: any("rejected" in s.detail and "'hand'" in s.detail
                         for _, s in client.snapshot()[1]), WAIT)
         # the following second (in the node's cycles) of commands
-        n_cycles = int(round(1.0 / node.dt))
+        n_cycles = round(1.0 / node.dt)
         assert client.wait_for(lambda: client.last_command().seq >= seq + n_cycles, WAIT)
         after = [c for c in commands(client) if c.seq > seq]
         assert not [c for c in after if c.status in (STEP_ERROR, STALE_STATE)]
@@ -220,7 +221,7 @@ def test_yaml_node_keys_set_the_ranges(tmp_path):
     from controller.errors import ConfigError
     from controller.node.cli_common import node_options
 
-    text = open(PANDA).read().replace("  wire: zenoh-ext", "  wire: zenoh-ext\n"
+    text = Path(PANDA).read_text().replace("  wire: zenoh-ext", "  wire: zenoh-ext\n"
                                       "  state_tolerance: 0.1\n  max_linear_speed: 0.5")
     (tmp_path / "p.yaml").write_text(text)
     opts = node_options(load_config(str(tmp_path / "p.yaml")), __import__("argparse").Namespace())
