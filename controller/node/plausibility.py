@@ -16,8 +16,9 @@ state ``position``          inside the joint limits widened by ``state_tolerance
 state ``velocity``          ``|v| <= state_velocity_factor * V`` per joint (V: velocity limit)
 target world position       ``|p| <= reach + target_reach_margin`` [m]: reach is the length
 (frame / point ``position``,  of the kinematic chain from the world origin to the task's
-``center``, ``origin``)      frame (sum of the joint offsets plus prismatic travel; the
-                            robot's longest chain for tasks without a frame)
+``center``, ``origin``)      frame (sum of the joint offsets plus prismatic travel, plus a
+                            point task's offset; the robot's longest chain for tasks
+                            without a frame)
 target linear velocity      ``|v| <= max_linear_speed`` [m/s] (the linear part of a twist)
 target angular velocity     ``|w| <= max_angular_speed`` [rad/s] (the angular part)
 target ``quaternion``       norm in ``[1e-6, 1e6]`` (normalisable; it is normalised)
@@ -176,8 +177,11 @@ class Plausibility:
             return self._joint_speed(self._v_max[idx])
         if key in ("position", "center", "origin") and size == 3:
             frame = getattr(task, "frame", None) if key == "position" else None
-            reach = (chain_reach(robot, frame) if frame else self.robot_reach) \
-                + r.target_reach_margin
+            reach = chain_reach(robot, frame) if frame else self.robot_reach
+            offset = getattr(task, "offset", None)  # a point task's point on its frame [m]
+            if frame and offset is not None:
+                reach += float(np.linalg.norm(offset))
+            reach += r.target_reach_margin
             return self._within_reach(reach)
         if key == "quaternion":
             return _quaternion
