@@ -51,7 +51,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -290,11 +290,7 @@ class ControlNode:
             "levels": [{"name": name, "tasks": [t.name for t in tasks]} for name, tasks in stack.levels],
             "tasks": {name: {"type": _yaml_type(t), "target_fields": dict(t.target_fields)}
                       for name, t in stack.tasks.items()},
-            "plausibility": {"state_tolerance": self.options.ranges.state_tolerance,
-                             "state_velocity_factor": self.options.ranges.state_velocity_factor,
-                             "target_reach_margin": self.options.ranges.target_reach_margin,
-                             "max_linear_speed": self.options.ranges.max_linear_speed,
-                             "max_angular_speed": self.options.ranges.max_angular_speed},
+            "plausibility": asdict(self.options.ranges),
             "keys": {"state": self.keys.state, "target": self.keys.target("<task>"),
                      "cmd": self.keys.cmd, "status": self.keys.status,
                      "config": self.keys.config, "alive": self.keys.alive},
