@@ -183,9 +183,11 @@ def test_status_decimation():
     with running_node(status_every=5) as (_, client, _):
         wait_connected(client)
         assert client.wait_for(lambda: len(client.snapshot()[1]) >= 10, 10.0)
-        cmds, statuses = client.snapshot()
-        assert all(s.seq % 5 == 0 for _, s in statuses)
-        assert len(statuses) <= len(cmds) // 5 + 2
+        seqs = [s.seq for _, s in client.snapshot()[1]]
+    # every 5th cycle, none between (counted in cycles: the status and command subscribers
+    # may start receiving at different cycles)
+    assert all(seq % 5 == 0 for seq in seqs)
+    assert np.diff(seqs).tolist() == [5] * (len(seqs) - 1)
 
 
 def test_config_queryable_and_liveliness():
