@@ -237,8 +237,8 @@ def test_stale_state_ramps_to_zero_within_bound_then_control_resumes():
 
 
 class RecordingTargets:
-    """A controller proxy that records, in the node's thread, each target set or reset and the
-    task's feedforward right after it (no race with the target watchdog)."""
+    """A controller proxy that records, in the node's thread, each target set or reset, the
+    task's feedforward right after it and when (perf_counter s): no race with the watchdog."""
 
     def __init__(self, inner):
         self._inner, self.log = inner, []
@@ -246,37 +246,55 @@ class RecordingTargets:
     def __getattr__(self, name):
         return getattr(self._inner, name)
 
+    def _record(self, what, task):
+        ff = self._inner.stack.tasks[task].feedforward().tolist()
+        self.log.append((what, task, ff, time.perf_counter()))
+
     def set_target(self, task, **fields):
         self._inner.set_target(task, **fields)
-        self.log.append(("set", task, self._inner.stack.tasks[task].feedforward().tolist()))
+        self._record("set", task)
 
     def reset_target(self, task):
         self._inner.reset_target(task)
-        self.log.append(("reset", task, self._inner.stack.tasks[task].feedforward().tolist()))
+        self._record("reset", task)
 
 
 def test_target_timeout_resets_the_task_target():
+    """A streamed target is applied, then reset when older than ``target_timeout`` -- measured
+    on the node's arrival clock, which is after this client's send (same process): a reset
+    comes after send + timeout."""
     recording = RecordingTargets(Controller.from_config(load_config(PANDA)))
     with rig(controller=recording, sim=True, target_timeout=0.2) as r:
         node, client = r.node, r.client
+        timeout = node.options.target_timeout
         hand = node.controller.stack.tasks["hand"]
         twist = [0.0, 0.05, 0.0, 0.0, 0.0, 0.0]
         assert client.wait_for(lambda: client.last_command() is not None, 10.0)
+        sent = time.perf_counter()
         client.send_target("hand", twist=twist)
         assert client.wait_for(lambda: node.counters["target_applied"] == 1, 10.0)
-        assert recording.log[0] == ("set", "hand", twist)
+        assert recording.log[0][:3] == ("set", "hand", twist)
         assert client.wait_for(lambda: client.last_status().timed_out_targets == ["hand"], 10.0)
         status = client.last_status()
         assert status.counters["target_timeouts"] == 1
-        assert recording.log[1:] == [("reset", "hand", [0.0] * 6)]
+        assert [e[:3] for e in recording.log[1:]] == [("reset", "hand", [0.0] * 6)]
+        assert recording.log[1][3] - sent > timeout  # not before its timeout
         assert not hand.feedforward().any()  # reset: zero feedforward, the pose is held
         n_statuses = len(client.snapshot()[1])
+        sent = time.perf_counter()
         client.send_target("hand", twist=twist)
         assert client.wait_for(lambda: node.counters["target_applied"] == 2, 10.0)
-        assert recording.log[2] == ("set", "hand", twist)
-        # the status of the cycle that applied it (it may time out again since)
-        assert client.wait_for(lambda: any(s.timed_out_targets == []
-                                           for _, s in client.snapshot()[1][n_statuses:]), 10.0)
+        assert recording.log[2][:3] == ("set", "hand", twist)
+
+        def cleared() -> bool:  # a status shows it applied (no timed-out target)
+            return any(s.timed_out_targets == [] for _, s in client.snapshot()[1][n_statuses:])
+
+        # the cycle that applied it reports no timed-out target -- unless that cycle already
+        # found it older than the timeout (a loaded machine) and reset it at once
+        assert client.wait_for(lambda: cleared() or len(recording.log) > 3, 10.0)
+        if not cleared():
+            assert recording.log[3][:2] == ("reset", "hand")
+            assert recording.log[3][3] - sent > timeout  # not before its timeout
         assert node.counters["target_applied"] == 2
 
 
