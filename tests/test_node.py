@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import zenoh
 
 from controller.config import load_config
 from controller.errors import ConfigError, InputError, UnknownNameError
@@ -29,6 +30,7 @@ from controller.node.session import (
     free_tcp_port,
     node_settings,
 )
+from controller.node.wire import ENCODINGS, JointState
 from controller.runtime import Controller
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -80,9 +82,10 @@ def first_status_from(statuses, seq: int):
 def test_state_in_command_out_equals_controller_step(wire):
     """Every command computed from a state equals ``Controller.step`` replayed on the same
     history (the state it names and the command before it), and a new state is used by the
-    next cycle that starts after it arrives -- counted in cycles from the node's own status
-    (one per cycle), not timed: the transport delay to the node is the machine's, not the
-    node's, so the arrival is located by the status counter ``state_received`` instead."""
+    next cycle that starts after it arrives -- on the node's clock and its own counters, never
+    timed against a bound. Half the states come from the client over loopback, half are put
+    on the node's own session: zenoh hands those to the node's queue before ``put`` returns,
+    so their arrival is known exactly, without the machine's transport delay."""
     ref = Controller.from_config(load_config(PANDA))  # its own stack: same YAML, same targets
     cfg = load_config(PANDA)
     rng = np.random.default_rng(7)
@@ -91,25 +94,37 @@ def test_state_in_command_out_equals_controller_step(wire):
     ref.set_target("hand", **target)
     states: dict[int, np.ndarray] = {}
     sent: list[int] = []  # stamps in the order sent: the i-th is the node's state_received i
+    in_queue: dict[int, float] = {}  # local states: put() returned [perf_counter s]
+    taken: dict[int, float] = {}  # node._state[1]: when the node's loop took it
     with running_node(wire=wire, target_timeout=60.0) as (node, client, _):
+        local = node.session.declare_publisher(node.keys.state,
+                                               encoding=zenoh.Encoding(ENCODINGS[wire]))
         wait_connected(client)
         client.send_target("hand", **target)
         assert client.wait_for(lambda: node.counters["target_applied"] >= 1, 10.0)
         # statuses too (their subscriber may match later than the commands'): the arrival of
         # each state is located by the status stream, so it must run before the first state
         assert client.wait_for(lambda: client.last_status() is not None, 10.0)
-        for _ in range(15):
+        for i in range(15):
             q = cfg.q0 + rng.normal(0.0, 0.05, 7)
-            stamp = client.send_state(q)
+            if i % 2:
+                stamp = time.time_ns()
+                local.put(JointState(stamp, q).encode(wire))
+                in_queue[stamp] = time.perf_counter()
+            else:
+                stamp = client.send_state(q)
             states[stamp] = q
             sent.append(stamp)
             assert client.wait_for(lambda s=stamp: command_for(client, s) is not None, 10.0)
+            state, taken[stamp] = node._state  # the latest until the next one is sent
+            assert state.stamp_ns == stamp
             time.sleep(0.01)
         # the status of the cycle that used the last state (published after its command)
         last_use = command_for(client, sent[-1])[1].seq
         assert client.wait_for(
             lambda: first_status_from([s for _, s in client.snapshot()[1]], last_use) is not None,
             10.0)
+        local.undeclare()
     cmds = [c for _, c in client.snapshot()[0]]
     statuses = [s for _, s in client.snapshot()[1]]
     first = next(k for k, c in enumerate(cmds) if c.state_stamp_ns)
@@ -125,29 +140,30 @@ def test_state_in_command_out_equals_controller_step(wire):
         np.testing.assert_allclose(cmd.scales, expected.scales, atol=1e-12)
         stepped += 1
     assert stepped >= 15
-    # a new state is used by the next cycle that starts after it arrives. A cycle's status is
-    # built at its end, after its command: cycle p, the last whose status does not count the
-    # state yet (state_received < i), read its input before the state arrived; cycle m, the
-    # first whose status counts it, ended after the arrival, so cycle m + 1 reads it. The one
-    # way a correct node reads it later: its callback thread, between counting the state and
-    # storing it, lost the GIL to the loop by a forced switch (the loop had waited the switch
-    # interval for it, 5 ms > the period): a late cycle, which the node's clock counts as a
-    # deadline miss. Skipped slots run no cycle: they cannot account for a command. A node that
-    # read its input every 10th cycle fails this at once on a quiet machine (and mostly on a
-    # loaded one, where its misses widen the bound).
     first_use: dict[int, int] = {}
     for c in cmds:
         first_use.setdefault(c.state_stamp_ns, c.seq)
+    by_seq = {s.seq: s for s in statuses}
     assert statuses[-1].counters["state_received"] == len(sent)
     assert statuses[-1].counters["state_dropped"] == 0
-    for i, stamp in enumerate(sent, start=1):
+    for i, stamp in enumerate(sent):
         k = first_use[stamp]
-        base = [s for s in statuses if s.counters["state_received"] < i][-1]
-        p = base.seq
-        m = min(s.seq for s in statuses if s.counters["state_received"] >= i)
+        if stamp in in_queue:
+            # the last cycle that did not use it began before it was in the node's queue:
+            # its start is the take of the state it had (the one before) + its state age
+            assert k - 1 in by_seq, "a status was lost"
+            began = taken[sent[i - 1]] + by_seq[k - 1].state_age_s
+            assert began < in_queue[stamp], (i, k, in_queue[stamp] - began)
+        # and by the node's counters: cycle p, the last whose status does not count the state
+        # (state_received), read its input before the state was counted; cycle m, the first
+        # whose status counts it, took it (or ended after a zenoh callback counted it), so
+        # cycles m or m + 1 use it -- later only when its loop ran late (a callback that lost
+        # the interpreter lock to the loop between counting and storing): deadline misses
+        base = [s for s in statuses if s.counters["state_received"] <= i][-1]
+        m = min(s.seq for s in statuses if s.counters["state_received"] > i)
         misses = (first_status_from(statuses, k).counters["deadline_misses"]
                   - base.counters["deadline_misses"])  # at the waits after cycles p .. k - 1
-        assert p < k <= m + 1 + misses, (i, p, m, k, misses)
+        assert base.seq < k <= m + 1 + misses, (i, base.seq, m, k, misses)
 
 
 def test_status_reports_solution_and_counters():
@@ -309,9 +325,10 @@ def test_rate_clock_absolute_deadlines_and_skips():
 
 
 def test_rate_clock_spin_lets_other_threads_run():
-    # a zenoh callback thread needs the GIL: a pure-Python spin would hold it until the
-    # interpreter forces a switch (every 5 ms); the clock's spin releases it on every turn.
-    # With forced switches turned off, another thread runs during the spin only if it does.
+    # another Python thread (a client's zenoh callback in the node's process) needs the GIL: a
+    # pure-Python spin would hold it until the interpreter forces a switch; the clock's spin
+    # releases it on every turn. With forced switches turned off, another thread runs during
+    # the spin only if it does.
     ran, stop = [], threading.Event()
 
     def sleeper() -> None:

@@ -162,8 +162,8 @@ def test_stale_state_ramps_to_zero_within_bound_then_control_resumes():
     """The joint states stop: the node ramps the command to zero, exactly as the ramp counts;
     they resume: control resumes at the next cycle.
 
-    Staleness is measured on the node's arrival clock: ``time.perf_counter`` read in the
-    node's zenoh callback when a state arrives (``ControlNode._on_state``; the latest is
+    Staleness is measured on the node's arrival clock: ``time.perf_counter`` when the node's
+    loop took the state from its zenoh queue (``ControlNode._take_inputs``; the latest is
     ``node._state[1]``); a cycle is stale when it starts more than ``state_timeout`` after
     that. The node runs in this process, so that clock is the client's receipt clock too, and
     each status gives its cycle's start on it: arrival + ``state_age_s``. The simulator's
@@ -227,8 +227,8 @@ def test_stale_state_ramps_to_zero_within_bound_then_control_resumes():
         after = [s for _, s in received]
         base = [s for s in after if s.counters["state_received"] <= received_before][-1]
         m = min(s.seq for s in after if s.counters["state_received"] > received_before)
-        # as in test_node: cycle m's status first counts the new state, cycle m + 1 reads it,
-        # later only when the loop ran late (a first state stale on a late cycle waits for
+        # as in test_node: cycle m's status first counts the new state, cycle m or m + 1 uses
+        # it, later only when the loop ran late (a first state stale on a late cycle waits for
         # the next one: the late slots are counted)
         lost = lost_slots(first_status_from(after, back)) - lost_slots(base)
         assert base.seq < back <= m + 1 + lost, (base.seq, m, back, lost)
