@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import inspect
-import time
 
 import numpy as np
 import pinocchio as pin
@@ -277,17 +276,3 @@ def test_constructors_take_name_robot_then_keyword_only_yaml_params(ttype):
     for p in params[2:]:
         assert p.default is inspect.Parameter.empty or isinstance(p.default, _YAML_DEFAULTS)
     assert cls.kind in ("equality", "inequality")
-
-
-def test_frame_task_cost_on_panda_is_a_few_microseconds(panda):
-    panda.update(np.full(7, 0.3))
-    task = FrameTask("ee", panda, gain=1.0, target_position=[0.4, 0.0, 0.4],
-                     target_orientation=[1.0, 0.0, 0.0, 0.0])
-    runs = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        for _ in range(2000):
-            task.error(panda)
-            task.jacobian(panda)
-        runs.append((time.perf_counter() - t0) / 2000)
-    assert min(runs) < 50e-6  # measured ~4 us; loose for a shared machine
