@@ -160,8 +160,24 @@ class CycleBounds:
         self._pair = np.empty((2, n))
         self._shape = (n,)
         self._conflict = np.zeros(n, dtype=bool)
-        self._conflict_work = np.zeros(n, dtype=bool)
-        self._gap = np.zeros(n)
+        self._far_work = np.zeros((2, n), dtype=bool)
+        # rules 2 and 3 cannot bind farther than m = V dt + V^2 / 2A + A dt^2 from a limit
+        # (the stop from V in whole periods is shorter); inf V: rule 2 always may
+        with np.errstate(divide="ignore", invalid="ignore"):
+            m = v * dt
+            if self.a_max is not None:
+                a_fin = np.isfinite(self.a_max)
+                m = m + np.where(a_fin, v * v / (2.0 * np.where(a_fin, self.a_max, 1.0))
+                                 + np.where(a_fin, self.a_max, 0.0) * dt * dt, 0.0)
+            m = np.where(np.isfinite(v), m * (1.0 + 1e-9) + 1e-12, np.inf)
+            self._far_lo = np.where(np.isfinite(lo), lo + m, -np.inf)
+            self._far_hi = np.where(np.isfinite(hi), hi - m, np.inf)
+        self._use_far = self._use_position or self._use_braking
+        # the braking rule of a finite limit and acceleration contains rule 2 (b(d) <= d / dt,
+        # and past the limit, d < 0, it is d / dt itself): rule 2 is computed on its own only
+        # when some finite limit has no braking rule
+        self._position_alone = self._use_position and not (
+            self._use_braking and not bool((self._brake_free & np.isfinite(self._limits)).any()))
         #: joints whose position or braking rule did not fit in the acceleration box in the
         #: last :meth:`box` call (the acceleration rule won there); empty on most cycles
         self.conflicts: tuple[int, ...] = ()
@@ -199,18 +215,6 @@ class CycleBounds:
         np.minimum(rule_upper, upper, out=rule_upper)
         self._bounds[...] = self._rule
 
-    def _apply_under_acceleration(self) -> None:
-        """:meth:`_apply` for a rule of lower priority than the acceleration rule, recording
-        the joints where it does not fit (``rule lower > upper`` or ``rule upper < lower``)."""
-        conflict, work, gap = self._conflict, self._conflict_work, self._gap
-        np.subtract(self._rule_lower, self._box.upper, out=gap)
-        np.greater(gap, CONFLICT_TOLERANCE, out=work)
-        np.logical_or(conflict, work, out=conflict)
-        np.subtract(self._box.lower, self._rule_upper, out=gap)
-        np.greater(gap, CONFLICT_TOLERANCE, out=work)
-        np.logical_or(conflict, work, out=conflict)
-        self._apply()
-
     def box(self, q: Any, qdot_prev: Any = None) -> Box:
         """The box of this cycle at position ``q`` after command ``qdot_prev``.
 
@@ -239,45 +243,98 @@ class CycleBounds:
                 _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
             else:
                 bounds[...] = rule
-            apply = self._apply_under_acceleration
-            self._conflict[:] = False
         else:
             bounds[...] = self._velocity_box
-            apply = self._apply
+        if self.conflicts:
+            self.conflicts = ()
+        if self._far_from_limits(q):  # rules 2 and 3 cannot bind: the box stands
+            return self._box
         pair[...] = q  # q in both rows (a copy costs less than a broadcasting ufunc)
-        if self._use_position:  # 2. position, one period ahead
-            np.subtract(self._limits, pair, out=rule)
-            np.multiply(rule, self._inv_dt_array, out=rule)
+        if self._position_alone:  # 2. position, one period ahead
+            self._position_rule()
             if accelerated:
-                apply()
+                self._apply()
             elif self._use_velocity:  # clipped into 1. velocity: min(max(rule, -V), V)
                 _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
             else:
                 bounds[...] = rule
-        if self._use_braking:  # 3. braking distance, in whole periods
-            k, k1 = self._brake_k, self._brake_k1
-            np.subtract(pair, self._brake_ref, out=rule)
-            rule *= self._brake_x
-            np.maximum(rule, self._zero, out=rule)  # x >= 0
-            np.multiply(rule, 8.0, out=k)
-            k += 1.0
-            np.sqrt(k, out=k)
-            k -= 1.0
-            k *= 0.5
-            np.floor(k, out=k)  # K
-            np.add(k, 1.0, out=k1)
-            rule /= k1  # x / (K + 1)
-            k *= 0.5
-            rule += k  # K/2 + x/(K+1)
-            rule *= self._brake_step  # -b(q - q_lo) and b(q_hi - q)
-            if self._any_free:
-                np.copyto(rule, self._brake_fill, where=self._brake_free)
-            apply()
-        if accelerated and self._conflict.any():
-            self.conflicts = tuple(np.flatnonzero(self._conflict).tolist())
-        elif self.conflicts:
-            self.conflicts = ()
+        if self._use_braking:  # 3. braking distance in whole periods (and 2. where it binds)
+            self._braking_rule()
+            self._apply()
+        # a rule that did not fit the acceleration box collapsed it to a point: only then look
+        if accelerated and _any_equal(bounds[0], bounds[1], self._conflict):
+            self.conflicts = self._conflicts_at(qdot_prev)
         return self._box
+
+    def _far_from_limits(self, q: np.ndarray) -> bool:
+        """Every joint so far from its position limits that rules 2 and 3 allow at least the
+        velocity limit (distance >= V dt + V^2 / 2A + A dt^2 > the stop from V in whole
+        periods), so they leave the box unchanged, bit for bit."""
+        if not self._use_far:
+            return False
+        far = self._far_work
+        np.greater(q, self._far_lo, out=far[0])
+        np.less(q, self._far_hi, out=far[1])
+        return bool(far.all())
+
+    def _position_rule(self) -> None:
+        """Rule 2 into ``self._rule`` from ``q`` in ``self._pair``."""
+        np.subtract(self._limits, self._pair, out=self._rule)
+        np.multiply(self._rule, self._inv_dt_array, out=self._rule)
+
+    def _braking_rule(self) -> None:
+        """Rule 3 into ``self._rule`` from ``q`` in ``self._pair``: ``-b(q - q_lo)`` and
+        ``b(q_hi - q)``, ``b(d) = A dt (K/2 + x/(K+1))``, ``x = d / (A dt^2)``,
+        ``K = floor((sqrt(1 + 8 max(x, 0)) - 1) / 2)``. Past a limit (``x < 0``) ``K = 0``
+        and ``b = d / dt``: rule 2, sending the joint back; that row then wins over the other
+        one where they cross (as rule 2 wins over rule 3)."""
+        rule, k, k1 = self._rule, self._brake_k, self._brake_k1
+        np.subtract(self._pair, self._brake_ref, out=rule)
+        rule *= self._brake_x  # x
+        past = None
+        if float(rule.min()) < 0.0:  # some joint past a limit (rare): which side, per joint
+            past = rule < 0.0
+        np.multiply(rule, 8.0, out=k)
+        np.maximum(k, self._zero, out=k)
+        k += 1.0
+        np.sqrt(k, out=k)
+        k -= 1.0
+        k *= 0.5
+        np.floor(k, out=k)  # K
+        np.add(k, 1.0, out=k1)
+        rule /= k1  # x / (K + 1)
+        k *= 0.5
+        rule += k  # K/2 + x/(K+1)
+        rule *= self._brake_step
+        if self._any_free:
+            np.copyto(rule, self._brake_fill, where=self._brake_free)
+        if past is not None:  # past q_hi: lower <= the send-back upper; mirrored below q_lo
+            rule[0] = np.where(past[1], np.minimum(rule[0], rule[1]), rule[0])
+            rule[1] = np.where(past[0], np.maximum(rule[1], rule[0]), rule[1])
+
+    def _conflicts_at(self, qdot_prev: Any) -> tuple[int, ...]:
+        """The joints whose rule 2 or 3 misses the acceleration box by more than
+        CONFLICT_TOLERANCE (``q`` in ``self._pair``; plain arrays: a rare cycle)."""
+        qd = np.asarray(qdot_prev, dtype=float)
+        v = self.v_max
+        lower = np.clip(qd - self._a_dt[1], -v, v)
+        upper = np.clip(qd + self._a_dt[1], -v, v)
+        conflict = np.zeros(self.n, dtype=bool)
+        rules = ([self._position_rule] if self._position_alone else []) + \
+            ([self._braking_rule] if self._use_braking else [])
+        for make in rules:
+            make()
+            rule_lower, rule_upper = self._rule[0].copy(), self._rule[1].copy()
+            conflict |= (rule_lower - upper > CONFLICT_TOLERANCE) | \
+                (lower - rule_upper > CONFLICT_TOLERANCE)
+            lower, upper = np.clip(rule_lower, lower, upper), np.clip(rule_upper, lower, upper)
+        return tuple(np.flatnonzero(conflict).tolist())
+
+
+def _any_equal(a: np.ndarray, b: np.ndarray, work: np.ndarray) -> bool:
+    """Some ``a[i] == b[i]`` (into the bool ``work``)."""
+    np.equal(a, b, out=work)
+    return bool(work.any())
 
 
 def cycle_box(q: Any, *, dt: float, q_min: Any, q_max: Any, v_max: Any, a_max: Any = None,

@@ -103,20 +103,22 @@ def _reference_box(bounds: CycleBounds, q: np.ndarray, qdot_prev) -> tuple[np.nd
     a = bounds.a_max
     if a is not None and qdot_prev is not None:
         apply(np.asarray(qdot_prev, float) + np.vstack((-a * bounds.dt, a * bounds.dt)))
-    apply((limits - q) * (1.0 / bounds.dt))
-    if a is not None:
-        free = ~(np.isfinite(a) & np.isfinite(limits))
-        if not free.all():
-            a_dt = np.where(np.isfinite(a), a, 0.0) * bounds.dt
-            inv = np.where(free, 0.0, 1.0 / np.where(free, 1.0, a_dt * bounds.dt))
-            x = np.maximum((q - np.where(free, 0.0, limits)) * (inv * np.array([[1.0], [-1.0]])),
-                           0.0)
-            k = np.floor((np.sqrt(x * 8.0 + 1.0) - 1.0) * 0.5)
-            rule = (x / (k + 1.0) + k * 0.5) * (np.where(free, 0.0, a_dt)
-                                                * np.array([[-1.0], [1.0]]))
-            if free.any():
-                np.copyto(rule, np.where(free, np.array([[-np.inf], [np.inf]]), 0.0), where=free)
-            apply(rule)
+    free = ~(np.isfinite(a) & np.isfinite(limits)) if a is not None else None
+    if a is None or (free & np.isfinite(limits)).any():  # rule 2 where no braking rule holds it
+        apply((limits - q) * (1.0 / bounds.dt))
+    if a is not None and not free.all():
+        a_dt = np.where(np.isfinite(a), a, 0.0) * bounds.dt
+        inv = np.where(free, 0.0, 1.0 / np.where(free, 1.0, a_dt * bounds.dt))
+        x = (q - np.where(free, 0.0, limits)) * (inv * np.array([[1.0], [-1.0]]))
+        k = np.floor((np.sqrt(np.maximum(x * 8.0, 0.0) + 1.0) - 1.0) * 0.5)
+        rule = (x / (k + 1.0) + k * 0.5) * (np.where(free, 0.0, a_dt)
+                                            * np.array([[-1.0], [1.0]]))
+        if free.any():
+            np.copyto(rule, np.where(free, np.array([[-np.inf], [np.inf]]), 0.0), where=free)
+        past = x < 0.0  # past a limit: that row (rule 2) wins where the rows cross
+        rule[0] = np.where(past[1], np.minimum(rule[0], rule[1]), rule[0])
+        rule[1] = np.where(past[0], np.maximum(rule[1], rule[0]), rule[1])
+        apply(rule)
     return box[0], box[1]
 
 
