@@ -139,10 +139,10 @@ class CycleBounds:
             self._brake_free = free
             self._brake_ref = np.where(free, 0.0, self._limits)
             a_dt = np.where(np.isfinite(a), a, 0.0) * dt
-            # x = d / (A dt^2) from (q - ref): row 0 d = q - q_lo, row 1 d = q_hi - q
-            inv = np.where(free, 0.0, 1.0 / np.where(free, 1.0, a_dt * dt))
+            # y = 2x = 2 d / (A dt^2) from (q - ref): row 0 d = q - q_lo, row 1 d = q_hi - q
+            inv = np.where(free, 0.0, 2.0 / np.where(free, 1.0, a_dt * dt))
             self._brake_x = inv * np.array([[1.0], [-1.0]])
-            self._brake_step = np.where(free, 0.0, a_dt) * np.array([[-1.0], [1.0]])
+            self._brake_step = np.where(free, 0.0, 0.5 * a_dt) * np.array([[-1.0], [1.0]])
             self._brake_k = np.empty((2, n))
             self._brake_k1 = np.empty((2, n))
             self._brake_fill = np.where(free, np.array([[-np.inf], [np.inf]]), 0.0)
@@ -205,15 +205,16 @@ class CycleBounds:
 
     def _apply(self) -> None:
         """Clip the rule in ``self._rule`` into the current box and make it the box (lower
-        priority): ``rule = min(max(rule, lower), upper)`` row by row (the operands and their
-        order of the (2, n) broadcast, without its ~0.4 us overhead), then ``box = rule``."""
+        priority): ``upper = min(max(rule_upper, lower), upper)``, then ``lower =
+        min(max(rule_lower, lower), upper)`` in place. For ``rule_lower <= rule_upper`` (every
+        rule here) this is the row-wise clip of both rows into the old box, to the bit (the
+        new upper is never below ``max(rule_lower, lower)``)."""
         lower, upper = self._box.lower, self._box.upper
         rule_lower, rule_upper = self._rule_lower, self._rule_upper
-        np.maximum(rule_lower, lower, out=rule_lower)
-        np.minimum(rule_lower, upper, out=rule_lower)
         np.maximum(rule_upper, lower, out=rule_upper)
-        np.minimum(rule_upper, upper, out=rule_upper)
-        self._bounds[...] = self._rule
+        np.minimum(rule_upper, upper, out=upper)
+        np.maximum(rule_lower, lower, out=lower)
+        np.minimum(lower, upper, out=lower)
 
     def box(self, q: Any, qdot_prev: Any = None) -> Box:
         """The box of this cycle at position ``q`` after command ``qdot_prev``.
@@ -284,28 +285,25 @@ class CycleBounds:
 
     def _braking_rule(self) -> None:
         """Rule 3 into ``self._rule`` from ``q`` in ``self._pair``: ``-b(q - q_lo)`` and
-        ``b(q_hi - q)``, ``b(d) = A dt (K/2 + x/(K+1))``, ``x = d / (A dt^2)``,
-        ``K = floor((sqrt(1 + 8 max(x, 0)) - 1) / 2)``. Past a limit (``x < 0``) ``K = 0``
-        and ``b = d / dt``: rule 2, sending the joint back; that row then wins over the other
-        one where they cross (as rule 2 wins over rule 3)."""
+        ``b(q_hi - q)``, ``b(d) = A dt (K + y/(K+1)) / 2`` with ``y = 2d / (A dt^2)`` and
+        ``K = floor(sqrt(max(y, 0) + 1/4) - 1/2)`` (the module doc's form). Past a limit
+        (``y < 0``) ``K = 0`` and ``b = d / dt``: rule 2, sending the joint back; that row then
+        wins over the other one where they cross (as rule 2 wins over rule 3)."""
         rule, k, k1 = self._rule, self._brake_k, self._brake_k1
         np.subtract(self._pair, self._brake_ref, out=rule)
-        rule *= self._brake_x  # x
+        rule *= self._brake_x  # y
         past = None
         if float(rule.min()) < 0.0:  # some joint past a limit (rare): which side, per joint
             past = rule < 0.0
-        np.multiply(rule, 8.0, out=k)
-        np.maximum(k, self._zero, out=k)
-        k += 1.0
+        np.maximum(rule, self._zero, out=k)
+        k += 0.25
         np.sqrt(k, out=k)
-        k -= 1.0
-        k *= 0.5
+        k -= 0.5
         np.floor(k, out=k)  # K
         np.add(k, 1.0, out=k1)
-        rule /= k1  # x / (K + 1)
-        k *= 0.5
-        rule += k  # K/2 + x/(K+1)
-        rule *= self._brake_step
+        rule /= k1  # y / (K + 1)
+        rule += k
+        rule *= self._brake_step  # A dt / 2, signed
         if self._any_free:
             np.copyto(rule, self._brake_fill, where=self._brake_free)
         if past is not None:  # past q_hi: lower <= the send-back upper; mirrored below q_lo

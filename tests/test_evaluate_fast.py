@@ -108,11 +108,11 @@ def _reference_box(bounds: CycleBounds, q: np.ndarray, qdot_prev) -> tuple[np.nd
         apply((limits - q) * (1.0 / bounds.dt))
     if a is not None and not free.all():
         a_dt = np.where(np.isfinite(a), a, 0.0) * bounds.dt
-        inv = np.where(free, 0.0, 1.0 / np.where(free, 1.0, a_dt * bounds.dt))
-        x = (q - np.where(free, 0.0, limits)) * (inv * np.array([[1.0], [-1.0]]))
-        k = np.floor((np.sqrt(np.maximum(x * 8.0, 0.0) + 1.0) - 1.0) * 0.5)
-        rule = (x / (k + 1.0) + k * 0.5) * (np.where(free, 0.0, a_dt)
-                                            * np.array([[-1.0], [1.0]]))
+        inv = np.where(free, 0.0, 2.0 / np.where(free, 1.0, a_dt * bounds.dt))
+        x = (q - np.where(free, 0.0, limits)) * (inv * np.array([[1.0], [-1.0]]))  # 2 d/(A dt^2)
+        k = np.floor(np.sqrt(np.maximum(x, 0.0) + 0.25) - 0.5)
+        rule = (x / (k + 1.0) + k) * (np.where(free, 0.0, 0.5 * a_dt)
+                                      * np.array([[-1.0], [1.0]]))
         if free.any():
             np.copyto(rule, np.where(free, np.array([[-np.inf], [np.inf]]), 0.0), where=free)
         past = x < 0.0  # past a limit: that row (rule 2) wins where the rows cross
