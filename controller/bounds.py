@@ -172,7 +172,6 @@ class CycleBounds:
             m = np.where(np.isfinite(v), m * (1.0 + 1e-9) + 1e-12, np.inf)
             self._far_lo = np.where(np.isfinite(lo), lo + m, -np.inf)
             self._far_hi = np.where(np.isfinite(hi), hi - m, np.inf)
-        self._use_far = self._use_position or self._use_braking
         # the braking rule of a finite limit and acceleration contains rule 2 (b(d) <= d / dt,
         # and past the limit, d < 0, it is d / dt itself): rule 2 is computed on its own only
         # when some finite limit has no braking rule
@@ -237,6 +236,8 @@ class CycleBounds:
         ``robot.q``, checked by ``Robot.update``)."""
         bounds, rule, pair = self._bounds, self._rule, self._pair
         accelerated = qdot_prev is not None and self.a_max is not None
+        if self.conflicts:
+            self.conflicts = ()
         if accelerated:  # 4. acceleration, clipped into 1. velocity
             pair[...] = self._check(qdot_prev, "qdot_prev")
             np.add(pair, self._a_dt, out=rule)
@@ -244,21 +245,25 @@ class CycleBounds:
                 _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
             else:
                 bounds[...] = rule
+        elif not self._use_braking:  # 2. position clipped into 1. velocity: the whole box
+            if not self._use_position:
+                bounds[...] = self._velocity_box
+                return self._box
+            pair[...] = q
+            self._position_rule()
+            if self._use_velocity:  # min(max(rule, -V), V)
+                _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
+            else:
+                bounds[...] = rule
+            return self._box
         else:
             bounds[...] = self._velocity_box
-        if self.conflicts:
-            self.conflicts = ()
-        if self._far_from_limits(q):  # rules 2 and 3 cannot bind: the box stands
+        if self._use_braking and self._far_from_limits(q):  # rules 2-3 cannot bind
             return self._box
         pair[...] = q  # q in both rows (a copy costs less than a broadcasting ufunc)
         if self._position_alone:  # 2. position, one period ahead
             self._position_rule()
-            if accelerated:
-                self._apply()
-            elif self._use_velocity:  # clipped into 1. velocity: min(max(rule, -V), V)
-                _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
-            else:
-                bounds[...] = rule
+            self._apply()
         if self._use_braking:  # 3. braking distance in whole periods (and 2. where it binds)
             self._braking_rule()
             self._apply()
@@ -271,8 +276,6 @@ class CycleBounds:
         """Every joint so far from its position limits that rules 2 and 3 allow at least the
         velocity limit (distance >= V dt + V^2 / 2A + A dt^2 > the stop from V in whole
         periods), so they leave the box unchanged, bit for bit."""
-        if not self._use_far:
-            return False
         far = self._far_work
         np.greater(q, self._far_lo, out=far[0])
         np.less(q, self._far_hi, out=far[1])
