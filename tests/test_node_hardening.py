@@ -78,6 +78,23 @@ def test_final_check_includes_the_acceleration_step():
     assert command_is_safe(prev + [0.011, 0.0], lo, hi)  # without a previous command: box only
 
 
+def test_deeply_nested_json_is_refused_before_the_parser_recurses():
+    """10,000 nested brackets once made the node's thread die of a fatal stack overflow (the
+    JSON parser's recursion, then a garbage-collection callback at that depth)."""
+    from controller.node.codec import MAX_JSON_BRACKETS
+    from controller.node.wire import JointState, PayloadError, Status
+
+    with pytest.raises(PayloadError) as err:
+        JointState.decode(b"[" * 10_000 + b"]" * 10_000, "json")
+    assert err.value.reason == "malformed" and "brackets" in err.value.detail
+    status = Status(seq=1, stamp_ns=1, status="ok", method="hqp", fallback="", solve_time_s=0.0,
+                    cycle_time_s=0.0, state_age_s=0.0, rate_hz=0.0, scales=np.ones(2),
+                    residuals=np.zeros(2), saturated=[1, 2], timed_out_targets=["hand"],
+                    counters={"cycles": 3}, detail="joints [3, 4]: " + "[x] " * 100)
+    assert MAX_JSON_BRACKETS > 100 + 10
+    assert Status.decode(status.encode("json"), "json").detail == status.detail
+
+
 # ---------------------------------------------------------------- targets
 def test_an_absurd_position_target_is_rejected_and_the_last_good_one_tracked():
     """The 1e308 position target of the hand (and of the elbow) is rejected whole and counted,

@@ -63,6 +63,8 @@ OUT_OF_RANGE = "out_of_range"
 BAD_STAMP = "bad_stamp"
 #: a joint state stamped before the last accepted one
 OUT_OF_ORDER = "out_of_order"
+#: most ``[`` and ``{`` a JSON payload may hold (strings included; a Status has about 10)
+MAX_JSON_BRACKETS = 256
 DROP_REASONS: tuple[str, ...] = (
     OVERSIZED, MALFORMED, WRONG_LENGTH, NON_FINITE, UNKNOWN_FIELD, UNKNOWN_TASK, REJECTED,
 )
@@ -412,6 +414,13 @@ class Message:
 
     @classmethod
     def _decode_json(cls, data: bytes) -> dict[str, Any]:
+        # no message nests deeper than an object of arrays: a payload with more opening
+        # brackets than MAX_JSON_BRACKETS is refused before the parser recurses into it (a
+        # deep nesting exhausts the recursion limit, and a garbage collection callback run at
+        # that depth is a fatal error of the interpreter, seen in a thread of the node)
+        if data.count(b"[") + data.count(b"{") > MAX_JSON_BRACKETS:
+            raise PayloadError(MALFORMED, f"not a JSON {cls.__name__}: more than "
+                               f"{MAX_JSON_BRACKETS} brackets")
         try:
             obj = json.loads(data)
         except (UnicodeDecodeError, ValueError, RecursionError):
