@@ -215,22 +215,12 @@ class Plausibility:
 
     @staticmethod
     def _within_reach(reach: float) -> Callable[[np.ndarray], str | None]:
-        def check(value: np.ndarray) -> str | None:
-            distance = math.inf if _too_big(value) else _norm(value)
-            if distance > reach:
-                shown = f"{distance:.4g} m" if math.isfinite(distance) else f"> {MAX_MAGNITUDE:g} m"
-                return f"{shown} from the world origin, beyond the reach {reach:.3f} m"
-            return None
-        return check
+        return _norm_at_most(reach, lambda d: f"{d} m from the world origin, beyond the "
+                             f"reach {reach:.3f} m")
 
-    def _speed(self, limit: float, unit: str) -> Callable[[np.ndarray], str | None]:
-        def check(value: np.ndarray) -> str | None:
-            speed = math.inf if _too_big(value) else _norm(value)
-            if speed > limit:
-                shown = f"{speed:.4g}" if math.isfinite(speed) else f"> {MAX_MAGNITUDE:g}"
-                return f"speed {shown} {unit} above {limit:g} {unit}"
-            return None
-        return check
+    @staticmethod
+    def _speed(limit: float, unit: str) -> Callable[[np.ndarray], str | None]:
+        return _norm_at_most(limit, lambda v: f"speed {v} {unit} above {limit:g} {unit}")
 
     def _twist(self, angular: np.ndarray) -> Callable[[np.ndarray], str | None]:
         linear_ok = self._speed(self.ranges.max_linear_speed, "m/s")
@@ -240,6 +230,16 @@ class Plausibility:
             why = linear_ok(value[~angular])
             return why if why is not None else angular_ok(value[angular])
         return check
+
+
+def _norm_at_most(limit: float, why: Callable[[str], str]) -> Callable[[np.ndarray], str | None]:
+    """A check that the norm of a value is at most ``limit``; ``why(shown norm)`` says why not."""
+    def check(value: np.ndarray) -> str | None:
+        norm = math.inf if _too_big(value) else _norm(value)
+        if norm > limit:
+            return why(f"{norm:.4g}" if math.isfinite(norm) else f"> {MAX_MAGNITUDE:g}")
+        return None
+    return check
 
 
 def _quaternion(value: np.ndarray) -> str | None:
