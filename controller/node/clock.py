@@ -2,9 +2,11 @@
 
 Deadline k is ``t0 + k * period``: errors do not accumulate. :meth:`RateClock.wait` sleeps
 until shortly before the deadline, then spins for the rest (``time.sleep`` overshoots by tens
-of microseconds); the spin calls ``os.sched_yield``, which releases the GIL, so the zenoh
-callback threads deliver inputs during it instead of waiting for the interpreter's switch
-interval (5 ms). When the loop arrives after its deadline the cycle is a *deadline miss*; when
+of microseconds); the spin calls ``os.sched_yield``, which releases the GIL, so other Python
+threads (e.g. a client's zenoh callbacks in the same process) run during it instead of
+waiting for the interpreter's switch interval. An ``idle`` callable given to
+:meth:`RateClock.wait` uses the slack before that (the node validates queued inputs there).
+When the loop arrives after its deadline the cycle is a *deadline miss*; when
 it is more than a whole period late the missed slots are skipped (counted) instead of run back
 to back.
 """
@@ -84,7 +86,7 @@ class RateClock:
             if rest > 0.0:
                 time.sleep(rest)
             while time.perf_counter() < deadline:
-                os.sched_yield()  # releases the GIL: zenoh callbacks are not held off
+                os.sched_yield()  # releases the GIL: other threads are not held off
         self.cycles += 1
         self._wakes.append(time.perf_counter())
         return deadline

@@ -113,7 +113,8 @@ def command_is_safe(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray, *,
 
 
 class Counters:
-    """Thread-safe cumulative counters (zenoh callbacks increment, the loop reads)."""
+    """Thread-safe cumulative counters (any thread increments, e.g. a client's callbacks or the
+    node's loop; another reads)."""
 
     def __init__(self, names: Iterable[str] = ()) -> None:
         self._lock = threading.Lock()
