@@ -12,6 +12,7 @@ import inspect
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from dataclasses import fields as dataclass_fields
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,7 @@ from controller.errors import (
     SolverError,
     UnknownNameError,
 )
+from controller.node.plausibility import RANGE_MINIMA, Ranges
 
 TOP_KEYS = ("name", "description", "robot", "control", "limits", "stack", "objectives", "method",
             "q0", "targets", "node")
@@ -47,12 +49,11 @@ DH_KEYS = ("alpha", "a", "d", "theta", "type", "mass", "com", "inertia")
 CONTROL_KEYS = ("rate_hz", "dt", "guard_tolerance", "position_margin")
 LIMIT_KEYS = ("velocity", "acceleration", "position")
 METHOD_KEYS = ("name", "options", "fallback")
-#: the node's plausibility ranges (controller.node.plausibility.Ranges): key -> (default, minimum,
-#: strictly above the minimum)
+#: the node's plausibility ranges: key -> (default, minimum, strictly above the minimum), from
+#: controller.node.plausibility (Ranges' defaults, RANGE_MINIMA)
 NODE_RANGE_KEYS: dict[str, tuple[float, float, bool]] = {
-    "state_tolerance": (0.05, 0.0, False), "state_velocity_factor": (2.0, 1.0, False),
-    "target_reach_margin": (0.5, 0.0, False), "max_linear_speed": (2.0, 0.0, True),
-    "max_angular_speed": (2.0 * float(np.pi), 0.0, True),
+    f.name: (f.default, RANGE_MINIMA[f.name][0], not RANGE_MINIMA[f.name][1])
+    for f in dataclass_fields(Ranges)
 }
 NODE_KEYS = ("namespace", "state_timeout", "target_timeout", "listen", "connect", "zenoh_config",
              "wire", "mode", *NODE_RANGE_KEYS)

@@ -51,6 +51,15 @@ QUATERNION_NORM = (1e-6, 1e6)
 _ANGULAR_AXES = frozenset({"rx", "ry", "rz"})
 
 
+#: the lowest value of each :class:`Ranges` field, and whether that value itself is allowed
+#: (the YAML ``node:`` keys of the same names are checked against it at load time)
+RANGE_MINIMA: dict[str, tuple[float, bool]] = {
+    "state_tolerance": (0.0, True), "state_velocity_factor": (1.0, True),
+    "target_reach_margin": (0.0, True), "max_linear_speed": (0.0, False),
+    "max_angular_speed": (0.0, False),
+}
+
+
 @dataclass(frozen=True)
 class Ranges:
     """The plausibility ranges of the node's inputs (validated at construction).
@@ -72,10 +81,7 @@ class Ranges:
     max_angular_speed: float = 2.0 * math.pi
 
     def __post_init__(self) -> None:
-        checks = {"state_tolerance": (0.0, True), "state_velocity_factor": (1.0, True),
-                  "target_reach_margin": (0.0, True), "max_linear_speed": (0.0, False),
-                  "max_angular_speed": (0.0, False)}
-        for name, (low, inclusive) in checks.items():
+        for name, (low, inclusive) in RANGE_MINIMA.items():
             value = getattr(self, name)
             ok = isinstance(value, (int, float)) and not isinstance(value, bool) \
                 and math.isfinite(value) and (value >= low if inclusive else value > low)
