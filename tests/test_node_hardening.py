@@ -11,10 +11,12 @@ import pytest
 from test_node_safety import PANDA, assert_commands_safe, commands, rig
 
 from controller.config import load_config
-from controller.node.client import Background
-from controller.node.node import STALE_STATE, STEP_ERROR, NodeOptions
+from controller.node.client import Background, NodeClient
+from controller.node.node import STALE_STATE, STEP_ERROR, ControlNode, NodeOptions
 from controller.node.plausibility import Plausibility, Ranges, chain_reach
 from controller.node.safety import command_is_safe
+from controller.node.session import client_settings, free_tcp_port, node_settings
+from controller.runtime import Controller
 
 WAIT = 20.0  # liveness bound of every wait [s]: generous, a slow machine only waits longer
 
@@ -247,3 +249,31 @@ def test_yaml_node_keys_set_the_ranges(tmp_path):
                                                     "max_linear_speed: -1"))
     with pytest.raises(ConfigError, match="node.max_linear_speed"):
         load_config(str(tmp_path / "bad.yaml"))
+
+
+def test_the_backlog_drains_even_when_no_cycle_has_time_left():
+    """A node whose every cycle is already past its input budget (as when cycles overrun on a
+    loaded machine, so the clock never has slack) still validates at least one queued input
+    per cycle: 40 bad targets are all counted, none applied."""
+    port, sent = free_tcp_port(), 40
+    with node_settings(port).open() as s_node, client_settings(port).open() as s_client:
+        node = ControlNode(Controller.from_config(load_config(PANDA)), s_node,
+                           NodeOptions(namespace="redctl/backlog"))
+        client = NodeClient(s_client, "redctl/backlog", block=True)
+        try:
+            node._input_budget = -1.0  # every cycle starts with its input time already gone
+            for k in range(sent):
+                client.send_raw(client.keys.target("hand"), b"\x00" * (k + 1))
+            deadline = time.monotonic() + WAIT
+            while node.counters["target_dropped"] < sent and time.monotonic() < deadline:
+                queued, dropped = len(node._backlog), node.counters["target_dropped"]
+                node.cycle()
+                if queued:  # each cycle that starts with a backlog validates at least one of it
+                    assert node.counters["target_dropped"] >= dropped + 1
+                time.sleep(0.001)  # zenoh delivers meanwhile
+            assert node.counters["target_dropped"] == node.counters["target_received"] == sent, \
+                node.counters.snapshot()
+            assert node.counters["target_applied"] == 0
+        finally:
+            node.close()
+            client.close()

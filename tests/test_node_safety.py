@@ -434,9 +434,12 @@ def test_bad_input_is_dropped_counted_and_never_reaches_the_command(wire, key):
 
         bombard()
         assert sent["all_state" if key == "state" else "all_target"] == examples
-        assert client.wait_for(lambda: node.counters["state_dropped"] == sent["all_state"]
-                               and node.counters["target_dropped"] == sent["all_target"], 10.0), (
-            sent, node.counters.snapshot())
+        done = client.wait_for(lambda: node.counters["state_dropped"] == sent["all_state"]
+                               and node.counters["target_dropped"] == sent["all_target"], 30.0)
+        counts = node.counters.snapshot()
+        assert done, (dict(sent), {k: v for k, v in counts.items() if k.startswith(key)
+                                   or k in ("cycles", "deadline_misses", "skipped_cycles")},
+                      f"backlog {len(node._backlog)}")
         # the status over zenoh reports the counts, and the loop is still controlling
         assert client.wait_for(
             lambda: client.last_status().counters["state_dropped"] == sent["all_state"]

@@ -87,6 +87,9 @@ STEP_ERROR = "step_error"
 #: validates ~20,000 malformed inputs per second beside a 1 kHz loop on a slow 2-core VM
 INPUT_QUEUE = 4096
 STATE, TARGET = 0, 1  # the kinds of input in the backlog
+#: backlog inputs validated by each take of inputs even when its time is up (one validation
+#: of at most MAX_PAYLOAD_BYTES): the backlog drains even when no cycle has slack
+MIN_BACKLOG_PER_CALL = 1
 #: counters of the node besides the input drop counters
 NODE_COUNTERS: tuple[str, ...] = (
     "cycles", "commands", "stale_cycles", "target_applied", "target_timeouts", "target_holds",
@@ -252,13 +255,16 @@ class ControlNode:
                     self._state = (state, now)
                 self._backlog.extend((STATE, now, s, before) for s in states[:k])
                 break
-        self._work_backlog(until)
+        self._work_backlog(until, MIN_BACKLOG_PER_CALL)
 
-    def _work_backlog(self, until: float) -> None:
-        """Validate backlog inputs in order until ``until`` [s, perf_counter] or none is left:
-        superseded states are only counted, targets are kept for the next cycle."""
+    def _work_backlog(self, until: float, at_least: int = 0) -> None:
+        """Validate backlog inputs in order until ``until`` [s, perf_counter] or none is left,
+        but at least ``at_least`` of them (so a loop whose cycles overrun, and so never has
+        slack, still works its backlog off): superseded states are only counted, targets are
+        kept for the next cycle."""
         backlog, prefix = self._backlog, len(self.keys.target_prefix)
-        while backlog and time.perf_counter() <= until:
+        while backlog and (at_least > 0 or time.perf_counter() <= until):
+            at_least -= 1
             kind, arrival, sample, before = backlog.popleft()
             if kind == STATE:
                 self.checker.state(sample.payload.to_bytes(), superseded=before)
