@@ -92,9 +92,11 @@ def axes_rows(axes: Any, allowed: dict[str, int], what: str = "axes") -> np.ndar
 
 
 def row_selector(rows: np.ndarray) -> slice | np.ndarray:
-    """``rows`` as a slice when they are consecutive and ascending (basic indexing: a view,
-    ~0.2 us cheaper than a fancy-index copy), else the index array itself;
-    ``x[row_selector(rows)]`` has the values of ``x[rows]``."""
+    """Return ``rows`` as a slice when they are consecutive and ascending, else as they are.
+
+    A slice is basic indexing: a view, ~0.2 us cheaper than a fancy-index copy;
+    ``x[row_selector(rows)]`` has the values of ``x[rows]``.
+    """
     start = int(rows[0])
     if np.array_equal(rows, np.arange(start, start + rows.size)):
         return slice(start, start + rows.size)

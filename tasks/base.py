@@ -41,9 +41,12 @@ class Task:
     target_fields: ClassVar[Mapping[str, int]] = {}
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
-        """A subclass that overrides a row method (``jacobian``, ``bounds``, ``error``,
+        """Give the generic :meth:`Task.fill` back to a subclass whose row override it would skip.
+
+        A subclass that overrides a row method (``jacobian``, ``bounds``, ``error``,
         ``feedforward``) or ``gain`` below an inherited specialised :meth:`fill` gets the
-        generic :meth:`Task.fill` back, so its override is never bypassed."""
+        generic :meth:`Task.fill` back, so its override is never bypassed.
+        """
         super().__init_subclass__(**kwargs)
         for klass in cls.__mro__:
             if "fill" in vars(klass):
@@ -152,10 +155,12 @@ class Task:
         """Fall back to the safe reference (used when a target times out): zero feedforward."""
 
     def hold(self) -> None:
-        """Drop every run-time reference and hold still where the task is now: zero
-        feedforward and, for tasks with a pose or position target, the current one latched at
-        the next evaluation. Used when a target made the task's rows unusable (non-finite);
-        tasks without such a target just :meth:`reset_target`."""
+        """Drop every run-time reference and hold still where the task is now.
+
+        Zero feedforward and, for tasks with a pose or position target, the current one latched
+        at the next evaluation. Used when a target made the task's rows unusable (non-finite);
+        tasks without such a target just :meth:`reset_target`.
+        """
         self.reset_target()
 
     def __repr__(self) -> str:

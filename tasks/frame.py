@@ -96,6 +96,7 @@ class FrameTask(Task):
 
     @property
     def dim(self) -> int:
+        """Number of rows: one per selected axis."""
         return int(self._rows.size)
 
     @property
@@ -142,8 +143,11 @@ class FrameTask(Task):
         return jac if self._all else jac[self._rows]
 
     def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
-        """Rows in place (the stack's hot path): ``A`` = :meth:`jacobian`, both bounds ``b``
-        (``gain * error + twist``, the numbers of :meth:`bounds`)."""
+        """Write the rows in place (the stack's hot path).
+
+        ``A`` = :meth:`jacobian`, both bounds ``b`` (``gain * error + twist``, the numbers of
+        :meth:`bounds`).
+        """
         jac = _frame_jacobian(robot.model, robot.data, self._fid, _WORLD_ALIGNED)
         if jac.ndim == 1:  # pinocchio gives (6,) for a one-joint model
             jac = jac.reshape(6, 1)

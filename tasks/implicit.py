@@ -102,6 +102,7 @@ class ImplicitTask(Task):
 
     @property
     def dim(self) -> int:
+        """Number of rows: 2 for a 3-D circle (sphere row, plane row), else 1."""
         return self._dim
 
     def _f_and_grad(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -61,6 +61,7 @@ class JointRangeTask(Task):
 
     @property
     def dim(self) -> int:
+        """Number of rows: one per selected joint."""
         return int(self.joints.size)
 
     def error(self, robot: Any) -> np.ndarray:

@@ -50,12 +50,16 @@ class MidRangeObjective(Objective):
         return (robot.q[self.joints] - 0.5 * (lo + hi)) * inv_range, inv_range
 
     def value(self, robot: Any) -> float:
+        """H at the robot's current configuration (weighted, <= 0), from the limits now."""
         z, _ = self._terms(robot)
         return -0.5 * self._scale * float(z @ z)
 
     def gradient(self, robot: Any) -> np.ndarray:
-        """dH/dq = slope * q + offset on the selected joints (0 elsewhere), with
-        ``slope = -w / (k range^2)``, ``offset = -slope * qbar``; a new (n,) array."""
+        """Return dH/dq, a new (n,) array [1/rad or 1/m]: ``slope * q + offset`` per joint.
+
+        On the selected joints (0 elsewhere), with ``slope = -w / (k range^2)``,
+        ``offset = -slope * qbar``.
+        """
         lo, hi = robot.lower_position_limits, robot.upper_position_limits
         cached = self._limits_of
         if cached is None or cached[0] is not lo or cached[1] is not hi or lo.flags.writeable \

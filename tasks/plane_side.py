@@ -59,6 +59,7 @@ class PlaneSideTask(Task):
 
     @property
     def dim(self) -> int:
+        """Number of rows: one (the distance to the plane)."""
         return 1
 
     def distance(self, robot: Any) -> float:

@@ -80,6 +80,7 @@ class PointTask(Task):
 
     @property
     def dim(self) -> int:
+        """Number of rows: one per selected axis."""
         return int(self._rows.size)
 
     @property
@@ -106,8 +107,11 @@ class PointTask(Task):
         return jac.copy() if self._all else jac[self._rows]
 
     def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
-        """Rows in place (the stack's hot path): ``A`` = :meth:`jacobian`, both bounds ``b``
-        (``gain * (p_target - p) + velocity``, the numbers of :meth:`bounds`)."""
+        """Write the rows in place (the stack's hot path).
+
+        ``A`` = :meth:`jacobian`, both bounds ``b`` (``gain * (p_target - p) + velocity``, the
+        numbers of :meth:`bounds`).
+        """
         if self._latch:
             self._p_target, self._latched, self._latch = self.position(robot), True, False
         if self._offset is None:  # the frame origin: read pinocchio directly, no cache

@@ -56,6 +56,7 @@ class PostureTask(Task):
 
     @property
     def dim(self) -> int:
+        """Number of rows: one per selected joint."""
         return int(self.joints.size)
 
     @property
@@ -75,11 +76,14 @@ class PostureTask(Task):
         return self._S.copy()
 
     def feedforward(self) -> np.ndarray:
+        """Feedforward velocities of the selected joints [rad/s or m/s]."""
         return self._velocity.copy()
 
     def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
-        """Rows in place (the stack's hot path): ``A`` = the selection, both bounds ``b``
-        (``gain * (target - q) + velocity``, the numbers of :meth:`bounds`).
+        """Write the rows in place (the stack's hot path).
+
+        ``A`` = the selection, both bounds ``b`` (``gain * (target - q) + velocity``, the
+        numbers of :meth:`bounds`).
 
         ``A`` is rewritten every call (~0.1 us): the rows are public arrays a caller may have
         overwritten since the last cycle.

@@ -95,9 +95,11 @@ class PythonObjective(Objective):
         self._value, self._gradient, self._key = self.weight * value, self.weight * grad, key
 
     def value(self, robot: Any) -> float:
+        """``weight * value`` of the function at the robot's ``q`` (one call per configuration)."""
         self._evaluate(robot)
         return self._value
 
     def gradient(self, robot: Any) -> np.ndarray:
+        """``weight * gradient`` of the function at the robot's ``q``, a new (n,) array."""
         self._evaluate(robot)
         return self._gradient.copy()

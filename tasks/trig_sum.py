@@ -62,10 +62,16 @@ class TrigSumObjective(Objective):
         self._n = robot.n
 
     def value(self, robot: Any) -> float:
+        """H at the robot's current configuration: the weighted sum of the terms."""
         s2 = np.sin(robot.q[self._idx]) ** 2
         return float(self._w @ np.where(self._is_cos, 1.0 - s2, s2))
 
     def gradient(self, robot: Any) -> np.ndarray:
+        """Return dH/dq [1/rad], a new (n,) array.
+
+        Each term adds ``w_t sin 2q_j`` (``sin2``) or ``-w_t sin 2q_j`` (``cos2``) at its joint;
+        joints without a term are 0.
+        """
         g = np.zeros(self._n)
         np.add.at(g, self._idx, self._ws * np.sin(2.0 * robot.q[self._idx]))
         return g
