@@ -203,11 +203,13 @@ class CycleBounds:
         return arr
 
     def _apply(self) -> None:
-        """Clip the rule in ``self._rule`` into the current box and make it the box (lower
-        priority): ``upper = min(max(rule_upper, lower), upper)``, then ``lower =
-        min(max(rule_lower, lower), upper)`` in place. For ``rule_lower <= rule_upper`` (every
-        rule here) this is the row-wise clip of both rows into the old box, to the bit (the
-        new upper is never below ``max(rule_lower, lower)``)."""
+        """Clip the rule in ``self._rule`` into the current box and make it the box.
+
+        The rule has the lower priority: ``upper = min(max(rule_upper, lower), upper)``, then
+        ``lower = min(max(rule_lower, lower), upper)`` in place. For ``rule_lower <= rule_upper``
+        (every rule here) this is the row-wise clip of both rows into the old box, to the bit
+        (the new upper is never below ``max(rule_lower, lower)``).
+        """
         lower, upper = self._box.lower, self._box.upper
         rule_lower, rule_upper = self._rule_lower, self._rule_upper
         np.maximum(rule_upper, lower, out=rule_upper)
@@ -232,8 +234,10 @@ class CycleBounds:
         return self._box_at(self._check(q, "q"), qdot_prev)
 
     def _box_at(self, q: np.ndarray, qdot_prev: Any = None) -> Box:
-        """:meth:`box` for a ``q`` the caller has checked: (n,) float, finite (the Stack passes
-        ``robot.q``, checked by ``Robot.update``)."""
+        """Compute :meth:`box` for a ``q`` the caller has checked: (n,) float, finite.
+
+        The Stack passes ``robot.q``, checked by ``Robot.update``.
+        """
         bounds, rule, pair = self._bounds, self._rule, self._pair
         accelerated = qdot_prev is not None and self.a_max is not None
         if self.conflicts:
@@ -273,9 +277,12 @@ class CycleBounds:
         return self._box
 
     def _far_from_limits(self, q: np.ndarray) -> bool:
-        """Every joint so far from its position limits that rules 2 and 3 allow at least the
-        velocity limit (distance >= V dt + V^2 / 2A + A dt^2 > the stop from V in whole
-        periods), so they leave the box unchanged, bit for bit."""
+        """Whether every joint is so far from its limits that rules 2 and 3 cannot bind.
+
+        Far enough means they allow at least the velocity limit (distance >= V dt + V^2 / 2A +
+        A dt^2 > the stop from V in whole periods), so they leave the box unchanged, bit for
+        bit.
+        """
         far = self._far_work
         np.greater(q, self._far_lo, out=far[0])
         np.less(q, self._far_hi, out=far[1])
@@ -287,11 +294,14 @@ class CycleBounds:
         np.multiply(self._rule, self._inv_dt_array, out=self._rule)
 
     def _braking_rule(self) -> None:
-        """Rule 3 into ``self._rule`` from ``q`` in ``self._pair``: ``-b(q - q_lo)`` and
-        ``b(q_hi - q)``, ``b(d) = A dt (K + y/(K+1)) / 2`` with ``y = 2d / (A dt^2)`` and
-        ``K = floor(sqrt(max(y, 0) + 1/4) - 1/2)`` (the module doc's form). Past a limit
-        (``y < 0``) ``K = 0`` and ``b = d / dt``: rule 2, sending the joint back; that row then
-        wins over the other one where they cross (as rule 2 wins over rule 3)."""
+        """Rule 3 into ``self._rule`` from ``q`` in ``self._pair``.
+
+        The rows are ``-b(q - q_lo)`` and ``b(q_hi - q)``, ``b(d) = A dt (K + y/(K+1)) / 2``
+        with ``y = 2d / (A dt^2)`` and ``K = floor(sqrt(max(y, 0) + 1/4) - 1/2)`` (the module
+        doc's form). Past a limit (``y < 0``) ``K = 0`` and ``b = d / dt``: rule 2, sending the
+        joint back; that row then wins over the other one where they cross (as rule 2 wins over
+        rule 3).
+        """
         rule, k, k1 = self._rule, self._brake_k, self._brake_k1
         np.subtract(self._pair, self._brake_ref, out=rule)
         rule *= self._brake_x  # y
@@ -314,8 +324,11 @@ class CycleBounds:
             rule[1] = np.where(past[0], np.maximum(rule[1], rule[0]), rule[1])
 
     def _conflicts_at(self, qdot_prev: Any) -> tuple[int, ...]:
-        """The joints whose rule 2 or 3 misses the acceleration box by more than
-        CONFLICT_TOLERANCE (``q`` in ``self._pair``; plain arrays: a rare cycle)."""
+        """The joints whose rule 2 or 3 misses the acceleration box by more than the tolerance.
+
+        The tolerance is CONFLICT_TOLERANCE; ``q`` is in ``self._pair`` (plain arrays: a rare
+        cycle).
+        """
         qd = np.asarray(qdot_prev, dtype=float)
         v = self.v_max
         lower = np.clip(qd - self._a_dt[1], -v, v)
@@ -345,7 +358,8 @@ def cycle_box(q: Any, *, dt: float, q_min: Any, q_max: Any, v_max: Any, a_max: A
     Args:
         q: (n,) joint positions [rad or m].
         dt: control period [s].
-        q_min, q_max: (n,) position limits [rad or m] (inf allowed).
+        q_min: (n,) lower position limits [rad or m] (-inf allowed).
+        q_max: (n,) upper position limits [rad or m] (inf allowed).
         v_max: velocity limits [rad/s or m/s], number or (n,).
         a_max: acceleration limits [rad/s^2 or m/s^2], number or (n,), or None.
         qdot_prev: (n,) previous command [rad/s or m/s], or None.

@@ -174,7 +174,11 @@ def calibrate(table: Sequence[DHJoint | Mapping[str, Any]], qs: Any, measured_po
         params: parameters to estimate, as in :func:`calibration_regressor`.
         iterations: maximum number of Gauss-Newton steps (>= 1).
         tol: stop when the step norm is below ``tol``.
-        point_frame, point, planar, rows: as in :func:`calibration_regressor`.
+        point_frame: frame of the measured point, ``"ee"``, ``"base"`` or ``"link{k}"`` (as in
+            :func:`calibration_regressor`).
+        point: offset of the measured point in ``point_frame`` [m].
+        planar: fit the rows x, y only (m = 2), as in :func:`calibration_regressor`.
+        rows: explicit world rows among 0, 1, 2 (instead of ``planar``); default all three.
 
     Returns:
         The calibrated table, the total change and the RMS residual history.

@@ -256,7 +256,9 @@ def damped_pinv(J: Any, damping: float, *, eps: float | None = None, rcond: floa
         damping: lambda >= 0 (task units); with ``eps`` it is lambda_max of the schedule.
         eps: None (constant damping) or the singular-region width: lambda^2 =
             (1 - (sigma_min/eps)^2) lambda_max^2 when sigma_min < eps, else 0 (no damping).
-        rcond, atol: rank tolerance used when the applied damping is 0 (plain pseudoinverse).
+        rcond: rank tolerance relative to the largest singular value, used when the applied
+            damping is 0 (plain pseudoinverse).
+        atol: absolute floor of that rank tolerance (task units).
     """
     return decompose(J, damping=damping, eps=eps, rcond=rcond, atol=atol).pinv
 
@@ -309,8 +311,12 @@ def weighted_pinv(J: Any, W: Any, *, rcond: float = 1e-10, atol: float = 0.0, da
     Args:
         J: (m, n) matrix.
         W: SPD (n, n) matrix (e.g. the inertia matrix) or (n,) positive diagonal.
-        rcond, atol: rank tolerance, applied to ``J W^{-1/2}``.
-        damping, eps: optional damped least squares on ``J W^{-1/2}`` (see :func:`damped_pinv`).
+        rcond: rank tolerance relative to the largest singular value of ``J W^{-1/2}``.
+        atol: absolute floor of that rank tolerance.
+        damping: optional damped least squares on ``J W^{-1/2}``: lambda >= 0 (see
+            :func:`damped_pinv`); 0 is none.
+        eps: None (constant damping) or the singular-region width of the damping schedule, as
+            in :func:`damped_pinv`.
     """
     Jm = _matrix(J)
     S = weight_inverse_root(W, Jm.shape[1])

@@ -172,8 +172,12 @@ class Robot:
                 mapping ``{name: value}`` [rad or m].
             ee_frame: default end-effector frame (default: last frame on the last joint).
             name: robot name (default: the URDF's).
-            velocity_limits, position_limits, acceleration_limits: override the URDF limits
-                (shapes as in :class:`Robot`), given for the joints left after locking.
+            velocity_limits: scalar or (n,) > 0 [rad/s or m/s]; overrides the URDF's, given
+                for the joints left after locking.
+            position_limits: (n, 2) rows ``(lower, upper)`` [rad or m]; overrides the URDF's,
+                for the joints left after locking.
+            acceleration_limits: scalar or (n,) > 0 [rad/s^2 or m/s^2], for the joints left
+                after locking; default inf.
 
         Raises:
             ModelError: the file is missing or does not parse (the message names the path).

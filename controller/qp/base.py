@@ -83,8 +83,10 @@ class QPBackend(abc.ABC):
             H: (n, n) symmetric PSD Hessian.
             f: (n,) linear term.
             C: (m, n) general rows, or None for none.
-            lo, hi: (m,) bounds of the rows (``-inf``/``inf`` allowed).
-            lb, ub: (n,) simple bounds, or None for none.
+            lo: (m,) lower bounds of the rows (``-inf`` allowed).
+            hi: (m,) upper bounds of the rows (``inf`` allowed).
+            lb: (n,) lower simple bounds on ``x``, or None for no simple bounds.
+            ub: (n,) upper simple bounds on ``x``, required with ``lb``.
             level: label of the hierarchy level, carried by a :class:`SolverError`.
         """
         n = f.shape[0]
@@ -167,13 +169,20 @@ class KKTResiduals:
     z_norm: float
 
     def passed(self, primal_tol: float, dual_tol: float, gap_tol: float) -> bool:
-        """Primal absolute, dual relative (``dual_tol * (1 + dual_scale)``), gap within
+        """Whether the residuals meet the tolerances.
+
+        Primal absolute, dual relative (``dual_tol * (1 + dual_scale)``), gap within
         ``gap_tol * (1 + gap_scale) + primal_tol * z_norm``.
 
         The gap is ``x'r + sum_i z_i (b_i - c_i'x)`` (``r`` the dual residual, ``b_i`` the
         side ``z_i`` pushes on): a point that meets its active rows only to ``primal_tol``
         has a gap of up to ``primal_tol * ||z||_1`` at an exact multiplier, so that much is
         what the primal tolerance already allows (complementarity to ``primal_tol``).
+
+        Args:
+            primal_tol: absolute tolerance on :attr:`primal`.
+            dual_tol: tolerance on :attr:`dual`, relative to ``1 + dual_scale``.
+            gap_tol: tolerance on :attr:`gap`, relative to ``1 + gap_scale``.
         """
         return (self.primal <= primal_tol and self.dual <= dual_tol * (1.0 + self.dual_scale)
                 and abs(self.gap) <= gap_tol * (1.0 + self.gap_scale) + primal_tol * self.z_norm)
