@@ -95,8 +95,10 @@ if __name__ == "__main__":
 
 
 def served_config(cfg: Any) -> dict[str, Any]:
-    """The YAML as parsed, with ``q0`` as numbers [rad or m] (the YAML may hold expressions
-    such as ``"-pi/4"``)."""
+    """The YAML as parsed, with ``q0`` as numbers [rad or m].
+
+    The YAML may hold expressions such as ``"-pi/4"``.
+    """
     raw = dict(cfg.raw)
     if "q0" in raw:
         raw["q0"] = [float(x) for x in cfg.q0]

@@ -150,7 +150,12 @@ class NodeClient:
 
 
 class Background:
-    """Runs ``loop.run(stop=...)`` (a ControlNode or a Simulator) in a daemon thread."""
+    """Runs ``loop.run(stop=...)`` (a ControlNode or a Simulator) in a daemon thread.
+
+    Args:
+        loop: the object to run: it has ``run(stop=event, **run_kwargs)``.
+        **run_kwargs: further keyword arguments of ``loop.run``.
+    """
 
     def __init__(self, loop: Any, **run_kwargs: Any) -> None:
         self.loop = loop
@@ -167,11 +172,13 @@ class Background:
             raise
 
     def start(self) -> Background:
+        """Start the thread; returns ``self``."""
         self._thread.start()
         return self
 
     @property
     def running(self) -> bool:
+        """Whether the thread is still alive."""
         return self._thread.is_alive()
 
     def stop(self, timeout: float = 5.0) -> None:

@@ -105,8 +105,10 @@ def summarize(cfg: Any, rec: Recorder, cmds: list, statuses: list, *, duration: 
 
 
 def _stale_after_start(cmds: list) -> int:
-    """Commands with status ``stale_state`` after the first one computed from a state (the
-    node runs stale until the simulator's first state arrives)."""
+    """Count the commands with status ``stale_state`` after the first one computed from a state.
+
+    The node runs stale until the simulator's first state arrives.
+    """
     started = False
     count = 0
     for _, c in cmds:

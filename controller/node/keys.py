@@ -13,29 +13,36 @@ class Keys:
 
     @property
     def state(self) -> str:
+        """Joint states in (JointState): ``<ns>/state/joints``."""
         return f"{self.namespace}/state/joints"
 
     @property
     def target_prefix(self) -> str:
+        """Prefix of the task target keys: ``<ns>/target/``."""
         return f"{self.namespace}/target/"
 
     def target(self, task: str) -> str:
+        """Targets in (Target) for the task named ``task``: ``<ns>/target/<task>``."""
         return f"{self.namespace}/target/{task}"
 
     @property
     def cmd(self) -> str:
+        """Joint-velocity commands out (Command): ``<ns>/cmd/joint_velocity``."""
         return f"{self.namespace}/cmd/joint_velocity"
 
     @property
     def status(self) -> str:
+        """Status out (Status): ``<ns>/status``."""
         return f"{self.namespace}/status"
 
     @property
     def config(self) -> str:
+        """Queryable of the JSON configuration: ``<ns>/config``."""
         return f"{self.namespace}/config"
 
     @property
     def alive(self) -> str:
+        """Liveliness token, present while the node runs: ``<ns>/alive``."""
         return f"{self.namespace}/alive"
 
 

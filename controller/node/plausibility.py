@@ -91,9 +91,11 @@ class Ranges:
 
 
 def chain_reach(robot: Any, frame: str | None = None) -> float:
-    """Upper bound of the distance from the world origin to ``frame`` [m] over every
-    configuration: the sum of the joint placement offsets along its chain, the frame's offset,
-    and the travel of prismatic joints (the largest chain of the model when ``frame`` is None)."""
+    """Upper bound of the distance from the world origin to ``frame`` [m] over every configuration.
+
+    The sum of the joint placement offsets along its chain, the frame's offset, and the travel
+    of prismatic joints (the largest chain of the model when ``frame`` is None).
+    """
     model = robot.model
     if frame is None:
         return max(chain_reach(robot, str(f.name)) for f in model.frames)

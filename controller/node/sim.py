@@ -114,8 +114,11 @@ class Simulator:
                 self._n_latency += 1
 
     def step(self, elapsed: float | None = None) -> JointState:
-        """Integrate ``elapsed`` seconds (default one period) with the latest command, then
-        publish (or queue) the state."""
+        """Integrate ``elapsed`` [s] (default one period) with the latest command, then publish.
+
+        The state is queued and published by the first step at which it is due: at once
+        without a latency. Returns the state just integrated.
+        """
         stamp_ns = time.time_ns()  # first: a state is never published before stamp + latency
         now = time.perf_counter()
         elapsed = self.dt if elapsed is None else elapsed
