@@ -38,11 +38,11 @@ def problem_named(case: str) -> Problem:
 def breakdown(problem: Problem, method: str, options: dict[str, Any] | None = None, *,
               settle: int = 300, repeat: int = 3000, rounds: int = 3
               ) -> list[tuple[str, Timing]]:
-    """(stage label, per-call timing) of every stage of one cycle of ``problem`` with
-    ``method`` (see the module docstring).
+    """Time every stage of one cycle of ``problem`` with ``method`` (see the module docstring).
 
-    Each stage is timed ``rounds`` times (interleaved with the other stages) and the round
-    with the lowest median is kept: on a shared machine that filters other processes out.
+    Returns (stage label, per-call timing) pairs, in stage order. Each stage is timed
+    ``rounds`` times (interleaved with the other stages) and the round with the lowest median
+    is kept: on a shared machine that filters other processes out.
     """
     from controller.methods import get_method
 
@@ -90,8 +90,10 @@ def breakdown(problem: Problem, method: str, options: dict[str, Any] | None = No
 
 def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None = None, *,
                    settle: int = 300, cycles: int = 3000) -> list[tuple[str, Timing]]:
-    """Per-stage times measured *inside* running closed-loop cycles (in sequence, so with the
-    cache state of a real cycle; isolated calls are 20-30 % faster).
+    """Per-stage times measured *inside* running closed-loop cycles.
+
+    The stages run in sequence, so with the cache state of a real cycle (isolated calls are
+    20-30 % faster).
 
     Each cycle runs the stages of ``Controller.step`` by hand, on the controller's own
     objects: target update, ``Stack.evaluate``, the method runner, the guard (finiteness and

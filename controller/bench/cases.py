@@ -82,6 +82,7 @@ class Problem:
 
     @property
     def n(self) -> int:
+        """Number of joints of the stack's robot."""
         return int(self.stack.n)
 
     def loop(self, method: str, options: dict[str, Any] | None = None) -> RedctlLoop:
@@ -110,8 +111,11 @@ def _hold_point(robot: Any, name: str, frame: str, axes: tuple[str, ...]) -> Any
 
 def _circle(robot: Any, frame: str, axes_rows: np.ndarray, radius: float
             ) -> tuple[np.ndarray, np.ndarray]:
-    """Target positions (K, 3) and feedforward (K, len(axes_rows)) of the circle of ``radius``
-    [m] through the frame's current position; feedforward rows follow the frame task's axes."""
+    """Target positions (K, 3) [m] and feedforward of a circle through the frame's position.
+
+    The circle has ``radius`` [m] and passes through the frame's current position; the
+    feedforward (K, len(axes_rows)) [m/s, rad/s] rows follow the frame task's axes.
+    """
     _, start = robot.frame_placement(frame)
     pos, vel = Circle.through(start, radius=radius, period=PERIOD).sample(DT)
     twist = np.zeros((pos.shape[0], 6))
@@ -164,8 +168,10 @@ def planar_robot(n: int) -> Any:
 
 
 def planar_q0(n: int) -> np.ndarray:
-    """Start configuration: the chain curled on an arc of 0.8 pi rad (well away from the
-    outstretched singularity) [rad]."""
+    """Start configuration [rad]: the chain curled on an arc of 0.8 pi rad.
+
+    That is well away from the outstretched singularity.
+    """
     return np.full(n, 0.8 * math.pi / n)
 
 

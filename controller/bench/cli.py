@@ -74,8 +74,11 @@ def compiled_kernels() -> str:
 
 @contextlib.contextmanager
 def stdout_to_stderr() -> Iterator[None]:
-    """Send file descriptor 1 to stderr for the duration (solver libraries that print from C,
-    e.g. OSQP's polishing notes, must not mix with the tables or the JSON lines)."""
+    """Send file descriptor 1 to stderr for the duration of the ``with`` block.
+
+    Solver libraries that print from C, e.g. OSQP's polishing notes, must not mix with the
+    tables or the JSON lines.
+    """
     sys.stdout.flush()
     saved = os.dup(1)
     try:

@@ -56,8 +56,10 @@ class Circle:
     @classmethod
     def through(cls, start: np.ndarray, *, radius: float, period: float,
                 axes: tuple[int, int] = (0, 1)) -> Circle:
-        """The circle that starts (t = 0) at ``start`` [m] and turns around a centre at
-        ``-radius`` along the first axis."""
+        """The circle that starts (t = 0) at ``start`` [m], of ``radius`` [m] and ``period`` [s].
+
+        It turns around a centre at ``-radius`` along the first of ``axes``.
+        """
         center = np.asarray(start, dtype=float).copy()
         center[axes[0]] -= radius
         return cls(center=center, radius=float(radius), period=float(period), axes=axes)
@@ -109,8 +111,11 @@ class RedctlLoop:
         return sol
 
     def observe(self, sol: Any) -> None:
-        """Count statuses and fallbacks; track the position error of the evaluated cycle [m]
-        (the tracked frame's origin at the configuration the cycle was evaluated at)."""
+        """Count statuses and fallbacks; track the position error of the evaluated cycle [m].
+
+        The error is that of the tracked frame's origin at the configuration the cycle was
+        evaluated at.
+        """
         self.statuses[sol.status] += 1
         if sol.info.get("fallback") is not None:
             self.fallbacks += 1

@@ -113,8 +113,11 @@ class PinkLoop:
         return velocity
 
     def observe(self, velocity: np.ndarray) -> None:
-        """Track the TCP error [m] at the configuration each solve was evaluated at (as the
-        redctl loop does) and how far the velocity exceeds the limits [rad/s]."""
+        """Track the TCP error [m] and how far the velocity exceeds the limits [rad/s].
+
+        The error is taken at the configuration each solve was evaluated at, as the redctl
+        loop does.
+        """
         k = self._k - 1 if self._k > 0 else len(self._targets) - 1
         err = float(np.linalg.norm(self._targets[k].translation - self._p_eval))
         self.max_error = max(self.max_error, err)

@@ -95,9 +95,11 @@ def fit_power_law(xs: Iterable[float], ys: Iterable[float]) -> tuple[float, floa
 
 def fit_offset_power_law(xs: Iterable[float], ys: Iterable[float], *,
                          exponents: Sequence[float] | None = None) -> tuple[float, float, float]:
-    """(a, b, k) of ``y = a + b * x^k`` with a, b >= 0: for each k on a grid (0.25 to 4 by
-    0.01) a, b by linear least squares weighted by 1/y (relative errors), the best k kept.
-    NaNs with fewer than 3 points."""
+    """Fit (a, b, k) of ``y = a + b * x^k`` with a, b >= 0.
+
+    For each k on a grid (0.25 to 4 by 0.01, or ``exponents``) a, b by linear least squares
+    weighted by 1/y (relative errors), the best k kept. NaNs with fewer than 3 points.
+    """
     x = np.asarray(list(xs), dtype=float)
     y = np.asarray(list(ys), dtype=float)
     ok = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)

@@ -131,8 +131,10 @@ def pink_label(row: BenchRow) -> str:
 
 
 def attach_pink_ratios(rows: list[BenchRow]) -> None:
-    """Give every measured redctl Panda row ``pink_ratio_p50`` / ``pink_ratio_p99``:
-    ``{pink label: redctl / pink}`` over the measured pink rows of the same run."""
+    """Give every measured redctl Panda row ``pink_ratio_p50`` / ``pink_ratio_p99``.
+
+    Each is ``{pink label: redctl / pink}`` over the measured pink rows of the same run.
+    """
     pinks = [r for r in rows if r.method == "pink" and r.timing is not None]
     if not pinks:
         return
