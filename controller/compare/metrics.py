@@ -115,8 +115,11 @@ def make_sample(levels: Sequence[Level], box: Box, solution: Solution, *, t: flo
 def error_sample(levels: Sequence[Level], box: Box, exc: BaseException, *, t: float,
                  solve_time: float, qdot: np.ndarray | None = None,
                  objective: float | None = None, tracking: list[float] | None = None) -> Sample:
-    """The sample of a solve whose method raised; the applied command is ``qdot`` (default:
-    the box point nearest 0, as the runtime's ``zero`` fallback)."""
+    """The sample of a solve whose method raised.
+
+    The applied command is ``qdot`` [rad/s or m/s] (default: the box point nearest 0, as the
+    runtime's ``zero`` fallback).
+    """
     applied = box_point_nearest(box, np.zeros(box.n)) if qdot is None else np.asarray(qdot, float)
     nan = float("nan")
     return Sample(t=float(t), status=ERROR, solve_time=float(solve_time),
@@ -156,6 +159,7 @@ def count_switches(samples: Sequence[Sample]) -> int:
 
 
 def status_counts(samples: Sequence[Sample]) -> dict[str, int]:
+    """Number of samples per status, sorted by status name."""
     return dict(sorted(Counter(s.status for s in samples).items()))
 
 
@@ -215,10 +219,13 @@ def aggregate(samples: Sequence[Sample], *, n_levels: int) -> dict[str, Any]:
 
 
 def series(samples: Sequence[Sample]) -> dict[str, np.ndarray]:
-    """Arrays over samples for the plots: ``t``, ``residuals`` (S, L), ``scales`` (S, L),
-    ``solve_time_us`` (S,), ``box_violation`` (S,) and, when every sample has the same number of
-    joints, ``qdot``, ``qdot_raw``, ``lower``, ``upper`` (S, n); ``tracking`` (S, L) and
-    ``objective`` (S,), ``q`` (S, n) when recorded."""
+    """Arrays over samples for the plots.
+
+    ``t``, ``residuals`` (S, L), ``scales`` (S, L), ``solve_time_us`` (S,), ``box_violation``
+    (S,) and, when every sample has the same number of joints, ``qdot``, ``qdot_raw``,
+    ``lower``, ``upper`` (S, n); ``tracking`` (S, L) and ``objective`` (S,), ``q`` (S, n) when
+    recorded.
+    """
     out: dict[str, np.ndarray] = {
         "t": np.array([s.t for s in samples], float),
         "residuals": np.array([s.residuals for s in samples], float),
@@ -240,12 +247,15 @@ def series(samples: Sequence[Sample]) -> dict[str, np.ndarray]:
 
 def random_columns(scales: Sequence[float], lp_scales: Sequence[float],
                    certificates: Sequence[bool | None], *, tol: float = 1e-6) -> dict[str, Any]:
-    """Random-suite columns: the share of problems whose scale is below the LP-optimal one (and
-    the mean / max gap over those), the share whose reported scale is above it (a scale no
+    """Random-suite columns: how the methods' scales compare with the LP-optimal ones.
+
+    The share of problems whose scale is below the LP-optimal one (and the mean / max gap over
+    those), the share whose reported scale is above it (a scale no
     feasible direction-keeping command achieves: the box is left or the task missed), and the
     share of checked solutions failing the minimum-norm certificate (``certificates[i]`` is
     None when the check did not apply: it applies when the method reports scale 1 on a problem
-    whose LP-optimal scale is 1)."""
+    whose LP-optimal scale is 1).
+    """
     s = np.asarray(scales, float)
     lp = np.asarray(lp_scales, float)
     gap = lp - s

@@ -117,10 +117,12 @@ class RandomProblem:
 
     @property
     def m(self) -> int:
+        """Number of task rows."""
         return self.J.shape[0]
 
     @property
     def n(self) -> int:
+        """Number of joints."""
         return self.J.shape[1]
 
     def levels(self) -> list[Level]:
@@ -128,6 +130,7 @@ class RandomProblem:
         return [Level(self.J, self.v, name="task")]
 
     def box(self) -> Box:
+        """The joint-velocity box ``[lower, upper]`` [rad/s]."""
         return Box(self.lower, self.upper)
 
 

@@ -98,6 +98,7 @@ class Unit:
 
     @property
     def label(self) -> str:
+        """``scenario/method label``, or ``scenario[first..last]`` for random problems."""
         if self.entry is not None:
             return f"{self.scenario.name}/{self.entry.label}"
         return f"{self.scenario.name}[{self.indices[0]}..{self.indices[-1]}]"
@@ -175,8 +176,10 @@ def _solve(ctrl: Any, q: np.ndarray, qdot_prev: np.ndarray | None, *, t: float,
 
 
 def reset_solver_caches() -> None:
-    """Drop the QP backends' cached solver objects (and so their warm starts), so that a unit
-    or a random problem does not depend on what the worker process solved before."""
+    """Drop the QP backends' cached solver objects, and so their warm starts.
+
+    Then a unit or a random problem does not depend on what the worker process solved before.
+    """
     from controller.qp import reset_backends
 
     reset_backends()
@@ -187,8 +190,10 @@ def _clip(raw: np.ndarray, box: Any) -> np.ndarray:
 
 
 def run_oneshot(scenario: OneShotScenario, entry: MethodEntry) -> UnitOutput:
-    """``repeat`` raw solves at q0 with the config's (or scenario's) targets; the first one is the
-    row, all of them give the timings."""
+    """Run ``repeat`` raw solves at q0 with the config's (or scenario's) targets.
+
+    The first one is the row, all of them give the timings.
+    """
     cfg = load_run_config(scenario)
     _apply_targets(cfg.stack, scenario.targets)
     q0 = np.asarray(scenario.q0 if scenario.q0 is not None else cfg.q0, float)
@@ -200,8 +205,10 @@ def run_oneshot(scenario: OneShotScenario, entry: MethodEntry) -> UnitOutput:
 
 
 def run_trajectory(scenario: TrajectoryScenario, entry: MethodEntry) -> UnitOutput:
-    """Integrate ``q += dt * clip(raw qdot)`` over the scenario's duration, setting the path's
-    targets (position + feedforward velocity) at every cycle."""
+    """Integrate ``q += dt * clip(raw qdot)`` over the scenario's duration [s].
+
+    The path's targets (position + feedforward velocity) are set at every cycle.
+    """
     dt = scenario.dt
     cfg = load_run_config(scenario, dt=dt)
     dt = cfg.dt if dt is None else dt
@@ -288,8 +295,14 @@ def run_unit(unit: Unit) -> UnitOutput:
 
 
 class Progress:
-    """A plain-text progress bar on a stream: redrawn in place on a terminal, else one line
-    per 10 %."""
+    """A plain-text progress bar: redrawn in place on a terminal, else one line per 10 %.
+
+    Args:
+        total: number of units to be done (at least 1 is used).
+        stream: where the bar is written (default ``sys.stderr``).
+        enabled: False writes nothing (the count is still kept).
+        width: number of characters of the bar itself.
+    """
 
     def __init__(self, total: int, *, stream: TextIO | None = None, enabled: bool = True,
                  width: int = 30) -> None:
@@ -303,6 +316,7 @@ class Progress:
         self._last_decile = -1
 
     def line(self, note: str = "") -> str:
+        """The bar's text now: units done, elapsed time and estimated time left [s], ``note``."""
         frac = self.done / self.total
         filled = round(frac * self.width)
         elapsed = time.perf_counter() - self.t0
@@ -312,6 +326,7 @@ class Progress:
                 f"  {elapsed:6.1f} s  {eta_txt}  {note}")
 
     def update(self, note: str = "") -> None:
+        """Count one more unit done and redraw the bar (a new line per 10 % off a terminal)."""
         self.done += 1
         if not self.enabled:
             return
@@ -379,8 +394,11 @@ def _base_row(scenario: Scenario, entry: MethodEntry, levels: list[str]) -> dict
 
 def run_all(scenarios: Sequence[Scenario], *, jobs: int = 1, progress: bool = True,
             stream: TextIO | None = None) -> RunOutcome:
-    """Run every unit of every scenario; a unit that raises is reported in ``failures`` (with
-    its traceback on ``stream``) and the others still run."""
+    """Run every unit of every scenario, in ``jobs`` worker processes (1: in this one).
+
+    A unit that raises is reported in ``failures`` (with its traceback on ``stream``) and the
+    others still run.
+    """
     if jobs < 1:
         raise InputError("jobs", "an integer >= 1", jobs)
     err = stream if stream is not None else sys.stderr

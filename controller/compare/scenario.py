@@ -106,6 +106,7 @@ class PathSpec:
 
     @property
     def dim(self) -> int:
+        """Number of coordinates of the path's positions."""
         return len(self.start) if self.type == "line" else len(self.center)
 
     def at(self, t: float, *, duration: float) -> tuple[np.ndarray, np.ndarray]:
@@ -403,9 +404,11 @@ _NUMERIC_KEYS = ("q0", "targets", "path", "duration", "dt", "tolerance", "load",
 
 
 def _with_numbers(data: Mapping) -> dict:
-    """A copy with number-expression strings evaluated in the numeric sections (see
-    :func:`controller.config_schema.numbers_in`); invalid expressions stay strings and are
-    reported by the typed readers."""
+    """A copy with number-expression strings evaluated in the numeric sections.
+
+    See :func:`controller.config_schema.numbers_in`; invalid expressions stay strings and are
+    reported by the typed readers.
+    """
     from controller.config_schema import numbers_in
 
     out = dict(data)
@@ -491,6 +494,7 @@ def load_run_config(scenario: ConfigScenario, *, dt: float | None = None) -> Any
     """The scenario's :class:`~controller.config.RedctlConfig` (builds the robot).
 
     Args:
+        scenario: the scenario whose ``config`` (a path or an inline mapping) is loaded.
         dt: control period [s] replacing the config's ``control`` section (the stack turns
             position limits into velocity bounds over it), or None.
     """
@@ -511,8 +515,11 @@ def load_run_config(scenario: ConfigScenario, *, dt: float | None = None) -> Any
 
 
 def check_config(scenario: Scenario) -> None:
-    """Load the referenced redctl config and check the scenario against it: q0 size, target and
-    path task names and fields. Raises :class:`ConfigError` naming the scenario file."""
+    """Load the referenced redctl config and check the scenario against it.
+
+    Checks the q0 size, the target and path task names and fields. Raises
+    :class:`ConfigError` naming the scenario file.
+    """
     if not isinstance(scenario, ConfigScenario):
         return
     r = _Reader(scenario.file)
@@ -562,9 +569,11 @@ def check_config(scenario: Scenario) -> None:
 
 
 def field_values(task: Any, name: str, vec: np.ndarray) -> np.ndarray:
-    """``vec`` fitted to the task's target field ``name``: as is when the sizes match, else
-    (a 3-D path for a task on a subset of the world x/y/z axes) the components of ``task.axes``.
-    Raises :class:`InputError` when neither applies."""
+    """``vec`` fitted to the task's target field ``name``.
+
+    As is when the sizes match, else (a 3-D path for a task on a subset of the world x/y/z
+    axes) the components of ``task.axes``. Raises :class:`InputError` when neither applies.
+    """
     size = task.target_fields[name]
     if vec.size == size:
         return vec
@@ -575,9 +584,11 @@ def field_values(task: Any, name: str, vec: np.ndarray) -> np.ndarray:
 
 
 def select_methods(scenario: Scenario, names: Sequence[str]) -> Scenario:
-    """The scenario restricted to ``names`` (labels or method names, in that order of lookup);
-    a name the scenario does not list is added with default options. Unknown method names
-    raise :class:`UnknownNameError`."""
+    """The scenario restricted to ``names``: labels or method names, in that order of lookup.
+
+    A name the scenario does not list is added with default options. Unknown method names
+    raise :class:`UnknownNameError`.
+    """
     from controller.methods import method_names
 
     chosen: list[MethodEntry] = []
