@@ -81,7 +81,8 @@ class CycleBounds:
     """The box rules of this module, built once from the limits; :meth:`box` every cycle.
 
     Args:
-        q_min, q_max: (n,) position limits [rad or m]; ``-inf`` / ``inf`` when unlimited.
+        q_min: (n,) lower position limits [rad or m]; ``-inf`` when unlimited.
+        q_max: (n,) upper position limits [rad or m]; ``inf`` when unlimited.
         v_max: velocity limits [rad/s or m/s], a number or (n,), > 0 (inf allowed).
         dt: control period [s], > 0.
         a_max: acceleration limits [rad/s^2 or m/s^2], a number or (n,), > 0 (inf allowed),

@@ -11,7 +11,15 @@ class RedctlError(Exception):
 
 
 class ModelError(RedctlError):
-    """A robot model could not be built (DH table, URDF, example-robot-data name)."""
+    """A robot model could not be built (DH table, URDF, example-robot-data name).
+
+    Args:
+        message: the error text.
+        source: where the model came from (a URDF path, ``"dh"``, ``"example-robot-data"``),
+            kept as ``source``; None when not known.
+        field: the joint or DH-table entry at fault (e.g. ``"joints[1].a"``), kept as
+            ``field``; None when not one.
+    """
 
     def __init__(self, message: str, *, source: str | None = None, field: str | None = None):
         super().__init__(message)
@@ -46,6 +54,12 @@ class InputError(RedctlError, ValueError):
         what: the name of the input (``"q"``, ``"level 'ee' A"``, ``"box"``).
         expected: what was expected (shape, range).
         got: what was found.
+
+    Args:
+        what: the name of the input (:attr:`what`).
+        expected: what was expected (:attr:`expected`).
+        got: what was found (:attr:`got`).
+        detail: text appended to the message in parentheses (not kept as an attribute).
     """
 
     def __init__(self, what: str, expected: Any, got: Any, *, detail: str = ""):
@@ -64,6 +78,11 @@ class NonFiniteRowsError(InputError):
     Attributes:
         level: the level's name.
         tasks: names of the tasks of that level whose own rows are not finite.
+
+    Args:
+        level: the level's name (:attr:`level`).
+        tasks: the tasks whose own rows are not finite (:attr:`tasks`, as a tuple).
+        detail: text appended to the message in parentheses.
     """
 
     def __init__(self, level: str, tasks: Sequence[str], *, detail: str = ""):
@@ -89,7 +108,14 @@ class ConfigError(RedctlError):
 
 
 class ConfigProblem:
-    """One problem in a configuration: the YAML path, the value found and what was expected."""
+    """One problem in a configuration: the YAML path, the value found and what was expected.
+
+    Args:
+        path: the YAML path of the value, e.g. ``"stack[0].tasks[1].gain"`` (``path``).
+        message: what is wrong (``message``).
+        value: the value found, or None when there is none to show (``value``).
+        expected: what was expected, or "" (``expected``).
+    """
 
     __slots__ = ("expected", "message", "path", "value")
 
@@ -113,7 +139,13 @@ class ConfigProblem:
 
 
 class MethodError(RedctlError):
-    """A method cannot handle the stack it was given (e.g. an inequality level for pinv)."""
+    """A method cannot handle the stack it was given (e.g. an inequality level for pinv).
+
+    Args:
+        method: the method's name, kept as ``method`` and prefixed to the message.
+        message: what the method cannot handle.
+        level: the name of the level at fault, kept as ``level``; None when not one.
+    """
 
     def __init__(self, method: str, message: str, *, level: str | None = None):
         self.method = method
@@ -128,6 +160,12 @@ class SolverError(RedctlError):
         backend: backend name.
         level: index or name of the level being solved, if any.
         status: the backend's own status text.
+
+    Args:
+        backend: backend name (:attr:`backend`).
+        message: what failed; the error text is ``"<backend>: <message> [status <status>]"``.
+        level: the level being solved, or None (:attr:`level`).
+        status: the backend's status text, or "" (:attr:`status`).
     """
 
     def __init__(self, backend: str, message: str, *, level: Any = None, status: str = ""):

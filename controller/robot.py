@@ -46,6 +46,18 @@ def _per_joint(value: Any, n: int, what: str, *, positive: bool) -> np.ndarray:
 class Robot:
     """A pinocchio model plus its data; all kinematics go through pinocchio.
 
+    The limits default to the model's (URDF) values.
+
+    Args:
+        model: pinocchio model whose joints are all 1-DoF revolute/prismatic.
+        name: robot name (default ``model.name``).
+        ee_frame: default end-effector frame (default: last frame on the last joint).
+        velocity_limits: scalar or (n,) > 0 [rad/s or m/s]; overrides the model's.
+        position_limits: (n, 2) rows ``(lower, upper)`` [rad or m]; overrides the model's.
+        acceleration_limits: scalar or (n,) > 0 [rad/s^2 or m/s^2]; default inf.
+        dh: the DH table the model was built from, if any.
+        source: where the model came from, used in error messages.
+
     Attributes:
         name: model name.
         model, data: the pinocchio model and the data of the last :meth:`update`.
@@ -64,18 +76,7 @@ class Robot:
                  velocity_limits: Any = None, position_limits: Any = None,
                  acceleration_limits: Any = None, dh: Sequence[DHJoint] | None = None,
                  source: str = "model"):
-        """Wrap a pinocchio model; limits default to the model's (URDF) values.
-
-        Args:
-            model: pinocchio model whose joints are all 1-DoF revolute/prismatic.
-            name: robot name (default ``model.name``).
-            ee_frame: default end-effector frame (default: last frame on the last joint).
-            velocity_limits: scalar or (n,) > 0 [rad/s or m/s]; overrides the model's.
-            position_limits: (n, 2) rows ``(lower, upper)`` [rad or m]; overrides the model's.
-            acceleration_limits: scalar or (n,) > 0 [rad/s^2 or m/s^2]; default inf.
-            dh: the DH table the model was built from, if any.
-            source: where the model came from, used in error messages.
-        """
+        """Wrap a pinocchio model; limits default to the model's (URDF) values."""
         types = []
         for jid in range(1, model.njoints):
             jm, jname = model.joints[jid], model.names[jid]

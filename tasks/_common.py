@@ -194,6 +194,9 @@ class PlacementViews:
     ``oMf``), so they are made once per data object (the data is kept referenced, so the
     memory stays valid) and are read-only for the caller. When ``oMf[fid]`` turns out to give
     copies (two reads at different addresses), the placement is read afresh every call.
+
+    Args:
+        fid: pinocchio id of the frame.
     """
 
     __slots__ = ("data", "fid", "views")
@@ -228,6 +231,10 @@ class PointKinematics:
     :func:`point_kinematics`), cached on the robot's ``q``: error and Jacobian of a task in the
     same cycle share one evaluation (the key is the robot's update count ``stamp``, or
     ``q``'s bytes for a robot without one). The returned arrays are shared: do not modify them.
+
+    Args:
+        fid: pinocchio id of the frame the point is fixed in.
+        offset: (3,) point coordinates in that frame [m], or None for the frame origin.
     """
 
     __slots__ = ("_jac", "_key", "_p", "_robot", "fid", "offset")

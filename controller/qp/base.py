@@ -50,6 +50,10 @@ class QPBackend(abc.ABC):
 
     Subclasses define ``name``, ``package`` (the module that must be importable), the default
     ``settings`` and ``_solve``. Keyword arguments of the constructor override settings.
+
+    Args:
+        **settings: backend settings overriding ``defaults``; each name must be one of
+            ``defaults`` (:class:`~controller.errors.UnknownNameError` otherwise).
     """
 
     name: ClassVar[str] = ""
