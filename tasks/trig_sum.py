@@ -69,8 +69,8 @@ class TrigSumObjective(Objective):
     def gradient(self, robot: Any) -> np.ndarray:
         """Return dH/dq [1/rad], a new (n,) array.
 
-        Each term adds ``w_t sin 2q_j`` (``sin2``) or ``-w_t sin 2q_j`` (``cos2``) at its joint;
-        joints without a term are 0.
+        Each term adds ``weight * w_t * sin 2q_j`` (``sin2``) or ``-weight * w_t * sin 2q_j``
+        (``cos2``) at its joint; joints without a term are 0.
         """
         g = np.zeros(self._n)
         np.add.at(g, self._idx, self._ws * np.sin(2.0 * robot.q[self._idx]))

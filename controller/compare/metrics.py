@@ -250,11 +250,11 @@ def random_columns(scales: Sequence[float], lp_scales: Sequence[float],
     """Random-suite columns: how the methods' scales compare with the LP-optimal ones.
 
     The share of problems whose scale is below the LP-optimal one (and the mean / max gap over
-    those), the share whose reported scale is above it (a scale no
-    feasible direction-keeping command achieves: the box is left or the task missed), and the
-    share of checked solutions failing the minimum-norm certificate (``certificates[i]`` is
-    None when the check did not apply: it applies when the method reports scale 1 on a problem
-    whose LP-optimal scale is 1).
+    those), the share whose reported scale is above it (a scale no feasible direction-keeping
+    command achieves: the box is left or the task missed), and the share of checked solutions
+    failing the minimum-norm certificate (``certificates[i]`` is None when the check did not
+    apply: it applies when the method reports scale 1 on a problem whose LP-optimal scale is
+    1).
     """
     s = np.asarray(scales, float)
     lp = np.asarray(lp_scales, float)

@@ -44,8 +44,8 @@ NODE_DEFAULT_RATE_HZ = 500.0
 def load_node_config(path: str, *, rate_hz: float | None = None) -> Any:
     """Load a YAML configuration for the node, at the rate the node is to run at.
 
-    The rate is ``rate_hz``, else the YAML's rate, else :data:`NODE_DEFAULT_RATE_HZ`.
-    The controller's per-cycle bounds (position and acceleration limits over one period)
+    The rate is ``rate_hz``, else the YAML's rate, else :data:`NODE_DEFAULT_RATE_HZ`. The
+    controller's per-cycle bounds (position and acceleration limits over one period)
     depend on the rate, so a new rate means a new stack, not just a faster loop.
     """
     from controller.config import load_config

@@ -13,7 +13,7 @@ class Keys:
 
     @property
     def state(self) -> str:
-        """Joint states in (JointState): ``<ns>/state/joints``."""
+        """Key of the incoming joint states (JointState): ``<ns>/state/joints``."""
         return f"{self.namespace}/state/joints"
 
     @property
@@ -22,27 +22,27 @@ class Keys:
         return f"{self.namespace}/target/"
 
     def target(self, task: str) -> str:
-        """Targets in (Target) for the task named ``task``: ``<ns>/target/<task>``."""
+        """Key of the incoming targets (Target) of the task ``task``: ``<ns>/target/<task>``."""
         return f"{self.namespace}/target/{task}"
 
     @property
     def cmd(self) -> str:
-        """Joint-velocity commands out (Command): ``<ns>/cmd/joint_velocity``."""
+        """Key of the outgoing joint-velocity commands (Command): ``<ns>/cmd/joint_velocity``."""
         return f"{self.namespace}/cmd/joint_velocity"
 
     @property
     def status(self) -> str:
-        """Status out (Status): ``<ns>/status``."""
+        """Key of the outgoing status (Status): ``<ns>/status``."""
         return f"{self.namespace}/status"
 
     @property
     def config(self) -> str:
-        """Queryable of the JSON configuration: ``<ns>/config``."""
+        """Key of the queryable that answers the JSON configuration: ``<ns>/config``."""
         return f"{self.namespace}/config"
 
     @property
     def alive(self) -> str:
-        """Liveliness token, present while the node runs: ``<ns>/alive``."""
+        """Key of the liveliness token, present while the node runs: ``<ns>/alive``."""
         return f"{self.namespace}/alive"
 
 
