@@ -92,9 +92,11 @@ def axes_rows(axes: Any, allowed: dict[str, int], what: str = "axes") -> np.ndar
 
 
 def row_selector(rows: np.ndarray) -> slice | np.ndarray:
-    """``rows`` as a slice when they are consecutive and ascending (basic indexing: a view,
-    ~0.2 us cheaper than a fancy-index copy), else the index array itself;
-    ``x[row_selector(rows)]`` has the values of ``x[rows]``."""
+    """Return ``rows`` as a slice when they are consecutive and ascending, else as they are.
+
+    A slice is basic indexing: a view, ~0.2 us cheaper than a fancy-index copy;
+    ``x[row_selector(rows)]`` has the values of ``x[rows]``.
+    """
     start = int(rows[0])
     if np.array_equal(rows, np.arange(start, start + rows.size)):
         return slice(start, start + rows.size)
@@ -192,6 +194,9 @@ class PlacementViews:
     ``oMf``), so they are made once per data object (the data is kept referenced, so the
     memory stays valid) and are read-only for the caller. When ``oMf[fid]`` turns out to give
     copies (two reads at different addresses), the placement is read afresh every call.
+
+    Args:
+        fid: pinocchio id of the frame.
     """
 
     __slots__ = ("data", "fid", "views")
@@ -226,6 +231,10 @@ class PointKinematics:
     :func:`point_kinematics`), cached on the robot's ``q``: error and Jacobian of a task in the
     same cycle share one evaluation (the key is the robot's update count ``stamp``, or
     ``q``'s bytes for a robot without one). The returned arrays are shared: do not modify them.
+
+    Args:
+        fid: pinocchio id of the frame the point is fixed in.
+        offset: (3,) point coordinates in that frame [m], or None for the frame origin.
     """
 
     __slots__ = ("_jac", "_key", "_p", "_robot", "fid", "offset")

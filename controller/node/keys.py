@@ -13,29 +13,36 @@ class Keys:
 
     @property
     def state(self) -> str:
+        """Key of the incoming joint states (JointState): ``<ns>/state/joints``."""
         return f"{self.namespace}/state/joints"
 
     @property
     def target_prefix(self) -> str:
+        """Prefix of the task target keys: ``<ns>/target/``."""
         return f"{self.namespace}/target/"
 
     def target(self, task: str) -> str:
+        """Key of the incoming targets (Target) of the task ``task``: ``<ns>/target/<task>``."""
         return f"{self.namespace}/target/{task}"
 
     @property
     def cmd(self) -> str:
+        """Key of the outgoing joint-velocity commands (Command): ``<ns>/cmd/joint_velocity``."""
         return f"{self.namespace}/cmd/joint_velocity"
 
     @property
     def status(self) -> str:
+        """Key of the outgoing status (Status): ``<ns>/status``."""
         return f"{self.namespace}/status"
 
     @property
     def config(self) -> str:
+        """Key of the queryable that answers the JSON configuration: ``<ns>/config``."""
         return f"{self.namespace}/config"
 
     @property
     def alive(self) -> str:
+        """Key of the liveliness token, present while the node runs: ``<ns>/alive``."""
         return f"{self.namespace}/alive"
 
 
