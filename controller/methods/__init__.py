@@ -1,31 +1,61 @@
-"""Redundancy-resolution methods: all ``f(levels, box, *, gradient=None, **options) -> Solution``."""
+"""Redundancy-resolution methods: :class:`~controller.methods.base.Method` objects built once
+with their validated options, and their free functions ``f(levels, box, *, gradient=None,
+**options) -> Solution``.
+
+Each method module registers its class (:func:`register`); :func:`method_class` imports a
+built-in method's module on first use, so ``import controller.methods`` stays cheap.
+"""
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 
 from controller.errors import UnknownNameError
-
-#: method name -> module that defines a function of the same name
-METHOD_MODULES: dict[str, str] = {
-    "pinv": "controller.methods.pinv",
-    "task_priority": "controller.methods.task_priority",
-    "augmented": "controller.methods.augmented",
-    "reduced_gradient": "controller.methods.reduced_gradient",
-    "sns": "controller.methods.sns",
-    "hqp": "controller.methods.hqp",
-}
+from controller.methods.base import (
+    METHOD_MODULES,
+    REGISTRY,
+    ZERO,
+    FunctionMethod,
+    LevelsTaken,
+    Method,
+    MethodOptions,
+    OptionError,
+    UnknownOptionError,
+    build_method,
+    method_class,
+    method_names,
+    option,
+    register,
+)
 
 
 def get_method(name: str) -> Callable:
-    """The method function called ``name``; an unknown name lists the known ones."""
-    if name not in METHOD_MODULES:
-        raise UnknownNameError("method", name, METHOD_MODULES)
-    module = importlib.import_module(METHOD_MODULES[name])
-    return getattr(module, name)
+    """The free function of the method called ``name`` (its module's function of the same
+    name; for a registered class without one, an instance with default options, callable
+    alike); an unknown name lists the known ones."""
+    import importlib
+
+    if name not in method_names():
+        raise UnknownNameError("method", name, method_names())
+    cls = method_class(name)
+    func = getattr(importlib.import_module(cls.__module__), name, None)
+    return func if callable(func) else cls()
 
 
-def method_names() -> list[str]:
-    """Names of every method, in a fixed order."""
-    return list(METHOD_MODULES)
+__all__ = [
+    "METHOD_MODULES",
+    "REGISTRY",
+    "ZERO",
+    "FunctionMethod",
+    "LevelsTaken",
+    "Method",
+    "MethodOptions",
+    "OptionError",
+    "UnknownOptionError",
+    "build_method",
+    "get_method",
+    "method_class",
+    "method_names",
+    "option",
+    "register",
+]

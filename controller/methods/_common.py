@@ -1,22 +1,17 @@
-"""Helpers shared by the classic methods: option validation and equality-level stacking."""
+"""Helpers shared by the classic methods: equality-level stacking, projection, the status."""
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from controller.errors import InputError, MethodError
+from controller.errors import MethodError
 from controller.problem import BOX_VIOLATED, OK, Box, Level, Solution, _all_true, finish
 
 #: box tolerance of the status, as in :func:`controller.problem.finish` [rad/s]
 BOX_TOL = 1e-7
-
-#: validator: (method, option name, value) -> normalised value, raising InputError
-Validator = Callable[[str, str, Any], Any]
-
 
 _EYES: dict[int, np.ndarray] = {}
 
@@ -29,88 +24,6 @@ def is_identity(A: np.ndarray) -> bool:
         eye = _EYES[n] = np.eye(n)
         eye.flags.writeable = False
     return n > 0 and A.shape == eye.shape and bool(A[0, 0] == 1.0) and _all_true(A == eye)
-
-
-def _fail(method: str, name: str, expected: str, value: Any) -> InputError:
-    return InputError(f"{method} option {name!r}", expected, repr(value))
-
-
-def _number(method: str, name: str, value: Any, expected: str) -> float:
-    if isinstance(value, bool):
-        raise _fail(method, name, expected, value)
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise _fail(method, name, expected, value) from None
-    if not math.isfinite(x):
-        raise _fail(method, name, expected, value)
-    return x
-
-
-def nonneg(method: str, name: str, value: Any) -> float:
-    """A finite float >= 0."""
-    x = _number(method, name, value, "a finite number >= 0")
-    if x < 0.0:
-        raise _fail(method, name, "a finite number >= 0", value)
-    return x
-
-
-def positive(method: str, name: str, value: Any) -> float:
-    """A finite float > 0."""
-    x = _number(method, name, value, "a finite number > 0")
-    if x <= 0.0:
-        raise _fail(method, name, "a finite number > 0", value)
-    return x
-
-
-def finite(method: str, name: str, value: Any) -> float:
-    """Any finite float."""
-    return _number(method, name, value, "a finite number")
-
-
-def unit_interval(method: str, name: str, value: Any) -> float:
-    """A float in [0, 1)."""
-    x = _number(method, name, value, "a number in [0, 1)")
-    if not 0.0 <= x < 1.0:
-        raise _fail(method, name, "a number in [0, 1)", value)
-    return x
-
-
-def optional(check: Validator) -> Validator:
-    """None or whatever ``check`` accepts."""
-    def _check(method: str, name: str, value: Any) -> Any:
-        return None if value is None else check(method, name, value)
-    return _check
-
-
-def choice(*allowed: str) -> Validator:
-    """One of the given strings."""
-    def _check(method: str, name: str, value: Any) -> str:
-        if value not in allowed:
-            raise _fail(method, name, f"one of {list(allowed)}", value)
-        return str(value)
-    return _check
-
-
-def parse_options(method: str, options: Mapping[str, Any],
-                  spec: Mapping[str, tuple[Any, Validator | None]]) -> dict[str, Any]:
-    """Defaults of ``spec`` overridden by validated ``options``.
-
-    Args:
-        method: method name, used in error messages.
-        options: the keyword options a method was called with.
-        spec: option name -> (default, validator or None for "checked by the method").
-
-    Raises:
-        InputError: an unknown option (the known ones are listed) or a bad value, naming it.
-    """
-    out = {name: default for name, (default, _) in spec.items()}
-    for name, value in options.items():
-        if name not in spec:
-            raise InputError(f"{method} option {name!r}", f"one of {sorted(spec)}", "unknown option")
-        check = spec[name][1]
-        out[name] = value if check is None else check(method, name, value)
-    return out
 
 
 def equality_rows(levels: Sequence[Level], method: str) -> list[tuple[np.ndarray, np.ndarray]]:

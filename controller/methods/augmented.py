@@ -14,21 +14,22 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
 from controller.linalg import _count, _decompose, _svd
-from controller.methods._common import (
-    done,
-    equality_rows,
+from controller.methods._common import done, equality_rows, project, stack
+from controller.methods.base import (
+    Method,
+    MethodOptions,
     finite,
     nonneg,
+    option,
     optional,
-    parse_options,
     positive,
-    project,
-    stack,
+    register,
     unit_interval,
 )
 from controller.problem import (
@@ -40,13 +41,27 @@ from controller.problem import (
     check_stack,
 )
 
-_SPEC = {
-    "damping": (0.0, nonneg),
-    "eps": (None, optional(positive)),
-    "step": (1.0, finite),
-    "rcond": (1e-10, unit_interval),
-    "atol": (1e-12, nonneg),
-}
+
+@dataclass(frozen=True)
+class AugmentedOptions(MethodOptions):
+    """Options of :func:`augmented`.
+
+    Attributes:
+        damping, eps: damped least squares on J_e instead of the pseudoinverse (``eps``:
+            singular-region schedule).
+        step: gain on the projected gradient.
+        rcond, atol: rank tolerance.
+    """
+
+    method: ClassVar[str] = "augmented"
+    damping: float = option(0.0, nonneg)
+    eps: float | None = option(None, optional(positive))
+    step: float = option(1.0, finite)
+    rcond: float = option(1e-10, unit_interval)
+    atol: float = option(1e-12, nonneg)
+
+
+_DEFAULTS = AugmentedOptions()
 
 
 def _rank(A: np.ndarray, rcond: float, atol: float) -> int:
@@ -61,11 +76,8 @@ def augmented(levels: Sequence[Level], box: Box, *, gradient: Any = None, **opti
         box: joint-velocity bounds [rad/s]; only checked, never enforced.
         gradient: (n,) gradient of H(q) to maximise, projected in ker J_e (no effect when
             J_e is square and nonsingular).
-        **options:
-            damping (float, 0.0), eps (float | None): damped least squares on J_e instead of
-                the pseudoinverse (``eps``: singular-region schedule).
-            step (float, 1.0): gain on the projected gradient.
-            rcond (float, 1e-10), atol (float, 1e-12): rank tolerance.
+        **options: the fields of :class:`AugmentedOptions` (``damping``, ``eps``, ``step``,
+            ``rcond``, ``atol``).
 
     Returns:
         Solution with ``ranks``, ``singular`` (algorithmic singularity) and status as in the
@@ -76,21 +88,43 @@ def augmented(levels: Sequence[Level], box: Box, *, gradient: Any = None, **opti
         MethodError: an inequality level. InputError: bad shapes or option.
     """
     t0 = time.perf_counter()
-    opts = parse_options("augmented", options, _SPEC)
+    opts = AugmentedOptions.of(options) if options else _DEFAULTS
+    return _augmented(levels, box, gradient, opts, t0)
+
+
+def _augmented(levels: Sequence[Level], box: Box, gradient: Any, opts: AugmentedOptions,
+               t0: float) -> Solution:
+    """The augmented solution with validated options."""
     g = check_stack(levels, box, gradient, method="augmented")
     rows = equality_rows(levels, "augmented")
     n = box.n
-    rc, at = opts["rcond"], opts["atol"]
+    rc, at = opts.rcond, opts.atol
     level_ranks = [_rank(A, rc, at) for A, _ in rows]
     Je, be = stack(rows, n)
-    dec = _decompose(Je, rc, at, opts["damping"], opts["eps"], g is not None)
+    dec = _decompose(Je, rc, at, opts.damping, opts.eps, g is not None)
     exact = Je.shape == (n, n) and dec.rank == n and dec.damping_sq == 0.0
     qdot = np.linalg.solve(Je, be) if exact else dec.pinv @ be
-    if g is not None and opts["step"] != 0.0 and dec.basis.shape[1] > 0:
-        qdot += opts["step"] * project(dec.basis, g)
+    if g is not None and opts.step != 0.0 and dec.basis.shape[1] > 0:
+        qdot += opts.step * project(dec.basis, g)
     algorithmic = dec.rank < sum(level_ranks)
     kinematic = [lev.name or str(k) for k, (lev, r) in enumerate(zip(levels, level_ranks)) if r < lev.m]
     status = ALGORITHMIC_SINGULARITY if algorithmic else (SINGULAR if kinematic else None)
     info = {"kinematic_singular": kinematic, "exact_inverse": exact, "damping_sq": dec.damping_sq}
     return done(qdot, levels, box, method="augmented", t0=t0, status=status,
                   ranks=(*level_ranks, dec.rank), singular=algorithmic, info=info)
+
+
+@register
+class Augmented(Method):
+    """:func:`augmented` as a method object."""
+
+    name = "augmented"
+    Options = AugmentedOptions
+
+    def solve(self, levels: Sequence[Level], box: Box, gradient: Any = None) -> Solution:
+        """The :func:`augmented` solution with this object's options."""
+        return _augmented(levels, box, gradient, self.options, time.perf_counter())
+
+    def check(self, levels: Sequence[Level], box: Box) -> None:
+        """Equality levels only."""
+        equality_rows(levels, "augmented")

@@ -29,13 +29,15 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
-from controller.errors import InputError, SolverError, UnknownNameError
+from controller.errors import SolverError
 from controller.methods._hqp_cascade import Cascade, run
 from controller.methods._hqp_fast import Resume, equality_cascade
+from controller.methods.base import Method, MethodOptions, OptionError, boolean, option, register
 from controller.problem import (
     INFEASIBLE,
     OK,
@@ -47,7 +49,7 @@ from controller.problem import (
     check_stack,
     priority_status,
 )
-from controller.qp import QPBackend, get_backend
+from controller.qp import QPBackend, backend_class, get_backend
 
 try:  # the compiled closed-form kernel (setup.py builds it where a C compiler is found)
     from controller.methods._hqp_ckernel import equality_cascade as _compiled_cascade
@@ -61,32 +63,57 @@ COMPILED_KERNEL = _compiled_cascade is not None
 _INF = float("inf")
 _min_reduce = np.minimum.reduce
 _any = np.logical_or.reduce
-_OPTIONS = ("step", "fast", "tol", "rank_tol", "box_tol", "ineq_tol")
 
 
-def hqp(
-    levels: Sequence[Level],
-    box: Box,
-    *,
-    gradient: Any = None,
-    backend: str | QPBackend | None = None,
-    scaling: bool | Sequence[bool] = False,
-    regularization: float = 1e-10,
-    step: float = 1.0,
-    fast: bool = True,
-    tol: float = 1e-6,
-    rank_tol: float = 1e-10,
-    box_tol: float = 1e-10,
-    ineq_tol: float = 1e-9,
-    **options: Any,
-) -> Solution:
-    """Strict-priority joint velocity by the HQP cascade.
+def _backend(method: str, name: str, value: Any) -> str | QPBackend:
+    """A QPBackend instance, or the name of an installed backend (UnknownNameError lists them)."""
+    if isinstance(value, QPBackend):
+        return value
+    if not isinstance(value, str):
+        raise OptionError(method, name, "a QP backend name or instance", repr(value))
+    backend_class(value)
+    return value
 
-    Args:
-        levels: priority levels, highest first (equality or inequality rows in qdot).
-        box: the hard joint-velocity bounds [rad/s or m/s].
-        gradient: (n,) gradient of an objective to ascend; the last level then seeks the
-            qdot closest to ``step * gradient`` (else the minimum-norm qdot).
+
+def _scaling(method: str, name: str, value: Any) -> bool | tuple[bool, ...]:
+    """A bool, or one bool per level (the count is checked against the stack)."""
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    try:
+        flags = tuple(value)
+    except TypeError:
+        raise OptionError(method, name, "a bool or one bool per level", repr(value)) from None
+    for k, flag in enumerate(flags):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise OptionError(method, name, f"a bool or one bool per level (entry {k}: a bool)",
+                              repr(value))
+    return tuple(bool(f) for f in flags)
+
+
+def _finite(method: str, name: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise OptionError(method, name, "a finite number", repr(value))
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise OptionError(method, name, "a finite number", repr(value)) from None
+    if not abs(x) < _INF:
+        raise OptionError(method, name, "a finite number", value)
+    return x
+
+
+def _nonneg(method: str, name: str, value: Any) -> float:
+    x = _finite(method, name, value)
+    if not 0.0 <= x:
+        raise OptionError(method, name, "a finite number >= 0", value)
+    return x
+
+
+@dataclass(frozen=True)
+class HqpOptions(MethodOptions):
+    """Options of :func:`hqp`.
+
+    Attributes:
         backend: QP backend name (see :func:`controller.qp.installed_backends`) or instance;
             None for :data:`controller.qp.DEFAULT_BACKEND`.
         scaling: True to scale every unmet equality level, or one bool per level.
@@ -100,6 +127,34 @@ def hqp(
         rank_tol: rank threshold of the QRs, times ``max(1, largest row norm of A Z)``.
         box_tol: relaxation of the box inside the cascade [rad/s]; the output is clipped.
         ineq_tol: slack under which an inequality row counts as met; relaxation of fixed rows.
+    """
+
+    method: ClassVar[str] = "hqp"
+    backend: str | QPBackend | None = option(None, _backend)
+    scaling: bool | tuple[bool, ...] = option(False, _scaling)
+    regularization: float = option(1e-10, _nonneg)
+    step: float = option(1.0, _finite)
+    fast: bool = option(True, boolean)
+    tol: float = option(1e-6, _nonneg)
+    rank_tol: float = option(1e-10, _nonneg)
+    box_tol: float = option(1e-10, _nonneg)
+    ineq_tol: float = option(1e-9, _nonneg)
+
+
+_DEFAULTS = HqpOptions()
+
+
+def hqp(levels: Sequence[Level], box: Box, *, gradient: Any = None, **options: Any) -> Solution:
+    """Strict-priority joint velocity by the HQP cascade.
+
+    Args:
+        levels: priority levels, highest first (equality or inequality rows in qdot).
+        box: the hard joint-velocity bounds [rad/s or m/s].
+        gradient: (n,) gradient of an objective to ascend; the last level then seeks the
+            qdot closest to ``step * gradient`` (else the minimum-norm qdot).
+        **options: the fields of :class:`HqpOptions` (``backend``, ``scaling``,
+            ``regularization``, ``step``, ``fast``, ``tol``, ``rank_tol``, ``box_tol``,
+            ``ineq_tol``).
 
     Returns:
         A :class:`Solution`; ``info`` holds ``backend``, ``slacks`` (per level, against the
@@ -108,17 +163,17 @@ def hqp(
         ``box_violation_raw`` (before clipping), ``free_dims`` (freedom left at the end).
     """
     t0 = time.perf_counter()
-    if options:
-        name = min(options)
-        raise UnknownNameError("hqp option", name, ("gradient", "backend", "scaling",
-                                                    "regularization") + _OPTIONS)
+    opts = HqpOptions.of(options) if options else _DEFAULTS
+    be = opts.backend if isinstance(opts.backend, QPBackend) else get_backend(opts.backend)
+    return _hqp(levels, box, gradient, opts, be, t0)
+
+
+def _hqp(levels: Sequence[Level], box: Box, gradient: Any, opts: HqpOptions, be: QPBackend,
+         t0: float) -> Solution:
+    """The HQP solution with validated options and the backend ``be``."""
     g = check_stack(levels, box, gradient, method="hqp")
-    be = backend if isinstance(backend, QPBackend) else get_backend(backend)
-    flags = _scaling_flags(scaling, levels)
-    if not (0.0 <= regularization < _INF and 0.0 <= tol < _INF and 0.0 <= rank_tol < _INF
-            and 0.0 <= box_tol < _INF and 0.0 <= ineq_tol < _INF and abs(step) < _INF):
-        _bad_option(regularization=regularization, tol=tol, rank_tol=rank_tol, box_tol=box_tol,
-                    ineq_tol=ineq_tol, step=step)
+    flags = _scaling_flags(opts.scaling, levels)
+    fast, step, tol, rank_tol, box_tol = opts.fast, opts.step, opts.tol, opts.rank_tol, opts.box_tol
     lower, upper = box.lower, box.upper
     target = None if g is None else step * g
     resume = None
@@ -138,8 +193,8 @@ def hqp(
             return _solution(closed[0], [], [], closed[1], levels, box, be, [1.0] * len(levels),
                              [], tol, t0, closed[2], closed[3])
         resume = closed
-    cas = Cascade(lower, upper, x0, be, fast=fast, reg=regularization, rank_tol=rank_tol,
-                  box_tol=box_tol, ineq_tol=ineq_tol)
+    cas = Cascade(lower, upper, x0, be, fast=fast, reg=opts.regularization, rank_tol=rank_tol,
+                  box_tol=box_tol, ineq_tol=opts.ineq_tol)
     start = 0
     if resume is not None:  # the levels above resume.level are solved already (closed form)
         start = resume.level
@@ -153,12 +208,26 @@ def hqp(
                      fallback, tol, t0)
 
 
-def _bad_option(**values: float) -> None:
-    for what, value in values.items():
-        ok = abs(value) < _INF if what == "step" else 0.0 <= value < _INF
-        if not ok:
-            raise InputError(f"hqp {what}", "a finite number" + ("" if what == "step" else " >= 0"),
-                             value)
+@register
+class Hqp(Method):
+    """:func:`hqp` as a method object; the backend is looked up once, at construction."""
+
+    name = "hqp"
+    Options = HqpOptions
+
+    def __init__(self, options: HqpOptions | None = None, **kwargs: Any) -> None:
+        super().__init__(options, **kwargs)
+        be = self.options.backend
+        #: the QP backend instance used by every solve
+        self.backend = be if isinstance(be, QPBackend) else get_backend(be)
+
+    def solve(self, levels: Sequence[Level], box: Box, gradient: Any = None) -> Solution:
+        """The :func:`hqp` solution with this object's options and backend."""
+        return _hqp(levels, box, gradient, self.options, self.backend, time.perf_counter())
+
+    def check(self, levels: Sequence[Level], box: Box) -> None:
+        """Any level; ``scaling`` must fit the levels (one bool each, False for inequality)."""
+        _scaling_flags(self.options.scaling, levels)
 
 
 def _scaling_flags(scaling: bool | Sequence[bool], levels: Sequence[Level]) -> list[bool]:
@@ -168,14 +237,14 @@ def _scaling_flags(scaling: bool | Sequence[bool], levels: Sequence[Level]) -> l
         return [bool(scaling) and lev.is_equality for lev in levels]
     flags = list(scaling)
     if len(flags) != len(levels):
-        raise InputError("hqp scaling", f"a bool or {len(levels)} bools (one per level)",
-                         f"{len(flags)} values")
+        raise OptionError("hqp", "scaling", f"a bool or {len(levels)} bools (one per level)",
+                          f"{len(flags)} values")
     for k, (flag, lev) in enumerate(zip(flags, levels)):
         if not isinstance(flag, (bool, np.bool_)):
-            raise InputError(f"hqp scaling[{k}]", "a bool", repr(flag))
+            raise OptionError("hqp", "scaling", f"a bool at entry {k}", repr(flag))
         if flag and not lev.is_equality:
-            raise InputError(f"hqp scaling[{k}] (level {lev.name!r})",
-                             "False for an inequality level", True)
+            raise OptionError("hqp", "scaling", f"False at entry {k}: level {lev.name!r} is an "
+                              "inequality level", True)
     return [bool(f) for f in flags]
 
 

@@ -10,30 +10,76 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
 
 from controller.linalg import _decompose, weight_inverse_root
-from controller.methods._common import (
-    done,
-    equality_rows,
+from controller.methods._common import done, equality_rows, stack
+from controller.methods.base import (
+    Method,
+    MethodOptions,
     finite,
     nonneg,
+    option,
     optional,
-    parse_options,
     positive,
-    stack,
+    read_only_weights,
+    register,
     unit_interval,
 )
 from controller.problem import Box, Level, Solution, check_stack
 
-_SPEC = {
-    "damping": (0.0, nonneg),
-    "eps": (None, optional(positive)),
-    "weights": (None, None),
-    "step": (1.0, finite),
-    "rcond": (1e-10, unit_interval),
-    "atol": (1e-12, nonneg),
-}
+
+@dataclass(frozen=True)
+class PinvOptions(MethodOptions):
+    """Options of :func:`pinv`.
+
+    Attributes:
+        damping: damped least squares lambda (or lambda_max with ``eps``), >= 0.
+        eps: singular-region width of the damping schedule
+            ``lambda^2 = (1 - (sigma_min/eps)^2) lambda_max^2`` for ``sigma_min < eps``, or None.
+        weights: SPD (n, n) matrix (e.g. the inertia matrix) or (n,) positive diagonal W:
+            minimises ``qdot^T W qdot``; the gradient then goes through the W-weighted
+            projector ``I - J_W^# J``. None: unweighted.
+        step: gain on the projected gradient (negative descends).
+        rcond, atol: rank tolerance ``max(rcond * sigma_max, atol)``.
+    """
+
+    method: ClassVar[str] = "pinv"
+    damping: float = option(0.0, nonneg)
+    eps: float | None = option(None, optional(positive))
+    weights: np.ndarray | None = option(None, optional(read_only_weights))
+    step: float = option(1.0, finite)
+    rcond: float = option(1e-10, unit_interval)
+    atol: float = option(1e-12, nonneg)
+
+
+_DEFAULTS = PinvOptions()
+
+
+def _pinv(levels: Sequence[Level], box: Box, gradient: Any, opts: PinvOptions, weights: Any,
+          t0: float, S: np.ndarray | None = None) -> Solution:
+    """The pinv solution with validated options; ``S`` the inverse root of ``weights`` when
+    the caller has it."""
+    g = check_stack(levels, box, gradient, method="pinv")
+    n = box.n
+    J, b = stack(equality_rows(levels, "pinv"), n)
+    if weights is not None:
+        if S is None:
+            S = weight_inverse_root(weights, n, what="pinv option 'weights'")
+        dec = _decompose(J @ S, opts.rcond, opts.atol, opts.damping, opts.eps, False)
+        Jp = S @ dec.pinv
+    else:
+        dec = _decompose(J, opts.rcond, opts.atol, opts.damping, opts.eps, False)
+        Jp = dec.pinv
+    qdot = Jp @ b
+    if g is not None and opts.step != 0.0:
+        qdot += opts.step * (g - Jp @ (J @ g))
+    info = {"rank": dec.rank, "damping_sq": dec.damping_sq,
+            "weighted": weights is not None}
+    return done(qdot, levels, box, method="pinv", t0=t0, info=info)
 
 
 def pinv(levels: Sequence[Level], box: Box, *, gradient: Any = None, **options: Any) -> Solution:
@@ -43,16 +89,8 @@ def pinv(levels: Sequence[Level], box: Box, *, gradient: Any = None, **options: 
         levels: equality levels, priority order (flattened: all rows are weighted alike).
         box: joint-velocity bounds [rad/s]; only checked, never enforced.
         gradient: (n,) gradient of H(q) to maximise; projected in the null space of J.
-        **options:
-            damping (float, 0.0): damped least squares lambda (or lambda_max with ``eps``).
-            eps (float | None): singular-region width of the damping schedule
-                ``lambda^2 = (1 - (sigma_min/eps)^2) lambda_max^2`` for ``sigma_min < eps``.
-            weights (array | None): SPD (n, n) matrix (e.g. the inertia matrix) or (n,)
-                positive diagonal W: minimises ``qdot^T W qdot``; the gradient then goes
-                through the W-weighted projector ``I - J_W^# J``.
-            step (float, 1.0): gain on the projected gradient (negative descends).
-            rcond (float, 1e-10), atol (float, 1e-12): rank tolerance
-                ``max(rcond * sigma_max, atol)``.
+        **options: the fields of :class:`PinvOptions` (``damping``, ``eps``, ``weights``,
+            ``step``, ``rcond``, ``atol``).
 
     Returns:
         Solution with status ``box_violated`` or ``ok``; info: ``rank`` of J (of ``J W^{-1/2}``
@@ -62,21 +100,38 @@ def pinv(levels: Sequence[Level], box: Box, *, gradient: Any = None, **options: 
         MethodError: an inequality level. InputError: bad shapes, option or weights.
     """
     t0 = time.perf_counter()
-    opts = parse_options("pinv", options, _SPEC)
-    g = check_stack(levels, box, gradient, method="pinv")
-    n = box.n
-    J, b = stack(equality_rows(levels, "pinv"), n)
-    S = None
-    if opts["weights"] is not None:
-        S = weight_inverse_root(opts["weights"], n, what="pinv option 'weights'")
-        dec = _decompose(J @ S, opts["rcond"], opts["atol"], opts["damping"], opts["eps"], False)
-        Jp = S @ dec.pinv
-    else:
-        dec = _decompose(J, opts["rcond"], opts["atol"], opts["damping"], opts["eps"], False)
-        Jp = dec.pinv
-    qdot = Jp @ b
-    if g is not None and opts["step"] != 0.0:
-        qdot += opts["step"] * (g - Jp @ (J @ g))
-    info = {"rank": dec.rank, "damping_sq": dec.damping_sq,
-            "weighted": S is not None}
-    return done(qdot, levels, box, method="pinv", t0=t0, info=info)
+    opts = PinvOptions.of(options) if options else _DEFAULTS
+    return _pinv(levels, box, gradient, opts, opts.weights, t0)
+
+
+@register
+class Pinv(Method):
+    """:func:`pinv` as a method object; ``solve`` also takes per-cycle ``weights`` (they
+    replace ``options.weights`` for that call)."""
+
+    name = "pinv"
+    weighted = True
+    Options = PinvOptions
+
+    def __init__(self, options: PinvOptions | None = None, **kwargs: Any) -> None:
+        super().__init__(options, **kwargs)
+        self._roots: dict[int, np.ndarray] = {}  # n -> inverse root of options.weights
+
+    def solve(self, levels: Sequence[Level], box: Box, gradient: Any = None, *,
+              weights: Any = None) -> Solution:
+        """The :func:`pinv` solution (``weights``: this cycle's W, or None for the options')."""
+        t0 = time.perf_counter()
+        opts = self.options
+        if weights is not None or opts.weights is None:
+            return _pinv(levels, box, gradient, opts, weights, t0)
+        n = box.n
+        S = self._roots.get(n)
+        if S is None:
+            S = self._roots[n] = weight_inverse_root(opts.weights, n, what="pinv option 'weights'")
+        return _pinv(levels, box, gradient, opts, opts.weights, t0, S)
+
+    def check(self, levels: Sequence[Level], box: Box) -> None:
+        """Equality levels only; constant weights of the box's size."""
+        equality_rows(levels, "pinv")
+        if self.options.weights is not None:
+            weight_inverse_root(self.options.weights, box.n, what="pinv option 'weights'")

@@ -31,12 +31,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from dataclasses import dataclass
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from scipy.linalg import lapack
 
-from controller.errors import InputError, MethodError
+from controller.errors import MethodError
 from controller.methods._common import is_identity
 from controller.methods._sns_opt import optimal_level
 from controller.methods._sns_scaling import (
@@ -51,6 +52,7 @@ from controller.methods._sns_scaling import (
     one_dim_rank,
     sns_level,
 )
+from controller.methods.base import Method, MethodOptions, OptionError, boolean, option, register
 from controller.problem import (
     BOX_VIOLATED,
     Box,
@@ -68,9 +70,6 @@ except ImportError:  # not built: the Python fast path (_unsaturated) does the s
 #: True when the compiled unsaturated path is in use
 COMPILED_KERNEL = _compiled_unsaturated is not None
 
-_DEFAULTS: dict[str, Any] = {"step": 1.0, "tol": 1e-10, "rcond": 1e-9, "atol": 1e-12,
-                             "max_iter": None, "res_tol": 1e-7}
-
 #: try the fast path first (the levels whose unsaturated increment fits the box; exactly what
 #: the plain path computes for them); tests switch it off to compare the two
 _FAST = True
@@ -84,30 +83,69 @@ _min_reduce = np.minimum.reduce
 _and_reduce = np.logical_and.reduce
 
 
-def _options(options: dict[str, Any]) -> dict[str, Any]:
-    out = dict(_DEFAULTS)
-    for name, value in options.items():
-        if name not in _DEFAULTS:
-            raise InputError(f"sns option {name!r}", f"one of {sorted(_DEFAULTS)}",
-                             "unknown option")
-        if name == "max_iter":
-            bad = isinstance(value, bool) or not isinstance(value, (int, np.integer))
-            if value is not None and (bad or value < 1):
-                raise InputError("sns option 'max_iter'", "an integer >= 1 or None", repr(value))
-            out[name] = None if value is None else int(value)
-            continue
-        try:
-            x = float(value)
-        except (TypeError, ValueError):
-            raise InputError(f"sns option {name!r}", "a finite number", repr(value)) from None
-        if isinstance(value, bool) or not np.isfinite(x):
-            raise InputError(f"sns option {name!r}", "a finite number", repr(value))
-        if name in ("tol", "atol", "res_tol") and x < 0.0:
-            raise InputError(f"sns option {name!r}", "a number >= 0", repr(value))
-        if name == "rcond" and not 0.0 < x < 1.0:
-            raise InputError("sns option 'rcond'", "a number in (0, 1)", repr(value))
-        out[name] = x
-    return out
+def _finite(method: str, name: str, value: Any) -> float:
+    """A finite float (bool refused)."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise OptionError(method, name, "a finite number", repr(value)) from None
+    if isinstance(value, bool) or not np.isfinite(x):
+        raise OptionError(method, name, "a finite number", repr(value))
+    return x
+
+
+def _nonneg(method: str, name: str, value: Any) -> float:
+    x = _finite(method, name, value)
+    if x < 0.0:
+        raise OptionError(method, name, "a number >= 0", repr(value))
+    return x
+
+
+def _rcond(method: str, name: str, value: Any) -> float:
+    x = _finite(method, name, value)
+    if not 0.0 < x < 1.0:
+        raise OptionError(method, name, "a number in (0, 1)", repr(value))
+    return x
+
+
+def _max_iter(method: str, name: str, value: Any) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise OptionError(method, name, "an integer >= 1 or None", repr(value))
+    return int(value)
+
+
+@dataclass(frozen=True)
+class SnsOptions(MethodOptions):
+    """Options of :func:`sns`.
+
+    Attributes:
+        optimal: Opt-SNS: minimum-norm increment per level at the largest feasible scale.
+        step: gain on the gradient (negative descends).
+        tol: slack on the box in the saturation tests [rad/s]; the output is finally clipped
+            to the box (the clip size is ``info["box_correction"]``).
+        rcond, atol: rank tolerances: a pivot of the QR of ``(J Z)^T`` counts when above
+            ``max(rcond * scale, atol)``, scale ``|R_00|`` for the first level and ``|J|_F``
+            below it (a task in the row space of the levels above has rank 0, it is not
+            inverted).
+        max_iter: Opt-SNS active-set steps per level (None: ``10 n + 10``).
+        res_tol: a level is met when ``|J_k qdot - s_k b_k|`` is at most
+            ``res_tol * max(1, |b_k|)`` [task units]; the same test decides whether the first
+            level's ``b`` is in the range of its Jacobian.
+    """
+
+    method: ClassVar[str] = "sns"
+    optimal: bool = option(False, boolean)
+    step: float = option(1.0, _finite)
+    tol: float = option(1e-10, _nonneg)
+    rcond: float = option(1e-9, _rcond)
+    atol: float = option(1e-12, _nonneg)
+    max_iter: int | None = option(None, _max_iter)
+    res_tol: float = option(1e-7, _nonneg)
+
+
+_DEFAULTS = SnsOptions()
 
 
 def _first_reachable(J: np.ndarray, b: np.ndarray, base: QRFactor | None,
@@ -417,8 +455,7 @@ def _valid(levels: Sequence[Level], box: Box, gradient: Any) -> np.ndarray | Non
     return g
 
 
-def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: bool = False,
-        **options: Any) -> Solution:
+def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, **options: Any) -> Solution:
     """SNS (or Opt-SNS) joint velocity for prioritised equality levels under a hard box.
 
     Args:
@@ -428,19 +465,8 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
             increment of a last, lowest-priority level acting in the null space of all tasks,
             saturated like a task and scaled (its scale is ``info["gradient_scale"]``) but never
             stopped by a rank test.
-        optimal: Opt-SNS: minimum-norm increment per level at the largest feasible scale.
-        **options:
-            step (float, 1.0): gain on the gradient (negative descends).
-            tol (float, 1e-10): slack on the box in the saturation tests [rad/s]; the output
-                is finally clipped to the box (the clip size is ``info["box_correction"]``).
-            rcond (float, 1e-9), atol (float, 1e-12): rank tolerances: a pivot of the QR of
-                ``(J Z)^T`` counts when above ``max(rcond * scale, atol)``, scale ``|R_00|``
-                for the first level and ``|J|_F`` below it (a task in the row space of the
-                levels above has rank 0, it is not inverted).
-            max_iter (int | None): Opt-SNS active-set steps per level (default ``10 n + 10``).
-            res_tol (float, 1e-7): a level is met when ``|J_k qdot - s_k b_k|`` is at most
-                ``res_tol * max(1, |b_k|)`` [task units]; the same test decides whether the
-                first level's ``b`` is in the range of its Jacobian.
+        **options: the fields of :class:`SnsOptions` (``optimal`` for Opt-SNS, ``step``,
+            ``tol``, ``rcond``, ``atol``, ``max_iter``, ``res_tol``).
 
     Returns:
         Solution: ``scales`` one per level; ``status`` from
@@ -458,14 +484,21 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
         MethodError: an inequality level (named). InputError: shapes, gradient or options.
     """
     t0 = time.perf_counter()
-    opts = _options(options) if options else _DEFAULTS
+    opts = SnsOptions.of(options) if options else _DEFAULTS
+    return _sns(levels, box, gradient, opts, t0)
+
+
+def _sns(levels: Sequence[Level], box: Box, gradient: Any, opts: SnsOptions, t0: float
+         ) -> Solution:
+    """The SNS solution with validated options."""
     g = _valid(levels, box, gradient)
     n = box.n
     lo, hi = box.lower, box.upper
-    tol, rcond, atol, res_tol = opts["tol"], opts["rcond"], opts["atol"], opts["res_tol"]
-    want_grad = g is not None and opts["step"] != 0.0
+    tol, rcond, atol, res_tol = opts.tol, opts.rcond, opts.atol, opts.res_tol
+    optimal = opts.optimal
+    want_grad = g is not None and opts.step != 0.0
     if _FAST:
-        step = opts["step"]
+        step = opts.step
         grad = None if not want_grad else g if step == 1.0 else step * g  # (read only)
         if _compiled_unsaturated is not None:
             compiled = _compiled_unsaturated(levels, lo, hi, grad, rcond, atol)
@@ -477,7 +510,7 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
     qd, Z, scales, records, total_it = pre.qd, pre.Z, pre.scales, pre.records, pre.iterations
     nlev = len(levels)
     if pre.k < nlev:
-        max_iter = opts["max_iter"] or 10 * n + 10
+        max_iter = opts.max_iter or 10 * n + 10
         slack = (lo - tol, hi + tol)
         kw: dict[str, Any] = {"rcond": rcond, "atol": atol, "tol": tol, "box_slack": slack}
         for k in range(pre.k, nlev):
@@ -520,7 +553,7 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
             if not levels and not want_grad:
                 qd = np.clip(0.0, lo, hi)  # nothing asked: the smallest velocity in the box
             if want_grad and (Z is None or Z.shape[1] > 0):
-                res = sns_level(None, opts["step"] * g, qd, Z, lo, hi, rcond=rcond, atol=atol,
+                res = sns_level(None, opts.step * g, qd, Z, lo, hi, rcond=rcond, atol=atol,
                                 tol=tol, null=False)
                 qd = qd + res.delta
                 grad_scale, total_it = res.scale, total_it + res.iterations
@@ -539,3 +572,19 @@ def sns(levels: Sequence[Level], box: Box, *, gradient: Any = None, optimal: boo
     return Solution(qdot=qd, scales=scales, residuals=residuals, saturated=saturated,
                     status=_status(off, scales, correction, tol),
                     solve_time=time.perf_counter() - t0, method="sns", info=info)
+
+
+@register
+class Sns(Method):
+    """:func:`sns` (SNS, or Opt-SNS with ``optimal``) as a method object."""
+
+    name = "sns"
+    Options = SnsOptions
+
+    def solve(self, levels: Sequence[Level], box: Box, gradient: Any = None) -> Solution:
+        """The :func:`sns` solution with this object's options."""
+        return _sns(levels, box, gradient, self.options, time.perf_counter())
+
+    def check(self, levels: Sequence[Level], box: Box) -> None:
+        """Equality levels only."""
+        _valid(levels, box, None)

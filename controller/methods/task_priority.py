@@ -22,33 +22,50 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
 from controller.linalg import BASIS_ZERO, _decompose
-from controller.methods._common import (
+from controller.methods._common import done, equality_rows, project
+from controller.methods.base import (
+    Method,
+    MethodOptions,
     choice,
-    done,
-    equality_rows,
     finite,
     nonneg,
+    option,
     optional,
-    parse_options,
     positive,
-    project,
+    register,
     unit_interval,
 )
 from controller.problem import Box, Level, Solution, check_stack
 
-_SPEC = {
-    "variant": ("siciliano", choice("siciliano", "chiaverini")),
-    "damping": (0.0, nonneg),
-    "eps": (None, optional(positive)),
-    "step": (1.0, finite),
-    "rcond": (1e-10, unit_interval),
-    "atol": (1e-12, nonneg),
-}
+
+@dataclass(frozen=True)
+class TaskPriorityOptions(MethodOptions):
+    """Options of :func:`task_priority`.
+
+    Attributes:
+        variant: ``"siciliano"`` or ``"chiaverini"``: the recursion (module docstring).
+        damping, eps: damped least squares on every task term (``eps``: singular-region
+            schedule, see :func:`controller.linalg.damped_pinv`).
+        step: gain on the projected gradient.
+        rcond, atol: rank tolerance.
+    """
+
+    method: ClassVar[str] = "task_priority"
+    variant: str = option("siciliano", choice("siciliano", "chiaverini"))
+    damping: float = option(0.0, nonneg)
+    eps: float | None = option(None, optional(positive))
+    step: float = option(1.0, finite)
+    rcond: float = option(1e-10, unit_interval)
+    atol: float = option(1e-12, nonneg)
+
+
+_DEFAULTS = TaskPriorityOptions()
 
 
 def task_priority(levels: Sequence[Level], box: Box, *, gradient: Any = None,
@@ -59,12 +76,8 @@ def task_priority(levels: Sequence[Level], box: Box, *, gradient: Any = None,
         levels: equality levels, highest priority first.
         box: joint-velocity bounds [rad/s]; only checked, never enforced.
         gradient: (n,) gradient of H(q) to maximise, projected in the null space of all levels.
-        **options:
-            variant ("siciliano" | "chiaverini"): recursion, see the module docstring.
-            damping (float, 0.0), eps (float | None): damped least squares on every task
-                term (``eps``: singular-region schedule, see :func:`controller.linalg.damped_pinv`).
-            step (float, 1.0): gain on the projected gradient.
-            rcond (float, 1e-10), atol (float, 1e-12): rank tolerance.
+        **options: the fields of :class:`TaskPriorityOptions` (``variant``, ``damping``,
+            ``eps``, ``step``, ``rcond``, ``atol``).
 
     Returns:
         Solution with scales all 1.0, residuals per level and status ``box_violated`` or
@@ -75,12 +88,18 @@ def task_priority(levels: Sequence[Level], box: Box, *, gradient: Any = None,
         MethodError: an inequality level. InputError: bad shapes or option.
     """
     t0 = time.perf_counter()
-    opts = parse_options("task_priority", options, _SPEC)
+    opts = TaskPriorityOptions.of(options) if options else _DEFAULTS
+    return _task_priority(levels, box, gradient, opts, t0)
+
+
+def _task_priority(levels: Sequence[Level], box: Box, gradient: Any, opts: TaskPriorityOptions,
+                   t0: float) -> Solution:
+    """The task-priority solution with validated options."""
     g = check_stack(levels, box, gradient, method="task_priority")
     rows = equality_rows(levels, "task_priority")
     n = box.n
-    rc, at, lam, eps = opts["rcond"], opts["atol"], opts["damping"], opts["eps"]
-    robust = opts["variant"] == "chiaverini"
+    rc, at, lam, eps = opts.rcond, opts.atol, opts.damping, opts.eps
+    robust = opts.variant == "chiaverini"
     qdot = np.zeros(n)
     Z: np.ndarray | None = None  # None stands for the identity (nothing fixed yet)
     ranks: list[int] = []
@@ -102,11 +121,27 @@ def task_priority(levels: Sequence[Level], box: Box, *, gradient: Any = None,
         else:
             Z = Z @ dec.basis
             Z[np.abs(Z) < BASIS_ZERO] = 0.0
-    if g is not None and opts["step"] != 0.0:
-        qdot += opts["step"] * project(Z, g)
+    if g is not None and opts.step != 0.0:
+        qdot += opts.step * project(Z, g)
     info = {
-        "variant": opts["variant"],
+        "variant": opts.variant,
         "projected_ranks": tuple(ranks),
         "null_dim": n if Z is None else int(Z.shape[1]),
     }
     return done(qdot, levels, box, method="task_priority", t0=t0, info=info)
+
+
+@register
+class TaskPriority(Method):
+    """:func:`task_priority` as a method object."""
+
+    name = "task_priority"
+    Options = TaskPriorityOptions
+
+    def solve(self, levels: Sequence[Level], box: Box, gradient: Any = None) -> Solution:
+        """The :func:`task_priority` solution with this object's options."""
+        return _task_priority(levels, box, gradient, self.options, time.perf_counter())
+
+    def check(self, levels: Sequence[Level], box: Box) -> None:
+        """Equality levels only."""
+        equality_rows(levels, "task_priority")
