@@ -32,6 +32,12 @@ _LAZY: dict[str, str] = {
     "hqp": "controller.methods.hqp",
     "get_method": "controller.methods",
     "method_names": "controller.methods",
+    "method_class": "controller.methods",
+    "register": "controller.methods",
+    "Method": "controller.methods",
+    "MethodOptions": "controller.methods",
+    "LevelsTaken": "controller.methods",
+    "OptionError": "controller.methods",
     # linear algebra
     "weighted_pinv": "controller.linalg",
     "damped_pinv": "controller.linalg",

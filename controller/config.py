@@ -37,7 +37,6 @@ from controller.errors import (
     MethodError,
     ModelError,
     RedctlError,
-    SolverError,
     UnknownNameError,
 )
 from controller.node.plausibility import RANGE_MINIMA, Ranges
@@ -238,7 +237,7 @@ class _Builder:
         targets = self._targets(raw.get("targets"), stack)
         if self.p or stack is None:
             return None
-        self._trial(stack, q0, method, options, fallback, fb_options)
+        self._check_chain(stack, q0, method, options, fallback, fb_options)
         if self.p:
             return None
         return RedctlConfig(file=file, robot=self.robot, stack=stack, method=method,
@@ -481,32 +480,40 @@ class _Builder:
 
     def _check_options(self, name: str | None, options: Mapping[str, Any], path: str,
                        name_path: str, *, weights: Any) -> None:
-        """Check option names against the method's signature and ``backend`` against the
-        installed QP backends."""
+        """Build the method's ``Options`` from ``options`` and report every bad key and value
+        at ``<path>.<key>`` (the key named by the Options dataclass); ``backend`` is checked
+        against the installed QP backends, ``weights`` against what the method takes."""
         if name is None:
             return
-        from controller.methods import get_method
+        from controller.methods import UnknownOptionError, method_class
 
-        if "backend" in options:
+        opts = dict(options)
+        if "backend" in opts:
             installed = installed_backends()
-            check_str(options["backend"], f"{path}.backend", self.p, choices=installed,
+            before = len(self.p)
+            check_str(opts["backend"], f"{path}.backend", self.p, choices=installed,
                       kind="QP backend (installed)")
+            if len(self.p) != before:
+                del opts["backend"]  # reported: the other options may hold more errors
         try:
-            func = get_method(name)
+            cls = method_class(name)
         except ImportError as exc:  # the method's module is missing from this installation
             self.p.add(name_path, f"method not available: {exc}", value=name)
             return
-        allowed, _, var_kw = parameters_of(func, skip=2)
-        allowed = [a for a in allowed if a != "gradient"]
-        if var_kw:
-            return
-        for key in options:
-            if key not in allowed:
-                self.p.add(join_path(path, key), "unknown option", value=key,
-                           expected=f"one of {', '.join(allowed)} for method {name}")
-        if weights is not None and "weights" not in allowed:
+        allowed = ", ".join(cls.Options.names())
+        if weights is None and "weights" in opts and cls.weighted:  # a fallback's own weights
+            weights = opts.pop("weights")
+            self._check_weights(weights, join_path(path, "weights"))
+        for key, exc in cls.Options.problems(opts):
+            where = path if key is None else join_path(path, key)
+            if isinstance(exc, UnknownOptionError):
+                self.p.add(where, "unknown option", value=key,
+                           expected=f"one of {allowed} for method {name}")
+            else:
+                _problem_from(self.p, where, exc)
+        if weights is not None and not cls.weighted:
             self.p.add(join_path(path, "weights"), f"method {name} takes no weights", value=weights,
-                       expected=f"one of {', '.join(allowed)}")
+                       expected=f"one of {allowed}")
 
     # ---------------------------------------------------------------- stack and objectives
     def _stack(self, value: Any) -> list[tuple[str, list]] | None:
@@ -622,11 +629,13 @@ class _Builder:
             self.p.add("stack", str(exc))
         return None
 
-    def _trial(self, stack: Any, q0: np.ndarray | None, method: str, options: dict,
-               fallback: list[str], fb_options: dict[str, dict]) -> None:
-        """Evaluate the stack once (at q0, else the robot's neutral q) and call every method of
-        the chain once: reports bad options and stacks a method cannot take."""
-        from controller.runtime import MethodRunner, _runner_from
+    def _check_chain(self, stack: Any, q0: np.ndarray | None, method: str, options: dict,
+                     fallback: list[str], fb_options: dict[str, dict]) -> None:
+        """Evaluate the stack once (at q0, else the robot's neutral q) and ask every method of
+        the chain, built from its validated options, whether it can take a stack of that
+        shape (:meth:`Method.check`; nothing is solved)."""
+        from controller.methods import OptionError
+        from controller.runtime import build_method
 
         q = q0 if q0 is not None else self.robot.q.copy()
         try:
@@ -634,34 +643,18 @@ class _Builder:
         except RedctlError as exc:
             self.p.add("q0" if q0 is not None else "stack", f"the stack does not evaluate: {exc}")
             return
-        weights = "evaluated" if stack.weights_spec is not None else None
-        chain = [(method, "method", options)]
+        chain = [(method, "method", {k: v for k, v in options.items() if k != "weights"})]
         chain += [(fb, f"method.fallback[{i}]", fb_options.get(fb, {}))
                   for i, fb in enumerate(fallback) if fb != ZERO]
         for name, path, opts in chain:
             try:
-                if path == "method":
-                    runner = MethodRunner(name, opts, weights=weights, robot=self.robot)
-                else:
-                    runner = _runner_from(name, opts, self.robot)
-                runner(ev)
-            except InputError as exc:
-                what = str(exc.what)
-                key = next((k for k in [*opts, "weights"] if f"'{k}'" in what), None)
-                where = (f"{path}.options.{key}" if key is not None
-                         else f"{path}.options" if "option" in what else path)
-                self.p.add(where, str(exc))
-            except UnknownNameError as exc:
-                if "option" in exc.kind:
-                    self.p.add(f"{path}.options.{exc.name}", f"unknown {exc.kind}", value=exc.name,
-                               expected="one of " + ", ".join(exc.known))
-                else:
-                    _problem_from(self.p, f"{path}.options", exc)
-            except MethodError as exc:
+                obj, _ = build_method(name, opts)
+                obj.check(obj.taken(ev.levels), ev.box)
+            except OptionError as exc:
+                self.p.add(f"{path}.options.{exc.option}", str(exc))
+            except (MethodError, InputError) as exc:
                 self.p.add(f"{path}.name" if path == "method" else path,
                            f"method {name} cannot solve this stack: {exc}")
-            except SolverError:
-                pass  # a backend failure depends on the state, not on the configuration
 
     def _targets(self, value: Any, stack: Any) -> dict[str, dict[str, Any]]:
         sec = check_mapping(value, "targets", self.p, allowed=None)

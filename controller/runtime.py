@@ -8,15 +8,18 @@ status, or a RedctlError / LinAlgError raised by the method) makes the controlle
 method of the fallback chain. The chain always ends with ``"zero"``: hold still, i.e. the point
 of the box closest to 0 (0 itself unless the position / acceleration bounds exclude it).
 
-Which levels a method sees: every method is handed all levels, and treats them as its own
-docstring says: pinv and augmented stack all equality levels (flattened), task_priority, sns
-and hqp keep the priorities, reduced_gradient uses the primary level and the objective
-gradient only (the lower levels are not passed to it).
+Which levels a method sees: its class says (``Method.levels``): every level, treated as its
+own docstring says (pinv and augmented stack all equality levels, flattened; task_priority,
+sns and hqp keep the priorities), or the primary level only (reduced_gradient: the primary
+level and the objective gradient; the lower levels are not passed to it).
+
+Methods are :class:`~controller.methods.base.Method` objects built once, with their options
+validated, when the controller is built; each cycle calls one prebuilt closure per method
+(:func:`cycle_call`), which passes the levels it takes and, for a weighted source, W.
 """
 
 from __future__ import annotations
 
-import importlib
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -26,19 +29,23 @@ import numpy as np
 
 from controller.bounds import _clip
 from controller.errors import InputError, RedctlError, UnknownNameError
-from controller.problem import SOLVER_FAILED, Box, Solution, _all_true, finish
+from controller.methods.base import (
+    ZERO,
+    FunctionMethod,
+    LevelsTaken,
+    Method,
+    method_class,
+    zero_command,
+)
+from controller.problem import SOLVER_FAILED, Box, Solution, _all_true
 from controller.stack import INERTIA, EvaluatedStack, Stack
 
-#: the last resort of every fallback chain
-ZERO = "zero"
-#: methods that take only the primary level (plus the objective gradient)
-PRIMARY_LEVEL_ONLY = frozenset({"reduced_gradient"})
-#: stateful classes used instead of the plain function when their module defines them
-#: (method name -> class name); built once with the options, called like the function
-STATEFUL = {"reduced_gradient": "ReducedGradient"}
 #: errors a method may raise that make the controller fall back (and are reported in info)
 _METHOD_ERRORS = (RedctlError, np.linalg.LinAlgError, ArithmeticError)
 _FLOAT = np.dtype(float)
+#: one cycle of a method on an evaluated stack: the levels it takes, the box, the gradient
+#: and, for a weighted source, this cycle's weights
+CycleCall = Callable[[EvaluatedStack], Solution]
 
 
 def _finite(qdot: np.ndarray) -> bool:
@@ -61,9 +68,80 @@ def _inside(qdot: np.ndarray, box: Box, work: np.ndarray) -> bool:
     return _clip(qdot, box.lower, box.upper, out=work).tobytes() == qdot.tobytes()
 
 
-def zero_command(box: Box) -> np.ndarray:
-    """The point of ``box`` closest to 0 [rad/s] (0 where the box contains it)."""
-    return np.clip(np.zeros(box.n), box.lower, box.upper)
+def build_method(method: str | Method | Callable[..., Solution],
+                 options: Mapping[str, Any] | None = None) -> tuple[Method, Any]:
+    """(the method object, its weights source) for a method name, object or callable.
+
+    Args:
+        method: a method name (``controller.methods.method_names()`` or ``"zero"``), a
+            :class:`~controller.methods.base.Method` (then no options), or a callable with the
+            method signature ``f(levels, box, *, gradient=None, **options) -> Solution`` (a
+            custom method; its ``__name__`` becomes the name).
+        options: the method's keyword options; ``weights`` is the weights source: None,
+            ``"inertia"`` (B(q) of the robot each cycle), or a constant (n,) diagonal / (n, n)
+            matrix (a method whose options have ``weights`` gets it there, validated once).
+
+    Raises:
+        UnknownNameError: an unknown method name. InputError (OptionError): a bad option.
+    """
+    opts = dict(options or {})
+    weights = opts.pop("weights", None)
+    name = method if isinstance(method, str) else getattr(method, "name", None) or getattr(
+        method, "__name__", "custom")
+    if isinstance(weights, str) and weights != INERTIA:
+        raise InputError(f"{name} option 'weights'", f"{INERTIA!r} or a matrix", weights)
+    if weights is not None and not isinstance(weights, str):
+        w = np.array(weights, dtype=float)
+        weights = np.diag(w) if w.ndim == 1 else w
+    if isinstance(method, Method):
+        if opts:
+            raise InputError(f"{method.name} options", "none (the method object has its own)",
+                             sorted(opts))
+        return method, weights
+    if isinstance(method, str):
+        cls = method_class(method)  # UnknownNameError lists the methods
+        if weights is not None and not isinstance(weights, str) and "weights" in cls.Options.names():
+            opts["weights"], weights = weights, None  # a constant: validated once, in the options
+        return cls(cls.Options.of(opts)), weights
+    return FunctionMethod(method, opts), weights
+
+
+def cycle_call(method: Method, weights: Any = None, robot: Any = None) -> CycleCall:
+    """The per-cycle call of ``method`` on an :class:`EvaluatedStack`.
+
+    Args:
+        method: the method object (its ``levels`` decide what it is handed).
+        weights: None; ``"evaluated"`` (the stack's per-cycle W); ``"inertia"`` (B(q) of the
+            robot each call); or a constant (n, n) matrix.
+        robot: needed for ``weights="inertia"``.
+
+    Raises:
+        InputError: weights for a method that takes none.
+    """
+    solve = method.solve
+    primary = method.levels is LevelsTaken.PRIMARY
+    if weights is None:
+        if primary:
+            return lambda ev: solve(ev.levels[:1], ev.box, ev.gradient)
+        return lambda ev: solve(ev.levels, ev.box, ev.gradient)
+    if not method.weighted:
+        raise InputError(f"{method.name} option 'weights'", "not given (the method takes no "
+                         "weights)", weights if isinstance(weights, str) else "a matrix")
+    if isinstance(weights, str):
+        if weights == "evaluated":
+            def weights_of(ev: EvaluatedStack) -> Any:
+                return ev.weights
+        else:
+            def weights_of(ev: EvaluatedStack) -> Any:
+                return robot.inertia()
+    else:
+        def weights_of(ev: EvaluatedStack) -> Any:
+            return weights
+
+    def call(ev: EvaluatedStack) -> Solution:
+        return solve(ev.levels[:1] if primary else ev.levels, ev.box, ev.gradient,
+                     weights=weights_of(ev))
+    return call
 
 
 def _reported(sol: Solution, ev: EvaluatedStack, fallback: str | None, raw_violation: float,
@@ -83,117 +161,27 @@ def _reported(sol: Solution, ev: EvaluatedStack, fallback: str | None, raw_viola
     return sol
 
 
-class MethodRunner:
-    """One method with its options, ready to be called on an :class:`EvaluatedStack`.
-
-    Args:
-        name: a method name (``controller.methods.method_names()``), ``"zero"``, or a callable
-            with the method signature ``f(levels, box, *, gradient=None, **options) ->
-            Solution`` (a custom method; its ``__name__`` becomes the name).
-        options: keyword options of the method (``weights`` excluded, see ``weights``).
-        weights: None; ``"evaluated"`` (pass the stack's per-cycle W); ``"inertia"`` (B(q) of
-            the robot each call); or a constant (n, n) matrix.
-        robot: needed for ``weights="inertia"``.
-    """
-
-    def __init__(self, name: str | Callable[..., Solution],
-                 options: Mapping[str, Any] | None = None, *,
-                 weights: Any = None, robot: Any = None) -> None:
-        self.options = dict(options or {})
-        self.weights = weights
-        self.robot = robot
-        self._call: Callable[..., Solution] | None = None
-        self._options_bound = False
-        #: the stateful method object (e.g. a ReducedGradient), or None
-        self.state: Any = None
-        if callable(name):
-            self.name = str(getattr(name, "__name__", "custom"))
-            self.primary_only = False
-            self._call = name
-            return
-        self.name = name
-        self.primary_only = name in PRIMARY_LEVEL_ONLY
-        if name == ZERO:
-            return
-        from controller.methods import METHOD_MODULES, get_method
-
-        func = get_method(name)  # UnknownNameError lists the methods
-        cls_name = STATEFUL.get(name)
-        module = importlib.import_module(METHOD_MODULES[name])
-        cls = getattr(module, cls_name, None) if cls_name else None
-        if cls is not None:
-            self._call = self.state = cls(**self.options)
-            self._options_bound = True
-        else:
-            self._call = func
-
-    def __call__(self, ev: EvaluatedStack) -> Solution:
-        """Solve; the raw method output (no guard)."""
-        if self.weights is None and not self.primary_only and self._call is not None:
-            # the common case: every level, no weights (the callee gets its own kwargs dict);
-            # no options: a plain call (``**{}`` costs ~0.12 us)
-            if self._options_bound or not self.options:
-                return self._call(ev.levels, ev.box, gradient=ev.gradient)
-            return self._call(ev.levels, ev.box, gradient=ev.gradient, **self.options)
-        levels = ev.levels[:1] if self.primary_only else ev.levels
-        if self._call is None:  # "zero"
-            t0 = time.perf_counter()
-            qdot = zero_command(ev.box)
-            return finish(qdot, levels, ev.box, method=ZERO, t0=t0,
-                          scales=[0.0 if lev.violation(qdot) > 1e-9 else 1.0 for lev in levels])
-        kwargs: dict[str, Any] = {} if self._options_bound else dict(self.options)
-        W = self._weights(ev)
-        if W is not None:
-            kwargs["weights"] = W
-        return self._call(levels, ev.box, gradient=ev.gradient, **kwargs)
-
-    def _weights(self, ev: EvaluatedStack) -> np.ndarray | None:
-        if self.weights is None:
-            return None
-        if isinstance(self.weights, str):
-            if self.weights == "evaluated":
-                return ev.weights
-            return self.robot.inertia()
-        return self.weights
-
-    def reset(self) -> None:
-        """Forget the state of a stateful method (e.g. the reduced-gradient minor)."""
-        if self.state is not None and hasattr(self.state, "reset"):
-            self.state.reset()
-
-    def __repr__(self) -> str:
-        return f"MethodRunner({self.name!r}, {self.options})"
-
-
-def _runner_from(name: str | Callable[..., Solution], options: Mapping[str, Any],
-                 robot: Any) -> MethodRunner:
-    """A runner whose ``weights`` option ("inertia", a list, a matrix) is handled per cycle."""
-    opts = dict(options)
-    weights = opts.pop("weights", None)
-    if isinstance(weights, str) and weights != INERTIA:
-        raise InputError(f"{name} option 'weights'", f"{INERTIA!r} or a matrix", weights)
-    if weights is not None and not isinstance(weights, str):
-        w = np.array(weights, dtype=float)
-        weights = np.diag(w) if w.ndim == 1 else w
-    return MethodRunner(name, opts, weights=weights, robot=robot)
-
-
 class Controller:
     """Stack + method + fallback chain + final guard. Every command ``step`` returns is finite
     and inside the box.
 
     Args:
         stack: the evaluated task stack.
-        method: method name, or a callable with the method signature (a custom method).
-        options: the method's options (``weights`` handled as in :class:`MethodRunner`).
+        method: method name, a :class:`~controller.methods.base.Method` object, or a callable
+            with the method signature (a custom method).
+        options: the method's options (``weights`` handled as in :func:`build_method`).
         weights: per-cycle weights of the primary method: None or ``"evaluated"`` (the stack's).
         fallback: method names tried in order when the primary fails the guard; ``"zero"`` is
             appended when missing.
         fallback_options: per fallback name, its options.
         guard_tolerance: box tolerance before clipping [rad/s], >= 0.
+
+    Attributes:
+        primary: the configured method object (e.g. a ReducedGradient, with its state).
+        methods: the method objects of the chain: the primary, then the fallbacks.
     """
 
-    def __init__(self, stack: Stack, method: str | Callable[..., Solution], *,
+    def __init__(self, stack: Stack, method: str | Method | Callable[..., Solution], *,
                  options: Mapping[str, Any] | None = None,
                  weights: Any = None, fallback: Sequence[str] = (ZERO,),
                  fallback_options: Mapping[str, Mapping[str, Any]] | None = None,
@@ -212,20 +200,20 @@ class Controller:
         opts = dict(options or {})
         if weights is not None:
             opts.pop("weights", None)
-            self._primary = MethodRunner(method, opts, weights=weights, robot=self.robot)
-        else:
-            self._primary = _runner_from(method, opts, self.robot)
-        #: the configured method (a MethodRunner; ``runner.state`` for stateful methods)
-        self.runner = self._primary
-        self.method = self._primary.name
+        self.primary, source = build_method(method, opts)
+        self.method = self.primary.name
         chain = [f for f in fallback if f != self.method or f == ZERO]
         if ZERO not in chain:
             chain.append(ZERO)
         chain = chain[: chain.index(ZERO) + 1]
         fb_opts = fallback_options or {}
         self.fallback = chain
-        self._chain = [self._primary] + [_runner_from(f, fb_opts.get(f, {}), self.robot)
-                                         for f in chain]
+        built = [(self.primary, source if weights is None else weights)]
+        built += [build_method(f, fb_opts.get(f, {})) for f in chain]
+        self.methods = [m for m, _ in built]
+        #: (name, per-cycle call) of the primary and of every fallback, in order
+        self._chain = [(m.name, cycle_call(m, w, self.robot)) for m, w in built]
+        self._solve = self._chain[0][1]
         self.last: EvaluatedStack | None = None
 
     @classmethod
@@ -335,9 +323,9 @@ class Controller:
         self.last = ev
         box = ev.box
         try:
-            sol = self._primary(ev)
+            sol = self._solve(ev)
         except _METHOD_ERRORS as exc:
-            first: Solution | str = f"{self._primary.name}: {exc}"
+            first: Solution | str = f"{self.method}: {exc}"
         else:
             qd = sol.qdot
             if (sol.status != SOLVER_FAILED and type(qd) is np.ndarray and qd.dtype is _FLOAT
@@ -354,14 +342,14 @@ class Controller:
         box = ev.box
         errors: list[str] = []
         raw_violation = math.inf
-        for k, runner in enumerate(self._chain):
+        for k, (name, call) in enumerate(self._chain):
             if k == 0 and isinstance(first, str):
                 errors.append(first)
                 continue
             try:
-                sol = first if k == 0 else runner(ev)
+                sol = first if k == 0 else call(ev)
             except _METHOD_ERRORS as exc:
-                errors.append(f"{runner.name}: {exc}")
+                errors.append(f"{name}: {exc}")
                 continue
             v = None
             if k == 0:
@@ -372,10 +360,9 @@ class Controller:
                     raw_violation = v = box.violation(qd)
             good, reason = self._guarded(sol, box, violation=v)
             if good is None:
-                errors.append(f"{runner.name}: {reason}")
+                errors.append(f"{name}: {reason}")
                 continue
-            return _reported(good, ev, None if k == 0 else runner.name, raw_violation, errors,
-                             t0)
+            return _reported(good, ev, None if k == 0 else name, raw_violation, errors, t0)
         raise AssertionError("unreachable: the zero fallback always passes the guard")
 
     def solve_raw(self, q: Any, *, method: str | None = None, qdot_prev: Any = None,
@@ -392,17 +379,20 @@ class Controller:
         ev = self.stack.evaluate(q, qdot_prev=qdot_prev)
         self.last = ev
         if method is None and not options:
-            runner = self._primary
+            call = self._solve
         else:
-            runner = _runner_from(method or self.method, options, self.robot)
-        sol = runner(ev)
+            call = cycle_call(*build_method(method or self.method, options), self.robot)
+        sol = call(ev)
         sol.info.setdefault("evaluated", ev)
         return sol
 
     def reset(self) -> None:
         """Forget the state of stateful methods (e.g. after a jump in q)."""
-        for runner in self._chain:
-            runner.reset()
+        for method in self.methods:
+            method.reset()
 
     def __repr__(self) -> str:
         return f"Controller({self.stack!r}, method={self.method!r}, fallback={self.fallback})"
+
+
+__all__ = ["Controller", "build_method", "cycle_call", "zero_command"]

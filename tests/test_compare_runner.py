@@ -11,6 +11,8 @@ import pytest
 from controller.compare import runner
 from controller.compare.report import TIMING_COLUMNS
 from controller.compare.scenario import MethodEntry, load_scenario, select_methods, with_overrides
+from controller.errors import InputError
+from controller.methods import OptionError
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "config" / "scenarios"
 
@@ -115,7 +117,9 @@ def test_method_errors_become_error_samples():
                                           MethodEntry("rg", "reduced_gradient", {"minor": [0, 1]})))
     bad, rg = runner.run_all([sc], jobs=1, progress=False).results
     assert bad.row["status_counts"] == "error:1" and bad.row["errors"] == 1
-    assert "damping" in bad.row["note"] and "InputError" in bad.row["note"]
+    # refused when the method is built: an OptionError, the InputError naming the option
+    assert "damping" in bad.row["note"] and "OptionError" in bad.row["note"]
+    assert issubclass(OptionError, InputError)
     # a fixed minor of the Ex. 3 Jacobian (first row zero at q = 0) is singular: pinv fallback
     assert rg.row["status_counts"] == "singular:1"
     np.testing.assert_allclose([float(x) for x in rg.row["qdot"].split(";")],

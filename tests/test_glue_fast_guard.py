@@ -153,22 +153,24 @@ def test_step_equals_the_general_guard_on_random_configurations(panda, monkeypat
         _assert_same_step(sol, plain)
 
 
-def test_method_runner_passes_the_current_options_in_a_fresh_dict(panda):
-    """The plain call without options gives the method what ``**options`` gave it."""
+def test_a_function_method_gets_its_options_in_a_fresh_dict(panda):
+    """A custom callable's options are copied once, when the method is built; every call
+    gets them in a fresh dict (the callee may change it), and no options give a plain call."""
     seen = []
 
     def method(levels, box, *, gradient=None, **options):
         seen.append(dict(options))
-        options["mutated"] = True  # the callee's own dict: the runner's is not touched
+        options["mutated"] = True  # the callee's own dict: the method's is not touched
         return finish(0.5 * (box.lower + box.upper), levels, box, method="m",
                       t0=time.perf_counter())
 
     ev = _stack(panda).evaluate(Q0)
-    runner = runtime.MethodRunner(method, {"a": 1})
-    runner(ev)
-    runner.options["b"] = 2  # options edited after construction are used
-    runner(ev)
-    runner.options.clear()
-    runner(ev)
-    assert seen == [{"a": 1}, {"a": 1, "b": 2}, {}]
-    assert runner.options == {}
+    given = {"a": 1}
+    built, weights = runtime.build_method(method, given)
+    call = runtime.cycle_call(built, weights)
+    call(ev)
+    given["b"] = 2  # edited after construction: the method was built with {"a": 1}
+    call(ev)
+    runtime.cycle_call(*runtime.build_method(method))(ev)
+    assert seen == [{"a": 1}, {"a": 1}, {}]
+    assert built.kwargs == {"a": 1} and given == {"a": 1, "b": 2}

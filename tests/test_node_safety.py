@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import sys
 import threading
 import time
 import types
@@ -21,6 +20,7 @@ from hypothesis import strategies as st
 from controller import methods
 from controller.config import load_config
 from controller.errors import InputError, SolverError
+from controller.methods import Method
 from controller.node.client import Background, NodeClient
 from controller.node.node import GUARD_REJECTED, STALE_STATE, STEP_ERROR, ControlNode, NodeOptions
 from controller.node.safety import Counters, InputChecker, StopRamp, Watchdog, command_is_safe
@@ -453,26 +453,31 @@ def test_bad_input_is_dropped_counted_and_never_reaches_the_command(wire, key):
 
 
 # ---------------------------------------------------------------- solver failure: fallback
-def _failing_module():
-    mod = types.ModuleType("redctl_test_failing_methods")
+class _AlwaysFail(Method):
+    """A method whose solve always raises a SolverError."""
 
-    def always_fail(levels, box, *, gradient=None, **options):
+    name = "always_fail"
+
+    def solve(self, levels, box, gradient=None):
         raise SolverError("injected", "always fails", status="injected")
 
-    def nan_out(levels, box, *, gradient=None, **options):
+
+class _NanOut(Method):
+    """A method whose command is NaN."""
+
+    name = "nan_out"
+
+    def solve(self, levels, box, gradient=None):
         from controller.problem import Solution
         return Solution(qdot=np.full(box.n, np.nan), scales=[1.0] * len(levels),
                         residuals=[0.0] * len(levels), saturated=(), status="ok",
                         solve_time=0.0, method="nan_out")
 
-    mod.always_fail, mod.nan_out = always_fail, nan_out
-    return mod
-
 
 @pytest.mark.parametrize("bad_method", ["always_fail", "nan_out"])
 def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
-    monkeypatch.setitem(sys.modules, "redctl_test_failing_methods", _failing_module())
-    monkeypatch.setitem(methods.METHOD_MODULES, bad_method, "redctl_test_failing_methods")
+    monkeypatch.setitem(methods.REGISTRY, bad_method,
+                        {"always_fail": _AlwaysFail, "nan_out": _NanOut}[bad_method])
     cfg = load_config(PANDA)
     ctrl = Controller.from_config(cfg, method=bad_method)
     backup = ctrl.fallback[0]  # the next method of the chain (then ..., zero)

@@ -12,9 +12,10 @@ from hypothesis import strategies as st
 
 from controller.config import load_config
 from controller.errors import InputError, MethodError, SolverError, UnknownNameError
+from controller.methods import LevelsTaken
 from controller.problem import SOLVER_FAILED, Solution, finish
 from controller.robot import Robot
-from controller.runtime import Controller, MethodRunner, zero_command
+from controller.runtime import Controller, build_method, zero_command
 from controller.stack import Stack
 from tasks import FrameTask
 
@@ -166,9 +167,9 @@ def test_from_config_overrides():
     assert ctrl.joint_names == ["joint1", "joint2", "joint3"]
     sol = ctrl.step(cfg.q0)
     assert sol.qdot == pytest.approx([-0.4330, 0.8660, -2.0], abs=1e-4)
-    assert ctrl.runner.state is not None and ctrl.runner.state.minor == (0, 2)
+    assert ctrl.primary.stateful and ctrl.primary.minor == (0, 2)
     ctrl.reset()
-    assert ctrl.runner.state.minor is None
+    assert ctrl.primary.minor is None
     aug = Controller.from_config(cfg, method="augmented")
     assert aug.fallback[0] == "reduced_gradient"
     assert aug.step(cfg.q0).qdot == pytest.approx([0.0, 0.0, -2.0], abs=1e-9)
@@ -189,12 +190,12 @@ def test_solve_raw_with_method_and_options():
     assert weighted.info["evaluated"].weights is not None
 
 
-def test_method_runner_names():
-    assert MethodRunner("zero").name == "zero"
-    assert MethodRunner(fake(lambda lv, box: np.zeros(box.n))).name == "fake_method"
-    assert MethodRunner("reduced_gradient").primary_only
+def test_built_method_names():
+    assert build_method("zero")[0].name == "zero"
+    assert build_method(fake(lambda lv, box: np.zeros(box.n)))[0].name == "fake_method"
+    assert build_method("reduced_gradient")[0].levels is LevelsTaken.PRIMARY
     with pytest.raises(UnknownNameError, match="sns"):
-        MethodRunner("snss")
+        build_method("snss")
 
 
 def test_guard_tolerance_is_validated():

@@ -72,9 +72,9 @@ def breakdown(problem: Problem, method: str, options: dict[str, Any] | None = No
     add("Stack.evaluate (total)", lambda: stack.evaluate(q, qdot_prev=qd))
     ev = stack.evaluate(q, qdot_prev=qd).copy()
     add(f"{method} alone", lambda: func(ev.levels, ev.box, gradient=ev.gradient, **opts))
-    runner = controller._primary
-    sol = runner(ev)
-    add("  runtime MethodRunner call", lambda: runner(ev))
+    call = controller._solve
+    sol = call(ev)
+    add("  runtime method call", lambda: call(ev))
     add("  runtime guard", lambda: controller._guarded(sol, ev.box))
     add("Controller.step (total)", lambda: controller.step(q, qdot_prev=qd))
     add("loop cycle (total)", loop.cycle)
@@ -94,7 +94,7 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
     cache state of a real cycle; isolated calls are 20-30 % faster).
 
     Each cycle runs the stages of ``Controller.step`` by hand, on the controller's own
-    objects: target update, ``Stack.evaluate``, the method runner, the guard (finiteness and
+    objects: target update, ``Stack.evaluate``, the method's per-cycle call, the guard (finiteness and
     box violation of the raw output, ``_guarded``, the result's ``info``), and the
     integration of q. The fallback chain is not exercised.
     """
@@ -108,7 +108,7 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
     for _ in range(settle):
         loop.cycle()
     controller, stack = loop.controller, problem.stack
-    runner, task = controller._primary, loop.task
+    runner, task = controller._solve, loop.task
     guarded = controller._guarded
     shares_violation = "violation" in inspect.signature(guarded).parameters
     n = controller.n
@@ -142,7 +142,7 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
             marks[i] = (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
     finally:
         gc.enable()
-    labels = ("task.set_target", "Stack.evaluate", f"{method} (MethodRunner)",
+    labels = ("task.set_target", "Stack.evaluate", f"{method} (method call)",
               "guard (+ result info)", "integration q += qdot dt")
     out = [(lab, Timing.from_ns(marks[:, j], warmup=settle)) for j, lab in enumerate(labels)]
     out.append(("sum (one cycle)", Timing.from_ns(marks.sum(axis=1), warmup=settle)))

@@ -214,9 +214,9 @@ class Case:
 
 def not_applicable(method: str, levels: int) -> str | None:
     """Why ``method`` cannot run a stack of ``levels`` levels, or None."""
-    from controller.runtime import PRIMARY_LEVEL_ONLY
+    from controller.methods import LevelsTaken, method_class
 
-    if method in PRIMARY_LEVEL_ONLY and levels > 1:
+    if method_class(method).levels is LevelsTaken.PRIMARY and levels > 1:
         return "takes one level (the primary) plus the objective gradient"
     return None
 

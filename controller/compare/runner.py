@@ -115,16 +115,32 @@ def units_of(scenario: Scenario) -> list[Unit]:
 # --- the config-based kinds ------------------------------------------------------------------
 
 
+class _Refused:
+    """Stands in for the controller of a method whose options were refused when it was built:
+    every solve evaluates the stack (so the error sample has its levels and box), then raises
+    that error."""
+
+    def __init__(self, stack: Any, error: BaseException) -> None:
+        self.stack, self.error, self.last = stack, error, None
+
+    def solve_raw(self, q: np.ndarray, *, qdot_prev: np.ndarray | None = None) -> Any:
+        self.last = self.stack.evaluate(q, qdot_prev=qdot_prev)
+        raise self.error
+
+
 def _controller(cfg: Any, entry: MethodEntry) -> Any:
     from controller.runtime import Controller
 
     weights = None
     if entry.name == cfg.method and cfg.stack.weights_spec is not None and "weights" not in entry.options:
         weights = "evaluated"
-    return Controller(cfg.stack, entry.name, options=entry.options, weights=weights,
-                      fallback=[f for f in cfg.fallback if f != entry.name],
-                      fallback_options=cfg.fallback_options,
-                      guard_tolerance=getattr(cfg, "guard_tolerance", 1e-9))
+    try:
+        return Controller(cfg.stack, entry.name, options=entry.options, weights=weights,
+                          fallback=[f for f in cfg.fallback if f != entry.name],
+                          fallback_options=cfg.fallback_options,
+                          guard_tolerance=getattr(cfg, "guard_tolerance", 1e-9))
+    except METHOD_ERRORS as exc:  # a bad option: the method is built (and refuses it) once
+        return _Refused(cfg.stack, exc)
 
 
 def _objective(stack: Any) -> float | None:
