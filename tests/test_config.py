@@ -230,6 +230,24 @@ def test_unknown_method_option_and_stack_a_method_cannot_take():
     assert "inequality" in msg
 
 
+def test_every_bad_method_option_is_reported_at_its_yaml_path():
+    raw = planar()
+    raw["method"] = {"name": "sns", "options": {"rcond": 2, "tol": -1, "stpe": 1,
+                                                "weights": "inertia"},
+                     "fallback": ["pinv", {"name": "hqp", "options": {
+                         "tol": "x", "scaling": ["yes"], "backend": "cplex", "fast": True}}]}
+    probs = problems_of(raw)
+    assert "a number in (0, 1)" in probs["method.options.rcond"]
+    assert "a number >= 0" in probs["method.options.tol"]
+    assert "unknown option" in probs["method.options.stpe"] and "res_tol" in probs[
+        "method.options.stpe"]
+    assert "takes no weights" in probs["method.options.weights"]
+    assert "hqp option 'tol'" in probs["method.fallback[1].options.tol"]
+    assert "bool" in probs["method.fallback[1].options.scaling"]
+    assert "cplex" in probs["method.fallback[1].options.backend"]
+    assert "method.fallback[1].options.fast" not in probs
+
+
 def test_missing_required_keys():
     raw = planar()
     raw["stack"].append({"name": "aux", "tasks": [{"type": "implicit", "frame": "link2"}]})
