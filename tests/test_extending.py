@@ -15,7 +15,7 @@ import yaml
 
 from controller import Box, ConfigError, Controller, Level, hqp, load_config
 from controller import qp as qp_registry
-from controller.methods import METHOD_MODULES
+from controller.methods import REGISTRY
 from controller.qp import get_backend
 from tasks import TASK_TYPES
 
@@ -121,42 +121,66 @@ def test_distance_task_parameters_are_checked_at_load(monkeypatch):
 # --- recipe 2: a method -------------------------------------------------------------------
 
 import time
+from dataclasses import dataclass
 
 from controller.linalg import pinv_svd
+from controller.methods import Method, MethodOptions, OptionError, option
 from controller.problem import check_stack, finish
 
 
-def scaled_pinv(levels, box, *, gradient=None, rcond=1e-10):
+def _fraction(method, name, value):
+    """A number in (0, 1), as a float (the validator of an option)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < 1:
+        raise OptionError(method, name, "a number in (0, 1)", repr(value))
+    return float(value)
+
+
+@dataclass(frozen=True)
+class ScaledPinvOptions(MethodOptions):
+    """Options of scaled_pinv. rcond: relative cutoff of the singular values."""
+
+    method: ClassVar[str] = "scaled_pinv"
+    rcond: float = option(1e-10, _fraction)
+
+
+class ScaledPinv(Method):
     """The pseudoinverse of every level stacked, moved toward the box point nearest 0 until it
     fits the box: qdot = z + s (J^# b - z), z = clip(0, lower, upper), s in [0, 1] largest.
 
     Inside the box by construction; the task direction is kept while s > 0; ``gradient`` is
     not used. Status ``scaled`` when s < 1, else ``ok``.
     """
-    t0 = time.perf_counter()
-    check_stack(levels, box, gradient, method="scaled_pinv")
-    J = np.vstack([lev.A for lev in levels])
-    b = np.concatenate([lev.b for lev in levels])  # equality levels only: .b raises otherwise
-    z = np.clip(0.0, box.lower, box.upper)
-    d = pinv_svd(J, rcond=rcond) @ b - z
-    room = np.where(d > 0, box.upper - z, box.lower - z)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = float(min(1.0, np.min(np.where(d != 0, room / d, np.inf))))
-    return finish(z + s * d, levels, box, method="scaled_pinv", t0=t0,
-                  scales=[s] * len(levels))
+
+    name = "scaled_pinv"
+    Options = ScaledPinvOptions
+
+    def solve(self, levels, box, gradient=None):
+        t0 = time.perf_counter()
+        check_stack(levels, box, gradient, method=self.name)
+        J = np.vstack([lev.A for lev in levels])
+        b = np.concatenate([lev.b for lev in levels])  # equality levels only: .b raises otherwise
+        z = np.clip(0.0, box.lower, box.upper)
+        d = pinv_svd(J, rcond=self.options.rcond) @ b - z
+        room = np.where(d > 0, box.upper - z, box.lower - z)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = float(min(1.0, np.min(np.where(d != 0, room / d, np.inf))))
+        return finish(z + s * d, levels, box, method=self.name, t0=t0,
+                      scales=[s] * len(levels))
 
 
 def test_scaled_pinv_on_seed_ex3():
     levels = [Level([[0, 0, 0, 0], [2, 1.5, 1, 0.5]], [0, 10], name="ee")]
-    sol = scaled_pinv(levels, Box.symmetric([4, 2, 1, 1]))
+    sol = ScaledPinv().solve(levels, Box.symmetric([4, 2, 1, 1]))
     np.testing.assert_allclose(sol.qdot, [2, 1.5, 1, 0.5])  # 0.75 x (8/3, 2, 4/3, 2/3)
     assert sol.status == "scaled" and sol.scales == [pytest.approx(0.75)]
     assert sol.saturated == (2,)
+    with pytest.raises(OptionError, match="scaled_pinv option 'rcond'"):
+        ScaledPinv(rcond=2.0)  # checked once, when the method is built
 
 
 def test_scaled_pinv_runs_the_panda_through_controller_step():
     cfg = load_config(ROOT / "config/panda.yaml")
-    ctrl = Controller(cfg.stack, scaled_pinv, fallback=["zero"])
+    ctrl = Controller(cfg.stack, ScaledPinv(), fallback=["zero"])
     ctrl.set_target("hand", twist=[0.3, 0.0, 0.1, 0.0, 0.0, 0.5])  # fast: the box bites
     q, qdot, statuses = np.array(cfg.q0, dtype=float), np.zeros(cfg.stack.n), set()
     for _ in range(1000):  # 1 s at 1 kHz, acceleration limits 10 rad/s^2
@@ -169,16 +193,19 @@ def test_scaled_pinv_runs_the_panda_through_controller_step():
 
 
 def test_scaled_pinv_by_name_in_a_yaml_file(monkeypatch):
-    """What the two repository entries give: ``method: scaled_pinv`` in a YAML file, its
-    options checked against the signature."""
-    monkeypatch.setitem(METHOD_MODULES, "scaled_pinv", __name__)  # the module defining it
+    """What ``@register`` gives: ``method: scaled_pinv`` in a YAML file, its options checked
+    by building ScaledPinvOptions, each bad one reported at its YAML path."""
+    monkeypatch.setitem(REGISTRY, "scaled_pinv", ScaledPinv)  # what @register does
     raw = yaml.safe_load((ROOT / "config/seed/ex3_4r.yaml").read_text(encoding="utf-8"))
     cfg = load_config({**raw, "method": {"name": "scaled_pinv", "options": {"rcond": 1e-8}}})
     sol = Controller.from_config(cfg).step(cfg.q0)
     assert sol.method == "scaled_pinv" and sol.info["fallback"] is None
     np.testing.assert_allclose(sol.qdot, [2, 1.5, 1, 0.5])
-    with pytest.raises(ConfigError, match=r"method\.options\.damping: unknown option"):
-        load_config({**raw, "method": {"name": "scaled_pinv", "options": {"damping": 0.1}}})
+    with pytest.raises(ConfigError, match=r"method\.options\.damping: unknown option") as err:
+        load_config({**raw, "method": {"name": "scaled_pinv",
+                                       "options": {"damping": 0.1, "rcond": 2}}})
+    assert "method.options.rcond: scaled_pinv option 'rcond': expected a number in (0, 1)" \
+        in str(err.value)
 
 
 # --- recipe 3: a QP backend ---------------------------------------------------------------
