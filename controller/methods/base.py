@@ -25,13 +25,15 @@ import importlib
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, ClassVar, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 
 import numpy as np
-from typing_extensions import Self
 
 from controller.errors import InputError, RedctlError, UnknownNameError
 from controller.problem import Box, Level, Solution, finish
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 #: method name -> module that registers it when imported (the built-in methods, in the order
 #: ``method_names()`` lists them; ``zero``, the end of every fallback chain, is registered
