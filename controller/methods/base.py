@@ -113,16 +113,24 @@ class MethodOptions:
 
     def __post_init__(self) -> None:
         cls = type(self)
-        checks = cls.__dict__.get("_checks_")
-        if checks is None:
-            checks = tuple((f.name, f.default, f.metadata.get("check"))
-                           for f in dataclasses.fields(cls) if f.metadata.get("check"))
-            cls._checks_ = checks  # type: ignore[attr-defined]
-        for name, default, check in checks:
+        spec = cls.__dict__.get("_spec_") or cls._build_spec()
+        method = cls.method
+        for name, default, check in spec[1]:
             value = getattr(self, name)
             if value is not default:
-                object.__setattr__(self, name, check(cls.method, name, value))
+                object.__setattr__(self, name, check(method, name, value))
         self._validate()
+
+    @classmethod
+    def _build_spec(cls) -> tuple[tuple[str, ...], tuple[tuple[str, Any, Check], ...]]:
+        """(option names, (name, default, validator) of each validated option), computed once
+        per class."""
+        fields = dataclasses.fields(cls)
+        spec = (tuple(f.name for f in fields),
+                tuple((f.name, f.default, f.metadata["check"]) for f in fields
+                      if f.metadata.get("check")))
+        cls._spec_ = spec  # type: ignore[attr-defined]
+        return spec
 
     def _validate(self) -> None:
         """Checks that involve several options (none by default); raise OptionError."""
@@ -130,13 +138,13 @@ class MethodOptions:
     @classmethod
     def names(cls) -> list[str]:
         """The option names, in declaration order."""
-        return [f.name for f in dataclasses.fields(cls)]
+        return list((cls.__dict__.get("_spec_") or cls._build_spec())[0])
 
     @classmethod
     def of(cls, options: Mapping[str, Any]) -> Self:
         """The options built from a mapping; an unknown name is an UnknownOptionError."""
         if options:
-            known = cls.names()
+            known = (cls.__dict__.get("_spec_") or cls._build_spec())[0]
             for key in options:
                 if key not in known:
                     raise UnknownOptionError(cls.method, str(key), known)

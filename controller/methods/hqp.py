@@ -49,7 +49,7 @@ from controller.problem import (
     check_stack,
     priority_status,
 )
-from controller.qp import QPBackend, backend_class, get_backend
+from controller.qp import QPBackend, get_backend
 
 try:  # the compiled closed-form kernel (setup.py builds it where a C compiler is found)
     from controller.methods._hqp_ckernel import equality_cascade as _compiled_cascade
@@ -71,7 +71,7 @@ def _backend(method: str, name: str, value: Any) -> str | QPBackend:
         return value
     if not isinstance(value, str):
         raise OptionError(method, name, "a QP backend name or instance", repr(value))
-    backend_class(value)
+    get_backend(value)  # (the shared instance: cheap once it exists)
     return value
 
 

@@ -89,7 +89,7 @@ def _finite(method: str, name: str, value: Any) -> float:
         x = float(value)
     except (TypeError, ValueError):
         raise OptionError(method, name, "a finite number", repr(value)) from None
-    if isinstance(value, bool) or not np.isfinite(x):
+    if isinstance(value, bool) or not math.isfinite(x):
         raise OptionError(method, name, "a finite number", repr(value))
     return x
 
