@@ -117,9 +117,11 @@ def units_of(scenario: Scenario) -> list[Unit]:
 
 
 class _Refused:
-    """Stands in for the controller of a method whose options were refused when it was built:
-    every solve evaluates the stack (so the error sample has its levels and box), then raises
-    that error."""
+    """Stands in for the controller of a method whose options were refused when it was built.
+
+    Every solve evaluates the stack (so the error sample has its levels and box), then raises
+    that error.
+    """
 
     def __init__(self, stack: Any, error: BaseException) -> None:
         self.stack, self.error, self.last = stack, error, None
