@@ -46,15 +46,8 @@ from typing import Any
 import numpy as np
 
 from controller.errors import InputError
+from controller.guard import fast_clip as _clip
 from controller.problem import Box
-
-try:  # the clip ufunc itself, min(max(x, lo), hi) in one call (np.clip adds ~1 us of Python)
-    from numpy._core.umath import clip as _clip
-except ImportError:  # pragma: no cover - numpy without numpy._core
-    def _clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, out: np.ndarray) -> np.ndarray:
-        np.maximum(x, lo, out=out)
-        return np.minimum(out, hi, out=out)
-
 
 #: a rule that misses the acceleration box by less than this is not a conflict: rounding
 #: [rad/s or m/s]

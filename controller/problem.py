@@ -16,16 +16,10 @@ from typing import Any
 import numpy as np
 
 from controller.errors import InputError
+from controller.guard import all_true as _all_true
+from controller.guard import box_excess, check_command
 
-_max_reduce = np.maximum.reduce
 _FLOAT = np.dtype(float)
-_TRUE = b"\x01"
-
-
-def _all_true(b: np.ndarray) -> bool:
-    """``b.all()`` for a boolean array, exactly: numpy stores True as the byte 1, and a bytes
-    comparison costs ~0.1 us where a ufunc reduction costs ~0.6 us (hot-path helper)."""
-    return b.tobytes() == _TRUE * b.size
 
 
 # Status strings used by every method (Solution.status).
@@ -193,17 +187,14 @@ class Box:
         return self.lower.shape[0]
 
     def violation(self, qdot: np.ndarray) -> float:
-        """Largest amount by which ``qdot`` leaves the box (0.0 when inside)."""
-        if _all_true(qdot >= self.lower) and _all_true(qdot <= self.upper):
-            return 0.0  # inside (NaN compares False and takes the general path)
-        over = self.lower - qdot
-        np.maximum(over, qdot - self.upper, out=over)
-        worst = _max_reduce(over)
-        return float(worst) if worst > 0.0 else 0.0
+        """Largest amount by which ``qdot`` leaves the box (0.0 when inside; 0.0 too with a NaN
+        entry): :func:`controller.guard.box_excess`."""
+        return box_excess(qdot, self.lower, self.upper)
 
     def contains(self, qdot: np.ndarray, tol: float = 1e-9) -> bool:
-        """True when ``qdot`` is finite and inside the box within ``tol``."""
-        return bool(np.all(np.isfinite(qdot))) and self.violation(qdot) <= tol
+        """True when ``qdot`` has the box's shape, is finite and inside the box within ``tol``
+        (the guard, :func:`controller.guard.check_command`)."""
+        return check_command(qdot, self.lower, self.upper, tol=tol).passed
 
     def saturated(self, qdot: np.ndarray, tol: float = 1e-9) -> tuple[int, ...]:
         """Indices of joints at (or beyond) a finite bound, within ``tol``."""

@@ -1,12 +1,13 @@
 """The runtime controller: stack + method + fallback chain + final guard.
 
-One :meth:`Controller.step` = ``stack.evaluate(q)`` + the method + the guard. The guard makes
-the structural guarantee: **every command ``step`` returns is finite and inside this cycle's
-box**. A method output that is finite and leaves the box by at most ``guard_tolerance``
-(1e-9 rad/s) is clipped into it; anything else (NaN, inf, farther out, a ``solver_failed``
-status, or a RedctlError / LinAlgError raised by the method) makes the controller try the next
-method of the fallback chain. The chain always ends with ``"zero"``: hold still, i.e. the point
-of the box closest to 0 (0 itself unless the position / acceleration bounds exclude it).
+One :meth:`Controller.step` = ``stack.evaluate(q)`` + the method + the guard
+(:func:`controller.guard.check_command`). The guard makes the structural guarantee: **every
+command ``step`` returns is finite and inside this cycle's box**. A method output that is
+finite and leaves the box by at most ``guard_tolerance`` (1e-9 rad/s) is clipped into it;
+anything else (NaN, inf, farther out, a ``solver_failed`` status, or a RedctlError /
+LinAlgError raised by the method) makes the controller try the next method of the fallback
+chain. The chain always ends with ``"zero"``: hold still, i.e. the point of the box closest to
+0 (0 itself unless the position / acceleration bounds exclude it).
 
 Which levels a method sees: every method is handed all levels, and treats them as its own
 docstring says: pinv and augmented stack all equality levels (flattened), task_priority, sns
@@ -24,9 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from controller.bounds import _clip
+from controller import guard
 from controller.errors import InputError, RedctlError, UnknownNameError
-from controller.problem import SOLVER_FAILED, Box, Solution, _all_true, finish
+from controller.guard import PASSED, Verdict
+from controller.problem import SOLVER_FAILED, Box, Solution, finish
 from controller.stack import INERTIA, EvaluatedStack, Stack
 
 #: the last resort of every fallback chain
@@ -38,27 +40,6 @@ PRIMARY_LEVEL_ONLY = frozenset({"reduced_gradient"})
 STATEFUL = {"reduced_gradient": "ReducedGradient"}
 #: errors a method may raise that make the controller fall back (and are reported in info)
 _METHOD_ERRORS = (RedctlError, np.linalg.LinAlgError, ArithmeticError)
-_FLOAT = np.dtype(float)
-
-
-def _finite(qdot: np.ndarray) -> bool:
-    """True when every entry of the float array ``qdot`` is finite.
-
-    NaN / inf make the Python float sum non-finite (~0.2 us, half a ufunc and reduction);
-    only then the exact check runs, so a finite ``qdot`` whose sum overflows still passes.
-    """
-    return math.isfinite(sum(qdot.tolist())) or _all_true(np.isfinite(qdot))
-
-
-def _inside(qdot: np.ndarray, box: Box, work: np.ndarray) -> bool:
-    """True when ``box.lower <= qdot <= box.upper`` for every joint, for a finite ``qdot``.
-
-    Clipping into the box leaves such a ``qdot`` unchanged, bit for bit: one clip ufunc into
-    the (n,) ``work`` array and a bytes comparison (~0.3 us; two comparisons ~0.6 us). A zero
-    at a zero bound may come out of the clip with the other sign: False, and the caller's
-    exact path decides. A NaN passes a clip unchanged: the caller checks finiteness too.
-    """
-    return _clip(qdot, box.lower, box.upper, out=work).tobytes() == qdot.tobytes()
 
 
 def zero_command(box: Box) -> np.ndarray:
@@ -205,7 +186,7 @@ class Controller:
         self.robot = stack.robot
         self.n = stack.n
         self._shape = (self.n,)
-        self._work = np.empty(self.n)  # the clipped command of the guard's fast check (_inside)
+        self._work = np.empty(self.n)  # scratch of the guard's fast path (check_command)
         self.joint_names = list(self.robot.joint_names)
         self.dt = stack.dt
         self.guard_tolerance = tol
@@ -286,29 +267,23 @@ class Controller:
         self.stack.task(task_name).reset_target()
 
     # ------------------------------------------------------------------ per cycle
-    def _guarded(self, sol: Solution, box: Box, *,
-                 violation: float | None = None) -> tuple[Solution | None, str]:
+    def _guarded(self, sol: Solution, box: Box,
+                 verdict: Verdict | None = None) -> tuple[Solution | None, str]:
         """(solution made to pass the guard, or None, and the reason).
 
-        ``violation``: ``box.violation(sol.qdot)`` when the caller already computed it for
-        this finite, well-shaped ``qdot`` (the box check is then not repeated).
+        ``verdict``: the guard's verdict on ``sol.qdot`` when the caller already has it
+        (:func:`controller.guard.check_command` with this box and ``guard_tolerance``).
         """
         if sol.status == SOLVER_FAILED:
             why = sol.info.get("error")
             return None, f"status {SOLVER_FAILED}" + (f" ({why})" if why else "")
-        qdot = sol.qdot
-        if violation is None:
-            qdot = np.asarray(qdot, dtype=float)
-            if qdot.shape != self._shape:
-                return None, f"qdot of shape {qdot.shape}"
-            if not _finite(qdot):
-                return None, "non-finite qdot"
-            violation = box.violation(qdot)
-        v = violation
-        if v > self.guard_tolerance:
-            return None, f"outside the box by {v:.3g}"
-        if v > 0.0:
-            sol.qdot = np.clip(qdot, box.lower, box.upper)
+        if verdict is None:
+            verdict = guard.check_command(sol.qdot, box.lower, box.upper,
+                                          tol=self.guard_tolerance)
+        if not verdict.passed:
+            return None, verdict.reason
+        if verdict.excess > 0.0:  # within the tolerance: clipped into the box
+            sol.qdot = np.clip(np.asarray(sol.qdot, dtype=float), box.lower, box.upper)
             sol.saturated = box.saturated(sol.qdot)
         return sol, "ok"
 
@@ -337,40 +312,36 @@ class Controller:
         try:
             sol = self._primary(ev)
         except _METHOD_ERRORS as exc:
-            first: Solution | str = f"{self._primary.name}: {exc}"
-        else:
-            qd = sol.qdot
-            if (sol.status != SOLVER_FAILED and type(qd) is np.ndarray and qd.dtype is _FLOAT
-                    and qd.shape == self._shape and _inside(qd, box, self._work)
-                    and _finite(qd)):
-                # the common case: the configured method's command is inside the box as it is
-                return _reported(sol, ev, None, 0.0, [], t0)
-            first = sol
-        return self._step_checked(ev, first, t0)
+            return self._step_checked(ev, f"{self._primary.name}: {exc}", None, t0)
+        verdict = guard.check_command(sol.qdot, box.lower, box.upper, tol=self.guard_tolerance,
+                                      work=self._work)
+        if verdict is PASSED and sol.status != SOLVER_FAILED:
+            # the common case: the configured method's command is inside the box as it is
+            return _reported(sol, ev, None, 0.0, [], t0)
+        return self._step_checked(ev, sol, verdict, t0)
 
-    def _step_checked(self, ev: EvaluatedStack, first: Solution | str, t0: float) -> Solution:
+    def _step_checked(self, ev: EvaluatedStack, first: Solution | str, verdict: Verdict | None,
+                      t0: float) -> Solution:
         """The guard and fallback chain of :meth:`step`, given the configured method's output
-        (or the message of the error it raised)."""
+        and the guard's verdict on it (or the message of the error it raised)."""
         box = ev.box
         errors: list[str] = []
         raw_violation = math.inf
         for k, runner in enumerate(self._chain):
-            if k == 0 and isinstance(first, str):
-                errors.append(first)
-                continue
-            try:
-                sol = first if k == 0 else runner(ev)
-            except _METHOD_ERRORS as exc:
-                errors.append(f"{runner.name}: {exc}")
-                continue
-            v = None
             if k == 0:
-                qd = sol.qdot
-                if type(qd) is not np.ndarray or qd.dtype != _FLOAT:
-                    qd = np.asarray(qd, dtype=float)
-                if qd.shape == self._shape and _finite(qd):
-                    raw_violation = v = box.violation(qd)
-            good, reason = self._guarded(sol, box, violation=v)
+                if isinstance(first, str):
+                    errors.append(first)
+                    continue
+                sol = first
+                raw_violation = verdict.excess if verdict is not None else math.inf
+            else:
+                try:
+                    sol = runner(ev)
+                except _METHOD_ERRORS as exc:
+                    errors.append(f"{runner.name}: {exc}")
+                    continue
+                verdict = None
+            good, reason = self._guarded(sol, box, verdict)
             if good is None:
                 errors.append(f"{runner.name}: {reason}")
                 continue

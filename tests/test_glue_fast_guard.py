@@ -1,11 +1,12 @@
 """The guard's fast check in ``Controller.step`` decides as the plain definitions, bit for bit.
 
-Covers the shortcuts of the runtime glue: ``runtime._finite`` (a float sum, the exact check
-only when it is not finite) against ``np.isfinite(...).all()``; ``runtime._inside`` (one clip
-and a bytes comparison) against the two comparisons ``lower <= qdot <= upper``; and
-``Controller.step`` on random configurations against the same controller with the fast check
-switched off (every command through the general guard and fallback chain): same command bytes,
-same ``info`` entries in the same order.
+Covers the shortcuts of the guard's fast path (``controller.guard``, used by ``Controller.step``):
+``guard.finite`` (a float sum, the exact check only when it is not finite) against
+``np.isfinite(...).all()``; ``guard.exactly_inside`` (one clip and a bytes comparison) against
+the two comparisons ``lower <= qdot <= upper``; and ``Controller.step`` on random
+configurations against the same controller with the fast check switched off (every command
+through the general path of ``guard.check_command`` and the fallback chain): same command
+bytes, same ``info`` entries in the same order.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controller import runtime
+from controller import guard, runtime
 from controller.problem import Box, finish
 from controller.robot import Robot
 from controller.runtime import Controller
@@ -68,7 +69,7 @@ def boxes_and_commands(draw):
 def test_finite_equals_isfinite_all(entries):
     qdot = np.array(entries, dtype=float)
     with np.errstate(over="ignore"):  # the float sum of huge entries overflows: exact check
-        assert runtime._finite(qdot) == bool(np.isfinite(qdot).all())
+        assert guard.finite(qdot) == bool(np.isfinite(qdot).all())
 
 
 @SETTINGS
@@ -77,7 +78,7 @@ def test_inside_and_finite_equal_the_comparisons(case):
     box, qdot = case
     work = np.full(qdot.size, np.nan)
     with np.errstate(over="ignore"):
-        fast = runtime._inside(qdot, box, work) and runtime._finite(qdot)
+        fast = guard.exactly_inside(qdot, box.lower, box.upper, work) and guard.finite(qdot)
     plain = bool(np.isfinite(qdot).all()) and _plain_inside(qdot, box)
     if fast:  # never accepts what the plain check refuses
         assert plain
@@ -146,7 +147,12 @@ def test_step_equals_the_general_guard_on_random_configurations(panda, monkeypat
     qdots = [rng.uniform(-0.2, 0.2, 7) for _ in range(25)]
     fast = [fast_ctl.step(q, qdot_prev=qd) for q, qd in zip(qs, qdots)]
     fast = [(s.qdot.copy(), s) for s in fast]
-    monkeypatch.setattr(runtime, "_inside", lambda qdot, box, work: False)  # general path only
+    real = guard.check_command
+
+    def general_path_only(qdot, lower, upper, **kw):  # no work array: no fast path
+        return real(qdot, lower, upper, **{**kw, "work": None})
+
+    monkeypatch.setattr(guard, "check_command", general_path_only)
     for (qdot, sol), q, qd in zip(fast, qs, qdots):
         plain = plain_ctl.step(q, qdot_prev=qd)
         assert qdot.tobytes() == plain.qdot.tobytes()

@@ -94,15 +94,16 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
     cache state of a real cycle; isolated calls are 20-30 % faster).
 
     Each cycle runs the stages of ``Controller.step`` by hand, on the controller's own
-    objects: target update, ``Stack.evaluate``, the method runner, the guard (finiteness and
-    box violation of the raw output, ``_guarded``, the result's ``info``), and the
-    integration of q. The fallback chain is not exercised.
+    objects: target update, ``Stack.evaluate``, the method runner, the guard
+    (``guard.check_command`` on the raw output, ``_guarded`` when it is not exactly inside, the
+    result's ``info``), and the integration of q. The fallback chain is not exercised.
     """
     import gc
-    import inspect
     import time
 
     import numpy as np
+
+    from controller import guard
 
     loop = problem.loop(method, options)
     for _ in range(settle):
@@ -110,8 +111,8 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
     controller, stack = loop.controller, problem.stack
     runner, task = controller._primary, loop.task
     guarded = controller._guarded
-    shares_violation = "violation" in inspect.signature(guarded).parameters
-    n = controller.n
+    check, passed = guard.check_command, guard.PASSED
+    tol, work = controller.guard_tolerance, controller._work
     targets, dt = loop._targets, loop.dt
     clock = time.perf_counter_ns
     marks = np.zeros((cycles, 5), dtype=np.int64)
@@ -129,12 +130,11 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
             t2 = clock()
             sol = runner(ev)
             t3 = clock()
-            qd = np.asarray(sol.qdot, dtype=float)
-            v = ev.box.violation(qd) if qd.shape == (n,) and np.isfinite(qd).all() else None
-            good, _ = (guarded(sol, ev.box, violation=v) if shares_violation
-                       else guarded(sol, ev.box))
-            good.info.update(fallback=None, raw_violation=v, errors=[], evaluated=ev,
-                             levels=ev.levels, box=ev.box, cycle_time=0.0)
+            box = ev.box
+            verdict = check(sol.qdot, box.lower, box.upper, tol=tol, work=work)
+            good = sol if verdict is passed else guarded(sol, box, verdict)[0]
+            good.info.update(fallback=None, raw_violation=verdict.excess, errors=[],
+                             evaluated=ev, levels=ev.levels, box=box, cycle_time=0.0)
             t4 = clock()
             qdot = good.qdot
             q += qdot * dt

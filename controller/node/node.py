@@ -4,7 +4,8 @@ One :class:`ControlNode` wraps a :class:`controller.runtime.Controller` and a ze
 Inputs wait in zenoh's own queues (FIFO channels, no Python callback); each cycle first takes
 every queued input, decodes and validates it (counting drops) and keeps the latest joint state
 and the latest fields of each task target, then steps the controller, re-checks the command
-(finite, inside the box, within ``a_max * dt`` of the last one) and publishes it. Keys
+with the controller's own guard (:func:`controller.guard.check_command`: finite, inside the
+box, within ``a_max * dt`` of the last one) and publishes it. Keys
 (``<ns>`` = namespace, default ``redctl/<robot name>``):
 
 - in  ``<ns>/state/joints``        :class:`~controller.node.wire.JointState`
@@ -57,6 +58,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import zenoh
 
+from controller import guard
 from controller.errors import InputError, NonFiniteRowsError, RedctlError, UnknownNameError
 from controller.node import WIRE_FORMATS
 from controller.node.clock import RateClock
@@ -67,7 +69,6 @@ from controller.node.safety import (
     InputChecker,
     StopRamp,
     Watchdog,
-    command_is_safe,
     drop_counter_names,
 )
 from controller.node.wire import ENCODINGS, Command, Status, finite_or
@@ -175,6 +176,7 @@ class ControlNode:
         a = np.asarray(self.ramp.acceleration_limits, dtype=float)
         #: largest change of a joint velocity between two commands [rad/s]; None: no limit
         self._max_step = a * self.dt if np.isfinite(a).any() else None
+        self._guard_work = np.empty(self.n)  # scratch of the final guard's fast path
         v = np.abs(np.asarray(stack.velocity_limits, dtype=float))
         self._v_lo, self._v_hi = -v, v
         self.state_watchdog = Watchdog(options.state_timeout)
@@ -361,7 +363,8 @@ class ControlNode:
             self.counters.inc("bound_conflicts")
             self._note(f"joints {list(conflicts)}: the position limit and the "
                                "acceleration limit conflict; the acceleration limit wins")
-        if not command_is_safe(qdot, lo, hi, previous=self._last_qdot, max_step=self._max_step):
+        if not guard.check_command(qdot, lo, hi, previous=self._last_qdot,
+                                   max_step=self._max_step, work=self._guard_work).passed:
             # the ramp from the last (safe) command stays between it and 0: inside the limits
             self.counters.inc("guard_rejected")
             qdot, status = self.ramp.next(self._last_qdot), GUARD_REJECTED

@@ -1,5 +1,8 @@
 """Safety pieces of the node: input watchdogs, the stop ramp, the publish guard, drop counters.
 
+The publish guard is :func:`controller.guard.check_command` (the runtime's guard, with the
+acceleration step); :func:`command_is_safe` is it as a bool.
+
 Clock: every age here is measured on the *receiving* side with ``time.perf_counter`` [s] from
 the arrival of a message, so clock offsets between machines do not matter.
 """
@@ -14,7 +17,9 @@ from typing import Any
 
 import numpy as np
 
+from controller import guard
 from controller.errors import InputError
+from controller.guard import DEFAULT_TOLERANCE
 from controller.node.plausibility import Plausibility
 from controller.node.wire import (
     BAD_STAMP,
@@ -96,20 +101,16 @@ class Watchdog:
 
 
 def command_is_safe(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray, *,
-                    tol: float = 1e-9, previous: np.ndarray | None = None,
+                    tol: float = DEFAULT_TOLERANCE, previous: np.ndarray | None = None,
                     max_step: np.ndarray | None = None) -> bool:
     """The final check before publishing: ``qdot`` finite and inside ``[lower, upper]`` (+ tol),
     and, with ``previous`` and ``max_step`` (per joint, ``a_max * dt``), no joint changed by more
-    than ``max_step`` (+ tol) since the previous command: acceleration-continuous."""
-    ok = bool(
-        qdot.shape == lower.shape
-        and np.isfinite(qdot).all()
-        and (qdot >= lower - tol).all()
-        and (qdot <= upper + tol).all()
-    )
-    if ok and previous is not None and max_step is not None:
-        ok = bool((np.abs(qdot - previous) <= max_step + tol).all())
-    return ok
+    than ``max_step`` (+ tol) since the previous command: acceleration-continuous.
+
+    The guard of the runtime and the node, :func:`controller.guard.check_command`, as a bool.
+    """
+    return guard.check_command(qdot, lower, upper, tol=tol, previous=previous,
+                               max_step=max_step).passed
 
 
 class Counters:

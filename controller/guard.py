@@ -1,0 +1,159 @@
+"""The guard: the one check a joint-velocity command passes before it is used or published.
+
+A command ``qdot`` [rad/s or m/s] passes :func:`check_command` when
+
+1. it has the shape of the box, ``(n,)``, and every entry is finite;
+2. it is inside the box within ``tol``: its *excess*
+   ``max_i max(lower_i - qdot_i, qdot_i - upper_i, 0)`` is at most ``tol``;
+3. with ``previous`` and ``max_step`` (the node's second guard: ``max_step = a_max * dt``), no
+   joint changed by more than ``max_step + tol`` since ``previous``: its step excess
+   ``max_i (|qdot_i - previous_i| - max_step_i)`` is at most ``tol``.
+
+The runtime (:class:`controller.runtime.Controller`, every method output and fallback) and the
+node (:class:`controller.node.node.ControlNode`, every published command) call this one
+function; :meth:`controller.problem.Box.contains` and :meth:`~controller.problem.Box.violation`
+are built on it too.
+
+Fast path: a float array exactly inside the box (and exactly within ``max_step``) passes with
+one clip ufunc into a caller's work array and a bytes comparison plus a float sum (~0.5 us for
+7 joints), no allocation; everything else takes the general path, which decides as the
+definitions above and says why a command fails.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+
+try:  # the clip ufunc itself, min(max(x, lo), hi) in one call (np.clip adds ~1 us of Python)
+    from numpy._core.umath import clip as fast_clip
+except ImportError:  # pragma: no cover - numpy without numpy._core
+    def fast_clip(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, *,
+                  out: np.ndarray) -> np.ndarray:
+        """``min(max(x, lo), hi)`` into ``out``."""
+        np.maximum(x, lo, out=out)
+        return np.minimum(out, hi, out=out)
+
+#: the runtime's default box tolerance and the node's tolerance [rad/s or m/s]
+DEFAULT_TOLERANCE = 1e-9
+
+_FLOAT = np.dtype(float)
+_TRUE = b"\x01"
+_max_reduce = np.maximum.reduce
+
+
+def all_true(b: np.ndarray) -> bool:
+    """``b.all()`` for a boolean array, exactly: numpy stores True as the byte 1, and a bytes
+    comparison costs ~0.1 us where a ufunc reduction costs ~0.6 us (hot-path helper)."""
+    return b.tobytes() == _TRUE * b.size
+
+
+def finite(qdot: np.ndarray) -> bool:
+    """True when every entry of the float array ``qdot`` is finite.
+
+    NaN / inf make the Python float sum non-finite (~0.2 us, half a ufunc and reduction);
+    only then the exact check runs, so a finite ``qdot`` whose sum overflows still passes.
+    """
+    return math.isfinite(sum(qdot.tolist())) or all_true(np.isfinite(qdot))
+
+
+def exactly_inside(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                   work: np.ndarray) -> bool:
+    """True when ``lower <= qdot <= upper`` for every joint (the fast test; see below).
+
+    Clipping into the box leaves such a ``qdot`` unchanged, bit for bit: one clip ufunc into
+    the (n,) ``work`` array and a bytes comparison (~0.3 us; two comparisons ~0.6 us). A zero
+    at a zero bound may come out of the clip with the other sign: False, and the general path
+    decides. A NaN passes a clip unchanged: check :func:`finite` too.
+    """
+    return fast_clip(qdot, lower, upper, out=work).tobytes() == qdot.tobytes()
+
+
+def box_excess(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
+    """Largest amount by which ``qdot`` leaves ``[lower, upper]`` (0.0 inside) [rad/s or m/s].
+
+    Not meaningful with a NaN entry: NaN propagates through the maximum and compares False,
+    so the excess reads 0.0 (check :func:`finite` first, as :func:`check_command` does).
+    """
+    if all_true(qdot >= lower) and all_true(qdot <= upper):
+        return 0.0  # inside (NaN compares False and takes the general path)
+    over = lower - qdot
+    np.maximum(over, qdot - upper, out=over)
+    worst = _max_reduce(over)
+    return float(worst) if worst > 0.0 else 0.0
+
+
+def step_excess(qdot: np.ndarray, previous: np.ndarray, max_step: np.ndarray) -> float:
+    """Largest amount by which a joint velocity changed more than ``max_step`` since
+    ``previous`` (0.0 when every change is within) [rad/s or m/s]."""
+    over = np.abs(qdot - previous)
+    over -= max_step
+    worst = _max_reduce(over)
+    return float(worst) if worst > 0.0 else 0.0
+
+
+class Verdict(NamedTuple):
+    """The guard's decision on one command.
+
+    Attributes:
+        passed: the command may be used (as it is, or clipped into the box when ``excess``
+            is > 0 and within the tolerance).
+        excess: its box excess [rad/s or m/s] (0.0 inside; ``inf`` when the command has the
+            wrong shape or is not finite); with ``previous``, the step excess when larger.
+        reason: why it failed (``""`` when it passed).
+    """
+
+    passed: bool
+    excess: float
+    reason: str
+
+
+#: the verdict on a command exactly inside the box (and within ``max_step``)
+PASSED = Verdict(True, 0.0, "")
+
+
+def check_command(qdot: Any, lower: np.ndarray, upper: np.ndarray, *,
+                  tol: float = DEFAULT_TOLERANCE, previous: np.ndarray | None = None,
+                  max_step: np.ndarray | None = None,
+                  work: np.ndarray | None = None) -> Verdict:
+    """The guard: is ``qdot`` finite, inside ``[lower, upper]`` within ``tol`` and (with
+    ``previous`` and ``max_step``) within ``max_step + tol`` of ``previous``, per joint?
+
+    Args:
+        qdot: the command (n,) [rad/s or m/s]; anything array-like (a wrong shape fails).
+        lower: (n,) lower bounds of the box [rad/s or m/s] (``-inf`` allowed).
+        upper: (n,) upper bounds [rad/s or m/s] (``+inf`` allowed).
+        tol: box and step tolerance [rad/s or m/s], >= 0.
+        previous: (n,) the previous command, or None (no step check).
+        max_step: (n,) the largest change per joint since ``previous`` (``a_max * dt``; ``inf``
+            allowed), or None (no step check).
+        work: an (n,) float scratch array for the fast path (None: general path only).
+
+    Returns:
+        :data:`PASSED` (the same object) when ``qdot`` is a float array exactly inside and
+        within; else a :class:`Verdict` with its excess and, when it fails, the reason.
+    """
+    if (work is not None and type(qdot) is np.ndarray and qdot.dtype is _FLOAT
+            and qdot.shape == lower.shape and exactly_inside(qdot, lower, upper, work)
+            and finite(qdot)):
+        if previous is None or max_step is None:
+            return PASSED
+        np.subtract(qdot, previous, out=work)
+        if all_true(np.abs(work, out=work) <= max_step):
+            return PASSED
+    qdot = np.asarray(qdot, dtype=float)
+    if qdot.shape != np.shape(lower):
+        return Verdict(False, math.inf, f"qdot of shape {qdot.shape}")
+    if not finite(qdot):
+        return Verdict(False, math.inf, "non-finite qdot")
+    excess = box_excess(qdot, lower, upper)
+    if excess > tol:
+        return Verdict(False, excess, f"outside the box by {excess:.3g}")
+    if previous is not None and max_step is not None:
+        step = step_excess(qdot, previous, max_step)
+        if step > tol:
+            return Verdict(False, max(excess, step),
+                           f"a joint velocity changed by {step:.3g} more than a_max * dt")
+    return Verdict(True, excess, "") if excess else PASSED
