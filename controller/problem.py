@@ -11,6 +11,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Any
 
 import numpy as np
@@ -22,15 +23,47 @@ from controller.guard import box_excess, check_command
 _FLOAT = np.dtype(float)
 
 
-# Status strings used by every method (Solution.status).
-OK = "ok"  # every level met, box respected
-SCALED = "scaled"  # the first level was met only in a scaled way (scale < 1), box respected
-PARTIAL = "partial"  # the first level met in full; a lower level unmet or scaled (strict priorities)
-BOX_VIOLATED = "box_violated"  # the raw output leaves the box (pinv family, task priority)
-ALGORITHMIC_SINGULARITY = "algorithmic_singularity"  # augmented: rank(J_e) < sum of ranks
-SINGULAR = "singular"  # a task Jacobian lost rank (reported, solution still returned)
-INFEASIBLE = "infeasible"  # the first level could not be met, even scaled (residual > 0 or scale 0)
-SOLVER_FAILED = "solver_failed"  # a backend failed: qdot is not to be used
+class SolutionStatus(str, Enum):
+    """The status of a :class:`Solution`: a ``str`` whose value is the plain status string.
+
+    A member is equal to its string (``SolutionStatus.OK == "ok"``, same hash), and ``str``,
+    ``format``, ``repr``, JSON, CSV and the node's wire show the plain string (``ok``,
+    ``'ok'``), exactly as before the enum: only ``type(status)`` tells them apart.
+    """
+
+    #: every level met, box respected
+    OK = "ok"
+    #: the first level was met only in a scaled way (scale < 1), box respected
+    SCALED = "scaled"
+    #: the first level met in full; a lower level unmet or scaled (strict priorities)
+    PARTIAL = "partial"
+    #: the raw output leaves the box (pinv family, task priority)
+    BOX_VIOLATED = "box_violated"
+    #: augmented: rank(J_e) < sum of ranks
+    ALGORITHMIC_SINGULARITY = "algorithmic_singularity"
+    #: a task Jacobian lost rank (reported, solution still returned)
+    SINGULAR = "singular"
+    #: the first level could not be met, even scaled (residual > 0 or scale 0)
+    INFEASIBLE = "infeasible"
+    #: a backend failed: qdot is not to be used
+    SOLVER_FAILED = "solver_failed"
+
+    __str__ = str.__str__
+    __format__ = str.__format__
+    __repr__ = str.__repr__
+
+
+# The statuses by their module-level names (Solution.status), as before the enum.
+OK = SolutionStatus.OK
+SCALED = SolutionStatus.SCALED
+PARTIAL = SolutionStatus.PARTIAL
+BOX_VIOLATED = SolutionStatus.BOX_VIOLATED
+ALGORITHMIC_SINGULARITY = SolutionStatus.ALGORITHMIC_SINGULARITY
+SINGULAR = SolutionStatus.SINGULAR
+INFEASIBLE = SolutionStatus.INFEASIBLE
+SOLVER_FAILED = SolutionStatus.SOLVER_FAILED
+#: value -> member (a plain status string given to Solution becomes its member)
+_STATUS_OF: dict[str, SolutionStatus] = {m.value: m for m in SolutionStatus}
 
 
 def _as_float_array(value: Any, what: str) -> np.ndarray:
@@ -214,7 +247,8 @@ class Solution:
         scales: one task scale factor per level (1.0 when met unscaled).
         residuals: norm of each level's violation by ``qdot``.
         saturated: joint indices at a bound of the box.
-        status: one of the status strings of this module.
+        status: a :class:`SolutionStatus` (a plain status string given here becomes its member;
+            another string, e.g. of a custom method, is kept as it is).
         solve_time: wall-clock time of the method [s].
         method: name of the method that produced it.
         ranks: (augmented) rank of each level's Jacobian and, last, of the extended one.
@@ -226,12 +260,17 @@ class Solution:
     scales: list[float]
     residuals: list[float]
     saturated: tuple[int, ...]
-    status: str
+    status: SolutionStatus | str
     solve_time: float
     method: str
     ranks: tuple[int, ...] | None = None
     singular: bool | None = None
     info: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        status = self.status
+        if type(status) is not SolutionStatus:
+            self.status = _STATUS_OF.get(status, status)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready view (lists of floats)."""
@@ -241,7 +280,7 @@ class Solution:
             "scales": [float(s) for s in self.scales],
             "residuals": [float(r) for r in self.residuals],
             "saturated": [int(i) for i in self.saturated],
-            "status": self.status,
+            "status": str(self.status),
             "solve_time": float(self.solve_time),
         }
         if self.ranks is not None:

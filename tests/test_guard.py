@@ -233,3 +233,15 @@ def test_the_node_calls_the_same_guard(monkeypatch):
         finally:
             node.close()
 
+
+def test_a_status_member_encodes_as_its_plain_string_on_both_wires():
+    """The node publishes ``str(status)``; the member itself would give the same bytes."""
+    from controller.node.wire import Command
+    from controller.problem import SCALED
+
+    def cmd(status):
+        return Command(seq=3, stamp_ns=5, qdot=np.array([0.1, -0.2]), status=status,
+                       scales=np.array([1.0, 0.5]), state_stamp_ns=4)
+
+    for wire in ("zenoh-ext", "json"):
+        assert cmd(SCALED).encode(wire) == cmd("scaled").encode(wire) == cmd(str(SCALED)).encode(wire)

@@ -72,3 +72,51 @@ def test_priority_status_describes_the_first_level_then_the_rest(unmet, scales, 
 def test_box_with_nan_is_refused():
     with pytest.raises(InputError, match="NaN"):
         Box([0.0, np.nan], [1.0, 1.0])
+
+
+# ---------------------------------------------------------------- SolutionStatus
+def test_statuses_are_enum_members_equal_to_their_strings():
+    from controller.problem import OK, SOLVER_FAILED, SolutionStatus
+
+    assert OK is SolutionStatus.OK and SOLVER_FAILED is SolutionStatus.SOLVER_FAILED
+    values = ["ok", "scaled", "partial", "box_violated", "algorithmic_singularity", "singular",
+              "infeasible", "solver_failed"]
+    assert [m.value for m in SolutionStatus] == values
+    for member, text in zip(SolutionStatus, values):
+        assert member == text and text == member and hash(member) == hash(text)
+        assert isinstance(member, str) and SolutionStatus(text) is member
+        assert {text: 1}[member] == 1 and member in {text}
+
+
+def test_statuses_print_and_serialise_as_the_plain_strings():
+    import csv
+    import io
+    import json
+
+    from controller.problem import BOX_VIOLATED, SolutionStatus
+
+    s = BOX_VIOLATED
+    assert str(s) == "box_violated" and type(str(s)) is str
+    assert f"{s}|{s:>14}|{s!r}" == "box_violated|  box_violated|'box_violated'"
+    assert repr([s]) == "['box_violated']" and format(s) == "box_violated"
+    assert json.dumps({s: [s]}) == '{"box_violated": ["box_violated"]}'
+    out = io.StringIO()
+    csv.writer(out).writerow([s, SolutionStatus.OK])
+    assert out.getvalue() == "box_violated,ok\r\n"
+    assert s.encode() == b"box_violated"
+
+
+def test_solution_status_is_a_member_and_as_dict_writes_the_string():
+    import json
+
+    from controller.problem import OK, SolutionStatus, finish
+
+    box = Box.symmetric([1.0, 1.0])
+    lev = Level(np.eye(2), [0.5, 0.0])
+    for sol in (finish(np.array([0.5, 0.0]), [lev], box, method="m", t0=0.0),
+                finish(np.array([0.5, 0.0]), [lev], box, method="m", t0=0.0, status="ok")):
+        assert sol.status is OK
+        d = sol.as_dict()
+        assert type(d["status"]) is str and json.dumps(d["status"]) == '"ok"'
+    custom = finish(np.zeros(2), [lev], box, method="m", t0=0.0, status="my_own")
+    assert custom.status == "my_own" and not isinstance(custom.status, SolutionStatus)

@@ -352,7 +352,8 @@ class ControlNode:
                 self._last_error = str(exc)
                 qdot, status = self.ramp.next(self._last_qdot), STEP_ERROR
             else:
-                qdot, status = np.asarray(sol.qdot, dtype=float), sol.status
+                # str(): the plain status string on the wire (a SolutionStatus prints as one)
+                qdot, status = np.asarray(sol.qdot, dtype=float), str(sol.status)
                 box = sol.info.get("box")  # this cycle's Box (controller.runtime)
                 if box is not None:
                     lo, hi = np.maximum(lo, box.lower), np.minimum(hi, box.upper)
