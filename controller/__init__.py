@@ -20,6 +20,7 @@ from controller.errors import (
     UnknownNameError,
     WireError,
 )
+from controller.guard import CycleResult
 from controller.problem import Box, Level, Solution, SolutionStatus
 
 _LAZY: dict[str, str] = {
@@ -52,7 +53,7 @@ _LAZY: dict[str, str] = {
 __all__ = [  # noqa: PLE0604 (the _LAZY keys are strings)
     "__version__", "RedctlError", "ConfigError", "ConfigProblem", "InputError", "MethodError",
     "ModelError", "SolverError", "UnknownNameError", "WireError", "Box", "Level", "Solution",
-    "SolutionStatus", *_LAZY,
+    "SolutionStatus", "CycleResult", *_LAZY,
 ]
 
 

@@ -18,14 +18,21 @@ Fast path: a float array exactly inside the box (and exactly within ``max_step``
 one clip ufunc into a caller's work array and a bytes comparison plus a float sum (~0.5 us for
 7 joints), no allocation; everything else takes the general path, which decides as the
 definitions above and says why a command fails.
+
+:class:`CycleResult` is what one guarded control cycle hands back
+(:meth:`controller.runtime.Controller.cycle`).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from controller.problem import Box, Level, Solution, SolutionStatus
+    from controller.stack import EvaluatedStack
 
 try:  # the clip ufunc itself, min(max(x, lo), hi) in one call (np.clip adds ~1 us of Python)
     from numpy._core.umath import clip as fast_clip
@@ -157,3 +164,49 @@ def check_command(qdot: Any, lower: np.ndarray, upper: np.ndarray, *,
             return Verdict(False, max(excess, step),
                            f"a joint velocity changed by {step:.3g} more than a_max * dt")
     return Verdict(True, excess, "") if excess else PASSED
+
+
+class CycleResult(NamedTuple):
+    """What one guarded control cycle hands back (:meth:`Controller.cycle
+    <controller.runtime.Controller.cycle>`); immutable.
+
+    Attributes:
+        solution: the Solution of the method that passed the guard (its ``qdot`` is finite and
+            inside ``box``).
+        box: this cycle's joint-velocity box.
+        fallback: the name of that method when it is not the configured one (a fallback was
+            used), else None.
+        errors: ``"method: reason"`` of each rejected attempt, in order.
+        raw_violation: box excess of the configured method's raw output [rad/s or m/s];
+            ``inf`` when it was not finite, had the wrong shape or the method raised.
+        evaluated: the EvaluatedStack of this cycle (levels, box, gradient, weights).
+        cycle_time: wall-clock time of the cycle, evaluation to guard [s].
+    """
+
+    solution: Solution
+    box: Box
+    fallback: str | None
+    errors: tuple[str, ...]
+    raw_violation: float
+    evaluated: EvaluatedStack
+    cycle_time: float
+
+    @property
+    def qdot(self) -> np.ndarray:
+        """The guarded command (n,) [rad/s or m/s]."""
+        return self.solution.qdot
+
+    @property
+    def status(self) -> SolutionStatus | str:
+        """The solution's status."""
+        return self.solution.status
+
+    @property
+    def method(self) -> str:
+        """The name of the method whose output was used."""
+        return self.solution.method
+
+    @property
+    def levels(self) -> list[Level]:
+        """The priority levels of this cycle."""
+        return self.evaluated.levels

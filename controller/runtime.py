@@ -1,13 +1,15 @@
 """The runtime controller: stack + method + fallback chain + final guard.
 
-One :meth:`Controller.step` = ``stack.evaluate(q)`` + the method + the guard
-(:func:`controller.guard.check_command`). The guard makes the structural guarantee: **every
-command ``step`` returns is finite and inside this cycle's box**. A method output that is
-finite and leaves the box by at most ``guard_tolerance`` (1e-9 rad/s) is clipped into it;
-anything else (NaN, inf, farther out, a ``solver_failed`` status, or a RedctlError /
-LinAlgError raised by the method) makes the controller try the next method of the fallback
-chain. The chain always ends with ``"zero"``: hold still, i.e. the point of the box closest to
-0 (0 itself unless the position / acceleration bounds exclude it).
+One :meth:`Controller.cycle` = ``stack.evaluate(q)`` + the method + the guard
+(:func:`controller.guard.check_command`), returned as a :class:`~controller.guard.CycleResult`
+(solution, box, fallback used, errors); :meth:`Controller.step` is the same cycle returning
+its Solution. The guard makes the structural guarantee: **every command ``cycle`` / ``step``
+returns is finite and inside this cycle's box**. A method output that is finite and leaves the
+box by at most ``guard_tolerance`` (1e-9 rad/s) is clipped into it; anything else (NaN, inf,
+farther out, a ``solver_failed`` status, or a RedctlError / LinAlgError raised by the method)
+makes the controller try the next method of the fallback chain. The chain always ends with
+``"zero"``: hold still, i.e. the point of the box closest to 0 (0 itself unless the position /
+acceleration bounds exclude it).
 
 Which levels a method sees: every method is handed all levels, and treats them as its own
 docstring says: pinv and augmented stack all equality levels (flattened), task_priority, sns
@@ -27,7 +29,7 @@ import numpy as np
 
 from controller import guard
 from controller.errors import InputError, RedctlError, UnknownNameError
-from controller.guard import PASSED, Verdict
+from controller.guard import PASSED, CycleResult, Verdict
 from controller.problem import SOLVER_FAILED, Box, Solution, finish
 from controller.stack import INERTIA, EvaluatedStack, Stack
 
@@ -47,9 +49,13 @@ def zero_command(box: Box) -> np.ndarray:
     return np.clip(np.zeros(box.n), box.lower, box.upper)
 
 
+_make_result = CycleResult._make
+
+
 def _reported(sol: Solution, ev: EvaluatedStack, fallback: str | None, raw_violation: float,
-              errors: list[str], t0: float) -> Solution:
-    """``sol`` with the controller's entries in ``info`` (see :meth:`Controller.step`)."""
+              errors: list[str], t0: float) -> CycleResult:
+    """The CycleResult of ``sol``; ``sol.info`` gets the same entries (see
+    :meth:`Controller.step`)."""
     info = sol.info
     if "fallback" in info:  # the method's own internal fallback (e.g. RG -> pinv)
         info["method_fallback"] = info.pop("fallback")
@@ -59,9 +65,10 @@ def _reported(sol: Solution, ev: EvaluatedStack, fallback: str | None, raw_viola
     info["errors"] = errors
     info["evaluated"] = ev
     info["levels"] = ev.levels
-    info["box"] = ev.box
-    info["cycle_time"] = time.perf_counter() - t0
-    return sol
+    box = info["box"] = ev.box
+    cycle_time = info["cycle_time"] = time.perf_counter() - t0
+    # CycleResult._make: ~0.2 us where CycleResult(...) costs ~0.3 us (its Python __new__)
+    return _make_result((sol, box, fallback, tuple(errors), raw_violation, ev, cycle_time))
 
 
 class MethodRunner:
@@ -287,20 +294,21 @@ class Controller:
             sol.saturated = box.saturated(sol.qdot)
         return sol, "ok"
 
-    def step(self, q: Any, *, qdot_prev: Any = None) -> Solution:
-        """Evaluate, solve, guard. The returned ``qdot`` is finite and inside ``info["box"]``.
+    def cycle(self, q: Any, *, qdot_prev: Any = None) -> CycleResult:
+        """Evaluate, solve, guard: one control cycle.
 
         Args:
             q: (n,) measured joint positions [rad or m].
             qdot_prev: (n,) last command [rad/s or m/s] (acceleration bounds), or None.
 
         Returns:
-            The Solution of the method that passed the guard; ``info`` adds ``fallback``
-            (that method's name when it is not the configured one, else None),
-            ``raw_violation`` (box violation of the configured method's raw output [rad/s];
-            inf when non-finite or when it raised), ``method_fallback`` (a method's own
-            ``info["fallback"]``, e.g. reduced_gradient -> pinv, moved here), ``errors`` (``"method: reason"`` of each
-            rejected attempt), ``evaluated`` (the EvaluatedStack), ``levels``, ``box``.
+            A :class:`~controller.guard.CycleResult`: the Solution of the method that passed
+            the guard (its ``qdot`` finite and inside ``box``), this cycle's ``box``,
+            ``fallback`` (that method's name when it is not the configured one, else None),
+            ``errors`` (``"method: reason"`` of each rejected attempt), ``raw_violation`` (box
+            violation of the configured method's raw output [rad/s]; inf when non-finite or
+            when it raised), ``evaluated`` (the EvaluatedStack) and ``cycle_time`` [s]. The
+            solution's ``info`` carries the same entries (see :meth:`step`).
 
         Raises:
             InputError: bad ``q`` / ``qdot_prev`` (nothing is solved).
@@ -320,9 +328,28 @@ class Controller:
             return _reported(sol, ev, None, 0.0, [], t0)
         return self._step_checked(ev, sol, verdict, t0)
 
+    def step(self, q: Any, *, qdot_prev: Any = None) -> Solution:
+        """:meth:`cycle`, returning its Solution: ``qdot`` is finite and inside ``info["box"]``.
+
+        Args:
+            q: (n,) measured joint positions [rad or m].
+            qdot_prev: (n,) last command [rad/s or m/s] (acceleration bounds), or None.
+
+        Returns:
+            The Solution of the method that passed the guard (``cycle(q).solution``); its
+            ``info`` adds the entries of the :class:`~controller.guard.CycleResult` (for code
+            that reads them there): ``fallback``, ``raw_violation``, ``errors`` (a list),
+            ``evaluated``, ``levels``, ``box``, ``cycle_time``, and ``method_fallback`` (a
+            method's own ``info["fallback"]``, e.g. reduced_gradient -> pinv, moved here).
+
+        Raises:
+            InputError: bad ``q`` / ``qdot_prev`` (nothing is solved).
+        """
+        return self.cycle(q, qdot_prev=qdot_prev).solution
+
     def _step_checked(self, ev: EvaluatedStack, first: Solution | str, verdict: Verdict | None,
-                      t0: float) -> Solution:
-        """The guard and fallback chain of :meth:`step`, given the configured method's output
+                      t0: float) -> CycleResult:
+        """The guard and fallback chain of :meth:`cycle`, given the configured method's output
         and the guard's verdict on it (or the message of the error it raised)."""
         box = ev.box
         errors: list[str] = []

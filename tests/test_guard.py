@@ -181,8 +181,8 @@ def test_the_runtime_calls_the_guard(monkeypatch):
     task = FrameTask("ee", robot, axes=["x", "y"], gain=0.0, twist=[0.0, 10.0])
     ctrl = Controller(Stack(robot, [("ee", [task])], dt=0.01), "pinv", fallback=["sns"])
     calls = _spy(monkeypatch)
-    sol = ctrl.step(np.zeros(4))  # pinv leaves the box, sns passes: two verdicts
-    assert sol.info["fallback"] == "sns" and len(calls) == 2
+    result = ctrl.cycle(np.zeros(4))  # pinv leaves the box, sns passes: two verdicts
+    assert result.fallback == "sns" and len(calls) == 2
     assert all(kw["tol"] == ctrl.guard_tolerance and "previous" not in kw for kw in calls)
 
 
@@ -199,9 +199,9 @@ def test_a_rejection_by_the_guard_is_a_fallback(monkeypatch):
         return Verdict(False, 7.0, "refused") if len(seen) == 1 else real(qdot, lower, upper, **kw)
 
     monkeypatch.setattr(guard, "check_command", refuse_first)
-    sol = ctrl.step(np.zeros(4))
-    assert sol.info["fallback"] == "zero" and sol.info["errors"] == ["sns: refused"]
-    assert sol.info["raw_violation"] == 7.0
+    result = ctrl.cycle(np.zeros(4))
+    assert result.fallback == "zero" and result.errors == ("sns: refused",)
+    assert result.raw_violation == 7.0
 
 
 def test_the_node_calls_the_same_guard(monkeypatch):
@@ -220,6 +220,7 @@ def test_the_node_calls_the_same_guard(monkeypatch):
             node_kw = calls[-1]
             assert node_kw["previous"] is not None
             np.testing.assert_array_equal(node_kw["max_step"], node._max_step)
+            assert node.last_result is not None and node.last_result.solution is sol
 
             def refuse(qdot, lower, upper, **kw):  # the node's check refuses
                 if "previous" in kw:

@@ -515,7 +515,8 @@ def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
 
 # ---------------------------------------------------------------- the node's own final guard
 class Misbehaving:
-    """A controller proxy whose step returns a bad command or raises (the node must not publish it)."""
+    """A controller proxy whose cycle returns a bad command or raises (the node must not publish
+    it)."""
 
     def __init__(self, inner, mode):
         self._inner, self.mode, self.calls = inner, mode, 0
@@ -523,15 +524,16 @@ class Misbehaving:
     def __getattr__(self, name):
         return getattr(self._inner, name)
 
-    def step(self, q, *, qdot_prev=None):
+    def cycle(self, q, *, qdot_prev=None):
         self.calls += 1
-        sol = self._inner.step(q, qdot_prev=qdot_prev)
+        result = self._inner.cycle(q, qdot_prev=qdot_prev)
         if self.calls <= 30:  # behave at first: the arm moves, the ramp has work to do
-            return sol
+            return result
         if self.mode == "raise":
             raise InputError("q", "something", "injected")
-        sol.qdot = np.full(self._inner.n, np.nan) if self.mode == "nan" else sol.info["box"].upper + 0.5
-        return sol
+        sol = result.solution
+        sol.qdot = np.full(self._inner.n, np.nan) if self.mode == "nan" else result.box.upper + 0.5
+        return result
 
 
 @pytest.mark.parametrize("mode, status", [("nan", GUARD_REJECTED), ("outside", GUARD_REJECTED),

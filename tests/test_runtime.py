@@ -239,3 +239,33 @@ def test_a_failing_qp_backend_under_hqp_falls_back_to_the_next_method():
     assert sol.qdot == pytest.approx([2.8235, 2.0, 1.0, 0.7059], abs=1e-4)
     healthy = Controller(ex3_stack(), "hqp", options={"backend": "daqp"}, fallback=["sns"])
     assert healthy.step(np.zeros(4)).info["fallback"] is None
+
+
+# ---------------------------------------------------------------- CycleResult
+def test_cycle_returns_a_typed_result_and_step_its_solution():
+    from controller import CycleResult
+
+    ctrl = Controller(ex3_stack(), "pinv", fallback=["sns", "zero"])
+    result = ctrl.cycle(np.zeros(4))
+    assert isinstance(result, CycleResult)
+    sol = result.solution
+    assert result.fallback == "sns" and result.method == "sns" and result.status == "ok"
+    assert result.errors == tuple(sol.info["errors"]) and "pinv: outside the box" in result.errors[0]
+    assert result.raw_violation == pytest.approx(1 / 3) == sol.info["raw_violation"]
+    assert result.box is sol.info["box"] is result.evaluated.box and result.qdot is sol.qdot
+    assert result.levels is result.evaluated.levels and result.levels[0].name == "ee"
+    assert result.evaluated is ctrl.last and 0.0 < result.cycle_time == sol.info["cycle_time"]
+    assert result.box.contains(result.qdot, tol=0.0)
+    with pytest.raises(AttributeError):
+        result.fallback = None  # immutable
+    stepped = Controller(ex3_stack(), "pinv", fallback=["sns", "zero"]).step(np.zeros(4))
+    assert isinstance(stepped, Solution) and stepped.qdot.tobytes() == sol.qdot.tobytes()
+    assert [k for k in stepped.info if k != "cycle_time"] == [k for k in sol.info
+                                                              if k != "cycle_time"]
+
+
+def test_cycle_result_of_the_common_case():
+    ctrl = Controller(ex3_stack(), "sns", fallback=["zero"])
+    result = ctrl.cycle(np.zeros(4))
+    assert result.fallback is None and result.errors == () and result.raw_violation == 0.0
+    assert result.solution.info["fallback"] is None and result.solution.info["errors"] == []

@@ -3,9 +3,10 @@
 One :class:`ControlNode` wraps a :class:`controller.runtime.Controller` and a zenoh session.
 Inputs wait in zenoh's own queues (FIFO channels, no Python callback); each cycle first takes
 every queued input, decodes and validates it (counting drops) and keeps the latest joint state
-and the latest fields of each task target, then steps the controller, re-checks the command
-with the controller's own guard (:func:`controller.guard.check_command`: finite, inside the
-box, within ``a_max * dt`` of the last one) and publishes it. Keys
+and the latest fields of each task target, then runs a controller cycle
+(``Controller.cycle``: a :class:`~controller.guard.CycleResult`), re-checks the command with
+the same guard (:func:`controller.guard.check_command`: finite, inside the box, within
+``a_max * dt`` of the last one) and publishes it. Keys
 (``<ns>`` = namespace, default ``redctl/<robot name>``):
 
 - in  ``<ns>/state/joints``        :class:`~controller.node.wire.JointState`
@@ -60,6 +61,7 @@ import zenoh
 
 from controller import guard
 from controller.errors import InputError, NonFiniteRowsError, RedctlError, UnknownNameError
+from controller.guard import CycleResult
 from controller.node import WIRE_FORMATS
 from controller.node.clock import RateClock
 from controller.node.keys import Keys
@@ -152,7 +154,7 @@ class ControlNode:
 
     Args:
         controller: a :class:`controller.runtime.Controller` (``n``, ``dt``, ``stack``,
-            ``step``, ``set_target``, ``reset_target``).
+            ``cycle``, ``set_target``, ``reset_target``).
         session: an open zenoh session (not closed by the node).
         options: keys, wire format, timeouts.
         description: extra JSON-ready data served on ``<ns>/config`` (e.g. the raw YAML).
@@ -202,6 +204,8 @@ class ControlNode:
         self._latency = np.zeros(max(int(record), 0))  # state arrival -> command publish [s]
         self._n_latency = 0
         self._used_stamp: int | None = None
+        #: the CycleResult of the last cycle (None when it solved nothing: stale state, error)
+        self.last_result: CycleResult | None = None
         self._description = self._describe(description)
         self._closed = False
         encoding = zenoh.Encoding(ENCODINGS[options.wire])
@@ -328,14 +332,15 @@ class ControlNode:
     def cycle(self) -> tuple[Command, Any]:
         """Run one control cycle now: targets, watchdog, step, guard, publish.
 
-        Returns the published command and the controller's Solution (None when no solve ran).
+        Returns the published command and the controller's Solution (None when no solve ran;
+        the whole CycleResult is :attr:`last_result`).
         """
         t0 = time.perf_counter()
         self.counters.inc("cycles")
         self._take_inputs(t0 + self._input_budget, t0)
         self._apply_targets(t0)
         latest = self._state
-        sol, status, state_stamp, age = None, STALE_STATE, 0, -1.0
+        result, sol, status, state_stamp, age = None, None, STALE_STATE, 0, -1.0
         lo, hi = self._v_lo, self._v_hi
         if latest is not None:
             age = t0 - latest[1]
@@ -346,18 +351,18 @@ class ControlNode:
             state = latest[0]
             state_stamp = state.stamp_ns
             try:
-                sol = self._step(state.position)
+                result = self._step(state.position)
             except RedctlError as exc:
                 self.counters.inc("step_errors")
                 self._last_error = str(exc)
                 qdot, status = self.ramp.next(self._last_qdot), STEP_ERROR
             else:
+                sol = result.solution
                 # str(): the plain status string on the wire (a SolutionStatus prints as one)
                 qdot, status = np.asarray(sol.qdot, dtype=float), str(sol.status)
-                box = sol.info.get("box")  # this cycle's Box (controller.runtime)
-                if box is not None:
-                    lo, hi = np.maximum(lo, box.lower), np.minimum(hi, box.upper)
-                if sol.info.get("fallback"):
+                box = result.box  # this cycle's Box
+                lo, hi = np.maximum(lo, box.lower), np.minimum(hi, box.upper)
+                if result.fallback:
                     self.counters.inc("fallbacks")
         conflicts = self.controller.stack.bounds.conflicts if sol is not None else ()
         if conflicts:
@@ -385,8 +390,9 @@ class ControlNode:
                 self._latency[self._n_latency] = t1 - latest[1]
                 self._n_latency += 1
         self._used_stamp = state_stamp
+        self.last_result = result
         if self._seq % self.options.status_every == 0:
-            self._put(self._pub_status, self._status(cmd, sol, age, elapsed))
+            self._put(self._pub_status, self._status(cmd, result, age, elapsed))
             self._notes.clear()
         return cmd, sol
 
@@ -395,11 +401,11 @@ class ControlNode:
         if len(self._notes) < 4 and text not in self._notes:
             self._notes.append(text)
 
-    def _step(self, position: np.ndarray) -> Any:
-        """``Controller.step`` from the last command; when a level's rows are not finite, the
-        offending tasks' targets are dropped (held) and the step is run again, once."""
+    def _step(self, position: np.ndarray) -> CycleResult:
+        """``Controller.cycle`` from the last command; when a level's rows are not finite, the
+        offending tasks' targets are dropped (held) and the cycle is run again, once."""
         try:
-            return self.controller.step(position, qdot_prev=self._last_qdot)
+            return self.controller.cycle(position, qdot_prev=self._last_qdot)
         except NonFiniteRowsError as exc:
             if not exc.tasks:
                 raise
@@ -407,7 +413,7 @@ class ControlNode:
                 self.controller.stack.task(task).hold()
                 self.counters.inc("target_holds")
             self._note(f"{exc}; targets of {list(exc.tasks)} dropped, holding still")
-        return self.controller.step(position, qdot_prev=self._last_qdot)
+        return self.controller.cycle(position, qdot_prev=self._last_qdot)
 
     def _put(self, publisher: zenoh.Publisher, message: Any) -> None:
         payload = message.encode(self.options.wire)
@@ -419,11 +425,13 @@ class ControlNode:
             except zenoh.ZError:
                 self.counters.inc("publish_errors")
 
-    def _status(self, cmd: Command, sol: Any, age: float, elapsed: float) -> Status:
+    def _status(self, cmd: Command, result: CycleResult | None, age: float,
+                elapsed: float) -> Status:
         counters = self.counters.snapshot()
         counters["deadline_misses"] = self.clock.deadline_misses
         counters["skipped_cycles"] = self.clock.skipped_cycles
-        fallback = (sol.info.get("fallback") or "") if sol is not None else ""
+        sol = result.solution if result is not None else None
+        fallback = (result.fallback or "") if result is not None else ""
         return Status(
             seq=cmd.seq, stamp_ns=cmd.stamp_ns, status=cmd.status,
             method=sol.method if sol is not None else "", fallback=str(fallback),
@@ -434,10 +442,10 @@ class ControlNode:
             if sol is not None else np.zeros(0),
             saturated=[int(i) for i in sol.saturated] if sol is not None else [],
             timed_out_targets=sorted(self._timed_out), counters=counters,
-            detail=self._detail(cmd, sol),
+            detail=self._detail(cmd, result),
         )
 
-    def _detail(self, cmd: Command, sol: Any) -> str:
+    def _detail(self, cmd: Command, result: CycleResult | None) -> str:
         """The reasons behind a fallback, a stop, a rejected input or a bound conflict since
         the last status (bounded length)."""
         parts = []
@@ -446,8 +454,8 @@ class ControlNode:
         elif cmd.status == GUARD_REJECTED:
             parts.append("the command failed the node's final check (finite, inside the box, "
                          "within a_max * dt of the previous command)")
-        elif sol is not None and sol.info.get("fallback"):
-            parts.append("; ".join(str(e) for e in sol.info.get("errors", ())))
+        elif result is not None and result.fallback:
+            parts.append("; ".join(result.errors))
         parts += self._notes
         parts += self.checker.take_notes()
         return " | ".join(parts)[:500]
