@@ -49,13 +49,13 @@ def zero_command(box: Box) -> np.ndarray:
     return np.clip(np.zeros(box.n), box.lower, box.upper)
 
 
-_make_result = CycleResult._make
+_new_tuple = tuple.__new__  # CycleResult from a tuple: ~0.12 us, CycleResult(...) ~0.3 us
 
 
 def _reported(sol: Solution, ev: EvaluatedStack, fallback: str | None, raw_violation: float,
-              errors: list[str], t0: float) -> CycleResult:
-    """The CycleResult of ``sol``; ``sol.info`` gets the same entries (see
-    :meth:`Controller.step`)."""
+              errors: list[str], t0: float) -> Solution:
+    """``sol`` with the cycle's entries in ``info``, the ones :meth:`Controller.cycle` returns
+    as a CycleResult (see :meth:`Controller.step`)."""
     info = sol.info
     if "fallback" in info:  # the method's own internal fallback (e.g. RG -> pinv)
         info["method_fallback"] = info.pop("fallback")
@@ -65,10 +65,9 @@ def _reported(sol: Solution, ev: EvaluatedStack, fallback: str | None, raw_viola
     info["errors"] = errors
     info["evaluated"] = ev
     info["levels"] = ev.levels
-    box = info["box"] = ev.box
-    cycle_time = info["cycle_time"] = time.perf_counter() - t0
-    # CycleResult._make: ~0.2 us where CycleResult(...) costs ~0.3 us (its Python __new__)
-    return _make_result((sol, box, fallback, tuple(errors), raw_violation, ev, cycle_time))
+    info["box"] = ev.box
+    info["cycle_time"] = time.perf_counter() - t0
+    return sol
 
 
 class MethodRunner:
@@ -295,7 +294,7 @@ class Controller:
         return sol, "ok"
 
     def cycle(self, q: Any, *, qdot_prev: Any = None) -> CycleResult:
-        """Evaluate, solve, guard: one control cycle.
+        """Evaluate, solve, guard: one control cycle, as a typed result.
 
         Args:
             q: (n,) measured joint positions [rad or m].
@@ -307,8 +306,37 @@ class Controller:
             ``fallback`` (that method's name when it is not the configured one, else None),
             ``errors`` (``"method: reason"`` of each rejected attempt), ``raw_violation`` (box
             violation of the configured method's raw output [rad/s]; inf when non-finite or
-            when it raised), ``evaluated`` (the EvaluatedStack) and ``cycle_time`` [s]. The
-            solution's ``info`` carries the same entries (see :meth:`step`).
+            when it raised), ``evaluated`` (the EvaluatedStack) and ``cycle_time`` [s]: the
+            entries :meth:`step` writes into the solution's ``info``, read back in this one
+            place (``step`` builds no result object: it stays as fast as before).
+
+        Raises:
+            InputError: bad ``q`` / ``qdot_prev`` (nothing is solved).
+        """
+        sol = self.step(q, qdot_prev=qdot_prev)
+        info = sol.info
+        errors = info["errors"]
+        return _new_tuple(CycleResult, (sol, info["box"], info["fallback"],
+                                        tuple(errors) if errors else (), info["raw_violation"],
+                                        info["evaluated"], info["cycle_time"]))
+
+    def step(self, q: Any, *, qdot_prev: Any = None) -> Solution:
+        """Evaluate, solve, guard (:meth:`cycle` without the result object): the returned
+        ``qdot`` is finite and inside ``info["box"]``.
+
+        Args:
+            q: (n,) measured joint positions [rad or m].
+            qdot_prev: (n,) last command [rad/s or m/s] (acceleration bounds), or None.
+
+        Returns:
+            The Solution of the method that passed the guard (``cycle(q).solution``); its
+            ``info`` adds the entries of the :class:`~controller.guard.CycleResult`:
+            ``fallback`` (that method's name when it is not the configured one, else None),
+            ``raw_violation`` (box violation of the configured method's raw output [rad/s];
+            inf when non-finite or when it raised), ``errors`` (``"method: reason"`` of each
+            rejected attempt, a list), ``evaluated`` (the EvaluatedStack), ``levels``, ``box``,
+            ``cycle_time``, and ``method_fallback`` (a method's own ``info["fallback"]``, e.g.
+            reduced_gradient -> pinv, moved here).
 
         Raises:
             InputError: bad ``q`` / ``qdot_prev`` (nothing is solved).
@@ -328,28 +356,9 @@ class Controller:
             return _reported(sol, ev, None, 0.0, [], t0)
         return self._step_checked(ev, sol, verdict, t0)
 
-    def step(self, q: Any, *, qdot_prev: Any = None) -> Solution:
-        """:meth:`cycle`, returning its Solution: ``qdot`` is finite and inside ``info["box"]``.
-
-        Args:
-            q: (n,) measured joint positions [rad or m].
-            qdot_prev: (n,) last command [rad/s or m/s] (acceleration bounds), or None.
-
-        Returns:
-            The Solution of the method that passed the guard (``cycle(q).solution``); its
-            ``info`` adds the entries of the :class:`~controller.guard.CycleResult` (for code
-            that reads them there): ``fallback``, ``raw_violation``, ``errors`` (a list),
-            ``evaluated``, ``levels``, ``box``, ``cycle_time``, and ``method_fallback`` (a
-            method's own ``info["fallback"]``, e.g. reduced_gradient -> pinv, moved here).
-
-        Raises:
-            InputError: bad ``q`` / ``qdot_prev`` (nothing is solved).
-        """
-        return self.cycle(q, qdot_prev=qdot_prev).solution
-
     def _step_checked(self, ev: EvaluatedStack, first: Solution | str, verdict: Verdict | None,
-                      t0: float) -> CycleResult:
-        """The guard and fallback chain of :meth:`cycle`, given the configured method's output
+                      t0: float) -> Solution:
+        """The guard and fallback chain of :meth:`step`, given the configured method's output
         and the guard's verdict on it (or the message of the error it raised)."""
         box = ev.box
         errors: list[str] = []

@@ -96,8 +96,7 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
     Each cycle runs the stages of ``Controller.step`` by hand, on the controller's own
     objects: target update, ``Stack.evaluate``, the method runner, the guard
     (``guard.check_command`` on the raw output, ``_guarded`` when it is not exactly inside, the
-    result's ``info`` and CycleResult), and the integration of q. The fallback chain is not
-    exercised.
+    result's ``info``), and the integration of q. The fallback chain is not exercised.
     """
     import gc
     import time
@@ -136,9 +135,8 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
             good = sol if verdict is passed else guarded(sol, box, verdict)[0]
             good.info.update(fallback=None, raw_violation=verdict.excess, errors=[],
                              evaluated=ev, levels=ev.levels, box=box, cycle_time=0.0)
-            result = guard.CycleResult._make((good, box, None, (), verdict.excess, ev, 0.0))
             t4 = clock()
-            qdot = result.qdot
+            qdot = good.qdot
             q += qdot * dt
             t5 = clock()
             marks[i] = (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
