@@ -20,7 +20,8 @@ from controller.errors import (
     UnknownNameError,
     WireError,
 )
-from controller.problem import Box, Level, Solution
+from controller.guard import CycleResult
+from controller.problem import Box, Level, Solution, SolutionStatus
 
 _LAZY: dict[str, str] = {
     # methods
@@ -58,7 +59,7 @@ _LAZY: dict[str, str] = {
 __all__ = [  # noqa: PLE0604 (the _LAZY keys are strings)
     "__version__", "RedctlError", "ConfigError", "ConfigProblem", "InputError", "MethodError",
     "ModelError", "SolverError", "UnknownNameError", "WireError", "Box", "Level", "Solution",
-    *_LAZY,
+    "SolutionStatus", "CycleResult", *_LAZY,
 ]
 
 

@@ -1,12 +1,15 @@
 """The runtime controller: stack + method + fallback chain + final guard.
 
-One :meth:`Controller.step` = ``stack.evaluate(q)`` + the method + the guard. The guard makes
-the structural guarantee: **every command ``step`` returns is finite and inside this cycle's
-box**. A method output that is finite and leaves the box by at most ``guard_tolerance``
-(1e-9 rad/s) is clipped into it; anything else (NaN, inf, farther out, a ``solver_failed``
-status, or a RedctlError / LinAlgError raised by the method) makes the controller try the next
-method of the fallback chain. The chain always ends with ``"zero"``: hold still, i.e. the point
-of the box closest to 0 (0 itself unless the position / acceleration bounds exclude it).
+One :meth:`Controller.cycle` = ``stack.evaluate(q)`` + the method + the guard
+(:func:`controller.guard.check_command`), returned as a :class:`~controller.guard.CycleResult`
+(solution, box, fallback used, errors); :meth:`Controller.step` is the same cycle returning
+its Solution. The guard makes the structural guarantee: **every command ``cycle`` / ``step``
+returns is finite and inside this cycle's box**. A method output that is finite and leaves the
+box by at most ``guard_tolerance`` (1e-9 rad/s) is clipped into it; anything else (NaN, inf,
+farther out, a ``solver_failed`` status, or a RedctlError / LinAlgError raised by the method)
+makes the controller try the next method of the fallback chain. The chain always ends with
+``"zero"``: hold still, i.e. the point of the box closest to 0 (0 itself unless the position /
+acceleration bounds exclude it).
 
 Which levels a method sees: its class says (``Method.levels``): every level, treated as its
 own docstring says (pinv and augmented stack all equality levels, flattened; task_priority,
@@ -27,8 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from controller.bounds import _clip
+from controller import guard
 from controller.errors import InputError, RedctlError, UnknownNameError
+from controller.guard import PASSED, CycleResult, Verdict
 from controller.methods.base import (
     ZERO,
     FunctionMethod,
@@ -37,35 +41,14 @@ from controller.methods.base import (
     method_class,
     zero_command,
 )
-from controller.problem import SOLVER_FAILED, Box, Solution, _all_true
+from controller.problem import SOLVER_FAILED, Box, Solution
 from controller.stack import INERTIA, EvaluatedStack, Stack
 
 #: errors a method may raise that make the controller fall back (and are reported in info)
 _METHOD_ERRORS = (RedctlError, np.linalg.LinAlgError, ArithmeticError)
-_FLOAT = np.dtype(float)
 #: one cycle of a method on an evaluated stack: the levels it takes, the box, the gradient
 #: and, for a weighted source, this cycle's weights
 CycleCall = Callable[[EvaluatedStack], Solution]
-
-
-def _finite(qdot: np.ndarray) -> bool:
-    """True when every entry of the float array ``qdot`` is finite.
-
-    NaN / inf make the Python float sum non-finite (~0.2 us, half a ufunc and reduction);
-    only then the exact check runs, so a finite ``qdot`` whose sum overflows still passes.
-    """
-    return math.isfinite(sum(qdot.tolist())) or _all_true(np.isfinite(qdot))
-
-
-def _inside(qdot: np.ndarray, box: Box, work: np.ndarray) -> bool:
-    """True when ``box.lower <= qdot <= box.upper`` for every joint, for a finite ``qdot``.
-
-    Clipping into the box leaves such a ``qdot`` unchanged, bit for bit: one clip ufunc into
-    the (n,) ``work`` array and a bytes comparison (~0.3 us; two comparisons ~0.6 us). A zero
-    at a zero bound may come out of the clip with the other sign: False, and the caller's
-    exact path decides. A NaN passes a clip unchanged: the caller checks finiteness too.
-    """
-    return _clip(qdot, box.lower, box.upper, out=work).tobytes() == qdot.tobytes()
 
 
 def build_method(method: str | Method | Callable[..., Solution],
@@ -144,9 +127,13 @@ def cycle_call(method: Method, weights: Any = None, robot: Any = None) -> CycleC
     return call
 
 
+_new_tuple = tuple.__new__  # CycleResult from a tuple: ~0.12 us, CycleResult(...) ~0.3 us
+
+
 def _reported(sol: Solution, ev: EvaluatedStack, fallback: str | None, raw_violation: float,
               errors: list[str], t0: float) -> Solution:
-    """``sol`` with the controller's entries in ``info`` (see :meth:`Controller.step`)."""
+    """``sol`` with the cycle's entries in ``info``, the ones :meth:`Controller.cycle` returns
+    as a CycleResult (see :meth:`Controller.step`)."""
     info = sol.info
     if "fallback" in info:  # the method's own internal fallback (e.g. RG -> pinv)
         info["method_fallback"] = info.pop("fallback")
@@ -193,7 +180,7 @@ class Controller:
         self.robot = stack.robot
         self.n = stack.n
         self._shape = (self.n,)
-        self._work = np.empty(self.n)  # the clipped command of the guard's fast check (_inside)
+        self._work = np.empty(self.n)  # scratch of the guard's fast path (check_command)
         self.joint_names = list(self.robot.joint_names)
         self.dt = stack.dt
         self.guard_tolerance = tol
@@ -274,46 +261,70 @@ class Controller:
         self.stack.task(task_name).reset_target()
 
     # ------------------------------------------------------------------ per cycle
-    def _guarded(self, sol: Solution, box: Box, *,
-                 violation: float | None = None) -> tuple[Solution | None, str]:
+    def _guarded(self, sol: Solution, box: Box,
+                 verdict: Verdict | None = None) -> tuple[Solution | None, str]:
         """(solution made to pass the guard, or None, and the reason).
 
-        ``violation``: ``box.violation(sol.qdot)`` when the caller already computed it for
-        this finite, well-shaped ``qdot`` (the box check is then not repeated).
+        ``verdict``: the guard's verdict on ``sol.qdot`` when the caller already has it
+        (:func:`controller.guard.check_command` with this box and ``guard_tolerance``).
         """
         if sol.status == SOLVER_FAILED:
             why = sol.info.get("error")
             return None, f"status {SOLVER_FAILED}" + (f" ({why})" if why else "")
-        qdot = sol.qdot
-        if violation is None:
-            qdot = np.asarray(qdot, dtype=float)
-            if qdot.shape != self._shape:
-                return None, f"qdot of shape {qdot.shape}"
-            if not _finite(qdot):
-                return None, "non-finite qdot"
-            violation = box.violation(qdot)
-        v = violation
-        if v > self.guard_tolerance:
-            return None, f"outside the box by {v:.3g}"
-        if v > 0.0:
-            sol.qdot = np.clip(qdot, box.lower, box.upper)
+        if verdict is None:
+            verdict = guard.check_command(sol.qdot, box.lower, box.upper,
+                                          tol=self.guard_tolerance)
+        if not verdict.passed:
+            return None, verdict.reason
+        if verdict.excess > 0.0:  # within the tolerance: clipped into the box
+            sol.qdot = np.clip(np.asarray(sol.qdot, dtype=float), box.lower, box.upper)
             sol.saturated = box.saturated(sol.qdot)
         return sol, "ok"
 
-    def step(self, q: Any, *, qdot_prev: Any = None) -> Solution:
-        """Evaluate, solve, guard. The returned ``qdot`` is finite and inside ``info["box"]``.
+    def cycle(self, q: Any, *, qdot_prev: Any = None) -> CycleResult:
+        """Evaluate, solve, guard: one control cycle, as a typed result.
 
         Args:
             q: (n,) measured joint positions [rad or m].
             qdot_prev: (n,) last command [rad/s or m/s] (acceleration bounds), or None.
 
         Returns:
-            The Solution of the method that passed the guard; ``info`` adds ``fallback``
-            (that method's name when it is not the configured one, else None),
+            A :class:`~controller.guard.CycleResult`: the Solution of the method that passed
+            the guard (its ``qdot`` finite and inside ``box``), this cycle's ``box``,
+            ``fallback`` (that method's name when it is not the configured one, else None),
+            ``errors`` (``"method: reason"`` of each rejected attempt), ``raw_violation`` (box
+            violation of the configured method's raw output [rad/s]; inf when non-finite or
+            when it raised), ``evaluated`` (the EvaluatedStack) and ``cycle_time`` [s]: the
+            entries :meth:`step` writes into the solution's ``info``, read back in this one
+            place (``step`` builds no result object: it stays as fast as before).
+
+        Raises:
+            InputError: bad ``q`` / ``qdot_prev`` (nothing is solved).
+        """
+        sol = self.step(q, qdot_prev=qdot_prev)
+        info = sol.info
+        errors = info["errors"]
+        return _new_tuple(CycleResult, (sol, info["box"], info["fallback"],
+                                        tuple(errors) if errors else (), info["raw_violation"],
+                                        info["evaluated"], info["cycle_time"]))
+
+    def step(self, q: Any, *, qdot_prev: Any = None) -> Solution:
+        """Evaluate, solve, guard (:meth:`cycle` without the result object): the returned
+        ``qdot`` is finite and inside ``info["box"]``.
+
+        Args:
+            q: (n,) measured joint positions [rad or m].
+            qdot_prev: (n,) last command [rad/s or m/s] (acceleration bounds), or None.
+
+        Returns:
+            The Solution of the method that passed the guard (``cycle(q).solution``); its
+            ``info`` adds the entries of the :class:`~controller.guard.CycleResult`:
+            ``fallback`` (that method's name when it is not the configured one, else None),
             ``raw_violation`` (box violation of the configured method's raw output [rad/s];
-            inf when non-finite or when it raised), ``method_fallback`` (a method's own
-            ``info["fallback"]``, e.g. reduced_gradient -> pinv, moved here), ``errors`` (``"method: reason"`` of each
-            rejected attempt), ``evaluated`` (the EvaluatedStack), ``levels``, ``box``.
+            inf when non-finite or when it raised), ``errors`` (``"method: reason"`` of each
+            rejected attempt, a list), ``evaluated`` (the EvaluatedStack), ``levels``, ``box``,
+            ``cycle_time``, and ``method_fallback`` (a method's own ``info["fallback"]``, e.g.
+            reduced_gradient -> pinv, moved here).
 
         Raises:
             InputError: bad ``q`` / ``qdot_prev`` (nothing is solved).
@@ -325,40 +336,36 @@ class Controller:
         try:
             sol = self._solve(ev)
         except _METHOD_ERRORS as exc:
-            first: Solution | str = f"{self.method}: {exc}"
-        else:
-            qd = sol.qdot
-            if (sol.status != SOLVER_FAILED and type(qd) is np.ndarray and qd.dtype is _FLOAT
-                    and qd.shape == self._shape and _inside(qd, box, self._work)
-                    and _finite(qd)):
-                # the common case: the configured method's command is inside the box as it is
-                return _reported(sol, ev, None, 0.0, [], t0)
-            first = sol
-        return self._step_checked(ev, first, t0)
+            return self._step_checked(ev, f"{self.method}: {exc}", None, t0)
+        verdict = guard.check_command(sol.qdot, box.lower, box.upper, tol=self.guard_tolerance,
+                                      work=self._work)
+        if verdict is PASSED and sol.status != SOLVER_FAILED:
+            # the common case: the configured method's command is inside the box as it is
+            return _reported(sol, ev, None, 0.0, [], t0)
+        return self._step_checked(ev, sol, verdict, t0)
 
-    def _step_checked(self, ev: EvaluatedStack, first: Solution | str, t0: float) -> Solution:
+    def _step_checked(self, ev: EvaluatedStack, first: Solution | str, verdict: Verdict | None,
+                      t0: float) -> Solution:
         """The guard and fallback chain of :meth:`step`, given the configured method's output
-        (or the message of the error it raised)."""
+        and the guard's verdict on it (or the message of the error it raised)."""
         box = ev.box
         errors: list[str] = []
         raw_violation = math.inf
         for k, (name, call) in enumerate(self._chain):
-            if k == 0 and isinstance(first, str):
-                errors.append(first)
-                continue
-            try:
-                sol = first if k == 0 else call(ev)
-            except _METHOD_ERRORS as exc:
-                errors.append(f"{name}: {exc}")
-                continue
-            v = None
             if k == 0:
-                qd = sol.qdot
-                if type(qd) is not np.ndarray or qd.dtype != _FLOAT:
-                    qd = np.asarray(qd, dtype=float)
-                if qd.shape == self._shape and _finite(qd):
-                    raw_violation = v = box.violation(qd)
-            good, reason = self._guarded(sol, box, violation=v)
+                if isinstance(first, str):
+                    errors.append(first)
+                    continue
+                sol = first
+                raw_violation = verdict.excess if verdict is not None else math.inf
+            else:
+                try:
+                    sol = call(ev)
+                except _METHOD_ERRORS as exc:
+                    errors.append(f"{name}: {exc}")
+                    continue
+                verdict = None
+            good, reason = self._guarded(sol, box, verdict)
             if good is None:
                 errors.append(f"{name}: {reason}")
                 continue
