@@ -1,11 +1,16 @@
-"""The payload codec: field kinds, their zenoh-ext and JSON forms, and the Message base.
+"""The payload codec: wire kinds, their zenoh-ext and JSON forms, and the Message base.
 
-A message is a fixed, ordered list of fields, each of one *kind* (its ``SCHEMA``). The same
-table drives the zenoh-ext encoding (``zenoh.ext.z_serialize`` of a tuple, little-endian, see
-``docs/node.md``) and the JSON encoding (one object, field names as keys). The messages
-themselves are in :mod:`controller.node.wire`.
+One schema per message, derived once. Each field of a message dataclass says how it goes on
+the wire with :func:`wire` (``dataclasses.field`` metadata): its *kind*, and for a float
+vector the size it must have (the number of joints ``n``, or a task's target field lengths).
+The :func:`message` decorator reads those fields once, at import, into the class's tables:
+the zenoh-ext encoders and readers, the JSON converters, the JSON keys, and the sized fields
+that :meth:`Message.check_sizes` checks. Neither codec has a per-message field list of its
+own; the messages themselves are in :mod:`controller.node.wire`.
 
-Kinds and their zenoh-ext form:
+Kinds, their zenoh-ext form (``zenoh.ext.z_serialize`` of a tuple of the fields, in field
+order, little-endian, see ``docs/node.md``) and their JSON form (one object, the field names
+as keys):
 
 =============  ==========================================  =========================
 kind           zenoh-ext bytes                             JSON
@@ -20,27 +25,38 @@ kind           zenoh-ext bytes                             JSON
 ``map<f64[]>`` LEB128 count + count x (``str``, ``f64[]``)  object of number arrays
 =============  ==========================================  =========================
 
+Units are the fields' own (stamps [ns since the UNIX epoch], positions [rad or m], times
+[s], ...); the codec moves values, it never scales them.
+
 Both directions of zenoh-ext are done here with ``struct`` and numpy, byte for byte what
 ``z_serialize`` / ``z_deserialize`` produce and accept (tests/test_wire.py compares them), at a
 fraction of the per-message cost. Decoding is strict: field by field, every declared length
 must fit in the bytes received (checked before anything is allocated), canonical LEB128,
 valid UTF-8, no trailing bytes; a JSON payload must be an object with exactly the
 known keys and the right types. Every failure raises :class:`PayloadError` with a short
-``reason`` used by the node's drop counters.
+``reason`` used by the node's drop counters. Lengths and finiteness of the sized vectors are
+checked once, by :meth:`Message.check_sizes` (called by each message's ``validate``) at the
+node's boundary; nothing downstream checks them again.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
+import math
 import struct
-from typing import Any, ClassVar
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, TypeVar
 
 import numpy as np
 import zenoh.ext as zext
 
 from controller.errors import WireError
 from controller.node import WIRE_FORMATS
+
+if TYPE_CHECKING:
+    from typing_extensions import Self
 
 #: payloads larger than this are dropped before any decoding [bytes]
 MAX_PAYLOAD_BYTES = 64 * 1024
@@ -84,27 +100,32 @@ class PayloadError(WireError):
         super().__init__(f"{reason}: {detail}")
 
 
-def _to_z(kind: str, value: Any) -> Any:
-    """Python value -> the object ``z_serialize`` encodes as ``kind``."""
-    if kind == "i64":
-        return zext.Int64(int(value))
-    if kind == "f64":
-        return float(value)
-    if kind == "str":
-        return str(value)
-    if kind == "f64[]":
-        return np.asarray(value, dtype=float).reshape(-1).tolist()
-    if kind == "i64[]":
-        return [zext.Int64(int(v)) for v in value]
-    if kind == "str[]":
-        return [str(v) for v in value]
-    if kind == "map<i64>":
-        return {str(k): zext.Int64(int(v)) for k, v in value.items()}
-    if kind == "map<f64[]>":
-        return {str(k): np.asarray(v, dtype=float).reshape(-1).tolist() for k, v in value.items()}
-    raise KeyError(kind)
+# ---------------------------------------------------------------- z_serialize objects
+def _z_i64(value: Any) -> Any:
+    return zext.Int64(int(value))
 
 
+def _z_f64s(value: Any) -> list[float]:
+    return np.asarray(value, dtype=float).reshape(-1).tolist()
+
+
+def _z_i64s(value: Any) -> list[Any]:
+    return [zext.Int64(int(v)) for v in value]
+
+
+def _z_strs(value: Any) -> list[str]:
+    return [str(v) for v in value]
+
+
+def _z_i64_map(value: Any) -> dict[str, Any]:
+    return {str(k): zext.Int64(int(v)) for k, v in value.items()}
+
+
+def _z_f64s_map(value: Any) -> dict[str, list[float]]:
+    return {str(k): np.asarray(v, dtype=float).reshape(-1).tolist() for k, v in value.items()}
+
+
+# ---------------------------------------------------------------- zenoh-ext encoding
 _PACK_I64 = struct.Struct("<q").pack
 _PACK_F64 = struct.Struct("<d").pack
 #: LEB128 of the counts below 128 (one byte each): almost every count on the wire
@@ -198,23 +219,17 @@ def _f64s_map_bytes(value: Any) -> bytes:
     return b"".join(parts)
 
 
-#: the zenoh-ext encoder of each kind
-_ENCODERS: dict[str, Any] = {
-    "i64": _i64_bytes, "f64": _f64_bytes, "str": _str_value_bytes, "f64[]": _f64s_bytes,
-    "i64[]": _i64s_bytes, "str[]": _strs_bytes, "map<i64>": _i64_map_bytes,
-    "map<f64[]>": _f64s_map_bytes,
-}
-
-
-def _zext_bytes(kind: str, value: Any) -> bytes:
-    """The zenoh-ext bytes of ``value`` as ``kind``: identical to ``z_serialize(_to_z(...))``
-    (tests/test_wire.py checks it), built with ``struct`` and numpy instead of converting to
-    Python lists and ``zenoh.ext.Int64`` objects first (5-10x cheaper per message)."""
-    return _ENCODERS[kind](value)
-
-
+# ---------------------------------------------------------------- zenoh-ext decoding
+# Every reader takes (payload, position) and returns (plain Python / numpy value, next
+# position). Every declared length is checked against the bytes actually left before anything
+# is read or allocated (zenoh 1.10's ``z_deserialize`` trusts them: a string declaring 2**63
+# bytes aborts the process on allocation), LEB128 counts must be canonical, strings valid
+# UTF-8; any failure is MALFORMED. The result equals ``z_deserialize`` of the same bytes
+# (tests/test_wire.py checks it), without building Python lists of floats first.
 def _leb128(data: bytes, pos: int) -> tuple[int, int]:
     """(value, next position) of the canonical unsigned LEB128 at ``data[pos:]``."""
+    if pos < len(data) and data[pos] < 0x80:  # one byte: almost every count on the wire
+        return data[pos], pos + 1
     value = shift = 0
     for i in range(pos, min(pos + 10, len(data))):
         byte = data[i]
@@ -239,6 +254,18 @@ def _need(data: bytes, pos: int, size: int, kind: str) -> int:
     return end
 
 
+def _read_i64(data: bytes, pos: int) -> tuple[int, int]:
+    if pos + 8 > len(data):
+        raise PayloadError(MALFORMED, "a i64 runs past the end of the payload")
+    return _UNPACK_I64(data, pos)[0], pos + 8
+
+
+def _read_f64(data: bytes, pos: int) -> tuple[float, int]:
+    if pos + 8 > len(data):
+        raise PayloadError(MALFORMED, "a f64 runs past the end of the payload")
+    return _UNPACK_F64(data, pos)[0], pos + 8
+
+
 def _read_str(data: bytes, pos: int) -> tuple[str, int]:
     size, pos = _leb128(data, pos)
     end = _need(data, pos, size, "str")
@@ -254,47 +281,42 @@ def _read_f64s(data: bytes, pos: int) -> tuple[np.ndarray, int]:
     return np.frombuffer(data, dtype="<f8", count=count, offset=pos).astype(float), end
 
 
-def _read(kind: str, data: bytes, pos: int) -> tuple[Any, int]:
-    """Decode one ``kind`` value at ``data[pos:]``: (plain Python / numpy value, next position).
-
-    Every declared length is checked against the bytes actually left before anything is
-    read or allocated (zenoh 1.10's ``z_deserialize`` trusts them: a string declaring 2**63
-    bytes aborts the process on allocation), LEB128 counts must be canonical, strings valid
-    UTF-8; any failure is MALFORMED. The result equals ``z_deserialize`` of the same bytes
-    (tests/test_wire.py checks it), without building Python lists of floats first.
-    """
-    if kind == "i64":
-        _need(data, pos, 8, kind)
-        return _UNPACK_I64(data, pos)[0], pos + 8
-    if kind == "f64":
-        _need(data, pos, 8, kind)
-        return _UNPACK_F64(data, pos)[0], pos + 8
-    if kind == "str":
-        return _read_str(data, pos)
-    if kind == "f64[]":
-        return _read_f64s(data, pos)
+def _read_i64s(data: bytes, pos: int) -> tuple[list[int], int]:
     count, pos = _leb128(data, pos)
-    if kind == "i64[]":
-        end = _need(data, pos, 8 * count, kind)
-        return list(struct.unpack_from(f"<{count}q", data, pos)), end
-    if count > len(data) - pos:  # every element takes at least one byte
+    end = _need(data, pos, 8 * count, "i64[]")
+    return list(struct.unpack_from(f"<{count}q", data, pos)), end
+
+
+def _element_count(data: bytes, pos: int) -> tuple[int, int]:
+    """The LEB128 count of a ``str[]`` or map at ``pos`` (each element takes >= 1 byte)."""
+    count, pos = _leb128(data, pos)
+    if count > len(data) - pos:
         raise PayloadError(MALFORMED, f"{count} elements declared, {len(data) - pos} bytes left")
-    if kind == "str[]":
-        items = []
-        for _ in range(count):
-            item, pos = _read_str(data, pos)
-            items.append(item)
-        return items, pos
-    if kind in ("map<i64>", "map<f64[]>"):
-        read_value = _read_f64s if kind == "map<f64[]>" else (lambda d, p: _read("i64", d, p))
+    return count, pos
+
+
+def _read_strs(data: bytes, pos: int) -> tuple[list[str], int]:
+    count, pos = _element_count(data, pos)
+    items = []
+    for _ in range(count):
+        item, pos = _read_str(data, pos)
+        items.append(item)
+    return items, pos
+
+
+def _map_reader(read_value: Callable[[bytes, int], tuple[Any, int]]) -> Callable[..., Any]:
+    """The reader of a ``map<...>`` whose values ``read_value`` reads."""
+    def read(data: bytes, pos: int) -> tuple[dict[str, Any], int]:
+        count, pos = _element_count(data, pos)
         out: dict[str, Any] = {}
         for _ in range(count):
             key, pos = _read_str(data, pos)
             out[key], pos = read_value(data, pos)
         return out, pos
-    raise KeyError(kind)
+    return read
 
 
+# ---------------------------------------------------------------- JSON
 def _json_number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise PayloadError(MALFORMED, f"{where}: expected a number, got {type(value).__name__}")
@@ -324,74 +346,217 @@ def _json_str(value: Any, where: str) -> str:
     return value
 
 
-def _from_json(kind: str, value: Any, where: str) -> Any:
-    """A JSON value -> plain Python / numpy value of ``kind`` (type-checked)."""
-    if kind == "i64":
-        return _json_int(value, where)
-    if kind == "f64":
-        return _json_number(value, where)
-    if kind == "str":
-        return _json_str(value, where)
-    if kind == "f64[]":
-        items = _json_list(value, where)
-        return np.array([_json_number(v, where) for v in items], dtype=float)
-    if kind == "i64[]":
-        return [_json_int(v, where) for v in _json_list(value, where)]
-    if kind == "str[]":
-        return [_json_str(v, where) for v in _json_list(value, where)]
-    if kind in ("map<i64>", "map<f64[]>"):
+def _json_f64s(value: Any, where: str) -> np.ndarray:
+    return np.array([_json_number(v, where) for v in _json_list(value, where)], dtype=float)
+
+
+def _json_i64s(value: Any, where: str) -> list[int]:
+    return [_json_int(v, where) for v in _json_list(value, where)]
+
+
+def _json_strs(value: Any, where: str) -> list[str]:
+    return [_json_str(v, where) for v in _json_list(value, where)]
+
+
+def _json_map(from_json: Callable[[Any, str], Any]) -> Callable[[Any, str], dict[str, Any]]:
+    """The JSON reader of a ``map<...>`` whose values ``from_json`` reads."""
+    def read(value: Any, where: str) -> dict[str, Any]:
         if not isinstance(value, dict):
             raise PayloadError(MALFORMED, f"{where}: expected an object")
-        inner = "i64" if kind == "map<i64>" else "f64[]"
-        return {k: _from_json(inner, v, f"{where}.{k}") for k, v in value.items()}
-    raise KeyError(kind)
+        return {k: from_json(v, f"{where}.{k}") for k, v in value.items()}
+    return read
 
 
-def _to_json(kind: str, value: Any) -> Any:
-    """Python value -> JSON-ready value of ``kind`` (``zenoh.ext.Int64`` is an ``int``)."""
-    return _to_z(kind, value)
+# ---------------------------------------------------------------- the kinds
+class Kind(NamedTuple):
+    """One wire kind: the functions that write and read it in both formats.
+
+    Attributes:
+        name: ``"i64"``, ``"f64[]"``, ... (the tables above, docs/node.md).
+        to_bytes: value -> zenoh-ext bytes (WireError when an integer is outside int64).
+        read: (payload, position) -> (value, next position); PayloadError on bad bytes.
+        to_z: value -> the object ``zenoh.ext.z_serialize`` encodes as this kind; also the
+            JSON-ready value (``zenoh.ext.Int64`` is an ``int``).
+        from_json: (JSON value, where) -> value; PayloadError on a wrong type.
+    """
+
+    name: str
+    to_bytes: Callable[[Any], bytes]
+    read: Callable[[bytes, int], tuple[Any, int]]
+    to_z: Callable[[Any], Any]
+    from_json: Callable[[Any, str], Any]
+
+
+#: every wire kind by name
+KINDS: dict[str, Kind] = {kind.name: kind for kind in (
+    Kind("i64", _i64_bytes, _read_i64, _z_i64, _json_int),
+    Kind("f64", _f64_bytes, _read_f64, float, _json_number),
+    Kind("str", _str_value_bytes, _read_str, str, _json_str),
+    Kind("f64[]", _f64s_bytes, _read_f64s, _z_f64s, _json_f64s),
+    Kind("i64[]", _i64s_bytes, _read_i64s, _z_i64s, _json_i64s),
+    Kind("str[]", _strs_bytes, _read_strs, _z_strs, _json_strs),
+    Kind("map<i64>", _i64_map_bytes, _map_reader(_read_i64), _z_i64_map, _json_map(_json_int)),
+    Kind("map<f64[]>", _f64s_map_bytes, _map_reader(_read_f64s), _z_f64s_map,
+         _json_map(_json_f64s)),
+)}
+
+
+def _to_z(kind: str, value: Any) -> Any:
+    """Python value -> the object ``z_serialize`` encodes as ``kind`` (the reference codec of
+    tests/test_wire.py)."""
+    return KINDS[kind].to_z(value)
+
+
+# ---------------------------------------------------------------- the schema
+#: the key of a field's :class:`Wire` in its ``dataclasses.field`` metadata
+WIRE = "wire"
+
+
+class Wire(NamedTuple):
+    """How one message field goes on the wire (in its ``dataclasses.field`` metadata).
+
+    Attributes:
+        kind: its wire kind (a key of :data:`KINDS`).
+        size: for an ``f64[]``: the name of the size it must have, an ``int`` given to
+            :meth:`Message.check_sizes` (e.g. ``"n"``, the number of joints); for a
+            ``map<f64[]>``: the name of a mapping entry name -> size given there (e.g. a
+            task's ``target_fields``). None: any length, finiteness not checked either.
+        or_empty: a sized ``f64[]`` may also be empty (e.g. a velocity not measured).
+        optional: a JSON sender may leave the key out (it decodes as an empty ``f64[]``).
+        flat: a ``map<...>`` whose entries sit at the top level of the JSON object (its
+            other keys are the message's other fields).
+    """
+
+    kind: str
+    size: str | None = None
+    or_empty: bool = False
+    optional: bool = False
+    flat: bool = False
+
+
+def wire(kind: str, *, size: str | None = None, or_empty: bool = False, optional: bool = False,
+         flat: bool = False) -> dict[str, Wire]:
+    """The ``dataclasses.field`` metadata of a message field: ``{WIRE: Wire(...)}``.
+
+    Use as ``stamp_ns: int = field(metadata=wire("i64"))``.
+
+    Args:
+        kind: the wire kind (``"i64"``, ``"f64[]"``, ...).
+        size, or_empty, optional, flat: see :class:`Wire`.
+    """
+    if kind not in KINDS:
+        raise KeyError(f"unknown wire kind {kind!r}; known: {', '.join(KINDS)}")
+    return {WIRE: Wire(kind, size, or_empty, optional, flat)}
+
+
+def _require_finite(arr: np.ndarray, what: str) -> None:
+    """NON_FINITE unless every value of the 1-D ``arr`` is finite.
+
+    A NaN or inf makes the (Python float) sum non-finite; only then the exact check runs (a
+    finite sum that overflows passes it). 0.3 us instead of 1.7 us for ``np.isfinite`` on a
+    7-vector; it runs after the length check, so ``arr`` is never long.
+    """
+    if not math.isfinite(sum(arr.tolist())) and not np.isfinite(arr).all():
+        raise PayloadError(NON_FINITE, f"{what} has NaN or inf")
+
+
+def _float_vector(value: Any) -> np.ndarray:
+    """``value`` as a 1-D float64 array (itself when it is one already)."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
+        return value
+    return np.asarray(value, dtype=float).reshape(-1)
+
+
+M = TypeVar("M", bound="Message")
 
 
 class Message:
-    """Base of every wire message: a dataclass plus its ordered ``SCHEMA``.
+    """Base of every wire message: a dataclass whose fields carry their :class:`Wire`.
 
-    ``SCHEMA`` lists ``(field name, kind)`` in wire order; ``OPTIONAL`` names the ``f64[]``
-    fields a JSON sender may leave out (they decode as empty arrays); ``FLAT`` names a
-    ``map<f64[]>`` field whose entries sit at the top level of the JSON object.
+    Subclasses are built with ``@message`` over ``@dataclass(eq=False)`` and declare every
+    field as ``field(metadata=wire(kind, ...))``; the field order is the wire order. ``SCHEMA`` (``(name, kind)``
+    pairs in wire order) and the codec tables are derived from the fields by :func:`message`.
+    On construction every ``f64[]`` value (also inside a ``map<f64[]>``) becomes a 1-D float64
+    array; decoding builds the message from values already in that form.
     """
 
     SCHEMA: ClassVar[tuple[tuple[str, str], ...]] = ()
-    OPTIONAL: ClassVar[frozenset[str]] = frozenset()
-    FLAT: ClassVar[str | None] = None
+    #: (field name, zenoh-ext encoder), in wire order
+    _ZEXT_ENCODERS: ClassVar[tuple[tuple[str, Callable[[Any], bytes]], ...]] = ()
+    #: (field name, zenoh-ext reader), in wire order
+    _ZEXT_READERS: ClassVar[tuple[tuple[str, Callable[..., Any]], ...]] = ()
+    #: (field name, kind, its Wire), in wire order
+    _FIELDS: ClassVar[tuple[tuple[str, Kind, Wire], ...]] = ()
+    _NAMES: ClassVar[frozenset[str]] = frozenset()
+    _FLAT: ClassVar[str | None] = None
+    #: field names of the ``f64[]`` (not in a map) and ``map<f64[]>`` values
+    _VECTORS: ClassVar[tuple[str, ...]] = ()
+    _VECTOR_MAPS: ClassVar[tuple[str, ...]] = ()
+    #: sized fields: (field name, size name, or_empty, is a map), in wire order
+    _SIZED: ClassVar[tuple[tuple[str, str, bool, bool], ...]] = ()
+    #: the sized ``f64[]`` fields (checked for finiteness after every length)
+    _SIZED_VECTORS: ClassVar[tuple[str, ...]] = ()
 
-    @classmethod
-    def _encoders(cls) -> list[tuple[str, Any]]:
-        """``(field name, zenoh-ext encoder)`` in wire order (built once per class)."""
-        table = cls.__dict__.get("_ENCODER_TABLE")
-        if table is None:
-            table = [(name, _ENCODERS[kind]) for name, kind in cls.SCHEMA]
-            cls._ENCODER_TABLE = table
-        return table
+    def __post_init__(self) -> None:
+        for name in self._VECTORS:
+            setattr(self, name, _float_vector(getattr(self, name)))
+        for name in self._VECTOR_MAPS:
+            setattr(self, name, {k: _float_vector(v) for k, v in getattr(self, name).items()})
 
+    # ------------------------------------------------------------------ checks
+    def check_sizes(self, **sizes: Any) -> None:
+        """Check the sized fields (:attr:`Wire.size`) against ``sizes``, once, at the boundary.
+
+        First the length of every sized ``f64[]``, then their finiteness, in field order; a
+        ``map<f64[]>`` entry by entry: its name must be a key of the mapping, its length the
+        mapping's value, its values finite. Raises :class:`PayloadError` (``wrong_length``,
+        ``unknown_field``, ``non_finite``) at the first failure.
+
+        Args:
+            sizes: each size the fields name: an ``int`` (number of values) or a mapping
+                entry name -> number of values.
+        """
+        for name, size_name, or_empty, is_map in self._SIZED:
+            value = getattr(self, name)
+            size = sizes[size_name]
+            if is_map:
+                for key, entry in value.items():
+                    if key not in size:
+                        raise PayloadError(UNKNOWN_FIELD, f"field {key!r} not in {sorted(size)}")
+                    if entry.shape != (size[key],):
+                        raise PayloadError(WRONG_LENGTH, f"field {key!r} has {entry.size} "
+                                           f"values, expected {size[key]}")
+                    _require_finite(entry, f"field {key!r}")
+            elif or_empty:
+                if value.size not in (0, size):
+                    raise PayloadError(WRONG_LENGTH, f"{name} has {value.size} values, "
+                                       f"expected 0 or {size}")
+            elif value.shape != (size,):
+                raise PayloadError(WRONG_LENGTH, f"{name} has {value.size} values, expected {size}")
+        for name in self._SIZED_VECTORS:
+            _require_finite(getattr(self, name), name)
+
+    # ------------------------------------------------------------------ encoding
     def encode(self, wire: str = "zenoh-ext") -> bytes:
         """The payload bytes of this message in ``wire`` format."""
         if wire == "zenoh-ext":
-            return b"".join([encode(getattr(self, name)) for name, encode in self._encoders()])
+            return b"".join([encode(getattr(self, name)) for name, encode in self._ZEXT_ENCODERS])
         if wire == "json":
             obj: dict[str, Any] = {}
-            for name, kind in self.SCHEMA:
-                value = _to_json(kind, getattr(self, name))
-                if name == self.FLAT:
+            for name, kind, spec in self._FIELDS:
+                value = kind.to_z(getattr(self, name))
+                if spec.flat:
                     obj.update(value)
-                elif name in self.OPTIONAL and len(value) == 0:
+                elif spec.optional and len(value) == 0:
                     continue
                 else:
                     obj[name] = value
             return json.dumps(obj, allow_nan=False, separators=(",", ":")).encode()
         raise WireError(f"unknown wire format {wire!r}; known: {', '.join(WIRE_FORMATS)}")
 
+    # ------------------------------------------------------------------ decoding
     @classmethod
-    def decode(cls, data: bytes | bytearray | memoryview, wire: str = "zenoh-ext") -> Any:
+    def decode(cls, data: bytes | bytearray | memoryview, wire: str = "zenoh-ext") -> Self:
         """Decode ``data`` (``wire`` format) into a message; :class:`PayloadError` on failure."""
         if len(data) > MAX_PAYLOAD_BYTES:
             raise PayloadError(OVERSIZED, f"{len(data)} bytes > {MAX_PAYLOAD_BYTES}")
@@ -401,13 +566,17 @@ class Message:
             values = cls._decode_json(bytes(data))
         else:
             raise WireError(f"unknown wire format {wire!r}; known: {', '.join(WIRE_FORMATS)}")
-        return cls(**values)
+        # the decoded values are already in their constructed form (1-D float64 arrays, ints,
+        # lists, dicts): filled in without __init__ / __post_init__ converting them again
+        msg = cls.__new__(cls)
+        msg.__dict__.update(values)
+        return msg
 
     @classmethod
     def _decode_zext(cls, data: bytes) -> dict[str, Any]:
         pos, values = 0, {}
-        for name, kind in cls.SCHEMA:
-            values[name], pos = _read(kind, data, pos)
+        for name, read in cls._ZEXT_READERS:
+            values[name], pos = read(data, pos)
         if pos != len(data):  # z_deserialize would ignore them: refused here
             raise PayloadError(MALFORMED, f"{cls.__name__}: {len(data) - pos} trailing bytes")
         return values
@@ -428,19 +597,55 @@ class Message:
         if not isinstance(obj, dict):
             raise PayloadError(MALFORMED, f"{cls.__name__}: expected a JSON object")
         values: dict[str, Any] = {}
-        names = {name for name, _ in cls.SCHEMA}
-        for name, kind in cls.SCHEMA:
-            if name == cls.FLAT:
+        names = cls._NAMES
+        for name, kind, spec in cls._FIELDS:
+            if spec.flat:
                 rest = {k: v for k, v in obj.items() if k not in names}
-                values[name] = _from_json(kind, rest, name)
+                values[name] = kind.from_json(rest, name)
             elif name in obj:
-                values[name] = _from_json(kind, obj[name], name)
-            elif name in cls.OPTIONAL:
+                values[name] = kind.from_json(obj[name], name)
+            elif spec.optional:
                 values[name] = np.zeros(0)
             else:
                 raise PayloadError(MALFORMED, f"{cls.__name__}: missing key {name!r}")
-        if cls.FLAT is None:
+        if cls._FLAT is None:
             extra = sorted(set(obj) - names)
             if extra:
                 raise PayloadError(UNKNOWN_FIELD, f"{cls.__name__}: unknown keys {extra}")
         return values
+
+
+def message(cls: type[M]) -> type[M]:
+    """Derive the wire schema of a message dataclass from its fields' :class:`Wire`, once.
+
+    Use over ``@dataclass(eq=False)``. Fills ``SCHEMA`` and the codec tables of ``cls``
+    (see :class:`Message`); a field without a :func:`wire` kind is an error.
+    """
+    if not (dataclasses.is_dataclass(cls) and issubclass(cls, Message)):
+        raise TypeError(f"{cls.__name__}: @message goes over @dataclass on a Message subclass")
+    specs: list[tuple[str, Wire]] = []
+    for f in dataclasses.fields(cls):
+        spec = f.metadata.get(WIRE)
+        if not isinstance(spec, Wire):
+            raise TypeError(f"{cls.__name__}.{f.name}: no wire kind "
+                            "(declare it as field(metadata=wire(...)))")
+        specs.append((f.name, spec))
+    flat = [name for name, spec in specs if spec.flat]
+    if len(flat) > 1 or any(not spec.kind.startswith("map<") for _, spec in specs if spec.flat):
+        raise TypeError(f"{cls.__name__}: at most one flat field, and it must be a map")
+    for name, spec in specs:
+        if spec.size is not None and spec.kind not in ("f64[]", "map<f64[]>"):
+            raise TypeError(f"{cls.__name__}.{name}: only f64[] and map<f64[]> have a size")
+    cls.SCHEMA = tuple((name, spec.kind) for name, spec in specs)
+    cls._ZEXT_ENCODERS = tuple((name, KINDS[spec.kind].to_bytes) for name, spec in specs)
+    cls._ZEXT_READERS = tuple((name, KINDS[spec.kind].read) for name, spec in specs)
+    cls._FIELDS = tuple((name, KINDS[spec.kind], spec) for name, spec in specs)
+    cls._NAMES = frozenset(name for name, _ in specs)
+    cls._FLAT = flat[0] if flat else None
+    cls._VECTORS = tuple(name for name, spec in specs if spec.kind == "f64[]")
+    cls._VECTOR_MAPS = tuple(name for name, spec in specs if spec.kind == "map<f64[]>")
+    cls._SIZED = tuple((name, spec.size, spec.or_empty, spec.kind == "map<f64[]>")
+                       for name, spec in specs if spec.size is not None)
+    cls._SIZED_VECTORS = tuple(name for name, spec in specs
+                               if spec.size is not None and spec.kind == "f64[]")
+    return cls

@@ -1,7 +1,14 @@
 """The node's messages: joint state and target in, command and status out (docs/node.md).
 
-Each message is a dataclass with its ordered ``SCHEMA`` of (field, kind); encoding and strict
-decoding in both wire formats come from :class:`~controller.node.codec.Message`.
+Each message is a dataclass whose fields carry their wire schema: ``wire("i64")`` for a stamp
+[ns] or a counter, ``wire("f64[]", size="n")`` for a vector of one value per joint,
+``wire("map<f64[]>", size="target_fields")`` for a task's target fields of the lengths that
+task gives, and so on (:func:`~controller.node.codec.wire`, the ``metadata`` of
+``dataclasses.field``). The field order is the wire
+order. :func:`~controller.node.codec.message` derives ``SCHEMA`` and both codecs (zenoh-ext and
+JSON, with strict decoding) from those fields once, at import; each ``validate`` checks the
+sized fields' lengths and finiteness (:meth:`~controller.node.codec.Message.check_sizes`) at
+the node's boundary, once.
 """
 
 from __future__ import annotations
@@ -9,7 +16,6 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import ClassVar
 
 import numpy as np
 
@@ -29,6 +35,8 @@ from controller.node.codec import (
     WRONG_LENGTH,
     Message,
     PayloadError,
+    message,
+    wire,
 )
 
 __all__ = [
@@ -55,105 +63,85 @@ __all__ = [
 ]
 
 
-def _require_finite(arr: np.ndarray, what: str) -> None:
-    if not np.isfinite(arr).all():  # ndarray.all: half the cost of np.all here
-        raise PayloadError(NON_FINITE, f"{what} has NaN or inf")
-
-
+@message
 @dataclass(eq=False)
 class JointState(Message):
     """Measured joint state, ``<ns>/state/joints``.
 
     Attributes:
-        stamp_ns: sender clock at measurement [ns since the UNIX epoch].
-        position: (n,) joint positions [rad or m].
-        velocity: (n,) joint velocities [rad/s or m/s], or empty when not measured.
+        stamp_ns: sender clock at measurement [ns since the UNIX epoch], ``i64``.
+        position: (n,) joint positions [rad or m], ``f64[]``.
+        velocity: (n,) joint velocities [rad/s or m/s], or empty when not measured (a JSON
+            sender may leave it out), ``f64[]``.
     """
 
-    SCHEMA: ClassVar = (("stamp_ns", "i64"), ("position", "f64[]"), ("velocity", "f64[]"))
-    OPTIONAL: ClassVar = frozenset({"velocity"})
-
-    stamp_ns: int
-    position: np.ndarray
-    velocity: np.ndarray = field(default_factory=lambda: np.zeros(0))
-
-    def __post_init__(self) -> None:
-        self.position = np.asarray(self.position, dtype=float).reshape(-1)
-        self.velocity = np.asarray(self.velocity, dtype=float).reshape(-1)
+    stamp_ns: int = field(metadata=wire("i64"))
+    position: np.ndarray = field(metadata=wire("f64[]", size="n"))
+    velocity: np.ndarray = field(metadata=wire("f64[]", size="n", or_empty=True, optional=True),
+                                 default_factory=lambda: np.zeros(0))
 
     def validate(self, n: int) -> JointState:
-        """Check lengths against ``n`` joints and finiteness; returns self."""
-        if self.position.shape != (n,):
-            raise PayloadError(WRONG_LENGTH, f"position has {self.position.size} values, expected {n}")
-        if self.velocity.size not in (0, n):
-            raise PayloadError(WRONG_LENGTH, f"velocity has {self.velocity.size} values, expected 0 or {n}")
-        _require_finite(self.position, "position")
-        _require_finite(self.velocity, "velocity")
+        """Check lengths against ``n`` joints, finiteness and the stamp (> 0); returns self."""
+        self.check_sizes(n=n)
         if self.stamp_ns <= 0:
             raise PayloadError(BAD_STAMP, f"stamp_ns {self.stamp_ns} <= 0 (0 means no state)")
         return self
 
 
+@message
 @dataclass(eq=False)
 class Target(Message):
     """Run-time reference of one task, ``<ns>/target/<task name>``.
 
     Attributes:
-        stamp_ns: sender clock [ns since the UNIX epoch].
-        fields: task target field name -> values (``Task.target_fields`` gives names and
-            lengths; quaternions in x, y, z, w order; a subset of the fields may be sent).
+        stamp_ns: sender clock [ns since the UNIX epoch], ``i64``.
+        fields: task target field name -> values, ``map<f64[]>`` (``Task.target_fields`` gives
+            names and lengths; quaternions in x, y, z, w order; a subset of the fields may be
+            sent; in JSON the entries sit next to ``stamp_ns``).
     """
 
-    SCHEMA: ClassVar = (("stamp_ns", "i64"), ("fields", "map<f64[]>"))
-    FLAT: ClassVar = "fields"
-
-    stamp_ns: int
-    fields: dict[str, np.ndarray]
+    stamp_ns: int = field(metadata=wire("i64"))
+    fields: dict[str, np.ndarray] = field(
+        metadata=wire("map<f64[]>", size="target_fields", flat=True))
 
     def validate(self, target_fields: Mapping[str, int]) -> Target:
         """Check names, lengths and finiteness against a task's ``target_fields``; returns self."""
         if not self.fields:
             raise PayloadError(WRONG_LENGTH, "no target field")
-        for key, value in self.fields.items():
-            if key not in target_fields:
-                raise PayloadError(UNKNOWN_FIELD, f"field {key!r} not in {sorted(target_fields)}")
-            if value.shape != (target_fields[key],):
-                raise PayloadError(WRONG_LENGTH,
-                                   f"field {key!r} has {value.size} values, expected {target_fields[key]}")
-            _require_finite(value, f"field {key!r}")
+        self.check_sizes(target_fields=target_fields)
         return self
 
 
+@message
 @dataclass(eq=False)
 class Command(Message):
     """Joint velocity command, ``<ns>/cmd/joint_velocity``.
 
     Attributes:
-        seq: command counter, +1 per control cycle from 0.
-        stamp_ns: node clock when the command was computed [ns since the UNIX epoch].
-        qdot: (n,) joint velocities [rad/s or m/s], finite and inside the cycle's box.
+        seq: command counter, +1 per control cycle from 0, ``i64``.
+        stamp_ns: node clock when the command was computed [ns since the UNIX epoch], ``i64``.
+        qdot: (n,) joint velocities [rad/s or m/s], finite and inside the cycle's box, ``f64[]``.
         status: solution status (``ok``, ``scaled``, ...) or a node status (``stale_state``,
-            ``guard_rejected``, ``step_error``).
-        scales: one task scale factor per priority level (empty when no solve ran).
+            ``guard_rejected``, ``step_error``), ``str``.
+        scales: one task scale factor per priority level (empty when no solve ran), ``f64[]``.
         state_stamp_ns: ``stamp_ns`` of the joint state the command was computed from (0 when
-            none: watchdog ramp).
+            none: watchdog ramp) [ns], ``i64``.
     """
 
-    SCHEMA: ClassVar = (("seq", "i64"), ("stamp_ns", "i64"), ("qdot", "f64[]"), ("status", "str"),
-                        ("scales", "f64[]"), ("state_stamp_ns", "i64"))
+    seq: int = field(metadata=wire("i64"))
+    stamp_ns: int = field(metadata=wire("i64"))
+    qdot: np.ndarray = field(metadata=wire("f64[]", size="n"))
+    status: str = field(metadata=wire("str"))
+    scales: np.ndarray = field(metadata=wire("f64[]"))
+    state_stamp_ns: int = field(metadata=wire("i64"), default=0)
 
-    seq: int
-    stamp_ns: int
-    qdot: np.ndarray
-    status: str
-    scales: np.ndarray
-    state_stamp_ns: int = 0
-
-    def __post_init__(self) -> None:
-        self.qdot = np.asarray(self.qdot, dtype=float).reshape(-1)
-        self.scales = np.asarray(self.scales, dtype=float).reshape(-1)
+    def validate(self, n: int) -> Command:
+        """Check ``qdot``'s length against ``n`` joints and its finiteness; returns self."""
+        self.check_sizes(n=n)
+        return self
 
 
+@message
 @dataclass(eq=False)
 class Status(Message):
     """Node status, ``<ns>/status`` (every cycle, or every N cycles).
@@ -178,29 +166,21 @@ class Status(Message):
             error), ``""`` otherwise.
     """
 
-    SCHEMA: ClassVar = (
-        ("seq", "i64"), ("stamp_ns", "i64"), ("status", "str"), ("method", "str"),
-        ("fallback", "str"), ("solve_time_s", "f64"), ("cycle_time_s", "f64"),
-        ("state_age_s", "f64"), ("rate_hz", "f64"), ("scales", "f64[]"), ("residuals", "f64[]"),
-        ("saturated", "i64[]"), ("timed_out_targets", "str[]"), ("counters", "map<i64>"),
-        ("detail", "str"),
-    )
-
-    seq: int
-    stamp_ns: int
-    status: str
-    method: str
-    fallback: str
-    solve_time_s: float
-    cycle_time_s: float
-    state_age_s: float
-    rate_hz: float
-    scales: np.ndarray
-    residuals: np.ndarray
-    saturated: list[int]
-    timed_out_targets: list[str]
-    counters: dict[str, int]
-    detail: str = ""
+    seq: int = field(metadata=wire("i64"))
+    stamp_ns: int = field(metadata=wire("i64"))
+    status: str = field(metadata=wire("str"))
+    method: str = field(metadata=wire("str"))
+    fallback: str = field(metadata=wire("str"))
+    solve_time_s: float = field(metadata=wire("f64"))
+    cycle_time_s: float = field(metadata=wire("f64"))
+    state_age_s: float = field(metadata=wire("f64"))
+    rate_hz: float = field(metadata=wire("f64"))
+    scales: np.ndarray = field(metadata=wire("f64[]"))
+    residuals: np.ndarray = field(metadata=wire("f64[]"))
+    saturated: list[int] = field(metadata=wire("i64[]"))
+    timed_out_targets: list[str] = field(metadata=wire("str[]"))
+    counters: dict[str, int] = field(metadata=wire("map<i64>"))
+    detail: str = field(metadata=wire("str"), default="")
 
 
 def finite_or(value: float, default: float) -> float:
