@@ -380,3 +380,86 @@ def test_counter_maps_with_the_same_keys_encode_their_own_values():
     big = Status(1, 2, "ok", "hqp", "", 0.0, 0.0, 0.0, 0.0, [], [], [], [], {"x": 2**63}, "")
     with pytest.raises(WireError, match="map<i64>"):
         big.encode()
+
+
+# ---------------------------------------------------------------- the schema in the fields
+def test_schema_is_derived_from_the_dataclass_fields_in_wire_order():
+    import dataclasses
+
+    from controller.node.codec import WIRE
+    for cls in (JointState, Target, Command, Status):
+        fields = dataclasses.fields(cls)
+        assert cls.SCHEMA == tuple((f.name, f.metadata[WIRE].kind) for f in fields)
+    assert JointState.SCHEMA == (("stamp_ns", "i64"), ("position", "f64[]"),
+                                 ("velocity", "f64[]"))
+    assert Target.SCHEMA == (("stamp_ns", "i64"), ("fields", "map<f64[]>"))
+    assert [kind for _, kind in Status.SCHEMA] == [
+        "i64", "i64", "str", "str", "str", "f64", "f64", "f64", "f64", "f64[]", "f64[]",
+        "i64[]", "str[]", "map<i64>", "str"]  # docs/node.md, Status table
+
+
+def test_a_new_message_gets_both_codecs_from_its_fields():
+    from dataclasses import dataclass, field
+
+    from controller.node.codec import Message, message, wire
+
+    @message
+    @dataclass(eq=False)
+    class Probe(Message):
+        count: int = field(metadata=wire("i64"))
+        values: np.ndarray = field(metadata=wire("f64[]", size="k"))
+        names: list = field(metadata=wire("str[]"))
+        totals: dict = field(metadata=wire("map<i64>"))
+
+    msg = Probe(-3, [1, 2], ["a", "é"], {"x": 5})
+    assert msg.values.dtype == np.float64  # f64[] values become float arrays
+    assert msg.encode() == zenoh_serialize(msg)
+    assert json.loads(msg.encode("json")) == {"count": -3, "values": [1.0, 2.0],
+                                              "names": ["a", "é"], "totals": {"x": 5}}
+    for wire_format in FMT:
+        back = Probe.decode(msg.encode(wire_format), wire_format)
+        assert (back.count, back.values.tolist(), back.names, back.totals) == \
+            (-3, [1.0, 2.0], ["a", "é"], {"x": 5})
+    back.check_sizes(k=2)
+    with pytest.raises(PayloadError) as info:
+        back.check_sizes(k=3)
+    assert info.value.reason == "wrong_length"
+
+
+def test_message_refuses_a_field_without_a_wire_kind_or_a_size_on_a_scalar():
+    from dataclasses import dataclass, field
+
+    from controller.node.codec import Message, message, wire
+
+    with pytest.raises(TypeError, match="no wire kind"):
+        @message
+        @dataclass(eq=False)
+        class NoKind(Message):
+            stamp_ns: int
+
+    with pytest.raises(TypeError, match="have a size"):
+        @message
+        @dataclass(eq=False)
+        class SizedScalar(Message):
+            stamp_ns: int = field(metadata=wire("i64", size="n"))
+
+    with pytest.raises(KeyError, match="u128"):
+        wire("u128")
+
+
+def test_command_validate_checks_qdot_length_and_finiteness():
+    assert Command(1, 2, [0.0, 1.0], "ok", [math.nan]).validate(2).qdot.size == 2  # scales free
+    for qdot, reason in (([0.0], "wrong_length"), ([0.0, math.inf], "non_finite")):
+        with pytest.raises(PayloadError) as info:
+            Command(1, 2, qdot, "ok", []).validate(2)
+        assert info.value.reason == reason
+
+
+def test_finiteness_check_sees_through_an_overflowing_sum():
+    # the float-sum shortcut overflows to inf for huge finite values: the exact check decides
+    assert JointState(1, [1e308, 1e308]).validate(2)
+    assert Target(1, {"twist": np.array([1e308, 1e308, -1e308])}).validate({"twist": 3})
+    for values in ([1e308, math.nan], [math.inf, -math.inf], [1.0, -math.inf]):
+        with pytest.raises(PayloadError) as info:
+            JointState(1, values).validate(2)
+        assert info.value.reason == "non_finite"

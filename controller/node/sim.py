@@ -99,11 +99,8 @@ class Simulator:
         arrival = time.perf_counter()
         self.counters.inc("cmd_received")
         try:
-            cmd = Command.decode(sample.payload.to_bytes(), self.wire)
-        except PayloadError:
-            self.counters.inc("cmd_dropped")
-            return
-        if cmd.qdot.shape != (self.n,) or not np.isfinite(cmd.qdot).all():
+            cmd = Command.decode(sample.payload.to_bytes(), self.wire).validate(self.n)
+        except PayloadError:  # malformed, or qdot of the wrong length or not finite
             self.counters.inc("cmd_dropped")
             return
         with self._lock:
