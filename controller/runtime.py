@@ -281,6 +281,12 @@ class Controller:
         """Set run-time references of a task; UnknownNameError / InputError on bad input."""
         self.stack.task(task_name).set_target(**fields)
 
+    def set_checked_target(self, task_name: str, fields: Mapping[str, np.ndarray]) -> None:
+        """Set references already checked against the task's ``target_fields`` (names,
+        lengths, finiteness: the node's ``Target.validate``) without checking them again
+        (``Task.set_checked_target``); UnknownNameError / InputError when refused."""
+        self.stack.task(task_name).set_checked_target(fields)
+
     def reset_target(self, task_name: str) -> None:
         """The task's target timed out: fall back to its safe reference (zero feedforward)."""
         self.stack.task(task_name).reset_target()

@@ -145,6 +145,19 @@ class Task:
                 raise InputError(f"task {self.name!r} target {key!r}", "finite values", "NaN or inf")
             self._apply_target(key, arr)
 
+    def set_checked_target(self, fields: Mapping[str, np.ndarray]) -> None:
+        """Apply run-time references already checked against :attr:`target_fields`, in order.
+
+        For values checked once at a boundary, e.g. the node's ``Target.validate`` at decode:
+        known names, 1-D float64 arrays of the right lengths, finite. They are not checked
+        again (:meth:`set_target` is the checked entry for every other caller).
+
+        Raises:
+            InputError: the task refused a value (e.g. a quaternion of norm 0).
+        """
+        for key, value in fields.items():
+            self._apply_target(key, value)
+
     def _apply_target(self, key: str, value: np.ndarray) -> None:
         raise NotImplementedError
 

@@ -250,8 +250,8 @@ class RecordingTargets:
         ff = self._inner.stack.tasks[task].feedforward().tolist()
         self.log.append((what, task, ff, time.perf_counter()))
 
-    def set_target(self, task, **fields):
-        self._inner.set_target(task, **fields)
+    def set_checked_target(self, task, fields):
+        self._inner.set_checked_target(task, fields)
         self._record("set", task)
 
     def reset_target(self, task):

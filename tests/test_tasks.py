@@ -154,6 +154,22 @@ def test_frame_targets_and_reset(panda):
         task.set_target(quaternion=[0.0, 0.0, 0.0, 0.0])
 
 
+def test_set_checked_target_applies_what_set_target_applies(panda):
+    """The node's entry (values checked at decode by ``Target.validate``): the same effect as
+    ``set_target`` for valid values, and a value the task itself refuses still raises."""
+    panda.update(np.zeros(7))
+    fields = {"position": np.array([0.3, 0.0, 0.4]), "quaternion": np.array([0.0, 0, 0, 2.0]),
+              "twist": np.array([0.1, 0, 0, 0, 0, 0.2])}
+    checked, plain = FrameTask("f", panda), FrameTask("f", panda)
+    checked.set_checked_target(fields)
+    plain.set_target(**fields)
+    np.testing.assert_array_equal(checked.target_position, plain.target_position)
+    np.testing.assert_array_equal(checked.target_rotation, plain.target_rotation)
+    np.testing.assert_array_equal(checked.feedforward(), plain.feedforward())
+    with pytest.raises(InputError, match="quaternion"):
+        checked.set_checked_target({"quaternion": np.zeros(4)})
+
+
 def test_point_targets_and_offset(panda):
     panda.update(np.zeros(7))
     task = PointTask("p", panda, frame="panda_link7", offset=[0.0, 0.0, 0.1], axes=["z"],

@@ -151,7 +151,7 @@ class ControlNode:
 
     Args:
         controller: a :class:`controller.runtime.Controller` (``n``, ``dt``, ``stack``,
-            ``step``, ``set_target``, ``reset_target``).
+            ``step``, ``set_checked_target``, ``reset_target``).
         session: an open zenoh session (not closed by the node).
         options: keys, wire format, timeouts.
         description: extra JSON-ready data served on ``<ns>/config`` (e.g. the raw YAML).
@@ -310,9 +310,9 @@ class ControlNode:
         pending, self._pending = self._pending, {}
         arrivals = self._target_arrival
         for task, fields in pending.items():
-            try:
-                self.controller.set_target(task, **fields)
-            except (InputError, UnknownNameError) as exc:
+            try:  # names, lengths and finiteness were checked at decode (InputChecker.target)
+                self.controller.set_checked_target(task, fields)
+            except (InputError, UnknownNameError) as exc:  # the task refused a value
                 self.checker.rejected_target(str(exc))
                 continue
             self.counters.inc("target_applied")
