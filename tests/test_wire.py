@@ -447,11 +447,12 @@ def test_message_refuses_a_field_without_a_wire_kind_or_a_size_on_a_scalar():
         wire("u128")
 
 
-def test_command_validate_checks_qdot_length_and_finiteness():
-    assert Command(1, 2, [0.0, 1.0], "ok", [math.nan]).validate(2).qdot.size == 2  # scales free
+def test_command_check_sizes_checks_qdot_length_and_finiteness():
+    cmd = Command(1, 2, [0.0, 1.0], "ok", [math.nan])
+    assert cmd.check_sizes(n=2) is cmd  # scales: any length, not checked
     for qdot, reason in (([0.0], "wrong_length"), ([0.0, math.inf], "non_finite")):
         with pytest.raises(PayloadError) as info:
-            Command(1, 2, qdot, "ok", []).validate(2)
+            Command(1, 2, qdot, "ok", []).check_sizes(n=2)
         assert info.value.reason == reason
 
 

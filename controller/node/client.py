@@ -14,7 +14,6 @@ import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import zenoh
 
 from controller.node.keys import Keys
@@ -113,7 +112,7 @@ class NodeClient:
     def send_target(self, task: str, *, stamp_ns: int | None = None, **fields: Any) -> int:
         """Publish target fields of ``task`` (e.g. ``position=[x, y, z]``); returns the stamp [ns]."""
         stamp = time.time_ns() if stamp_ns is None else int(stamp_ns)
-        msg = Target(stamp, {k: np.asarray(v, dtype=float).reshape(-1) for k, v in fields.items()})
+        msg = Target(stamp, fields)  # each value becomes a 1-D float array (Target's schema)
         self._publisher(self.keys.target(task)).put(msg.encode(self.wire))
         return stamp
 

@@ -504,7 +504,7 @@ class Message:
             setattr(self, name, {k: _float_vector(v) for k, v in getattr(self, name).items()})
 
     # ------------------------------------------------------------------ checks
-    def check_sizes(self, **sizes: Any) -> None:
+    def check_sizes(self, **sizes: Any) -> Self:
         """Check the sized fields (:attr:`Wire.size`) against ``sizes``, once, at the boundary.
 
         First the length of every sized ``f64[]``, then their finiteness, in field order; a
@@ -515,6 +515,9 @@ class Message:
         Args:
             sizes: each size the fields name: an ``int`` (number of values) or a mapping
                 entry name -> number of values.
+
+        Returns:
+            self.
         """
         for name, size_name, or_empty, is_map in self._SIZED:
             value = getattr(self, name)
@@ -535,6 +538,7 @@ class Message:
                 raise PayloadError(WRONG_LENGTH, f"{name} has {value.size} values, expected {size}")
         for name in self._SIZED_VECTORS:
             _require_finite(getattr(self, name), name)
+        return self
 
     # ------------------------------------------------------------------ encoding
     def encode(self, wire: str = "zenoh-ext") -> bytes:

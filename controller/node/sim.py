@@ -99,7 +99,7 @@ class Simulator:
         arrival = time.perf_counter()
         self.counters.inc("cmd_received")
         try:
-            cmd = Command.decode(sample.payload.to_bytes(), self.wire).validate(self.n)
+            cmd = Command.decode(sample.payload.to_bytes(), self.wire).check_sizes(n=self.n)
         except PayloadError:  # malformed, or qdot of the wrong length or not finite
             self.counters.inc("cmd_dropped")
             return

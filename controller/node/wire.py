@@ -120,7 +120,8 @@ class Command(Message):
     Attributes:
         seq: command counter, +1 per control cycle from 0, ``i64``.
         stamp_ns: node clock when the command was computed [ns since the UNIX epoch], ``i64``.
-        qdot: (n,) joint velocities [rad/s or m/s], finite and inside the cycle's box, ``f64[]``.
+        qdot: (n,) joint velocities [rad/s or m/s], finite and inside the cycle's box, ``f64[]``
+            (a receiver checks it with ``check_sizes(n=...)``).
         status: solution status (``ok``, ``scaled``, ...) or a node status (``stale_state``,
             ``guard_rejected``, ``step_error``), ``str``.
         scales: one task scale factor per priority level (empty when no solve ran), ``f64[]``.
@@ -134,11 +135,6 @@ class Command(Message):
     status: str = field(metadata=wire("str"))
     scales: np.ndarray = field(metadata=wire("f64[]"))
     state_stamp_ns: int = field(metadata=wire("i64"), default=0)
-
-    def validate(self, n: int) -> Command:
-        """Check ``qdot``'s length against ``n`` joints and its finiteness; returns self."""
-        self.check_sizes(n=n)
-        return self
 
 
 @message
