@@ -35,8 +35,9 @@ must fit in the bytes received (checked before anything is allocated), canonical
 valid UTF-8, no trailing bytes; a JSON payload must be an object with exactly the
 known keys and the right types. Every failure raises :class:`PayloadError` with a short
 ``reason`` used by the node's drop counters. Lengths and finiteness of the sized vectors are
-checked once, by :meth:`Message.check_sizes` (called by each message's ``validate``) at the
-node's boundary; nothing downstream checks them again.
+checked once, at the receiving boundary, by :meth:`Message.check_sizes` (from
+``JointState.validate`` and ``Target.validate`` in the node's input checks, directly by the
+simulator for a command); nothing downstream checks them again.
 """
 
 from __future__ import annotations
@@ -474,8 +475,9 @@ class Message:
     """Base of every wire message: a dataclass whose fields carry their :class:`Wire`.
 
     Subclasses are built with ``@message`` over ``@dataclass(eq=False)`` and declare every
-    field as ``field(metadata=wire(kind, ...))``; the field order is the wire order. ``SCHEMA`` (``(name, kind)``
-    pairs in wire order) and the codec tables are derived from the fields by :func:`message`.
+    field as ``field(metadata=wire(kind, ...))``; the field order is the wire order.
+    ``SCHEMA`` (``(name, kind)`` pairs in wire order) and the codec tables are derived from
+    the fields by :func:`message`.
     On construction every ``f64[]`` value (also inside a ``map<f64[]>``) becomes a 1-D float64
     array; decoding builds the message from values already in that form.
     """
