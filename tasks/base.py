@@ -122,7 +122,8 @@ class Task:
 
         Fields are validated and applied one by one, in the order given. A value that is
         already a 1-D float64 ndarray is used as is (no conversion); every value is still
-        checked for its length and finiteness.
+        checked for its length and finiteness. (The node checks its zenoh targets once, at
+        decode, and applies them with :meth:`set_checked_target`.)
         """
         sizes = self.target_fields
         for key, value in fields.items():
