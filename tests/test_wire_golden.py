@@ -258,6 +258,10 @@ DECODE_CASES = [
      TARGET_FIELDS),
     ("j_target_nan", Target, "json", b'{"stamp_ns": 9, "position": [0, NaN, 0]}', TARGET_FIELDS),
     ("j_target_array", Target, "json", b"[]", None),
+    ("j_target_fields_key", Target, "json",
+     b'{"stamp_ns": 9, "fields": [1], "twist": [0, 0, 0, 0, 0, 0]}', TARGET_FIELDS),
+    ("j_target_only_fields_key", Target, "json", b'{"stamp_ns": 9, "fields": {}}',
+     TARGET_FIELDS),
     # ---- JSON, Command and Status
     ("j_command_ok", Command, "json",
      (b'{"seq": 1, "stamp_ns": 2, "qdot": [0.5], "status": "ok", "scales": [1.0], '
@@ -1134,6 +1138,10 @@ DECODED: dict[str, tuple[str, str]] = {
     'j_target_wrong_length': ('wrong_length', "field 'position' has 2 values, expected 3"),
     'j_target_nan': ('non_finite', "field 'position' has NaN or inf"),
     'j_target_array': ('malformed', 'Target: expected a JSON object'),
+    'j_target_fields_key': ('ok',
+        ('09000000000000000105747769737406000000000000000000000000000000000000000000000000'
+        '000000000000000000000000000000000000000000000000')),
+    'j_target_only_fields_key': ('wrong_length', 'no target field'),
     'j_command_ok': ('ok',
         ('0100000000000000020000000000000001000000000000e03f026f6b01000000000000f03f030000'
         '0000000000')),
@@ -1178,16 +1186,15 @@ CHECKER_COUNTS: dict[str, dict[str, int]] = {
         'state_wrong_length': 1,
         'state_bad_stamp': 1,
         'state_oversized': 1,
-        'target_received': 26,
-        'target_dropped': 24,
-        'target_unknown_task': 13,
-        'target_wrong_length': 2,
+        'target_received': 30,
+        'target_dropped': 27,
+        'target_unknown_task': 15,
+        'target_wrong_length': 3,
         'target_malformed': 6,
         'target_non_finite': 2,
         'target_unknown_field': 1,
     },
 }
-
 
 # ---------------------------------------------------------------- tests
 def test_every_case_has_an_expected_value():
