@@ -4,11 +4,12 @@ Each message is a dataclass whose fields carry their wire schema: ``wire("i64")`
 [ns] or a counter, ``wire("f64[]", size="n")`` for a vector of one value per joint,
 ``wire("map<f64[]>", size="target_fields")`` for a task's target fields of the lengths that
 task gives, and so on (:func:`~controller.node.codec.wire`, the ``metadata`` of
-``dataclasses.field``). The field order is the wire
-order. :func:`~controller.node.codec.message` derives ``SCHEMA`` and both codecs (zenoh-ext and
-JSON, with strict decoding) from those fields once, at import; each ``validate`` checks the
-sized fields' lengths and finiteness (:meth:`~controller.node.codec.Message.check_sizes`) at
-the node's boundary, once.
+``dataclasses.field``). The field order is the wire order.
+:func:`~controller.node.codec.message` derives ``SCHEMA`` and both codecs (zenoh-ext and JSON,
+with strict decoding) from those fields once, at import. ``JointState.validate`` and
+``Target.validate`` check the sized fields' lengths and finiteness
+(:meth:`~controller.node.codec.Message.check_sizes`) once, at the node's boundary, plus what
+the schema cannot say (a stamp > 0, at least one target field).
 """
 
 from __future__ import annotations
