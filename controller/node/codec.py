@@ -461,9 +461,12 @@ def _require_finite(arr: np.ndarray, what: str) -> None:
         raise PayloadError(NON_FINITE, f"{what} has NaN or inf")
 
 
+_FLOAT = np.dtype(float)
+
+
 def _float_vector(value: Any) -> np.ndarray:
     """``value`` as a 1-D float64 array (itself when it is one already)."""
-    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == 1:
+    if type(value) is np.ndarray and value.dtype is _FLOAT and value.ndim == 1:
         return value
     return np.asarray(value, dtype=float).reshape(-1)
 
@@ -500,10 +503,11 @@ class Message:
     _SIZED_VECTORS: ClassVar[tuple[str, ...]] = ()
 
     def __post_init__(self) -> None:
+        values = self.__dict__
         for name in self._VECTORS:
-            setattr(self, name, _float_vector(getattr(self, name)))
+            values[name] = _float_vector(values[name])
         for name in self._VECTOR_MAPS:
-            setattr(self, name, {k: _float_vector(v) for k, v in getattr(self, name).items()})
+            values[name] = {k: _float_vector(v) for k, v in values[name].items()}
 
     # ------------------------------------------------------------------ checks
     def check_sizes(self, **sizes: Any) -> Self:
