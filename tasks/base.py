@@ -125,7 +125,8 @@ class Task:
 
         Fields are validated and applied one by one, in the order given. A value that is
         already a 1-D float64 ndarray is used as is (no conversion); every value is still
-        checked for its length and finiteness.
+        checked for its length and finiteness. (The node checks its zenoh targets once, at
+        decode, and applies them with :meth:`set_checked_target`.)
         """
         sizes = self.target_fields
         for key, value in fields.items():
@@ -147,6 +148,19 @@ class Task:
             if not math.isfinite(sum(arr.tolist())) and not _all_true(np.isfinite(arr)):
                 raise InputError(f"task {self.name!r} target {key!r}", "finite values", "NaN or inf")
             self._apply_target(key, arr)
+
+    def set_checked_target(self, fields: Mapping[str, np.ndarray]) -> None:
+        """Apply run-time references already checked against :attr:`target_fields`, in order.
+
+        For values checked once at a boundary, e.g. the node's ``Target.validate`` at decode:
+        known names, 1-D float64 arrays of the right lengths, finite. They are not checked
+        again (:meth:`set_target` is the checked entry for every other caller).
+
+        Raises:
+            InputError: the task refused a value (e.g. a quaternion of norm 0).
+        """
+        for key, value in fields.items():
+            self._apply_target(key, value)
 
     def _apply_target(self, key: str, value: np.ndarray) -> None:
         raise NotImplementedError
