@@ -42,6 +42,7 @@ from controller.methods.base import (
     zero_command,
 )
 from controller.problem import SOLVER_FAILED, Box, Solution
+from controller.qp import installed_backends
 from controller.stack import INERTIA, EvaluatedStack, Stack
 
 #: errors a method may raise that make the controller fall back (and are reported in info)
@@ -231,8 +232,6 @@ class Controller:
         else:
             options = dict(cfg.fallback_options.get(name, {}))
         if solver is not None:
-            from controller.config import installed_backends
-
             known = installed_backends()
             if solver not in known:
                 raise UnknownNameError("QP backend (installed)", solver, known)
