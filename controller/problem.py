@@ -217,16 +217,21 @@ class Box:
 
     @property
     def n(self) -> int:
+        """The number of joints."""
         return self.lower.shape[0]
 
     def violation(self, qdot: np.ndarray) -> float:
-        """Largest amount by which ``qdot`` leaves the box (0.0 when inside; 0.0 too with a NaN
-        entry): :func:`controller.guard.box_excess`."""
+        """Largest amount by which ``qdot`` leaves the box [rad/s or m/s].
+
+        0.0 when inside; 0.0 too with a NaN entry (:func:`controller.guard.box_excess`).
+        """
         return box_excess(qdot, self.lower, self.upper)
 
     def contains(self, qdot: np.ndarray, tol: float = 1e-9) -> bool:
-        """True when ``qdot`` has the box's shape, is finite and inside the box within ``tol``
-        (the guard, :func:`controller.guard.check_command`)."""
+        """True when ``qdot`` has the box's shape, is finite and inside the box within ``tol``.
+
+        This is the guard, :func:`controller.guard.check_command`.
+        """
         return check_command(qdot, self.lower, self.upper, tol=tol).passed
 
     def saturated(self, qdot: np.ndarray, tol: float = 1e-9) -> tuple[int, ...]:

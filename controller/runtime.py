@@ -133,8 +133,11 @@ _new_tuple = tuple.__new__  # CycleResult from a tuple: ~0.12 us, CycleResult(..
 
 def _reported(sol: Solution, ev: EvaluatedStack, fallback: str | None, raw_violation: float,
               errors: list[str], t0: float) -> Solution:
-    """``sol`` with the cycle's entries in ``info``, the ones :meth:`Controller.cycle` returns
-    as a CycleResult (see :meth:`Controller.step`)."""
+    """``sol`` with the cycle's entries in ``info``.
+
+    The entries are the ones :meth:`Controller.cycle` returns as a CycleResult (see
+    :meth:`Controller.step`).
+    """
     info = sol.info
     if "fallback" in info:  # the method's own internal fallback (e.g. RG -> pinv)
         info["method_fallback"] = info.pop("fallback")
@@ -150,8 +153,9 @@ def _reported(sol: Solution, ev: EvaluatedStack, fallback: str | None, raw_viola
 
 
 class Controller:
-    """Stack + method + fallback chain + final guard. Every command ``step`` returns is finite
-    and inside the box.
+    """Stack + method + fallback chain + final guard.
+
+    Every command ``step`` returns is finite and inside the box.
 
     Args:
         stack: the evaluated task stack.
@@ -256,9 +260,12 @@ class Controller:
         self.stack.task(task_name).set_target(**fields)
 
     def set_checked_target(self, task_name: str, fields: Mapping[str, np.ndarray]) -> None:
-        """Set references already checked against the task's ``target_fields`` (names,
-        lengths, finiteness: the node's ``Target.validate``) without checking them again
-        (``Task.set_checked_target``); UnknownNameError / InputError when refused."""
+        """Set references already checked against the task's ``target_fields``.
+
+        Their names, lengths and finiteness were checked (the node's ``Target.validate``) and
+        are not checked again (``Task.set_checked_target``); UnknownNameError / InputError when
+        refused.
+        """
         self.stack.task(task_name).set_checked_target(fields)
 
     def reset_target(self, task_name: str) -> None:
@@ -314,8 +321,9 @@ class Controller:
                                         info["evaluated"], info["cycle_time"]))
 
     def step(self, q: Any, *, qdot_prev: Any = None) -> Solution:
-        """Evaluate, solve, guard (:meth:`cycle` without the result object): the returned
-        ``qdot`` is finite and inside ``info["box"]``.
+        """Evaluate, solve, guard: :meth:`cycle` without the result object.
+
+        The returned ``qdot`` is finite and inside ``info["box"]``.
 
         Args:
             q: (n,) measured joint positions [rad or m].
@@ -351,8 +359,11 @@ class Controller:
 
     def _step_checked(self, ev: EvaluatedStack, first: Solution | str, verdict: Verdict | None,
                       t0: float) -> Solution:
-        """The guard and fallback chain of :meth:`step`, given the configured method's output
-        and the guard's verdict on it (or the message of the error it raised)."""
+        """The guard and fallback chain of :meth:`step`.
+
+        ``first`` is the configured method's output, with ``verdict`` the guard's verdict on
+        it, or the message of the error it raised.
+        """
         box = ev.box
         errors: list[str] = []
         raw_violation = math.inf

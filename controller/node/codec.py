@@ -190,8 +190,11 @@ def _strs_bytes(value: Any) -> bytes:
 
 @functools.lru_cache(maxsize=64)
 def _i64_map_layout(keys: tuple[Any, ...]) -> tuple[struct.Struct, list[Any]]:
-    """A Struct packing ``(key bytes, value)`` pairs of these keys in one call, and the
-    argument list with the key bytes in place (the values go to the odd slots)."""
+    """The Struct and argument list that pack a ``map<i64>`` with these keys in one call.
+
+    The Struct packs the count and the ``(key bytes, value)`` pairs; the argument list has the
+    key bytes in place and 0 in the value slots (``args[2::2]``, where the values go).
+    """
     key_bytes = [_leb128_bytes(len(keys))] + [_str_bytes(str(k)) for k in keys]
     fmt = "<" + f"{len(key_bytes[0])}s" + "".join(f"{len(kb)}sq" for kb in key_bytes[1:])
     args: list[Any] = [key_bytes[0]]
@@ -201,8 +204,10 @@ def _i64_map_layout(keys: tuple[Any, ...]) -> tuple[struct.Struct, list[Any]]:
 
 
 def _i64_map_bytes(value: Any) -> bytes:
-    """``map<i64>``: count, then (str key, i64 value) pairs; one ``struct`` call for key sets
-    seen before (counters keep their keys from cycle to cycle)."""
+    """``map<i64>``: count, then (str key, i64 value) pairs.
+
+    One ``struct`` call for key sets seen before (counters keep their keys from cycle to cycle).
+    """
     packer, template = _i64_map_layout(tuple(value))
     args = template.copy()
     args[2::2] = [int(v) for v in value.values()]
@@ -403,8 +408,10 @@ KINDS: dict[str, Kind] = {kind.name: kind for kind in (
 
 
 def _to_z(kind: str, value: Any) -> Any:
-    """Python value -> the object ``z_serialize`` encodes as ``kind`` (the reference codec of
-    tests/test_wire.py)."""
+    """Python value -> the object ``z_serialize`` encodes as ``kind``.
+
+    ``z_serialize`` is the reference codec of tests/test_wire.py.
+    """
     return KINDS[kind].to_z(value)
 
 
@@ -443,7 +450,12 @@ def wire(kind: str, *, size: str | None = None, or_empty: bool = False, optional
 
     Args:
         kind: the wire kind (``"i64"``, ``"f64[]"``, ...).
-        size, or_empty, optional, flat: see :class:`Wire`.
+        size: the name of the size an ``f64[]`` must have, or of the entry name -> size
+            mapping of a ``map<f64[]>`` (see :class:`Wire`); None: any length, finiteness not
+            checked either.
+        or_empty: a sized ``f64[]`` may also be empty.
+        optional: a JSON sender may leave the key out (it decodes as an empty ``f64[]``).
+        flat: a ``map<...>`` whose entries sit at the top level of the JSON object.
     """
     if kind not in KINDS:
         raise KeyError(f"unknown wire kind {kind!r}; known: {', '.join(KINDS)}")

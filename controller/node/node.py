@@ -230,15 +230,22 @@ class ControlNode:
 
     # ------------------------------------------------------------------ inputs
     def _take_inputs(self, until: float, now: float | None = None) -> None:
-        """Take the inputs zenoh has queued (stamped with the time taken: their arrival) and
-        validate them, counting drops, until ``until`` [s, perf_counter] or all are done.
+        """Take the inputs zenoh has queued and validate them, counting drops.
+
+        The inputs are stamped with the time taken: their arrival. They are validated until
+        ``until`` or until all are done.
 
         States are searched newest first: the newest one that passes every check becomes
         the state, and the older ones of the batch are superseded (validated later only to be
         counted). So a flood of bad states delays no good one behind it. Targets are applied
         in arrival order (their fields accumulate). What the time does not allow waits in the
         backlog for the next call (the slack before the next deadline, or the next cycle).
-        ``now``: the arrival time to give them (default: the time of the call)."""
+
+        Args:
+            until: when to stop validating [s, perf_counter].
+            now: the arrival time to give the inputs [s, perf_counter] (default: the time of
+                the call).
+        """
         if self._closed:
             return
         now = time.perf_counter() if now is None else now
@@ -264,10 +271,12 @@ class ControlNode:
         self._work_backlog(until, MIN_BACKLOG_PER_CALL)
 
     def _work_backlog(self, until: float, at_least: int = 0) -> None:
-        """Validate backlog inputs in order until ``until`` [s, perf_counter] or none is left,
-        but at least ``at_least`` of them (so a loop whose cycles overrun, and so never has
-        slack, still works its backlog off): superseded states are only counted, targets are
-        kept for the next cycle."""
+        """Validate backlog inputs in order until ``until`` [s, perf_counter] or none is left.
+
+        At least ``at_least`` of them are validated, even after ``until`` (so a loop whose
+        cycles overrun, and so never has slack, still works its backlog off): superseded
+        states are only counted, targets are kept for the next cycle.
+        """
         backlog, prefix = self._backlog, len(self.keys.target_prefix)
         while backlog and (at_least > 0 or time.perf_counter() <= until):
             at_least -= 1
@@ -402,8 +411,11 @@ class ControlNode:
             self._notes.append(text)
 
     def _step(self, position: np.ndarray) -> CycleResult:
-        """``Controller.cycle`` from the last command; when a level's rows are not finite, the
-        offending tasks' targets are dropped (held) and the cycle is run again, once."""
+        """``Controller.cycle`` from the last command.
+
+        When a level's rows are not finite, the offending tasks' targets are dropped (held) and
+        the cycle is run again, once.
+        """
         try:
             return self.controller.cycle(position, qdot_prev=self._last_qdot)
         except NonFiniteRowsError as exc:
@@ -446,8 +458,10 @@ class ControlNode:
         )
 
     def _detail(self, cmd: Command, result: CycleResult | None) -> str:
-        """The reasons behind a fallback, a stop, a rejected input or a bound conflict since
-        the last status (bounded length)."""
+        """The reasons behind a fallback, a stop, a rejected input or a bound conflict.
+
+        Those since the last status, joined; the length is bounded (500 characters).
+        """
         parts = []
         if cmd.status == STEP_ERROR:
             parts.append(self._last_error)
@@ -480,9 +494,11 @@ class ControlNode:
                 sys.setswitchinterval(interval)
 
     def stats(self) -> dict[str, float]:
-        """Loop statistics: cycles, deadline misses, and when recorded: cycle compute time and
-        state-to-command latency (arrival of a new state to the publication of the first command
-        computed from it) p50 / p99 / max [s]."""
+        """Loop statistics: cycles, deadline misses, skipped cycles, compute time and latency.
+
+        When recorded: cycle compute time and state-to-command latency (arrival of a new state
+        to the publication of the first command computed from it), p50 / p99 / max [s].
+        """
         out: dict[str, float] = {
             "cycles": float(self.counters["cycles"]),
             "deadline_misses": float(self.clock.deadline_misses),
@@ -502,8 +518,10 @@ class ControlNode:
 
     # ------------------------------------------------------------------ shutdown
     def close(self) -> None:
-        """Undeclare every zenoh entity (idempotent, safe while the loop runs: later cycles
-        publish nothing); the session stays open."""
+        """Undeclare every zenoh entity; the session stays open.
+
+        Idempotent, and safe while the loop runs: later cycles publish nothing.
+        """
         with self._pub_lock:
             if self._closed:
                 return

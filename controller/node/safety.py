@@ -103,9 +103,11 @@ class Watchdog:
 def command_is_safe(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray, *,
                     tol: float = DEFAULT_TOLERANCE, previous: np.ndarray | None = None,
                     max_step: np.ndarray | None = None) -> bool:
-    """The final check before publishing: ``qdot`` finite and inside ``[lower, upper]`` (+ tol),
-    and, with ``previous`` and ``max_step`` (per joint, ``a_max * dt``), no joint changed by more
-    than ``max_step`` (+ tol) since the previous command: acceleration-continuous.
+    """The final check before publishing: True when ``qdot`` is safe to publish.
+
+    Safe: ``qdot`` finite and inside ``[lower, upper]`` (+ tol), and, with ``previous`` and
+    ``max_step`` (per joint, ``a_max * dt``), no joint changed by more than ``max_step`` (+ tol)
+    since the previous command: acceleration-continuous.
 
     The guard of the runtime and the node, :func:`controller.guard.check_command`, as a bool.
     """
@@ -114,8 +116,14 @@ def command_is_safe(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray, *,
 
 
 class Counters:
-    """Thread-safe cumulative counters (any thread increments, e.g. a client's callbacks or the
-    node's loop; another reads)."""
+    """Thread-safe cumulative counters.
+
+    Any thread increments (e.g. a client's callbacks or the node's loop); another reads.
+
+    Args:
+        names: the counters that exist from the start, at 0 (others are created at 0 by their
+            first :meth:`inc`).
+    """
 
     def __init__(self, names: Iterable[str] = ()) -> None:
         self._lock = threading.Lock()
