@@ -277,3 +277,25 @@ def test_the_backlog_drains_even_when_no_cycle_has_time_left():
         finally:
             node.close()
             client.close()
+
+
+def test_a_config_query_waits_for_a_node_that_comes_up_later():
+    """A client that asks before the node's queryable exists (a query that reaches none ends at
+    once) gets the document as soon as the node is up, within its timeout."""
+    import threading
+
+    port = free_tcp_port()
+    with node_settings(port).open() as s_node, client_settings(port).open() as s_client:
+        client = NodeClient(s_client, "redctl/late", block=True)
+        answer: list = []
+        asking = threading.Thread(target=lambda: answer.append(client.query_config(timeout=WAIT)))
+        asking.start()
+        time.sleep(0.3)  # the query has been asked (and, without a node, answered by nobody)
+        node = ControlNode(Controller.from_config(load_config(PANDA)), s_node,
+                           NodeOptions(namespace="redctl/late"))
+        try:
+            asking.join(WAIT + 5)
+            assert answer and answer[0] is not None and answer[0]["namespace"] == "redctl/late"
+        finally:
+            node.close()
+            client.close()

@@ -121,11 +121,21 @@ class NodeClient:
         self._publisher(key).put(payload)
 
     def query_config(self, *, timeout: float = 2.0) -> dict[str, Any] | None:
-        """The node's ``<ns>/config`` document, or None when no node answered in time."""
-        for reply in self.session.get(self.keys.config, timeout=timeout):
-            if reply.ok is not None:
-                return json.loads(reply.ok.payload.to_bytes())
-        return None
+        """The node's ``<ns>/config`` document, or None when no node answered in time.
+
+        A query that reaches no queryable ends at once with no reply (e.g. right after the
+        sessions connected, before the node's queryable is known here): it is asked again
+        every 50 ms until ``timeout`` [s].
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            for reply in self.session.get(self.keys.config, timeout=max(left, 0.05)):
+                if reply.ok is not None:
+                    return json.loads(reply.ok.payload.to_bytes())
+            if time.monotonic() + 0.05 >= deadline:
+                return None
+            time.sleep(0.05)
 
     def node_alive(self, *, timeout: float = 1.0) -> bool:
         """True when the node's liveliness token ``<ns>/alive`` is present."""
