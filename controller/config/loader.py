@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from controller.config_schema import (
+from controller.config.schema import (
     Problems,
     check_list,
     check_mapping,
