@@ -20,8 +20,9 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
+import yaml
 
-from controller.errors import ConfigProblem
+from controller.errors import ConfigError, ConfigProblem, UnknownNameError
 
 _CONSTANTS: dict[str, float] = {"pi": math.pi, "tau": math.tau, "e": math.e}
 _FUNCTIONS: dict[str, Callable[..., float]] = {
@@ -117,6 +118,18 @@ class Problems:
     def add(self, path: str, message: str, *, value: Any = None, expected: str = "") -> None:
         """Record one problem at YAML ``path``."""
         self.items.append(ConfigProblem(path or "<root>", message, value=value, expected=expected))
+
+    def error(self, path: str, exc: Exception) -> None:
+        """Record the error a constructor raised for the value at ``path``.
+
+        An :class:`~controller.errors.UnknownNameError` becomes ``unknown <kind>`` with the
+        known names (at most 60) as the expectation; any other error its message.
+        """
+        if isinstance(exc, UnknownNameError):
+            self.add(path, f"unknown {exc.kind}", value=exc.name,
+                     expected="one of " + ", ".join(exc.known[:60]))
+        else:
+            self.add(path, str(exc))
 
     def __len__(self) -> int:
         return len(self.items)
@@ -261,8 +274,6 @@ def check_bool(value: Any, path: str, problems: Problems, *, default: bool) -> b
 # ---------------------------------------------------------------------- reading YAML
 def _yaml_lines(node: Any, base: str, out: dict[str, int], problems: Problems) -> None:
     """Record the 1-based line of every YAML path under ``node``; flag duplicate keys."""
-    import yaml
-
     if isinstance(node, yaml.MappingNode):
         seen: set[str] = set()
         for key_node, value_node in node.value:
@@ -286,10 +297,6 @@ def parse_yaml(text: str, file: str) -> tuple[Any, dict[str, int], list[ConfigPr
     Raises:
         ConfigError: malformed YAML, with the file and the line/column of the yaml error.
     """
-    import yaml
-
-    from controller.errors import ConfigError
-
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
         data = yaml.safe_load(text)

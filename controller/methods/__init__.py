@@ -26,6 +26,7 @@ from controller.methods.base import (
     method_names,
     option,
     register,
+    split_weights,
 )
 
 
@@ -58,4 +59,5 @@ __all__ = [
     "method_names",
     "option",
     "register",
+    "split_weights",
 ]

@@ -279,6 +279,25 @@ def build_method(name: str, options: Mapping[str, Any] | None = None) -> Method:
     return cls(cls.Options.of(options or {}))
 
 
+def split_weights(cls: type[Method], options: Mapping[str, Any] | None
+                  ) -> tuple[dict[str, Any], Any]:
+    """(the keyword options of ``cls.Options``, the weights source left to the caller).
+
+    ``options["weights"]``, when present, is a weights source: ``"inertia"`` (B(q) each
+    cycle) or a constant (n,) diagonal / (n, n) matrix. A constant becomes an (n, n) matrix;
+    it goes into the options when ``cls.Options`` has a ``weights`` field (validated once,
+    there), else it is returned with ``"inertia"`` as the source.
+    """
+    opts = dict(options or {})
+    weights = opts.pop("weights", None)
+    if weights is not None and not isinstance(weights, str):
+        w = np.array(weights, dtype=float)
+        weights = np.diag(w) if w.ndim == 1 else w
+        if "weights" in cls.Options.names():
+            opts["weights"], weights = weights, None
+    return opts, weights
+
+
 # ---------------------------------------------------------------------- zero and callables
 def zero_command(box: Box) -> np.ndarray:
     """The point of ``box`` closest to 0 [rad/s] (0 where the box contains it)."""
@@ -445,5 +464,6 @@ __all__ = [
     "method_names",
     "option",
     "register",
+    "split_weights",
     "zero_command",
 ]

@@ -46,6 +46,21 @@ class Keys:
         return f"{self.namespace}/alive"
 
 
+#: what a namespace (key prefix) looks like, for messages
+NAMESPACE_RULE = "chunks separated by '/', without * $ ? # or spaces"
+
+
+def is_namespace(namespace: str) -> bool:
+    """True when ``namespace`` is a key prefix: non-empty chunks separated by ``/``.
+
+    No leading, trailing or double ``/``; no wildcard or special character (``* $ ? #``) and
+    no space.
+    """
+    return bool(namespace) and not (any(c in namespace for c in "*$?# ")
+                                    or namespace.startswith("/") or namespace.endswith("/")
+                                    or "//" in namespace)
+
+
 def default_namespace(robot_name: str) -> str:
     """``redctl/<robot name>`` (characters zenoh keys do not allow become ``_``)."""
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in robot_name) or "robot"
