@@ -406,10 +406,10 @@ _NUMERIC_KEYS = ("q0", "targets", "path", "duration", "dt", "tolerance", "load",
 def _with_numbers(data: Mapping) -> dict:
     """A copy with number-expression strings evaluated in the numeric sections.
 
-    See :func:`controller.config_schema.numbers_in`; invalid expressions stay strings and are
+    See :func:`controller.config.schema.numbers_in`; invalid expressions stay strings and are
     reported by the typed readers.
     """
-    from controller.config_schema import numbers_in
+    from controller.config.schema import numbers_in
 
     out = dict(data)
     for key in _NUMERIC_KEYS:

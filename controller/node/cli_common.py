@@ -14,9 +14,12 @@ import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from controller.node import WIRE_FORMATS
+
+if TYPE_CHECKING:
+    from controller.config import RedctlConfig
 
 
 def add_session_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,18 +40,16 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stop after S seconds (default: run until SIGINT/SIGTERM)")
 
 
-#: loop rate of the node when neither the YAML (``control.rate_hz`` / ``dt``) nor --rate sets one
-NODE_DEFAULT_RATE_HZ = 500.0
-
-
-def load_node_config(path: str, *, rate_hz: float | None = None) -> Any:
+def load_node_config(path: str, *, rate_hz: float | None = None) -> RedctlConfig:
     """Load a YAML configuration for the node, at the rate the node is to run at.
 
-    The rate is ``rate_hz``, else the YAML's rate, else :data:`NODE_DEFAULT_RATE_HZ`. The
+    The rate is ``rate_hz``, else the YAML's rate, else
+    :data:`controller.config.node.NODE_DEFAULT_RATE_HZ`. The
     controller's per-cycle bounds (position and acceleration limits over one period)
     depend on the rate, so a new rate means a new stack, not just a faster loop.
     """
-    from controller.config import load_config
+    # not at the top: the subcommands' parsers (redctl --help) import this module
+    from controller.config import NODE_DEFAULT_RATE_HZ, load_config
 
     cfg = load_config(path)
     control = cfg.raw.get("control") or {}
@@ -66,30 +67,30 @@ def load_node_config(path: str, *, rate_hz: float | None = None) -> Any:
     return rebuilt
 
 
-def namespace_of(cfg: Any, override: str | None = None) -> str:
-    """``override``, else the YAML's ``node.namespace``, else ``redctl/<robot name>``."""
-    from controller.node.keys import default_namespace
+def namespace_of(cfg: RedctlConfig, override: str | None = None) -> str:
+    """``override``, else the YAML's ``node.namespace``, else ``redctl/<robot name>``.
 
-    if override:
-        return override
-    explicit = (cfg.raw.get("node") or {}).get("namespace")
-    return explicit or default_namespace(cfg.robot.name)
+    The configuration's namespace is the checked one, its default filled in at load time
+    (:func:`controller.config.node.build_node`).
+    """
+    return override or cfg.node.namespace
 
 
-def node_options(cfg: Any, args: argparse.Namespace) -> Any:
-    """:class:`~controller.node.node.NodeOptions` from the YAML ``node:`` block and ``args``."""
-    from controller.config import NODE_RANGE_KEYS
-    from controller.node.node import NodeOptions
-    from controller.node.plausibility import Ranges
+def node_options(cfg: RedctlConfig, args: argparse.Namespace) -> Any:
+    """:class:`~controller.node.node.NodeOptions` from the YAML ``node:`` block and ``args``.
+
+    A value the command line does not give is the configuration's (its defaults are
+    :class:`~controller.config.node.NodeSettings`', the one table of the node's defaults).
+    """
+    from controller.node.node import NodeOptions  # imports zenoh
 
     node = cfg.node
-    ranges = Ranges(**{key: node.get(key, default) for key, (default, _, _) in NODE_RANGE_KEYS.items()})
     return NodeOptions(
-        ranges=ranges,
+        ranges=node.ranges,
         namespace=namespace_of(cfg, getattr(args, "namespace", None)),
-        wire=_first(getattr(args, "wire", None), node.get("wire"), "zenoh-ext"),
-        state_timeout=_first(getattr(args, "state_timeout", None), node.get("state_timeout"), 0.1),
-        target_timeout=_first(getattr(args, "target_timeout", None), node.get("target_timeout"), 0.5),
+        wire=_first(getattr(args, "wire", None), node.wire),
+        state_timeout=_first(getattr(args, "state_timeout", None), node.state_timeout),
+        target_timeout=_first(getattr(args, "target_timeout", None), node.target_timeout),
         status_every=_first(getattr(args, "status_every", None), 1),
         spin_s=_first(getattr(args, "spin", None), 2e-4),
     )
