@@ -13,18 +13,48 @@ the YAML reading, the type checkers and the number expressions; :mod:`.loader` r
 
 from __future__ import annotations
 
-from controller.config.control import Control
+from controller.config.control import CONTROL_KEYS, DEFAULT_RATE_HZ, Control
 from controller.config.entries import parameters_of
-from controller.config.limits import Limits
-from controller.config.loader import RedctlConfig, build_config, load_config, read_source
-from controller.config.method import MethodChoice, installed_backends
-from controller.config.node import NODE_DEFAULT_RATE_HZ, NODE_RANGE_KEYS, NodeSettings
+from controller.config.limits import LIMIT_KEYS, Limits
+from controller.config.loader import (
+    TOP_KEYS,
+    RedctlConfig,
+    build_config,
+    load_config,
+    read_source,
+)
+from controller.config.method import (
+    DEFAULT_METHOD,
+    METHOD_KEYS,
+    MethodChoice,
+    installed_backends,
+)
+from controller.config.node import (
+    DEFAULT_NODE,
+    NODE_DEFAULT_RATE_HZ,
+    NODE_KEYS,
+    NODE_MODES,
+    NODE_RANGE_KEYS,
+    NodeSettings,
+)
+from controller.config.robot import DH_KEYS, ROBOT_KEYS
 from controller.config.schema import Problems
 from controller.methods import ZERO
 
 __all__ = [
+    "CONTROL_KEYS",
+    "DEFAULT_METHOD",
+    "DEFAULT_NODE",
+    "DEFAULT_RATE_HZ",
+    "DH_KEYS",
+    "LIMIT_KEYS",
+    "METHOD_KEYS",
     "NODE_DEFAULT_RATE_HZ",
+    "NODE_KEYS",
+    "NODE_MODES",
     "NODE_RANGE_KEYS",
+    "ROBOT_KEYS",
+    "TOP_KEYS",
     "ZERO",
     "Control",
     "Limits",

@@ -77,6 +77,8 @@ class NodeSettings(Mapping[str, Any]):
 _FIELD_KEYS = tuple(f.name for f in fields(NodeSettings) if f.name != "ranges")
 #: the keys of the ``node:`` section
 NODE_KEYS = (*_FIELD_KEYS, *NODE_RANGE_KEYS)
+#: the defaults of the ``node:`` keys as a plain dict (from :class:`NodeSettings`)
+DEFAULT_NODE: dict[str, Any] = dict(NodeSettings())
 
 
 def build_node(value: Any, robot_name: str | None, base: Path, problems: Problems) -> NodeSettings:
