@@ -39,6 +39,7 @@ from controller.methods.base import (
     LevelsTaken,
     Method,
     method_class,
+    split_weights,
     zero_command,
 )
 from controller.problem import SOLVER_FAILED, Box, Solution
@@ -68,24 +69,20 @@ def build_method(method: str | Method | Callable[..., Solution],
     Raises:
         UnknownNameError: an unknown method name. InputError (OptionError): a bad option.
     """
-    opts = dict(options or {})
-    weights = opts.pop("weights", None)
+    weights = (options or {}).get("weights")
     name = method if isinstance(method, str) else getattr(method, "name", None) or getattr(
         method, "__name__", "custom")
     if isinstance(weights, str) and weights != INERTIA:
         raise InputError(f"{name} option 'weights'", f"{INERTIA!r} or a matrix", weights)
-    if weights is not None and not isinstance(weights, str):
-        w = np.array(weights, dtype=float)
-        weights = np.diag(w) if w.ndim == 1 else w
+    # a constant goes into the options of a method that takes it (validated once, there)
+    cls = method_class(method) if isinstance(method, str) else FunctionMethod
+    opts, weights = split_weights(cls, options)  # UnknownNameError lists the methods
     if isinstance(method, Method):
         if opts:
             raise InputError(f"{method.name} options", "none (the method object has its own)",
                              sorted(opts))
         return method, weights
     if isinstance(method, str):
-        cls = method_class(method)  # UnknownNameError lists the methods
-        if weights is not None and not isinstance(weights, str) and "weights" in cls.Options.names():
-            opts["weights"], weights = weights, None  # a constant: validated once, in the options
         return cls(cls.Options.of(opts)), weights
     return FunctionMethod(method, opts), weights
 
