@@ -256,6 +256,7 @@ def test_keys_and_namespace():
 
 @pytest.mark.parametrize("kwargs, error", [
     ({"namespace": "/bad"}, InputError), ({"namespace": "a/*"}, InputError),
+    ({"namespace": "a//b"}, InputError), ({"namespace": "a b"}, InputError),
     ({"namespace": "ok", "wire": "cdr"}, UnknownNameError),
     ({"namespace": "ok", "state_timeout": 0.0}, InputError),
     ({"namespace": "ok", "status_every": 0}, InputError),

@@ -64,7 +64,7 @@ from controller.errors import InputError, NonFiniteRowsError, RedctlError, Unkno
 from controller.guard import CycleResult
 from controller.node import WIRE_FORMATS
 from controller.node.clock import RateClock
-from controller.node.keys import Keys
+from controller.node.keys import NAMESPACE_RULE, Keys, is_namespace
 from controller.node.plausibility import Plausibility, Ranges
 from controller.node.safety import (
     Counters,
@@ -128,11 +128,8 @@ class NodeOptions:
     switch_interval_s: float | None = 1e-4
 
     def __post_init__(self) -> None:
-        bad_chars = set("*$?#") & set(self.namespace)
-        if not self.namespace or self.namespace.startswith("/") or self.namespace.endswith("/") \
-                or bad_chars:
-            raise InputError("namespace", "a zenoh key without leading/trailing '/' or * $ ? #",
-                             self.namespace)
+        if not is_namespace(self.namespace):
+            raise InputError("namespace", NAMESPACE_RULE, self.namespace)
         if self.wire not in WIRE_FORMATS:
             raise UnknownNameError("wire format", self.wire, WIRE_FORMATS)
         for name in ("state_timeout", "target_timeout"):
