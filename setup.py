@@ -3,8 +3,8 @@
 Everything else is in pyproject.toml. Each kernel is a Cython extension calling LAPACK and
 BLAS through scipy.linalg.cython_lapack / cython_blas; when it cannot be compiled (no C
 compiler, a failing compiler), the install goes on without it and redctl runs the same
-computation in Python (controller.methods._hqp_fast and the fast path of
-controller.methods.sns). ``redctl bench`` prints which kernels are compiled.
+computation in Python (the reference paths: controller.methods.hqp.cascade and
+controller.methods.sns.level). ``redctl bench`` prints which kernels are compiled.
 """
 
 from __future__ import annotations
@@ -17,8 +17,10 @@ from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
 #: (module, source): the closed-form HQP cascade and unsaturated SNS
-KERNELS = [("controller.methods._hqp_ckernel", "controller/methods/_hqp_ckernel.pyx"),
-           ("controller.methods._sns_ckernel", "controller/methods/_sns_ckernel.pyx")]
+KERNELS = [("controller.methods.hqp._kernel", "controller/methods/hqp/_kernel.pyx"),
+           ("controller.methods.sns._kernel", "controller/methods/sns/_kernel.pyx")]
+#: where the kernels' shared Cython include (``_ckernel_common.pxi``) is found
+INCLUDE_PATH = ["controller/methods"]
 
 
 class OptionalBuildExt(build_ext):
@@ -48,6 +50,6 @@ setup(
                    define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
                    extra_compile_args=["-O2"], optional=True)
          for name, source in KERNELS],
-        language_level=3, quiet=True),
+        language_level=3, quiet=True, include_path=INCLUDE_PATH),
     cmdclass={"build_ext": OptionalBuildExt},
 )

@@ -301,7 +301,7 @@ def test_robot_stamp_keys_the_point_cache(panda):
                           st.floats(1e-3, 3.0)), min_size=1, max_size=6))
 def test_interval_qp_equals_a_row_by_row_reference(h, f, rows):
     """The one-variable level QP (vectorised, errstate only with a zero coefficient)."""
-    from controller.methods._hqp_cascade import _interval_qp
+    from controller.methods.hqp.cascade import _interval_qp
 
     g = np.array([r[0] for r in rows])
     lo, hi = np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
@@ -361,7 +361,7 @@ def test_dot_equals_matmul_bit_for_bit_on_the_hot_path_shapes():
 @settings(derandomize=True, deadline=None, max_examples=60)
 @given(st.lists(st.sampled_from([0.0, 1.0, -1.0, math.nan, math.inf]), min_size=0, max_size=12))
 def test_all_true_equals_all(values):
-    from controller.methods._hqp_cascade import _all_true
+    from controller.methods.hqp.cascade import _all_true
 
     x = np.array(values, dtype=float)
     for b in (x >= 0.0, x <= 0.0, ~np.isnan(x), x[::2] >= 0.0, np.isfinite(x)):

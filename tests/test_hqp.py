@@ -5,8 +5,8 @@ import pytest
 
 from controller import Box, InputError, Level, UnknownNameError
 from controller.methods import get_method
-from controller.methods._hqp_linalg import RowSpace
 from controller.methods.hqp import hqp
+from controller.methods.hqp.rowspace import RowSpace
 from controller.problem import INFEASIBLE, OK, PARTIAL, SCALED, SOLVER_FAILED
 from controller.qp import get_backend, installed_backends
 

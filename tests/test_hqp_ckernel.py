@@ -1,4 +1,4 @@
-"""The compiled hqp kernels (controller.methods._hqp_ckernel) against their Python twins.
+"""The compiled hqp kernels (controller.methods.hqp._kernel) against their Python twins.
 
 The compiled kernel must return the Python kernel's point (the same factorizations; only the
 rounding of the small products differs) whenever it answers, answer on every full-rank
@@ -16,13 +16,13 @@ from hypothesis import strategies as st
 from test_hqp_fast_kernel import _random_stack  # the same random stacks
 
 from controller import Box, Level, hqp
-from controller.methods import hqp as hqp_module
 from controller.methods._hqp_fast import Resume
 from controller.methods._hqp_fast import equality_cascade as python_cascade
+from controller.methods.hqp import method as hqp_module
 from controller.qp.daqp import DaqpBackend
 
 try:
-    from controller.methods import _hqp_ckernel as compiled
+    from controller.methods.hqp import _kernel as compiled
 except ImportError:  # not built (no C compiler at install): tests/test_packaging.py says so
     compiled = None
 compiled_cascade = None if compiled is None else compiled.equality_cascade
@@ -181,7 +181,7 @@ def test_compiled_interval_qp_equals_the_python_one(seed):
     """The one-dimensional level QP: the same z (the same operations in the same order) or
     the same failure, with rows through 0 or not, zero rows, infinite bounds, z bounds."""
     from controller.errors import SolverError
-    from controller.methods import _hqp_cascade as cascade
+    from controller.methods.hqp import cascade
 
     rng = np.random.default_rng(seed)
     m = int(rng.integers(0, 6))
@@ -222,7 +222,7 @@ def test_compiled_interval_qp_equals_the_python_one(seed):
 @settings(max_examples=300, deadline=None, derandomize=True)
 @given(st.integers(0, 2**32 - 1))
 def test_point_report_equals_the_python_margins_clip_and_slacks(seed):
-    from controller.methods.hqp import _clipped, _slacks
+    from controller.methods.hqp.method import _clipped, _slacks
 
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 9))

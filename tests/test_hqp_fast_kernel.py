@@ -13,8 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controller import Box, Level, hqp
-from controller.methods._hqp_cascade import Cascade, run
 from controller.methods._hqp_fast import Resume, equality_cascade
+from controller.methods.hqp.cascade import Cascade, run
 from controller.qp.daqp import DaqpBackend
 
 

@@ -14,8 +14,8 @@ import pytest
 
 from controller import Box, Level, hqp
 from controller.errors import SolverError
-from controller.methods import _hqp_cascade
-from controller.methods._hqp_cascade import Cascade
+from controller.methods.hqp import cascade as _hqp_cascade
+from controller.methods.hqp.cascade import Cascade
 from controller.qp.daqp import DaqpBackend
 
 CASE = Path(__file__).parent / "data" / "demo_daqp_spurious_infeasible.npz"

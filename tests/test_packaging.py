@@ -24,7 +24,7 @@ def tracked() -> set[str]:
 def test_the_files_a_fresh_clone_needs_are_tracked():
     files = tracked()
     for name in ("README.md", "pyproject.toml", "setup.py", "Makefile", ".ci/run",
-                 "controller/methods/_hqp_ckernel.pyx", "controller/methods/_sns_ckernel.pyx",
+                 "controller/methods/hqp/_kernel.pyx", "controller/methods/sns/_kernel.pyx",
                  "controller/methods/_ckernel_common.pxi", "MANIFEST.in",
                  "controller/py.typed",
                  "tasks/py.typed", "config/seed/ex3_4r.yaml", "config/seed/ex4_3r.yaml",
@@ -61,16 +61,16 @@ def test_pyproject_declares_the_packages_the_script_and_one_version():
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler on this machine")
 def test_the_kernels_are_compiled_where_a_c_compiler_is_found():
-    """pip install builds controller.methods._hqp_ckernel and _sns_ckernel (setup.py) and hqp
+    """pip install builds controller.methods.hqp._kernel and sns._kernel (setup.py) and hqp
     and sns use them. The build is optional, so a silent failure would only cost the loop
     ~10-15 us a cycle: it fails here instead."""
-    from controller.methods import hqp as hqp_module
-    from controller.methods import sns as sns_module
+    from controller.methods.hqp import method as hqp_module
+    from controller.methods.sns import method as sns_module
 
-    kernel = importlib.import_module("controller.methods._hqp_ckernel")
+    kernel = importlib.import_module("controller.methods.hqp._kernel")
     assert hqp_module.COMPILED_KERNEL
     assert hqp_module._compiled_cascade is kernel.equality_cascade
-    kernel = importlib.import_module("controller.methods._sns_ckernel")
+    kernel = importlib.import_module("controller.methods.sns._kernel")
     assert sns_module.COMPILED_KERNEL
     assert sns_module._compiled_unsaturated is kernel.sns_unsaturated
 
@@ -80,16 +80,19 @@ def test_the_install_goes_on_when_the_kernels_cannot_be_compiled(tmp_path):
     (redctl then runs the Python twins). setuptools' ``optional=True`` alone stopped the
     editable install."""
     pytest.importorskip("Cython")
-    (tmp_path / "controller" / "methods").mkdir(parents=True)
     shutil.copy(ROOT / "setup.py", tmp_path)
-    for pattern in ("*.pyx", "*.pxi"):
-        for source in (ROOT / "controller" / "methods").glob(pattern):
-            shutil.copy(source, tmp_path / "controller" / "methods")
+    methods = ROOT / "controller" / "methods"
+    sources = [*methods.glob("*.pxi"), *methods.glob("*/*.pyx")]
+    assert len(sources) == 3  # the shared include and the two kernels
+    for source in sources:
+        dest = tmp_path / source.relative_to(ROOT)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(source, dest)
     false = shutil.which("false") or "/bin/false"
     env = {**os.environ, "CC": false}
     out = subprocess.run([sys.executable, "setup.py", "build_ext", "--inplace"], cwd=tmp_path,
                          env=env, capture_output=True, text=True, timeout=300, check=False)
     assert out.returncode == 0, out.stderr[-2000:]
-    for name in ("_hqp_ckernel", "_sns_ckernel"):
+    for name in ("hqp._kernel", "sns._kernel"):
         assert f"controller.methods.{name} not compiled" in out.stderr
     assert not list(tmp_path.rglob("*.so"))

@@ -1,4 +1,4 @@
-"""The compiled unsaturated SNS path (controller.methods._sns_ckernel) against the Python one.
+"""The compiled unsaturated SNS path (controller.methods.sns._kernel) against the Python one.
 
 Whenever it answers, sns must give what the Python fast path gives (same scales, statuses,
 records, to round-off); it must answer every generic stack whose points stay inside the box,
@@ -14,11 +14,11 @@ from hypothesis import strategies as st
 from test_sns_fast_path import _assert_same, stacks
 
 from controller import Box, Level
-from controller.methods import sns as sns_module
+from controller.methods.sns import method as sns_module
 from controller.methods.sns import sns
 
 try:
-    from controller.methods._sns_ckernel import sns_unsaturated as compiled_unsaturated
+    from controller.methods.sns._kernel import sns_unsaturated as compiled_unsaturated
 except ImportError:  # not built (no C compiler at install): tests/test_packaging.py says so
     compiled_unsaturated = None
 

@@ -17,9 +17,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controller import Box, InputError, Level
-from controller.methods import sns as sns_module
-from controller.methods._sns_scaling import level_factor, one_dim, one_dim_rank
+from controller.methods.sns import method as sns_module
 from controller.methods.sns import sns
+from controller.methods.sns.level import level_factor, one_dim, one_dim_rank
 
 SETTINGS = {"derandomize": True, "deadline": None, "max_examples": 300}
 KINDS = ["full", "full", "product", "zero_row", "dup_row", "above"]

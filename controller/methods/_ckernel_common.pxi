@@ -1,4 +1,4 @@
-# The pieces the compiled kernels share (included by _hqp_ckernel.pyx and _sns_ckernel.pyx;
+# The pieces the compiled kernels share (included by hqp/_kernel.pyx and sns/_kernel.pyx;
 # the including module cimports numpy as cnp, cython_blas' dgemv and cython_lapack's dtrtrs
 # and dorgqr, and libc's memcpy / memset).
 #

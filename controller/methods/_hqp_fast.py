@@ -1,19 +1,19 @@
 """The closed-form HQP cascade of an equality-only stack: the common case of the control loop.
 
 When every level is an equality level (and none is scaled), the optimistic run of
-:func:`controller.methods._hqp_cascade.run` takes each level's minimum-norm least-squares step
+:func:`controller.methods.hqp.cascade.run` takes each level's minimum-norm least-squares step
 in the freedom left by the levels above, shrinks the freedom to the null space of its rows,
 ends with the minimum-norm (or closest-to-target) point, and checks that point against the
 box once. When it is inside, it *is* the lexicographic optimum (see that module's docstring):
 every level's unconstrained optimum is then feasible.
 
 :func:`equality_cascade` is that run and nothing else: the same factorizations
-(:class:`~controller.methods._hqp_linalg.RowSpace`) in the same order, hence the same point,
+(:class:`~controller.methods.hqp.rowspace.RowSpace`) in the same order, hence the same point,
 without the bookkeeping the general cascade needs to resume with QPs (snapshots, pending runs,
 fixed rows). When the point leaves the box it returns a :class:`Resume`: the general cascade
 takes over at the first level whose point is outside, and its QPs handle the active box.
 
-:mod:`controller.methods._hqp_ckernel` is the compiled twin of this function (built by
+:mod:`controller.methods.hqp._kernel` is the compiled twin of this function (built by
 ``setup.py`` where a C compiler is found): hqp calls it first, and this one for the cases it
 declines (a rank-deficient level, a point outside the box) or when it is not built.
 """
@@ -22,13 +22,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import lapack
 
 from controller.methods._common import is_identity
-from controller.methods._hqp_linalg import RowSpace
+from controller.methods.hqp.rowspace import RowSpace
+from controller.methods.hqp.state import Resume
 from controller.problem import Level, _all_true
 
 _dgeqp3 = lapack.dgeqp3
@@ -39,22 +39,6 @@ _NO_FREEDOM = np.zeros((1, 0))
 _NO_FREEDOM.flags.writeable = False
 _INF = float("inf")
 _min_reduce = np.minimum.reduce
-
-
-class Resume(NamedTuple):
-    """Where the general cascade takes over when the closed form leaves the box.
-
-    Attributes:
-        level: index of the first level whose closed-form point leaves the box (that level
-            is solved by its QP), or ``len(levels)`` when only the final point does.
-        x: (n,) the point before that level [rad/s]; Z: its freedom (None: every joint).
-        at_origin: True when ``x`` is exactly 0.
-    """
-
-    level: int
-    x: np.ndarray
-    Z: np.ndarray | None
-    at_origin: bool
 
 
 def equality_cascade(levels: Sequence[Level], x: np.ndarray, at_origin: bool,

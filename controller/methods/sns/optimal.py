@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import lapack
 
-from controller.methods._sns_scaling import LevelResult, QRFactor, coords
+from controller.methods.sns.level import LevelResult, QRFactor, coords
 
 # (LAPACK called directly with positional arguments; ufunc reductions instead of np.max /
 # np.linalg.norm, whose Python wrappers cost more than the arithmetic at these sizes)

@@ -10,7 +10,7 @@ while the optimal slacks of all higher levels stay fixed. A last level makes ``q
 the minimum ``||qdot||``, or, with a ``gradient``, the ``qdot`` closest to ``step * gradient``
 in the freedom left (the HQP counterpart of the projected gradient).
 
-How the slacks are fixed (see :mod:`controller.methods._hqp_cascade`): an equality level's
+How the slacks are fixed (see :mod:`controller.methods.hqp.cascade`): an equality level's
 optimal slack is unique, so its optimal set is ``{x: A_k x = A_k x_k*}``; it is imposed by
 parametrising the null space ``x = x_k* + Z z`` (pivoted QR; no equality is handed to a
 solver). An inequality row met at the optimum stays as ``l - tol <= a x <= u + tol``; a row
@@ -35,9 +35,9 @@ from typing import Any, ClassVar
 import numpy as np
 
 from controller.errors import SolverError
-from controller.methods._hqp_cascade import Cascade, run
 from controller.methods._hqp_fast import Resume, equality_cascade
 from controller.methods.base import Method, MethodOptions, OptionError, boolean, option, register
+from controller.methods.hqp.cascade import Cascade, run
 from controller.problem import (
     INFEASIBLE,
     OK,
@@ -52,8 +52,8 @@ from controller.problem import (
 from controller.qp import QPBackend, get_backend
 
 try:  # the compiled closed-form kernel (setup.py builds it where a C compiler is found)
-    from controller.methods._hqp_ckernel import equality_cascade as _compiled_cascade
-    from controller.methods._hqp_ckernel import point_report as _compiled_report
+    from controller.methods.hqp._kernel import equality_cascade as _compiled_cascade
+    from controller.methods.hqp._kernel import point_report as _compiled_report
 except ImportError:  # not built: the same computation in Python (_hqp_fast, _solution)
     _compiled_cascade = _compiled_report = None
 

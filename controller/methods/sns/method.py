@@ -3,7 +3,7 @@ r"""Saturation in the Null Space (SNS) for a stack of prioritised equality tasks
 Flacco, De Luca, Khatib, "Control of redundant robots under hard joint constraints:
 Saturation in the Null Space", IEEE T-RO 31(3), 2015: multi-task SNS with task scaling, and
 ``optimal=True`` for Opt-SNS (minimum norm at the largest feasible scale, per level; see
-:mod:`controller.methods._sns_opt`).
+:mod:`controller.methods.sns.optimal`).
 
 Level k acts in the null space ``Z`` of the levels above (orthonormal basis, so a lower level
 never changes what a higher one realises) and produces an increment
@@ -21,7 +21,7 @@ Speed: a level whose unsaturated increment already fits the box is exactly what 
 Opt-SNS) makes of it, so :func:`_unsaturated` solves the levels in order as long as that holds,
 with the same kernels and a minimum of numpy calls (one pivoted QR per level, a division for a
 one-dimensional null space, a norm test against the box's inner radius), and hands over to the
-plain per-level path (:func:`~controller.methods._sns_scaling.sns_level`, with the factor and
+plain per-level path (:func:`~controller.methods.sns.level.sns_level`, with the factor and
 increment it computed) at the first level that saturates: on the Panda shapes (6-D pose on 7
 joints with a gradient; pose + point + posture) about 0.55x and 0.45x of the plain path's time.
 """
@@ -39,8 +39,8 @@ from scipy.linalg import lapack
 
 from controller.errors import MethodError
 from controller.methods._common import is_identity
-from controller.methods._sns_opt import optimal_level
-from controller.methods._sns_scaling import (
+from controller.methods.base import Method, MethodOptions, OptionError, boolean, option, register
+from controller.methods.sns.level import (
     LevelResult,
     QRFactor,
     coords,
@@ -52,7 +52,7 @@ from controller.methods._sns_scaling import (
     one_dim_rank,
     sns_level,
 )
-from controller.methods.base import Method, MethodOptions, OptionError, boolean, option, register
+from controller.methods.sns.optimal import optimal_level
 from controller.problem import (
     BOX_VIOLATED,
     Box,
@@ -63,7 +63,7 @@ from controller.problem import (
 )
 
 try:  # the compiled unsaturated path (setup.py builds it where a C compiler is found)
-    from controller.methods._sns_ckernel import sns_unsaturated as _compiled_unsaturated
+    from controller.methods.sns._kernel import sns_unsaturated as _compiled_unsaturated
 except ImportError:  # not built: the Python fast path (_unsaturated) does the same
     _compiled_unsaturated = None
 
@@ -217,7 +217,7 @@ class _Prefix(NamedTuple):
 
 def identity_rank_is_clear(n: int, d: int, rcond: float, atol: float) -> bool:
     """Whether the identity level's ``J Z = Z`` ((n, d), orthonormal columns) certainly has
-    rank ``d`` under :func:`~controller.methods._sns_scaling.level_factor`'s rule.
+    rank ``d`` under :func:`~controller.methods.sns.level.level_factor`'s rule.
 
     The pivoted QR of ``Z'`` has ``R`` with orthonormal rows, and pivoting picks the largest
     remaining column, so its last pivot is at least ``1 / sqrt(n - d + 1)``; the threshold is

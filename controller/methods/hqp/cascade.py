@@ -24,12 +24,12 @@ from typing import Any
 import numpy as np
 
 from controller.errors import SolverError
-from controller.methods._hqp_linalg import ZERO_ENTRY, RowSpace
+from controller.methods.hqp.rowspace import ZERO_ENTRY, RowSpace
 from controller.problem import Level, _all_true
 from controller.qp.base import QPBackend
 
-try:  # the compiled one-dimensional QP (controller.methods._hqp_ckernel, built by setup.py)
-    from controller.methods._hqp_ckernel import interval_qp as _compiled_interval_qp
+try:  # the compiled one-dimensional QP (controller.methods.hqp._kernel, built by setup.py)
+    from controller.methods.hqp._kernel import interval_qp as _compiled_interval_qp
 except ImportError:  # not built: _interval_qp computes it in Python
     _compiled_interval_qp = None
 

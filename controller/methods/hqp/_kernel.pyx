@@ -29,7 +29,7 @@ from libc.string cimport memcpy, memset
 
 cimport numpy as cnp
 
-from controller.methods._hqp_fast import Resume
+from controller.methods.hqp.state import Resume
 
 include "_ckernel_common.pxi"
 from scipy.linalg.cython_blas cimport dgemm, dgemv
@@ -436,7 +436,7 @@ def interval_qp(double h, double f, object g_obj, object lo_obj, object hi_obj,
                 object lb_obj, object ub_obj):
     """``min 1/2 h z^2 + f z`` s.t. ``lo <= g z <= hi`` (and ``lb <= z <= ub``), z scalar.
 
-    The computation of :func:`controller.methods._hqp_cascade._interval_qp` (the same
+    The computation of :func:`controller.methods.hqp.cascade._interval_qp` (the same
     divisions and products in the same order), for (m,) float64 ``g``, ``lo``, ``hi`` and
     (1,) ``lb``, ``ub`` or None. Returns ``(z, status)``: status 0 solved, 1 infeasible,
     2 unbounded; None when an array is not as expected.

@@ -38,7 +38,7 @@ cnp.import_array()
 include "_ckernel_common.pxi"
 
 cdef int _NB = 64
-#: unit round-off of float64, as in controller.methods._sns_scaling
+#: unit round-off of float64, as in controller.methods.sns.level
 cdef double _EPS = 2.3e-16
 #: relative margin by which a rank decision must be clear to be taken here
 cdef double _CLEAR = 1e-8
