@@ -301,7 +301,7 @@ def test_robot_stamp_keys_the_point_cache(panda):
                           st.floats(1e-3, 3.0)), min_size=1, max_size=6))
 def test_interval_qp_equals_a_row_by_row_reference(h, f, rows):
     """The one-variable level QP (vectorised, errstate only with a zero coefficient)."""
-    from controller.methods.hqp.cascade import _interval_qp
+    from controller.methods.hqp.level_qp import interval_qp
 
     g = np.array([r[0] for r in rows])
     lo, hi = np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
@@ -311,7 +311,7 @@ def test_interval_qp_equals_a_row_by_row_reference(h, f, rows):
             z_lo, z_hi = max(z_lo, li / gi), min(z_hi, ui / gi)
         elif gi < 0.0:
             z_lo, z_hi = max(z_lo, ui / gi), min(z_hi, li / gi)
-    z = _interval_qp(h, f, g, lo, hi, np.array([-1.0]), np.array([1.0]), "t")
+    z = interval_qp(h, f, g, lo, hi, np.array([-1.0]), np.array([1.0]), "t")
     assert z.shape == (1,)
     assert z[0] == pytest.approx(min(max(-f / h, z_lo), z_hi), abs=1e-15)
 

@@ -181,7 +181,7 @@ def test_compiled_interval_qp_equals_the_python_one(seed):
     """The one-dimensional level QP: the same z (the same operations in the same order) or
     the same failure, with rows through 0 or not, zero rows, infinite bounds, z bounds."""
     from controller.errors import SolverError
-    from controller.methods.hqp import cascade
+    from controller.methods.hqp import level_qp
 
     rng = np.random.default_rng(seed)
     m = int(rng.integers(0, 6))
@@ -201,17 +201,17 @@ def test_compiled_interval_qp_equals_the_python_one(seed):
 
     def solve():
         try:
-            return cascade._interval_qp(h, f, g, lo, hi, *bounds, "lev")
+            return level_qp.interval_qp(h, f, g, lo, hi, *bounds, "lev")
         except SolverError as err:
             return err.status
 
     compiled = solve()
-    saved = cascade._compiled_interval_qp
-    cascade._compiled_interval_qp = None
+    saved = level_qp._compiled_interval_qp
+    level_qp._compiled_interval_qp = None
     try:
         plain = solve()
     finally:
-        cascade._compiled_interval_qp = saved
+        level_qp._compiled_interval_qp = saved
     if isinstance(plain, str):
         assert compiled == plain
     else:

@@ -24,14 +24,11 @@ from typing import Any
 import numpy as np
 
 from controller.errors import SolverError
+from controller.methods.hqp.level_qp import interval_qp
 from controller.methods.hqp.rowspace import ZERO_ENTRY, RowSpace
+from controller.methods.hqp.scaling import scale_level
 from controller.problem import Level, _all_true
 from controller.qp.base import QPBackend
-
-try:  # the compiled one-dimensional QP (controller.methods.hqp._kernel, built by setup.py)
-    from controller.methods.hqp._kernel import interval_qp as _compiled_interval_qp
-except ImportError:  # not built: _interval_qp computes it in Python
-    _compiled_interval_qp = None
 
 # the ufunc reductions themselves (ndarray.any adds a Python-level wrapper, ~0.5 us)
 _any = np.logical_or.reduce
@@ -230,7 +227,7 @@ class Cascade:
         lo = np.concatenate(los) if los else np.zeros(0)
         hi = np.concatenate(his) if his else np.zeros(0)
         if nv == 1:  # one variable: exact, and immune to the thin sets that trip solvers
-            z = _interval_qp(float(H[0, 0]), float(f[0]), G[:, 0], lo, hi, lb, ub, level)
+            z = interval_qp(float(H[0, 0]), float(f[0]), G[:, 0], lo, hi, lb, ub, level)
             self.qp_levels.append(level)
             self.iterations.append(0)
             return z
@@ -471,185 +468,3 @@ def _verify(cas: Cascade, pending: list) -> tuple | None:
         if not cas.feasible(entry[4]):
             return entry[:4]
     return pending[-1][:4]  # unreachable in exact arithmetic; be safe
-
-
-def scale_level(cas: Cascade, A: np.ndarray, b: np.ndarray, rs: RowSpace, level: Any,
-                tol: float) -> tuple[np.ndarray, float] | None:
-    """Largest ``s`` in [0, 1] with ``A x = s b`` in the freedom; the point and ``s``, or None.
-
-    With ``M = A Z`` factored by ``rs``: ``x = xc + s d + N t`` where ``t`` spans the null
-    space of ``M``; the dependent rows of ``M`` impose ``s beta + gamma = 0``. The LP
-    ``max s`` is solved as the QP ``min 1/2 (s - 1)^2 + reg/2 ||t||^2`` (same maximiser: the
-    objective decreases in ``s`` up to 1), or by a ratio test when ``t`` is empty. When the
-    backend fails on that QP (or on the feasibility QP of a fixed ``s``), the same problem is
-    solved as an LP by HiGHS (:func:`_scale_lp`, listed in ``qp_levels`` as ``("highs",
-    level)``); if HiGHS fails too, the backend's error is raised (status ``solver_failed``).
-    Returns None when no ``s`` in [0, 1] is feasible (the direction of ``b`` cannot be kept).
-    """
-    c = -(A @ cas.x)
-    s_fixed: float | None = None
-    beta = rs.consistency(b)
-    if beta.size:
-        gamma = rs.consistency(c)
-        nb = float(beta @ beta)
-        if nb <= tol * tol:
-            if float(np.linalg.norm(gamma)) > tol:
-                return None
-        else:
-            s_fixed = -float(beta @ gamma) / nb
-            if np.linalg.norm(s_fixed * beta + gamma) > tol or not (-tol <= s_fixed <= 1 + tol):
-                return None
-            s_fixed = min(max(s_fixed, 0.0), 1.0)
-    xc = cas.x + cas.lift(rs.exact_particular(c))
-    d = cas.lift(rs.exact_particular(b))
-    N = rs.null()
-    N = N if cas.Z is None else cas.Z @ N
-    q = N.shape[1]
-    if s_fixed is not None:
-        base = xc + s_fixed * d
-        if q == 0:
-            return (base, s_fixed) if cas.feasible(base) else None
-        try:
-            t = cas.qp(np.eye(q), np.zeros(q), level, base=base, D=N)
-        except SolverError as err:
-            t = _scale_lp(cas, base, N, False, level, err)
-            if t is None:
-                return None
-        return base + N @ t, s_fixed
-    if q == 0 and cas.fast:
-        s = _ratio(cas, xc, d)
-        return None if s is None else (xc + s * d, s)
-    D = np.hstack((d[:, None], N))
-    H = np.zeros((q + 1, q + 1))
-    H[0, 0] = 1.0
-    H.flat[q + 2:: q + 2] = cas.reg
-    f = np.zeros(q + 1)
-    f[0] = -1.0
-    srow = (np.eye(1, q + 1), np.zeros(1), np.ones(1))
-    try:
-        v = cas.qp(H, f, level, rows=srow, base=xc, D=D)
-    except SolverError as err:
-        v = _scale_lp(cas, xc, D, True, level, err)
-        if v is None:
-            return None
-    s = min(max(float(v[0]), 0.0), 1.0)
-    return xc + D @ v, s
-
-
-#: HiGHS feasibility tolerances of the scale LP (its smallest allowed values)
-_LP_TOL = 1e-10
-
-
-def _scale_lp(cas: Cascade, base: np.ndarray, D: np.ndarray, maximise_first: bool, level: Any,
-              err: SolverError) -> np.ndarray | None:
-    """The scale subproblem as an LP, by HiGHS, after the backend failed on it with ``err``.
-
-    Variables ``v`` with ``x = base + D v`` in the box and the fixed rows (the constraints of
-    the backend's QP); ``maximise_first``: ``max v[0]`` with ``0 <= v[0] <= 1`` (the scale),
-    else any feasible ``v`` (a vertex). Returns ``v``, or None when HiGHS proves the problem
-    infeasible; re-raises ``err`` when HiGHS fails too (or when ``err`` was exact already).
-    """
-    if err.backend == "interval":  # the exact one-variable solve: its infeasibility is proven
-        return None
-    from scipy.optimize import linprog
-
-    blocks, rhs = [D, -D], [cas.upper - base, base - cas.lower]
-    if cas.C is not None:
-        CD, y = cas.C @ D, cas.C @ base
-        up, dn = np.isfinite(cas.cu), np.isfinite(cas.cl)
-        blocks += [CD[up], -CD[dn]]
-        rhs += [(cas.cu - y)[up], (y - cas.cl)[dn]]
-    nv = D.shape[1]
-    cost = np.zeros(nv)
-    bounds = [(None, None)] * nv
-    if maximise_first:
-        cost[0] = -1.0
-        bounds[0] = (0.0, 1.0)
-    res = linprog(cost, A_ub=np.vstack(blocks), b_ub=np.concatenate(rhs), bounds=bounds,
-                  method="highs", options={"primal_feasibility_tolerance": _LP_TOL,
-                                           "dual_feasibility_tolerance": _LP_TOL})
-    if res.status == 2:  # proven infeasible: no scale in [0, 1] keeps the direction
-        return None
-    if res.status != 0 or res.x is None:
-        raise err
-    cas.qp_levels.append(("highs", level))
-    cas.iterations.append(int(res.nit))
-    return np.asarray(res.x, dtype=float)
-
-
-def _interval_qp(h: float, f: float, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                 lb: np.ndarray | None, ub: np.ndarray | None, level: Any) -> np.ndarray:
-    """``min 1/2 h z^2 + f z`` s.t. ``lo <= g z <= hi`` (and ``lb <= z <= ub``), z scalar.
-
-    Computed by the compiled twin of this function when it is built and takes the arrays
-    (the same operations in the same order), else below.
-    """
-    if _compiled_interval_qp is not None:
-        out = _compiled_interval_qp(h, f, g, lo, hi, lb, ub)
-        if out is not None:
-            z, status = out
-            if status == 0:
-                return np.array([z])
-            _interval_failed(status == 1, level)
-    z_lo, z_hi = -np.inf, np.inf
-    if lb is not None:
-        z_lo, z_hi = float(lb[0]), float(ub[0])
-    if g.size:
-        if _all_true(lo < 0.0) and _all_true(hi > 0.0):  # z = 0 strictly inside: no 0 * inf
-            if _all_true(g != 0.0):
-                inv = 1.0 / g
-            else:
-                with np.errstate(divide="ignore"):
-                    inv = 1.0 / g
-            t1, t2 = lo * inv, hi * inv
-            z_lo = max(z_lo, float(_max_reduce(np.minimum(t1, t2))))
-            z_hi = min(z_hi, float(_min_reduce(np.maximum(t1, t2))))
-        else:
-            pos, neg, zero = g > 0.0, g < 0.0, g == 0.0
-            if pos.any():
-                z_lo = max(z_lo, float(np.max(lo[pos] / g[pos])))
-                z_hi = min(z_hi, float(np.min(hi[pos] / g[pos])))
-            if neg.any():
-                z_lo = max(z_lo, float(np.max(hi[neg] / g[neg])))
-                z_hi = min(z_hi, float(np.min(lo[neg] / g[neg])))
-            if zero.any() and (np.any(lo[zero] > 0.0) or np.any(hi[zero] < 0.0)):
-                z_lo = np.inf
-    if z_lo > z_hi:
-        _interval_failed(True, level)
-    if h > 0.0:
-        z = -f / h
-    else:  # linear (or zero) objective: the bound it decreases towards, else 0
-        z = np.inf if f < 0.0 else (-np.inf if f > 0.0 else 0.0)
-    z = min(max(z, z_lo), z_hi)
-    if not np.isfinite(z):
-        _interval_failed(False, level)
-    return np.array([z])
-
-
-def _interval_failed(infeasible: bool, level: Any) -> None:
-    """Raise the SolverError of an infeasible (else unbounded) one-dimensional level QP."""
-    what = "infeasible" if infeasible else "unbounded"
-    raise SolverError("interval", f"{what} one-dimensional level QP", level=level, status=what)
-
-
-def _ratio(cas: Cascade, xc: np.ndarray, d: np.ndarray) -> float | None:
-    """Largest ``s`` in [0, 1] with ``xc + s d`` feasible (an interval: convex constraints)."""
-    lb, ub = cas.relaxed_box()
-    rows = [(np.eye(cas.n), lb, ub)]
-    if cas.C is not None:
-        rows.append((cas.C, cas.cl, cas.cu))
-    s_lo, s_hi = 0.0, 1.0
-    for G, lo, hi in rows:
-        y0 = G @ xc
-        dy = G @ d
-        with np.errstate(divide="ignore", invalid="ignore"):
-            up = np.where(dy > 0, (hi - y0) / dy, np.where(dy < 0, (lo - y0) / dy, np.inf))
-            dn = np.where(dy > 0, (lo - y0) / dy, np.where(dy < 0, (hi - y0) / dy, -np.inf))
-        still = dy == 0
-        if np.any(still & ((y0 < lo) | (y0 > hi))):
-            return None
-        s_hi = min(s_hi, float(np.min(up, initial=np.inf)))
-        s_lo = max(s_lo, float(np.max(dn, initial=-np.inf)))
-    if s_lo > s_hi:
-        return None
-    return s_hi
