@@ -14,11 +14,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_hqp_fast_kernel import _random_stack  # the same random stacks
+from test_hqp_fast_kernel import reference as _python  # the reference: the cascade's run
 
 from controller import Box, Level, hqp
-from controller.methods._hqp_fast import Resume
-from controller.methods._hqp_fast import equality_cascade as python_cascade
 from controller.methods.hqp import method as hqp_module
+from controller.methods.hqp.state import Resume
 from controller.qp.daqp import DaqpBackend
 
 try:
@@ -34,11 +34,6 @@ def _rounding(x: np.ndarray) -> float:
     """Agreement expected of two roundings of the same factorizations: 1e-10 relative (the
     products are summed in another order; random levels have condition numbers up to ~1e4)."""
     return 1e-10 * max(1.0, float(np.abs(x).max(initial=0.0)))
-
-
-def _python(levels, box, target):
-    x0 = np.minimum(np.maximum(box.lower, 0.0), box.upper)
-    return python_cascade(levels, x0, not x0.any(), box.lower, box.upper, target, 1e-10, 1e-10)
 
 
 def _assert_same_point(out, ref, levels, box):

@@ -1,8 +1,9 @@
-"""The closed-form equality cascade (controller.methods._hqp_fast) against the general one.
+"""The closed-form (optimistic) run of the general cascade, the reference of the compiled one.
 
-The kernel must return exactly the point of the general cascade's optimistic run whenever that
-run needs no QP, and hand over (a Resume) exactly when the run does need one, at the level
-where the run's own check would start its QPs.
+The optimistic run of :func:`controller.methods.hqp.cascade.run` hands over (``cas.handover``,
+a Resume, as the compiled kernel returns it) exactly when the run needs a QP, at the level
+where its own check starts the QPs; the cascade resumed from that hand-over (as hqp resumes
+it after the compiled kernel) makes the same QPs and reaches the same point.
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from controller import Box, Level, hqp
-from controller.methods._hqp_fast import Resume, equality_cascade
 from controller.methods.hqp.cascade import Cascade, run
+from controller.methods.hqp.state import Resume
 from controller.qp.daqp import DaqpBackend
 
 
@@ -57,29 +58,40 @@ def _general(levels: list[Level], box: Box, target: np.ndarray | None,
     return cas
 
 
+def reference(levels: list[Level], box: Box, target: np.ndarray | None
+              ) -> tuple[np.ndarray, int, np.ndarray, float] | Resume:
+    """What the compiled closed form must return: the optimistic run's hand-over when it
+    needs a QP, else ``(qdot, free_dims, margin, closest)`` of its point."""
+    cas = _general(levels, box, target)
+    if cas.handover is not None:
+        return cas.handover
+    assert not cas.qp_levels
+    margin = np.minimum(cas.x - box.lower, box.upper - cas.x)
+    return cas.x, cas.dim, margin, float(margin.min()) if margin.size else np.inf
+
+
 @settings(max_examples=300, deadline=None, derandomize=True)
 @given(st.integers(0, 2**32 - 1))
-def test_kernel_equals_the_general_cascade_or_gives_up_when_it_needs_a_qp(seed):
+def test_the_optimistic_run_hands_over_where_it_needs_a_qp_and_resumes_alike(seed):
     levels, box, gradient = _random_stack(seed)
-    x0 = np.minimum(np.maximum(box.lower, 0.0), box.upper)
-    out = equality_cascade(levels, x0, not x0.any(), box.lower, box.upper, gradient, 1e-10,
-                           1e-10)
     cas = _general(levels, box, gradient)
-    if isinstance(out, Resume):
-        assert cas.qp_levels, "the kernel gave up on a problem the closed form solves"
+    out = cas.handover
+    if out is not None:
+        assert cas.qp_levels, "the run handed over on a problem the closed form solves"
         # it hands over where the general cascade's own check sends it: the same first QP
         first = cas.qp_levels[0]
         assert out.level == (len(levels) if first == "final" else first)
         resumed = _general(levels, box, gradient, resume=out)
         assert resumed.qp_levels == cas.qp_levels
+        assert resumed.handover is None  # (a resumed run makes no optimistic run)
         np.testing.assert_allclose(resumed.x, cas.x, rtol=0.0, atol=1e-9)
         return
-    x, free, margin, closest = out
     assert not cas.qp_levels
-    np.testing.assert_allclose(x, cas.x, rtol=0.0, atol=1e-12)
+    x, free, margin, closest = reference(levels, box, gradient)
+    np.testing.assert_array_equal(x, cas.x)
     assert free == cas.dim
-    np.testing.assert_allclose(margin, np.minimum(x - box.lower, box.upper - x), rtol=0, atol=0)
-    assert closest == pytest.approx(float(margin.min()), abs=0.0) and closest >= -1e-10
+    assert closest == pytest.approx(float(margin.min(initial=np.inf)), abs=0.0)
+    assert closest >= -1e-10
 
 
 @settings(max_examples=150, deadline=None, derandomize=True)

@@ -27,6 +27,7 @@ from controller.errors import SolverError
 from controller.methods.hqp.level_qp import interval_qp
 from controller.methods.hqp.rowspace import ZERO_ENTRY, RowSpace
 from controller.methods.hqp.scaling import scale_level
+from controller.methods.hqp.state import Pending, Resume, Snapshot
 from controller.problem import Level, _all_true
 from controller.qp.base import QPBackend
 
@@ -85,6 +86,7 @@ class Cascade:
         "cu",
         "fast",
         "final_at",
+        "handover",
         "ineq_tol",
         "iterations",
         "lower",
@@ -119,6 +121,8 @@ class Cascade:
         #: QP is skipped while ``x`` is this very object: from its own optimum, with several
         #: bounds active within box_tol, OSQP stalled)
         self.final_at: np.ndarray | None = None
+        #: where the optimistic run handed over to the QPs (as the compiled kernel does)
+        self.handover: Resume | None = None
 
     # --- the freedom ---------------------------------------------------------------------
     @property
@@ -366,6 +370,8 @@ class Cascade:
         return self.x + (d if self.Z is None else self.Z.dot(self.Z.T.dot(d)))
 
     def final_qp(self, target: np.ndarray | None, level: Any) -> np.ndarray:
+        """Closest point to ``target`` (the origin when None) in the freedom, by QP (the box
+        and the fixed rows hold); ``level`` labels the QP."""
         d = -self.x if target is None else target - self.x
         z0 = d if self.Z is None else self.Z.T.dot(d)
         return self.x + self.lift(self.qp(np.eye(z0.shape[0]), -z0, level))
@@ -379,17 +385,21 @@ def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np
     for the whole run, see the module docstring); a failed run is redone from its first
     infeasible level with QPs, checking level by level from then on.
 
-    ``resumed``: the optimistic run was made already (by
-    :func:`controller.methods._hqp_fast.equality_cascade`) and failed at level ``start``:
-    ``cas`` holds the state before it, the levels above are solved, and the cascade goes on
-    from ``start`` as after a failed run here (level ``start`` by its QP; ``start ==
-    len(levels)``: the final level).
+    This optimistic run is the reference of the compiled closed form
+    (``equality_cascade`` of :mod:`controller.methods.hqp._kernel`). When it fails, the
+    hand-over the compiled kernel gives in that case is left in ``cas.handover`` (a
+    :class:`~controller.methods.hqp.state.Resume`).
+
+    ``resumed``: the optimistic run was made already (by the compiled kernel) and failed at
+    level ``start``: ``cas`` holds the state before it, the levels above are solved, and the
+    cascade goes on from ``start`` as after a failed run here (level ``start`` by its QP;
+    ``start == len(levels)``: the final level).
     """
     scales = [1.0] * len(levels)
     cas.target = target
     fallback: list[int] = []
     optimistic = cas.fast and not resumed
-    pending: list[tuple] = []  # (level, (x, Z, at_origin) before it, rs, rhs, point after it)
+    pending: list[Pending] = []  # the closed-form levels not checked yet
     redo: tuple | None = None  # (rs, rhs) of a level whose least-squares point is infeasible
     final_done = False
     k, L = start, len(levels)
@@ -402,25 +412,27 @@ def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np
                 k += 1
                 continue
             if optimistic and lev.is_equality and not flags[k] and len(pending) < MAX_RUN:
-                snap = (cas.x, cas.Z, cas.at_origin)
+                snap = Snapshot(cas.x, cas.Z, cas.at_origin)
                 rs, rhs = cas.factor(lev.A, lev.lower)
                 x = cas.ls_point(rs, rhs)
-                pending.append((k, snap, rs, rhs, x))
+                pending.append(Pending(k, snap, rs, rhs, x))
                 cas.commit(x, rs)
                 k += 1
                 continue
         at_end = k >= L or cas.dim == 0
         if at_end and optimistic and cas.dim > 0 and not final_done:
-            snap = (cas.x, cas.Z, cas.at_origin)
+            snap = Snapshot(cas.x, cas.Z, cas.at_origin)
             x = cas.final_point(target)
-            pending.append(("final", snap, None, None, x))
+            pending.append(Pending("final", snap, None, None, x))
             cas.x, cas.at_origin, final_done = x, False, True
         if pending:  # confirm the run of unchecked levels
             bad = _verify(cas, pending)
             pending = []
             if bad is not None:
                 optimistic, final_done = False, False
-                k, (cas.x, cas.Z, cas.at_origin), rs, rhs = bad
+                k, (cas.x, cas.Z, cas.at_origin), rs, rhs = bad[:4]
+                if cas.handover is None:
+                    cas.handover = Resume(L if k == "final" else k, *bad.before)
                 if k == "final":
                     cas.x, cas.at_origin = cas.final_qp(target, "final"), False
                     return scales, fallback
@@ -460,11 +472,11 @@ def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np
         k += 1
 
 
-def _verify(cas: Cascade, pending: list) -> tuple | None:
+def _verify(cas: Cascade, pending: list[Pending]) -> Pending | None:
     """None when the last pending point is feasible, else the first infeasible entry."""
-    if cas.feasible(pending[-1][4]):
+    if cas.feasible(pending[-1].after):
         return None
     for entry in pending:
-        if not cas.feasible(entry[4]):
-            return entry[:4]
-    return pending[-1][:4]  # unreachable in exact arithmetic; be safe
+        if not cas.feasible(entry.after):
+            return entry
+    return pending[-1]  # unreachable in exact arithmetic; be safe

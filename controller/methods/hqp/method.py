@@ -35,9 +35,9 @@ from typing import Any, ClassVar
 import numpy as np
 
 from controller.errors import SolverError
-from controller.methods._hqp_fast import Resume, equality_cascade
 from controller.methods.base import Method, MethodOptions, OptionError, boolean, option, register
 from controller.methods.hqp.cascade import Cascade, run
+from controller.methods.hqp.state import Resume
 from controller.problem import (
     INFEASIBLE,
     OK,
@@ -54,10 +54,10 @@ from controller.qp import QPBackend, get_backend
 try:  # the compiled closed-form kernel (setup.py builds it where a C compiler is found)
     from controller.methods.hqp._kernel import equality_cascade as _compiled_cascade
     from controller.methods.hqp._kernel import point_report as _compiled_report
-except ImportError:  # not built: the same computation in Python (_hqp_fast, _solution)
+except ImportError:  # not built: the reference path computes it (cascade.run, _solution)
     _compiled_cascade = _compiled_report = None
 
-#: True when the compiled closed-form kernel is in use (else its Python twin, _hqp_fast)
+#: True when the compiled closed-form kernel is in use (else the cascade's optimistic run)
 COMPILED_KERNEL = _compiled_cascade is not None
 
 _INF = float("inf")
@@ -177,22 +177,16 @@ def _hqp(levels: Sequence[Level], box: Box, gradient: Any, opts: HqpOptions, be:
     lower, upper = box.lower, box.upper
     target = None if g is None else step * g
     resume = None
-    equality_only = fast and not any(flags) and all(lev.is_equality for lev in levels)
-    if equality_only and _compiled_cascade is not None:
+    if (_compiled_cascade is not None and fast and not any(flags)
+            and all(lev.is_equality for lev in levels)):
+        # equality-only stack: the compiled closed-form cascade (the optimistic run of
+        # cascade.run, exact when its point is in the box)
         compiled = _compiled_cascade(levels, lower, upper, target, rank_tol, box_tol)
         if type(compiled) is Resume:  # its point leaves the box: the general cascade resumes
             resume = compiled
-        elif compiled is not None:  # (None: a case it declines; the Python kernel takes it)
+        elif compiled is not None:  # (None: a case it declines; the cascade takes it)
             return _closed_solution(compiled, levels, be, tol, t0)
     x0 = np.minimum(np.maximum(lower, 0.0), upper)
-    if equality_only and resume is None:
-        # equality-only stack: the closed-form cascade, exact when its point is in the box
-        closed = equality_cascade(levels, x0, not _any(x0), lower, upper, target, rank_tol,
-                                  box_tol)
-        if type(closed) is not Resume:
-            return _solution(closed[0], [], [], closed[1], levels, box, be, [1.0] * len(levels),
-                             [], tol, t0, closed[2], closed[3])
-        resume = closed
     cas = Cascade(lower, upper, x0, be, fast=fast, reg=opts.regularization, rank_tol=rank_tol,
                   box_tol=box_tol, ineq_tol=opts.ineq_tol)
     start = 0
@@ -260,21 +254,21 @@ def _slack(lev: Level, qdot: np.ndarray, scale: float) -> float:
 
 def _solution(qdot: np.ndarray, qp_levels: list[Any], iterations: list[int | None],
               free_dims: int, levels: Sequence[Level], box: Box, be: QPBackend,
-              scales: list[float], fallback: list[int], tol: float, t0: float,
-              margin: np.ndarray | None = None, closest: float = 0.0) -> Solution:
-    """The Solution of the cascade's point ``qdot`` (clipped into the box when it leaves it
-    by the cascade's tolerance); ``margin`` (n,), the distance of each joint to its nearer
-    bound, and its minimum ``closest``, when the caller has them."""
+              scales: list[float], fallback: list[int], tol: float, t0: float) -> Solution:
+    """The Solution of the cascade's point ``qdot``.
+
+    The point is clipped into the box when it leaves it by the cascade's tolerance.
+    """
     lower, upper = box.lower, box.upper
     unscaled = all(s == 1.0 for s in scales)
     report = None
-    if margin is None and unscaled and _compiled_report is not None:
+    if unscaled and _compiled_report is not None:
         report = _compiled_report(levels, qdot, lower, upper)  # (None: unusual arrays)
     if report is not None:  # margins, clip and slacks in one compiled call
         qdot, margin, closest, raw, slacks = report
         residuals = slacks.copy()
     else:
-        qdot, margin, closest, raw = _clipped(qdot, lower, upper, margin, closest)
+        qdot, margin, closest, raw = _clipped(qdot, lower, upper, None, 0.0)
         slacks, residuals = _slacks(levels, qdot, scales, unscaled)
     unmet = [k for k, sl in enumerate(slacks) if sl > tol]
     status = priority_status(unmet, scales)
@@ -328,8 +322,11 @@ def _clipped(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray,
 
 def _closed_solution(compiled: tuple[np.ndarray, int, np.ndarray, float, float, list[float]],
                      levels: Sequence[Level], be: QPBackend, tol: float, t0: float) -> Solution:
-    """The Solution of the compiled kernel's output (what :func:`_solution` makes of the
-    Python kernel's point, with the margins, the clipping and the slacks done in C)."""
+    """The Solution of the compiled kernel's output.
+
+    It is what :func:`_solution` makes of the reference cascade's point, with the margins, the
+    clipping and the slacks done in C.
+    """
     qdot, free_dims, margin, closest, raw, slacks = compiled
     unmet = [k for k, sl in enumerate(slacks) if sl > tol]
     # priority_status with every scale 1
