@@ -1,8 +1,9 @@
-"""The compiled unsaturated SNS path (controller.methods.sns._kernel) against the Python one.
+"""The compiled unsaturated SNS path (controller.methods.sns._kernel) against the reference.
 
-Whenever it answers, sns must give what the Python fast path gives (same scales, statuses,
-records, to round-off); it must answer every generic stack whose points stay inside the box,
-and decline what it leaves to Python (saturation, rank deficiency, unusual arrays).
+Whenever it answers, sns must give what the reference path (the plain per-level loop) gives
+(same scales, statuses, records, to round-off); it must answer every generic stack whose
+points stay inside the box, and decline what it leaves to Python (saturation, rank
+deficiency, unusual arrays).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ SETTINGS = {"derandomize": True, "deadline": None, "max_examples": 300}
 
 
 def _with_and_without(levels, box, **kw):
-    """(compiled kernel on, off) solutions of the same problem (the Python fast path on)."""
+    """(compiled kernel on, off) solutions of the same problem."""
     with_c = sns(levels, box, **kw)
     saved = sns_module._compiled_unsaturated
     sns_module._compiled_unsaturated = None

@@ -1,12 +1,13 @@
-"""SNS fast path (``controller.methods.sns._FAST``) against the plain path, and its kernels.
+"""SNS fast path (the compiled ``sns_unsaturated``) against the plain path, and its rules.
 
-The fast path solves the levels whose unsaturated increment fits the box without the
-generic per-level machinery, then hands over to the plain path at the first level that
-saturates (with its factor). Switched off, every level goes through ``sns_level``. Both must
-give the same velocity (to round-off: the fast path's one-dimensional null-space kernel
-divides instead of factoring), the same scales, statuses, saturated joints, per-level
-records and unmet levels, on random stacks that saturate, do not, exclude 0, have rank
-deficient or dependent levels, a gradient, and for Opt-SNS.
+The fast path solves a cycle whose every unsaturated increment fits the box in one compiled
+call, and declines the rest, which the plain path (every level through ``sns_level``, the
+reference) solves. Both must give the same velocity (to round-off: the kernel's
+one-dimensional null-space rule divides instead of factoring), the same scales, statuses,
+saturated joints, per-level records and unmet levels, on random stacks that saturate, do
+not, exclude 0, have rank deficient or dependent levels, a gradient, and for Opt-SNS. The
+kernel's certified rank rules (``one_dim_rank``, ``identity_rank_is_clear``) are checked
+against the QR here.
 """
 
 from __future__ import annotations
@@ -19,7 +20,17 @@ from hypothesis import strategies as st
 from controller import Box, InputError, Level
 from controller.methods.sns import method as sns_module
 from controller.methods.sns import sns
-from controller.methods.sns.level import level_factor, one_dim, one_dim_rank
+from controller.methods.sns.level import (
+    identity_rank_is_clear,
+    level_factor,
+    one_dim,
+    one_dim_rank,
+)
+
+try:
+    from controller.methods.sns._kernel import sns_unsaturated as compiled_unsaturated
+except ImportError:  # not built: the fast and the plain path are then the same path
+    compiled_unsaturated = None
 
 SETTINGS = {"derandomize": True, "deadline": None, "max_examples": 300}
 KINDS = ["full", "full", "product", "zero_row", "dup_row", "above"]
@@ -74,14 +85,21 @@ def stacks(draw):
 
 def _both(levels, box, **kw):
     """(fast path on, fast path off) solutions of the same problem."""
-    assert sns_module._FAST
+    assert sns_module._compiled_unsaturated is compiled_unsaturated
     fast = sns(levels, box, **kw)
-    sns_module._FAST = False
+    sns_module._compiled_unsaturated = None
     try:
         plain = sns(levels, box, **kw)
     finally:
-        sns_module._FAST = True
+        sns_module._compiled_unsaturated = compiled_unsaturated
     return fast, plain
+
+
+def _fast_takes(levels, box, gradient):
+    """Whether the compiled fast path answers (None when it is not built)."""
+    if compiled_unsaturated is None:
+        return None
+    return compiled_unsaturated(levels, box.lower, box.upper, gradient, 1e-9, 1e-12) is not None
 
 
 def _assert_same(fast, plain):
@@ -142,9 +160,7 @@ def test_panda_shapes_fast_and_plain_agree(width, optimal):
     for _ in range(30):
         levels, box = _panda_like(rng, width)
         for lev_set, g in ((levels, None), (levels[:1], rng.standard_normal(7))):
-            pre = sns_module._unsaturated(lev_set, box.lower, box.upper, 1e-10, 1e-9, 1e-12,
-                                          1e-7, g)
-            assert pre.done == (width > 1.0)
+            assert _fast_takes(lev_set, box, g) in (width > 1.0, None)
             fast, plain = _both(lev_set, box, gradient=g, optimal=optimal)
             _assert_same(fast, plain)
             if width > 1.0:
@@ -153,19 +169,18 @@ def test_panda_shapes_fast_and_plain_agree(width, optimal):
 
 
 def test_fast_path_hands_over_at_the_saturating_level():
-    """Level 0 fits, level 1 leaves the box: the fast path stops at level 1 with its factor
-    and the plain path pins joints there."""
+    """Level 0 fits, level 1 leaves the box: the fast path declines and the plain path pins
+    joints at level 1."""
     rng = np.random.default_rng(3)
     n = 5
     J0, J1 = rng.standard_normal((2, n)), rng.standard_normal((2, n))
     q1 = rng.standard_normal(n)
     levels = [Level(J0, np.zeros(2), name="a"), Level(J1, 10.0 * J1 @ q1, name="b")]
     box = Box.symmetric(np.full(n, 0.5))
-    pre = sns_module._unsaturated(levels, box.lower, box.upper, 1e-10, 1e-9, 1e-12, 1e-7,
-                                  None)
-    assert pre.k == 1 and not pre.done and pre.base is not None and pre.base.rank == 2
+    assert _fast_takes(levels, box, None) in (False, None)
     fast, plain = _both(levels, box)
     _assert_same(fast, plain)
+    assert not fast.info["saturated_sets"][0] and fast.info["levels"][0]["rank"] == 2
     assert fast.info["saturated_sets"][1]  # the second level pinned joints
 
 
@@ -252,10 +267,9 @@ def test_a_posture_level_is_solved_without_a_qr_and_equals_the_plain_path(seed, 
     width = float(rng.choice([100.0, 2.0, 0.3]))
     box = Box.symmetric(np.full(n, width))
     gradient = rng.standard_normal(n) if rng.random() < 0.3 else None
-    pre = sns_module._unsaturated(levels, box.lower, box.upper, 1e-10, 1e-9, 1e-12, 1e-7,
-                                  gradient)
-    if pre.done:
-        assert pre.records[-1][5] == free  # the posture level's rank: the freedom it had
+    if _fast_takes(levels, box, gradient):
+        ranks = compiled_unsaturated(levels, box.lower, box.upper, gradient, 1e-9, 1e-12)[2]
+        assert ranks[-1] == free  # the posture level's rank: the freedom it had
     fast, plain = _both(levels, box, gradient=gradient, optimal=optimal)
     _assert_same(fast, plain)
 
@@ -267,6 +281,6 @@ def test_identity_rank_is_clear_is_the_qr_rank():
         n = int(rng.integers(2, 40))
         d = int(rng.integers(1, n + 1))
         Z = np.linalg.qr(rng.standard_normal((n, d)))[0]
-        assert sns_module.identity_rank_is_clear(n, d, 1e-9, 1e-12)
+        assert identity_rank_is_clear(n, d, 1e-9, 1e-12)
         assert level_factor(np.eye(n), Z, 1e-9, 1e-12).rank == d
-    assert not sns_module.identity_rank_is_clear(100, 50, 0.02, 1e-12)  # a huge rcond
+    assert not identity_rank_is_clear(100, 50, 0.02, 1e-12)  # a huge rcond

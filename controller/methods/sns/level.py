@@ -356,6 +356,19 @@ def one_dim_rank(J: np.ndarray, Mv: np.ndarray, nn: float, rcond: float, atol: f
     return -1
 
 
+def identity_rank_is_clear(n: int, d: int, rcond: float, atol: float) -> bool:
+    """Whether the identity level's ``J Z = Z`` ((n, d), orthonormal columns) certainly has
+    rank ``d`` under :func:`level_factor`'s rule (the compiled kernel's shortcut for a
+    posture level; stated and tested here).
+
+    The pivoted QR of ``Z'`` has ``R`` with orthonormal rows, and pivoting picks the largest
+    remaining column, so its last pivot is at least ``1 / sqrt(n - d + 1)``; the threshold is
+    ``max(rcond |I|_F, atol) = max(rcond sqrt(n), atol)`` (a relative margin of 1e-8 on top).
+    """
+    thr = max(rcond * math.sqrt(n), atol)
+    return 1.0 / math.sqrt(n - d + 1) > thr * (1.0 + 1e-8)
+
+
 def _stay(qd: np.ndarray, Z: np.ndarray | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """The increment of a level that cannot act: none, or for the first level (``Z`` None) the
     move to the nearest box point when the box excludes ``qd``."""
@@ -366,7 +379,7 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
               lo: np.ndarray, hi: np.ndarray, *, rcond: float, atol: float, tol: float,
               null: bool, at_rest: bool = False,
               box_slack: tuple[np.ndarray, np.ndarray] | None = None,
-              base: QRFactor | None = None, full: np.ndarray | None = None) -> LevelResult:
+              base: QRFactor | None = None) -> LevelResult:
     r"""One SNS level (Flacco, De Luca, Khatib 2015, Alg. 3 with task scaling).
 
     Iterates: with the saturated joints ``S`` pinned, the increment is
@@ -391,9 +404,6 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         box_slack: ``(lo - tol, hi + tol)`` when the caller has them already.
         base: :func:`level_factor` of ``J`` and ``Z`` (with this ``null``) when the caller has
             it already (task levels only).
-        full: with ``base`` (or for a one-dimensional ``Z`` without ``null``), the unsaturated
-            increment ``Zf (J Zf)^# (b - J qd)`` when the caller has computed it (as this
-            function does) and found that ``qd + full`` leaves the box: saturate at once.
     """
     n = qd.shape[0]
     task = J is not None
@@ -403,12 +413,6 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         if J.shape[0] == 0 or J.shape[1] == 0 or (Z is not None and Z.shape[1] == 0):
             return LevelResult(_stay(qd, Z, lo, hi), 1.0, [], [], 0, True, 0, None)
         Jqd = None if at_rest else J.dot(qd)
-        if full is not None:  # the caller's unsaturated increment, known to leave the box
-            r0 = 1 if base is None else base.rank  # (None: the one-dimensional case)
-            if base is None:
-                base = level_factor(J, Z, rcond, atol)
-            return _saturate(J, b, qd, Z, lo - qd, hi - qd, base, r0, rcond, tol,
-                             np.zeros(J.shape[0]) if at_rest else Jqd, full if at_rest else None)
         t = b if at_rest else b - Jqd
         if base is None and Z is not None and Z.shape[1] == 1 and not null:  # 1-D null space
             full = one_dim(J, Z[:, 0], t, rcond, atol)

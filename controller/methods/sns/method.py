@@ -17,13 +17,13 @@ least-squares answer of task priority (what they can reach in the space left to 
 listed in ``info["unmet_levels"]`` when not met. Velocities in rad/s (or m/s), task rows in the
 task's units.
 
-Speed: a level whose unsaturated increment already fits the box is exactly what SNS (and
-Opt-SNS) makes of it, so :func:`_unsaturated` solves the levels in order as long as that holds,
-with the same kernels and a minimum of numpy calls (one pivoted QR per level, a division for a
-one-dimensional null space, a norm test against the box's inner radius), and hands over to the
-plain per-level path (:func:`~controller.methods.sns.level.sns_level`, with the factor and
-increment it computed) at the first level that saturates: on the Panda shapes (6-D pose on 7
-joints with a gradient; pose + point + posture) about 0.55x and 0.45x of the plain path's time.
+Speed: a cycle where no joint saturates (every level's unsaturated increment fits the box) is
+what the plain path makes of it level by level, and the compiled kernel
+(``sns_unsaturated`` of :mod:`controller.methods.sns._kernel`, built by setup.py) computes
+it in one call; it declines every other case (a saturating level, a rank decision too close
+to call, see its docstring), which the plain per-level path below
+(:func:`~controller.methods.sns.level.sns_level`) then solves from the first level. That
+path is the reference: the test oracle of the kernel, and what runs without a C compiler.
 """
 
 from __future__ import annotations
@@ -32,24 +32,17 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar
 
 import numpy as np
-from scipy.linalg import lapack
 
 from controller.errors import MethodError
-from controller.methods._common import is_identity
 from controller.methods.base import Method, MethodOptions, OptionError, boolean, option, register
 from controller.methods.sns.level import (
     LevelResult,
     QRFactor,
-    coords,
-    from_qr,
-    increment,
     level_factor,
     lstsq,
-    one_dim,
-    one_dim_rank,
     sns_level,
 )
 from controller.methods.sns.optimal import optimal_level
@@ -64,23 +57,13 @@ from controller.problem import (
 
 try:  # the compiled unsaturated path (setup.py builds it where a C compiler is found)
     from controller.methods.sns._kernel import sns_unsaturated as _compiled_unsaturated
-except ImportError:  # not built: the Python fast path (_unsaturated) does the same
+except ImportError:  # not built: the reference path (the loop of _sns) computes it
     _compiled_unsaturated = None
 
 #: True when the compiled unsaturated path is in use
 COMPILED_KERNEL = _compiled_unsaturated is not None
 
-#: try the fast path first (the levels whose unsaturated increment fits the box; exactly what
-#: the plain path computes for them); tests switch it off to compare the two
-_FAST = True
-
 _F64 = np.dtype(np.float64)
-_geqp3 = lapack.dgeqp3
-_orgqr = lapack.dorgqr
-_trtrs = lapack.dtrtrs
-_minimum = np.minimum
-_min_reduce = np.minimum.reduce
-_and_reduce = np.logical_and.reduce
 
 
 def _finite(method: str, name: str, value: Any) -> float:
@@ -157,16 +140,15 @@ def _first_reachable(J: np.ndarray, b: np.ndarray, base: QRFactor | None,
 
 
 def _level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None, lo: np.ndarray,
-           hi: np.ndarray, kw: dict[str, Any], first: bool, base: QRFactor | None = None,
-           full: np.ndarray | None = None) -> tuple[LevelResult, bool]:
+           hi: np.ndarray, kw: dict[str, Any], first: bool, base: QRFactor | None = None
+           ) -> tuple[LevelResult, bool]:
     """Basic SNS for one level. For the first level with a box excluding 0, when SNS from 0
     does not meet the task unscaled, SNS is also run from ``q0``, the box point nearest 0, as
     if a level above had produced it (the task compensating ``J q0``), and the larger feasible
-    scale is kept (``delta`` is then the whole velocity ``q0 + increment``). ``base``,
-    ``full``: the factor of ``J Z`` and the unsaturated increment (known to leave the box)
-    when the caller has them (see :func:`sns_level`). Returns the result and whether it is
-    the one from ``q0``."""
-    res = sns_level(J, b, qd, Z, lo, hi, at_rest=first, base=base, full=full, **kw)
+    scale is kept (``delta`` is then the whole velocity ``q0 + increment``). ``base``: the
+    factor of ``J Z`` when the caller has it (see :func:`sns_level`). Returns the result and
+    whether it is the one from ``q0``."""
+    res = sns_level(J, b, qd, Z, lo, hi, at_rest=first, base=base, **kw)
     if not first or (res.feasible and res.scale >= 1.0) or (
             np.maximum.reduce(lo, initial=0.0) <= 0.0 <= np.minimum.reduce(hi, initial=0.0)):
         return res, False
@@ -181,180 +163,6 @@ def _level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None, l
 #: what is recorded of a level: name, scale, saturated, sides, iterations, rank, feasible,
 #: partial, reachable (the first keys of its ``info["levels"]`` entry, in this order)
 _Record = tuple
-
-
-class _Prefix(NamedTuple):
-    """State after the levels the fast path solved; the plain path goes on from level ``k``.
-
-    Attributes:
-        k: first level left to the plain path (``len(levels)``: none).
-        qd: (n,) velocity of levels ``< k``; ``Z``: null-space basis left by them (or None).
-        scales, records, iterations: their scales, :data:`_Record` s and iterations.
-        base: the factor of level ``k``'s ``J Z`` when the fast path computed it, else None.
-        full: level ``k``'s unsaturated increment (as :func:`sns_level` computes it) when the
-            fast path stopped because ``qd + full`` leaves the box, else None.
-        done: the fast path did everything (every level, and the gradient step if any).
-        margin: when ``done``, ``min(qd - lo, hi - qd)`` of the final ``qd`` if it was
-            computed, else None (then ``clear``).
-        clear: ``done``, and every joint of the final ``qd`` is more than 1e-9 inside its
-            bounds (no clip, nothing at a bound).
-        gradient_scale: 1.0 when the fast path did the gradient step, else None.
-    """
-
-    k: int
-    qd: np.ndarray
-    Z: np.ndarray | None
-    scales: list[float]
-    records: list[_Record]
-    iterations: int
-    base: QRFactor | None = None
-    done: bool = False
-    margin: np.ndarray | None = None
-    clear: bool = False
-    gradient_scale: float | None = None
-    full: np.ndarray | None = None
-
-
-def identity_rank_is_clear(n: int, d: int, rcond: float, atol: float) -> bool:
-    """Whether the identity level's ``J Z = Z`` ((n, d), orthonormal columns) certainly has
-    rank ``d`` under :func:`~controller.methods.sns.level.level_factor`'s rule.
-
-    The pivoted QR of ``Z'`` has ``R`` with orthonormal rows, and pivoting picks the largest
-    remaining column, so its last pivot is at least ``1 / sqrt(n - d + 1)``; the threshold is
-    ``max(rcond |I|_F, atol) = max(rcond sqrt(n), atol)`` (a relative margin of 1e-8 on top).
-    """
-    thr = max(rcond * math.sqrt(n), atol)
-    return 1.0 / math.sqrt(n - d + 1) > thr * (1.0 + 1e-8)
-
-
-def _fits(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, tol: float) -> bool:
-    """``lo - tol <= x <= hi + tol`` (the test of :func:`sns_level`)."""
-    return bool(_and_reduce(x <= hi + tol) and _and_reduce(x >= lo - tol))
-
-
-def _unsaturated(levels: Sequence[Level], lo: np.ndarray, hi: np.ndarray, tol: float,
-                 rcond: float, atol: float, res_tol: float, grad: np.ndarray | None
-                 ) -> _Prefix:
-    """The fast path: the levels (then the gradient step ``grad``) as long as each one's
-    unsaturated increment fits the box, with the plain path's results and records.
-
-    Such a level is exactly what the plain path makes of it: :func:`sns_level` returns the
-    unsaturated increment (scale 1, nothing pinned, one iteration), :func:`_level` keeps it,
-    and Opt-SNS leaves it (the pseudoinverse is optimal). The same kernels compute it, except
-    a one-dimensional null space with levels below (``(J z)^# t = (J z . t) / |J z|^2``
-    instead of a QR; equal to round-off, same rank decision). Stops at the first level that
-    leaves the box or is unusual (an empty first level, a rank-0 or unreachable first level),
-    handing over its factor.
-
-    The box test of a velocity ``x`` is first ``|x|^2 <= (rho - 2e-9)^2`` with ``rho`` the
-    inner radius of the box around 0 (one dot product; then every joint is more than 1e-9
-    inside its bounds), else the per-joint margin.
-    """
-    n = lo.shape[0]
-    nlev = len(levels)
-    scales: list[float] = []
-    records: list[_Record] = []
-    if n == 0 or nlev == 0:
-        return _Prefix(0, np.zeros(n), None, scales, records, 0)
-    rho = float(_min_reduce(_minimum(hi, -lo)))  # < 0 when the box excludes 0
-    lim = rho - 2e-9
-    lim2 = lim * lim * (1.0 - 1e-10) if lim > 0.0 else -1.0
-    # the first level (qd = 0, Z = I)
-    lev = levels[0]
-    J, b = lev.A, lev.lower
-    m = J.shape[0]
-    null = nlev > 1 or grad is not None
-    if m == 0:
-        return _Prefix(0, np.zeros(n), None, scales, records, 0)
-    qr, jpvt, tau, _, _ = _geqp3(J.T)  # (what level_factor(J, None) does)
-    thr = max(rcond * abs(qr[0, 0]), atol)
-    if null and m < n and abs(qr[m - 1, m - 1]) > thr:  # full row rank, a null space below
-        full = np.zeros((n, n), order="F")  # (factor, inline)
-        full[:, :m] = qr
-        Q = _orgqr(full, tau, 3 * n, 1)[0]
-        piv = jpvt - 1
-        Q1 = Q[:, :m]
-        qd = Q1.dot(_trtrs(qr, b.take(piv), 0, 1)[0])  # (coords: R_11^T z = b[piv])
-        Z = Q[:, m:]
-        f = None
-        r = m
-    else:
-        f = from_qr(qr, jpvt, tau, m, n, thr, null)
-        r = f.rank
-        if r == 0 or (r < m and not _first_reachable(J, b, f, res_tol)):
-            return _Prefix(0, np.zeros(n), None, scales, records, 0, f)
-        qd = f.Q1.dot(coords(f, b))
-        Z = f.null if null else None
-    mg = None
-    if qd.dot(qd) > lim2:
-        mg = _minimum(qd - lo, hi - qd)
-        if not _min_reduce(mg) >= 0.0 and not _fits(qd, lo, hi, tol):
-            if f is None:
-                f = QRFactor(m, Q1, qr, piv, Z, thr)
-            return _Prefix(0, np.zeros(n), None, scales, records, 0, f, full=qd)
-    scales.append(1.0)
-    records.append((lev.name, 1.0, [], [], 1, r, True, 0.0, True))
-    it = 1
-    for k in range(1, nlev):
-        lev = levels[k]
-        J, b = lev.A, lev.lower
-        d = Z.shape[1]
-        full = None
-        f = None
-        if d and J.shape[0]:
-            null = k < nlev - 1 or grad is not None
-            t = b - J.dot(qd)
-            r = -1
-            if d == 1:
-                z = Z[:, 0]
-                if null:  # (J Z)^# t = (Mv . t) / |Mv|^2, Mv = J z; then no room is left
-                    Mv = J.dot(z)
-                    nn = float(Mv.dot(Mv))
-                    r = one_dim_rank(J, Mv, nn, rcond, atol)
-                    if r > 0:
-                        full = z * (float(Mv.dot(t)) / nn)
-                else:
-                    full = one_dim(J, z, t, rcond, atol)
-                    r = 0 if full is None else 1
-            elif J.shape[0] == n and is_identity(J) and identity_rank_is_clear(n, d, rcond, atol):
-                # a posture of every joint: J Z = Z has orthonormal columns (rank d), so
-                # (J Z)^# t = Z' t, no QR; it takes all the freedom left (Z = Z[:, :0] below)
-                full = Z.dot(Z.T.dot(t))
-                r = d
-            if r < 0:
-                f = level_factor(J, Z, rcond, atol, null=null)
-                r = f.rank
-                if r:
-                    full = increment(f, Z, t)
-        if full is None:  # rank 0 (or nothing to act on): the level cannot act, qd stays
-            scales.append(1.0)
-            records.append((lev.name, 1.0, [], [], 0, 0, True, 0.0, None))
-            continue
-        new = qd + full
-        if new.dot(new) <= lim2:
-            mg = None
-        else:
-            mg = _minimum(new - lo, hi - new)
-            if not _min_reduce(mg) >= 0.0 and not _fits(new, lo, hi, tol):
-                if f is None and (null or r > 1):  # (1-D kernel or identity level: the
-                    full = None  # plain path factors; it takes a bare full as one-dimensional)
-                return _Prefix(k, qd, Z, scales, records, it, f, full=full)
-        qd = new
-        it += 1
-        scales.append(1.0)
-        records.append((lev.name, 1.0, [], [], 1, r, True, 0.0, None))
-        if null:
-            Z = Z[:, :0] if f is None else Z.dot(f.null)  # (f None: the 1-D space is used up)
-    if grad is None or Z.shape[1] == 0:  # (no room left for the gradient)
-        return _Prefix(nlev, qd, Z, scales, records, it, None, True, mg, mg is None)
-    new = qd + Z.dot(Z.T.dot(grad))
-    if new.dot(new) <= lim2:
-        mg = None
-    else:
-        mg = _minimum(new - lo, hi - new)
-        if not _min_reduce(mg) >= 0.0 and not _fits(new, lo, hi, tol):
-            return _Prefix(nlev, qd, Z, scales, records, it)
-    return _Prefix(nlev, new, Z, scales, records, it + 1, None, True, mg, mg is None, 1.0)
 
 
 def _finish(levels: Sequence[Level], records: list[_Record], qd: np.ndarray,
@@ -497,29 +305,27 @@ def _sns(levels: Sequence[Level], box: Box, gradient: Any, opts: SnsOptions, t0:
     tol, rcond, atol, res_tol = opts.tol, opts.rcond, opts.atol, opts.res_tol
     optimal = opts.optimal
     want_grad = g is not None and opts.step != 0.0
-    if _FAST:
+    if _compiled_unsaturated is not None:  # the common case (no joint saturates), compiled
         step = opts.step
         grad = None if not want_grad else g if step == 1.0 else step * g  # (read only)
-        if _compiled_unsaturated is not None:
-            compiled = _compiled_unsaturated(levels, lo, hi, grad, rcond, atol)
-            if compiled is not None:  # (None: a case it declines; the Python path takes it)
-                return _compiled_solution(compiled, levels, res_tol, tol, optimal, t0)
-        pre = _unsaturated(levels, lo, hi, tol, rcond, atol, res_tol, grad)
-    else:
-        pre = _Prefix(0, np.zeros(n), None, [], [], 0)
-    qd, Z, scales, records, total_it = pre.qd, pre.Z, pre.scales, pre.records, pre.iterations
+        compiled = _compiled_unsaturated(levels, lo, hi, grad, rcond, atol)
+        if compiled is not None:  # (None: a case it declines; the reference path takes it)
+            return _compiled_solution(compiled, levels, res_tol, tol, optimal, t0)
+    qd, Z = np.zeros(n), None
+    scales: list[float] = []
+    records: list[_Record] = []
+    total_it = 0
     nlev = len(levels)
-    if pre.k < nlev:
+    if nlev:
         max_iter = opts.max_iter or 10 * n + 10
         slack = (lo - tol, hi + tol)
         kw: dict[str, Any] = {"rcond": rcond, "atol": atol, "tol": tol, "box_slack": slack}
-        for k in range(pre.k, nlev):
+        for k in range(nlev):
             lev = levels[k]
             need_null = k < nlev - 1 or want_grad
             b = lev.lower
             kw["null"] = need_null
-            res, shifted = _level(lev.A, b, qd, Z, lo, hi, kw, k == 0,
-                                  *((pre.base, pre.full) if k == pre.k else (None, None)))
+            res, shifted = _level(lev.A, b, qd, Z, lo, hi, kw, k == 0)
             reachable = None
             if k == 0:
                 reachable = res.rank == lev.m or _first_reachable(lev.A, b, res.base, res_tol)
@@ -544,27 +350,21 @@ def _sns(levels: Sequence[Level], box: Box, gradient: Any, opts: SnsOptions, t0:
             scales.append(s)
             records.append((lev.name, s, sat, sides, it, res.rank, feasible, partial, reachable))
     correction = 0.0
-    grad_scale = pre.gradient_scale
-    if pre.clear:  # the fast path did everything, every joint inside its bounds
-        saturated: tuple[int, ...] = ()
-    else:
-        margin = pre.margin  # (None unless the fast path did everything)
-        if not pre.done:
-            if not levels and not want_grad:
-                qd = np.clip(0.0, lo, hi)  # nothing asked: the smallest velocity in the box
-            if want_grad and (Z is None or Z.shape[1] > 0):
-                res = sns_level(None, opts.step * g, qd, Z, lo, hi, rcond=rcond, atol=atol,
-                                tol=tol, null=False)
-                qd = qd + res.delta
-                grad_scale, total_it = res.scale, total_it + res.iterations
-        if margin is None:
-            margin = np.minimum(qd - lo, hi - qd)  # distance to the nearest bound, < 0 outside
-        if margin.min(initial=0.0) < 0.0:  # remove round-off beyond the box (<= tol)
-            raw = qd
-            qd = np.minimum(np.maximum(raw, lo), hi)
-            correction = float(np.max(np.abs(qd - raw)))
-            margin = np.minimum(qd - lo, hi - qd)
-        saturated = _at_bound(margin)
+    grad_scale = None
+    if not levels and not want_grad:
+        qd = np.clip(0.0, lo, hi)  # nothing asked: the smallest velocity in the box
+    if want_grad and (Z is None or Z.shape[1] > 0):
+        res = sns_level(None, opts.step * g, qd, Z, lo, hi, rcond=rcond, atol=atol,
+                        tol=tol, null=False)
+        qd = qd + res.delta
+        grad_scale, total_it = res.scale, total_it + res.iterations
+    margin = np.minimum(qd - lo, hi - qd)  # distance to the nearest bound, < 0 outside
+    if margin.min(initial=0.0) < 0.0:  # remove round-off beyond the box (<= tol)
+        raw = qd
+        qd = np.minimum(np.maximum(raw, lo), hi)
+        correction = float(np.max(np.abs(qd - raw)))
+        margin = np.minimum(qd - lo, hi - qd)
+    saturated = _at_bound(margin)
     per_level, residuals, unmet, off = _finish(levels, records, qd, res_tol)
     info = {"iterations": total_it, "levels": per_level, "unmet_levels": unmet,
             "saturated_sets": [rec[2] for rec in records],
