@@ -16,6 +16,7 @@ from controller import Box, Level, hqp
 from controller.errors import SolverError
 from controller.methods.hqp import cascade as _hqp_cascade
 from controller.methods.hqp.cascade import Cascade
+from controller.methods.hqp.state import LevelLabel
 from controller.qp.daqp import DaqpBackend
 
 CASE = Path(__file__).parent / "data" / "demo_daqp_spurious_infeasible.npz"
@@ -64,7 +65,7 @@ def _cascade(backend, n=4):
 def test_a_qp_at_the_current_point_is_retried_with_a_wider_margin():
     be = FailsFirst()
     cas = _cascade(be)
-    z = cas.qp(np.eye(3), -np.ones(3), 1)
+    z = cas.qp(np.eye(3), -np.ones(3), LevelLabel.level(1))
     (lo1, hi1), (lo2, hi2) = be.calls
     assert np.all(lo2 <= lo1) and np.all(hi2 >= hi1)
     assert hi2[0] == pytest.approx(_hqp_cascade.RETRY_MARGIN)  # the active bound widened
@@ -77,11 +78,11 @@ def test_a_qp_at_the_current_point_is_retried_with_a_wider_margin():
 def test_no_retry_away_from_the_current_point_or_with_level_rows():
     cas = _cascade(FailsFirst())
     with pytest.raises(SolverError):  # base given: z = 0 is not known to be feasible
-        cas.qp(np.eye(3), -np.ones(3), 1, base=np.zeros(4), D=cas.Z)
+        cas.qp(np.eye(3), -np.ones(3), LevelLabel.level(1), base=np.zeros(4), D=cas.Z)
     cas = _cascade(FailsFirst())
     rows = (np.ones((1, 3)), np.array([5.0]), np.array([6.0]))
     with pytest.raises(SolverError):  # the level's own rows may really be infeasible
-        cas.qp(np.eye(3), np.zeros(3), 1, rows=rows)
+        cas.qp(np.eye(3), np.zeros(3), LevelLabel.level(1), rows=rows)
 
 
 LEVEL_QP = Path(__file__).parent / "data" / "demo_daqp_level_qp.npz"

@@ -27,7 +27,7 @@ from controller.errors import SolverError
 from controller.methods.hqp.level_qp import interval_qp
 from controller.methods.hqp.rowspace import ZERO_ENTRY, RowSpace
 from controller.methods.hqp.scaling import scale_level
-from controller.methods.hqp.state import Pending, Resume, Snapshot
+from controller.methods.hqp.state import FINAL, LevelLabel, Pending, Resume, Snapshot
 from controller.problem import Level, _all_true
 from controller.qp.base import QPBackend
 
@@ -174,7 +174,7 @@ class Cascade:
             self.cl = np.concatenate((self.cl, lo))
             self.cu = np.concatenate((self.cu, hi))
 
-    def qp(self, H: np.ndarray, f: np.ndarray, level: Any, *, extra: int = 0,
+    def qp(self, H: np.ndarray, f: np.ndarray, level: LevelLabel, *, extra: int = 0,
            rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
            base: np.ndarray | None = None, D: np.ndarray | None = None) -> np.ndarray:
         """Solve ``min 1/2 v'Hv + f'v`` over ``v = (z, extra variables)``.
@@ -230,13 +230,14 @@ class Cascade:
             his.append(rows[2])
         lo = np.concatenate(los) if los else np.zeros(0)
         hi = np.concatenate(his) if his else np.zeros(0)
+        label = level.public  # (as the backend, its errors and info["qp_levels"] name it)
         if nv == 1:  # one variable: exact, and immune to the thin sets that trip solvers
-            z = interval_qp(float(H[0, 0]), float(f[0]), G[:, 0], lo, hi, lb, ub, level)
-            self.qp_levels.append(level)
+            z = interval_qp(float(H[0, 0]), float(f[0]), G[:, 0], lo, hi, lb, ub, label)
+            self.qp_levels.append(label)
             self.iterations.append(0)
             return z
         try:
-            res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=level)
+            res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=label)
         except SolverError:
             if not at_x or rows is not None:
                 raise
@@ -250,9 +251,9 @@ class Cascade:
             np.maximum(hi[:widened], RETRY_MARGIN, out=hi[:widened])
             if lb is not None:
                 lb, ub = np.minimum(lb, -RETRY_MARGIN), np.maximum(ub, RETRY_MARGIN)
-            res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=level)
-            level = ("retry", level)
-        self.qp_levels.append(level)
+            res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=label)
+            label = level.step("retry").public
+        self.qp_levels.append(label)
         self.iterations.append(res.iterations)
         return res.x
 
@@ -268,7 +269,7 @@ class Cascade:
         step = self.lift(rs.lstsq(rhs))
         return step if self.at_origin else self.x + step
 
-    def qp_point(self, rs: RowSpace, rhs: np.ndarray, level: Any) -> np.ndarray:
+    def qp_point(self, rs: RowSpace, rhs: np.ndarray, level: LevelLabel) -> np.ndarray:
         """The level's constrained optimum ``min ||M z - rhs||^2``, by QP.
 
         First ``min ||M z - rhs||^2 + reg ||z||^2`` (the Hessian is singular on the null
@@ -301,7 +302,7 @@ class Cascade:
                     D = N if self.Z is None else self.Z.dot(N)
                     g = D.T.dot(base if self.target is None else base - self.target)
                     try:
-                        t = self.qp(np.eye(q), g, ("exact", level), base=base, D=D)
+                        t = self.qp(np.eye(q), g, level.step("exact"), base=base, D=D)
                     except SolverError:
                         pass  # the box cuts the least-squares set off: keep the QP optimum
                     else:
@@ -309,7 +310,8 @@ class Cascade:
                         return self.final_at
         return self.x + self.lift(z)
 
-    def inequality(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> None:
+    def inequality(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                   level: LevelLabel) -> None:
         """Minimise the slack of ``lo <= A x <= hi``; fix met rows, pin violated/equal ones."""
         keep = np.isfinite(lo) | np.isfinite(hi)
         if not _all_true(keep):
@@ -342,7 +344,8 @@ class Cascade:
             A, lo, hi, w = A[keep], lo[keep], hi[keep], w[keep]
         self.fix_rows(A, lo + np.minimum(w, 0.0), hi + np.maximum(w, 0.0))
 
-    def _slack_phase(self, M: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> np.ndarray:
+    def _slack_phase(self, M: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                     level: LevelLabel) -> np.ndarray:
         """``min ||w||^2`` s.t. ``lo <= M z - w <= hi`` (the rows cannot all be met).
 
         A zero weight on ``z`` makes this QP semidefinite, and a tiny one made solvers call
@@ -355,9 +358,10 @@ class Cascade:
         H = np.diag(np.concatenate((np.full(r, eps), np.ones(m))))
         G = np.hstack((M, -np.eye(m)))
         zk = np.zeros(r)
+        slack = level.step("slack")
         for _ in range(SLACK_STEPS):
             f = np.concatenate((-eps * zk, np.zeros(m)))
-            z = self.qp(H, f, ("slack", level), extra=m, rows=(G, lo, hi))[:r]
+            z = self.qp(H, f, slack, extra=m, rows=(G, lo, hi))[:r]
             done = float(np.max(np.abs(z - zk), initial=0.0)) <= 1e-12 * (1.0 + float(np.max(np.abs(z), initial=0.0)))
             zk = z
             if done:
@@ -369,7 +373,7 @@ class Cascade:
         d = -self.x if target is None else target - self.x
         return self.x + (d if self.Z is None else self.Z.dot(self.Z.T.dot(d)))
 
-    def final_qp(self, target: np.ndarray | None, level: Any) -> np.ndarray:
+    def final_qp(self, target: np.ndarray | None, level: LevelLabel = FINAL) -> np.ndarray:
         """Closest point to ``target`` (the origin when None) in the freedom, by QP (the box
         and the fixed rows hold); ``level`` labels the QP."""
         d = -self.x if target is None else target - self.x
@@ -415,7 +419,7 @@ def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np
                 snap = Snapshot(cas.x, cas.Z, cas.at_origin)
                 rs, rhs = cas.factor(lev.A, lev.lower)
                 x = cas.ls_point(rs, rhs)
-                pending.append(Pending(k, snap, rs, rhs, x))
+                pending.append(Pending(LevelLabel.level(k), snap, rs, rhs, x))
                 cas.commit(x, rs)
                 k += 1
                 continue
@@ -423,47 +427,50 @@ def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np
         if at_end and optimistic and cas.dim > 0 and not final_done:
             snap = Snapshot(cas.x, cas.Z, cas.at_origin)
             x = cas.final_point(target)
-            pending.append(Pending("final", snap, None, None, x))
+            pending.append(Pending(FINAL, snap, None, None, x))
             cas.x, cas.at_origin, final_done = x, False, True
         if pending:  # confirm the run of unchecked levels
             bad = _verify(cas, pending)
             pending = []
             if bad is not None:
                 optimistic, final_done = False, False
-                k, (cas.x, cas.Z, cas.at_origin), rs, rhs = bad[:4]
+                label, (cas.x, cas.Z, cas.at_origin), rs, rhs = bad[:4]
+                final = label is FINAL
                 if cas.handover is None:
-                    cas.handover = Resume(L if k == "final" else k, *bad.before)
-                if k == "final":
-                    cas.x, cas.at_origin = cas.final_qp(target, "final"), False
+                    cas.handover = Resume(L if final else label.index, *bad.before)
+                if final:
+                    cas.x, cas.at_origin = cas.final_qp(target), False
                     return scales, fallback
+                k = label.index
                 redo = (rs, rhs)
                 continue
         if at_end:
             if cas.dim > 0 and not final_done and cas.final_at is not cas.x:
                 x = cas.final_point(target) if cas.fast else None
                 if x is None or not cas.feasible(x):
-                    x = cas.final_qp(target, "final")
+                    x = cas.final_qp(target)
                 cas.x, cas.at_origin = x, False
             return scales, fallback
         lev = levels[k]
         if not lev.is_equality:
-            cas.inequality(lev.A, lev.lower, lev.upper, k)
+            cas.inequality(lev.A, lev.lower, lev.upper, LevelLabel.level(k))
             k += 1
             continue
         # a checked equality level (scaled, after a failed run, or with fast=False)
+        label = LevelLabel.level(k)
         if redo is not None:
             rs, rhs = redo
-            x = cas.qp_point(rs, rhs, k)
+            x = cas.qp_point(rs, rhs, label)
             redo = None
         else:
             rs, rhs = cas.factor(lev.A, lev.lower)
             x = cas.ls_point(rs, rhs) if cas.fast else None
             if x is None or not cas.feasible(x):
-                x = cas.qp_point(rs, rhs, k)
+                x = cas.qp_point(rs, rhs, label)
         if flags[k]:
             w = lev.A @ x - lev.lower
             if float(w @ w) > tol * tol:
-                scaled = scale_level(cas, lev.A, lev.lower, rs, ("scale", k), tol)
+                scaled = scale_level(cas, lev.A, lev.lower, rs, label.step("scale"), tol)
                 if scaled is None:
                     fallback.append(k)
                 else:

@@ -7,18 +7,19 @@ backend's QP, by a ratio test when nothing else is free, or by HiGHS when the ba
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from controller.errors import SolverError
 from controller.methods.hqp.rowspace import RowSpace
+from controller.methods.hqp.state import LevelLabel
 
 if TYPE_CHECKING:
     from controller.methods.hqp.cascade import Cascade
 
 
-def scale_level(cas: Cascade, A: np.ndarray, b: np.ndarray, rs: RowSpace, level: Any,
+def scale_level(cas: Cascade, A: np.ndarray, b: np.ndarray, rs: RowSpace, level: LevelLabel,
                 tol: float) -> tuple[np.ndarray, float] | None:
     """Largest ``s`` in [0, 1] with ``A x = s b`` in the freedom; the point and ``s``, or None.
 
@@ -85,8 +86,8 @@ def scale_level(cas: Cascade, A: np.ndarray, b: np.ndarray, rs: RowSpace, level:
 _LP_TOL = 1e-10
 
 
-def _scale_lp(cas: Cascade, base: np.ndarray, D: np.ndarray, maximise_first: bool, level: Any,
-              err: SolverError) -> np.ndarray | None:
+def _scale_lp(cas: Cascade, base: np.ndarray, D: np.ndarray, maximise_first: bool,
+              level: LevelLabel, err: SolverError) -> np.ndarray | None:
     """The scale subproblem as an LP, by HiGHS, after the backend failed on it with ``err``.
 
     Variables ``v`` with ``x = base + D v`` in the box and the fixed rows (the constraints of
@@ -117,7 +118,7 @@ def _scale_lp(cas: Cascade, base: np.ndarray, D: np.ndarray, maximise_first: boo
         return None
     if res.status != 0 or res.x is None:
         raise err
-    cas.qp_levels.append(("highs", level))
+    cas.qp_levels.append(level.step("highs").public)
     cas.iterations.append(int(res.nit))
     return np.asarray(res.x, dtype=float)
 

@@ -1,5 +1,5 @@
-"""The values the HQP cascade hands around: a snapshot of its state, a pending closed-form
-level and the hand-over from the compiled closed form to the cascade.
+"""The values the HQP cascade hands around: the label of a QP, a snapshot of its state, a
+pending closed-form level and the hand-over from the compiled closed form to the cascade.
 
 This module imports nothing of the package, so that the compiled kernel (``_kernel.pyx``)
 can import :class:`Resume` while the package is being imported.
@@ -7,9 +7,56 @@ can import :class:`Resume` while the package is being imported.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from dataclasses import dataclass
+from typing import Any, NamedTuple, Union
 
 import numpy as np
+
+#: a label as ``Solution.info["qp_levels"]``, ``info["failed_level"]`` and
+#: ``SolverError.level`` report it: a level's index, ``"final"``, or ``(step, inner label)``
+PublicLabel = Union[int, str, tuple[str, Any]]
+
+
+@dataclass(frozen=True, slots=True)
+class LevelLabel:
+    """Which QP of the cascade a QP is: a level's, the final level's, or a step of one.
+
+    Attributes:
+        kind: ``"level"`` (``index``: the level's index in the stack), ``"final"`` (the last,
+            min-norm or closest-to-target level; ``index`` None), or a step of another QP
+            (``index``: that QP's label): ``"exact"`` (the refinement of an equality level on
+            its least-squares set), ``"slack"`` (the slack phase of an inequality level),
+            ``"scale"`` (the scale of a scaled level), ``"retry"`` (a QP given once more with
+            a wider margin), ``"highs"`` (a scale step solved as an LP by HiGHS).
+        index: see ``kind``.
+    """
+
+    kind: str
+    index: int | LevelLabel | None = None
+
+    @staticmethod
+    def level(k: int) -> LevelLabel:
+        """The label of level ``k``'s own QP."""
+        return LevelLabel("level", k)
+
+    def step(self, kind: str) -> LevelLabel:
+        """The label of the step ``kind`` (``"exact"``, ``"slack"``, ...) of this QP."""
+        return LevelLabel(kind, self)
+
+    @property
+    def public(self) -> PublicLabel:
+        """The label as the Solution and the errors report it: ``k``, ``"final"``, or
+        ``(step, inner)`` (e.g. ``("exact", 2)``, ``("highs", ("scale", 0))``)."""
+        kind, index = self.kind, self.index
+        if kind == "level":
+            return index
+        if kind == "final":
+            return "final"
+        return (kind, index.public)
+
+
+#: the label of the final level's QP
+FINAL = LevelLabel("final")
 
 
 class Snapshot(NamedTuple):
@@ -30,14 +77,14 @@ class Pending(NamedTuple):
     """A level the optimistic run solved in closed form, not yet checked against the box.
 
     Attributes:
-        level: the level's index, or ``"final"`` for the final (min-norm) level.
+        level: the level's label (:data:`FINAL` for the final, min-norm level).
         before: the cascade's :class:`Snapshot` before the level.
         rs: the level's :class:`~controller.methods.hqp.rowspace.RowSpace` (None: final).
         rhs: its right-hand side in the freedom (None: final).
         after: (n,) the point the level's closed form gives [rad/s].
     """
 
-    level: int | str
+    level: LevelLabel
     before: Snapshot
     rs: Any
     rhs: np.ndarray | None
