@@ -37,7 +37,7 @@ class OptionalBuildExt(build_ext):
             try:
                 self.build_extension(ext)
             except Exception as exc:  # noqa: BLE001 - any compiler failure: go on without it
-                print(f"warning: {ext.name} not compiled ({exc}); its Python twin is used",
+                print(f"warning: {ext.name} not compiled ({exc}); its Python reference is used",
                       file=sys.stderr)
             else:
                 built.append(ext)

@@ -1,10 +1,11 @@
-"""The compiled hqp kernels (controller.methods.hqp._kernel) against their Python twins.
+"""The compiled hqp kernels (controller.methods.hqp._kernel) against the Python reference.
 
-The compiled kernel must return the Python kernel's point (the same factorizations; only the
-rounding of the small products differs) whenever it answers, answer on every full-rank
-equality stack whose point is inside the box, decline (None) exactly the cases it leaves to
-Python, and give through ``hqp`` the same Solution as the Python path. The compiled
-one-dimensional level QP and point report (of the general cascade) equal their Python twins.
+The compiled kernel must return the point of the reference, the general cascade's optimistic
+run (the same factorizations; only the rounding of the small products differs), whenever it
+answers, and its hand-over when the run needs a QP; answer on every full-rank equality stack
+whose point is inside the box, decline (None) only the cases it leaves to Python, and give
+through ``hqp`` the same Solution as the reference path. The compiled one-dimensional level
+QP and point report (of the general cascade) equal their Python references.
 """
 
 from __future__ import annotations
@@ -130,7 +131,7 @@ def test_a_rank_deficient_level_and_unusual_arrays_are_declined():
     assert not fortran[0].A.flags.c_contiguous or fortran[0].A.shape[0] == 1
     assert compiled_cascade(fortran, box.lower, box.upper, None, 1e-10, 1e-10) is None
     assert compiled_cascade([], box.lower[:0], box.upper[:0], None, 1e-10, 1e-10) is None
-    # and hqp still answers them (the Python kernel), as it does without the compiled one
+    # and hqp still answers them (the reference cascade), as it does without the compiled one
     for levels in (deficient, fortran):
         sol = hqp(levels, box)
         assert sol.status == "ok" and sol.info["qp_levels"] == []

@@ -77,7 +77,7 @@ def test_the_kernels_are_compiled_where_a_c_compiler_is_found():
 
 def test_the_install_goes_on_when_the_kernels_cannot_be_compiled(tmp_path):
     """setup.py with a compiler that always fails: exit 0, a warning per kernel, no library
-    (redctl then runs the Python twins). setuptools' ``optional=True`` alone stopped the
+    (redctl then runs the Python references). setuptools' ``optional=True`` alone stopped the
     editable install."""
     pytest.importorskip("Cython")
     shutil.copy(ROOT / "setup.py", tmp_path)

@@ -69,7 +69,7 @@ def compiled_kernels() -> str:
     from controller.methods import hqp, sns
 
     names = [name for name, module in (("hqp", hqp), ("sns", sns)) if module.COMPILED_KERNEL]
-    return "compiled kernels: " + (", ".join(names) if names else "none (Python twins)")
+    return "compiled kernels: " + (", ".join(names) if names else "none (Python references)")
 
 
 @contextlib.contextmanager

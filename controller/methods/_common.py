@@ -8,22 +8,10 @@ from typing import Any
 import numpy as np
 
 from controller.errors import MethodError
-from controller.problem import BOX_VIOLATED, OK, Box, Level, Solution, _all_true, finish
+from controller.problem import BOX_VIOLATED, OK, Box, Level, Solution, finish
 
 #: box tolerance of the status, as in :func:`controller.problem.finish` [rad/s]
 BOX_TOL = 1e-7
-
-_EYES: dict[int, np.ndarray] = {}
-
-
-def is_identity(A: np.ndarray) -> bool:
-    """``A`` is exactly the (n, n) identity (a posture level of every joint)."""
-    n = A.shape[0]
-    eye = _EYES.get(n)
-    if eye is None:
-        eye = _EYES[n] = np.eye(n)
-        eye.flags.writeable = False
-    return n > 0 and A.shape == eye.shape and bool(A[0, 0] == 1.0) and _all_true(A == eye)
 
 
 def equality_rows(levels: Sequence[Level], method: str) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -64,8 +52,11 @@ def box_violation(qdot: np.ndarray, box: Box) -> float:
 
 def done(qdot: np.ndarray, levels: Sequence[Level], box: Box, *, method: str, t0: float,
          info: dict[str, Any], status: str | None = None, **extra: Any) -> Solution:
-    """:func:`controller.problem.finish` with ``info["box_violation"]`` filled in and the status
-    defaulting to ``box_violated`` (violation > BOX_TOL) or ``ok`` (scales are all 1 here)."""
+    """:func:`controller.problem.finish` with ``info["box_violation"]`` [rad/s] filled in.
+
+    The status defaults to ``box_violated`` (violation > BOX_TOL) or ``ok`` (scales are all
+    1 here).
+    """
     viol = box_violation(qdot, box)
     info["box_violation"] = viol
     if status is None:

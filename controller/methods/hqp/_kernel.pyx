@@ -2,22 +2,25 @@
 # cython: initializedcheck=False, nonecheck=False
 """The closed-form HQP equality cascade, compiled: one call per control cycle.
 
-The same computation as :func:`controller.methods._hqp_fast.equality_cascade` (read its
-docstring first), in C: the same LAPACK factorizations (``dgeqp3``, ``dtrtrs``, ``dorgqr``,
-``dgels``, called through :mod:`scipy.linalg.cython_lapack`) in the same order and the same
-rank rules, and the products by BLAS (``dgemv``, ``dgemm`` through
-:mod:`scipy.linalg.cython_blas`), so the same point up to rounding (~1e-16 relative). On top, it computes what
-:func:`controller.methods.hqp._solution` needs of that point (the box margins and each
-level's slack), so a cycle of the common case makes one call instead of about sixty.
+The same computation as the optimistic run of :func:`controller.methods.hqp.cascade.run` on
+an equality-only stack (its reference: read that module's docstring first), in C: the same
+LAPACK factorizations as :class:`~controller.methods.hqp.rowspace.RowSpace` (``dgeqp3``,
+``dtrtrs``, ``dorgqr``, ``dgels``, called through :mod:`scipy.linalg.cython_lapack`) in the
+same order and the same rank rule, and the products by BLAS (``dgemv``, ``dgemm`` through
+:mod:`scipy.linalg.cython_blas`), so the same point up to rounding (~1e-16 relative); a
+posture level of every joint (``A = I``) takes ``Z' rhs`` without a QR. On top, it computes
+what :func:`controller.methods.hqp.method._solution` needs of that point (the box margins and
+each level's slack), so a cycle of the common case makes one call instead of about sixty.
 
 When the point leaves the box relaxed by ``box_tol`` it returns the same hand-over to the
-general cascade as the Python kernel (a :class:`~controller.methods._hqp_fast.Resume`: the
-first level whose point is outside, and the state before it), whose QPs then handle the
-active box. It declines the rest, returning None so that the caller runs the Python kernel:
+general cascade as the reference run leaves in ``Cascade.handover`` (a
+:class:`~controller.methods.hqp.state.Resume`: the first level whose point is outside, and
+the state before it), whose QPs then handle the active box. It declines the rest, returning
+None so that the caller runs the reference cascade:
 
 * a level with a rank-deficient restriction ``A Z`` (near a singularity: rare in a loop),
 * arrays that are not C-contiguous float64 of the expected shapes (never the case for the
-  levels :class:`controller.stack.Stack` builds; the Python kernel accepts anything).
+  levels :class:`controller.stack.Stack` builds; the reference accepts anything).
 
 Storage: ``A`` (m x n) is row-major as numpy holds it; the freedom ``Z`` (n x r), the
 factored ``M' = (A Z)'`` (r x m) and ``Q`` (r x r) are column-major, as LAPACK wants them.
@@ -109,7 +112,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
         (when it left it by at most ``box_tol``), the dimension of the freedom left, the (n,)
         distance of each joint to its nearer bound [rad/s], its minimum, the box violation
         before clipping [rad/s], and the list of each level's slack ``||A qdot - b||``;
-        a :class:`~controller.methods._hqp_fast.Resume` when the point is outside the box
+        a :class:`~controller.methods.hqp.state.Resume` when the point is outside the box
         relaxed by ``box_tol``; None when the case is declined (see the module docstring).
     """
     if not (_usable(lower_obj, 1) and _usable(upper_obj, 1)):
@@ -261,7 +264,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                     thr = fabs(Mt[0])
                     thr = rank_tol * (thr if thr > 1.0 else 1.0)
                     if not fabs(Mt[(p - 1) + (p - 1) * r]) > thr:
-                        declined = True  # rank deficient: the Python kernel's RowSpace
+                        declined = True  # rank deficient: the reference's RowSpace
                         break
                     if p == m:  # full row rank: z = Q1 R11^{-T} rhs[piv]
                         if _row_space_solve(r, m, Mt, jpvt, tau, rhs, y, Q, work, lwork):

@@ -374,8 +374,10 @@ class Cascade:
         return self.x + (d if self.Z is None else self.Z.dot(self.Z.T.dot(d)))
 
     def final_qp(self, target: np.ndarray | None, level: LevelLabel = FINAL) -> np.ndarray:
-        """Closest point to ``target`` (the origin when None) in the freedom, by QP (the box
-        and the fixed rows hold); ``level`` labels the QP."""
+        """Closest point to ``target`` (the origin when None) in the freedom, by QP.
+
+        The box and the fixed rows hold; ``level`` labels the QP.
+        """
         d = -self.x if target is None else target - self.x
         z0 = d if self.Z is None else self.Z.T.dot(d)
         return self.x + self.lift(self.qp(np.eye(z0.shape[0]), -z0, level))

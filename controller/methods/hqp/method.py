@@ -305,9 +305,13 @@ def _slacks(levels: Sequence[Level], qdot: np.ndarray, scales: list[float],
 def _clipped(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray,
              margin: np.ndarray | None, closest: float) -> tuple[np.ndarray, np.ndarray, float,
                                                                 float]:
-    """``(qdot, margin, closest, raw)``: the point clipped into the box when it leaves it (by
-    the cascade's or the backend's tolerance), its margins, their minimum and the violation
-    before clipping [rad/s]; ``margin`` / ``closest`` are computed unless given."""
+    """``(qdot, margin, closest, raw)``: the point clipped into the box, and its margins.
+
+    The point is clipped when it leaves the box (by the cascade's or the backend's
+    tolerance); ``margin`` (n,) and its minimum ``closest`` are the distances to the nearer
+    bounds, ``raw`` the violation before clipping [rad/s]; ``margin`` / ``closest`` are
+    computed unless given.
+    """
     if margin is None:
         margin = qdot - lower
         np.minimum(margin, upper - qdot, out=margin)

@@ -96,8 +96,10 @@ class RowSpace:
         return self._Q
 
     def null(self) -> np.ndarray:
-        """(r, r - rank) orthonormal basis of the null space of ``M`` (a view of ``Q``;
-        empty, without forming ``Q``, when ``M`` has full column rank)."""
+        """(r, r - rank) orthonormal basis of the null space of ``M``.
+
+        A view of ``Q``; empty, without forming ``Q``, when ``M`` has full column rank.
+        """
         if self.rank == self.r:
             return np.zeros((self.r, 0))
         return self.Q[:, self.rank:]

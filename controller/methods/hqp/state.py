@@ -1,5 +1,7 @@
-"""The values the HQP cascade hands around: the label of a QP, a snapshot of its state, a
-pending closed-form level and the hand-over from the compiled closed form to the cascade.
+"""The values the HQP cascade hands around.
+
+The label of a QP, a snapshot of the cascade's state, a pending closed-form level and the
+hand-over from the compiled closed form to the cascade.
 
 This module imports nothing of the package, so that the compiled kernel (``_kernel.pyx``)
 can import :class:`Resume` while the package is being imported.
@@ -14,7 +16,7 @@ import numpy as np
 
 #: a label as ``Solution.info["qp_levels"]``, ``info["failed_level"]`` and
 #: ``SolverError.level`` report it: a level's index, ``"final"``, or ``(step, inner label)``
-PublicLabel = Union[int, str, tuple[str, Any]]
+PublicLabel = Union[int, str, tuple[str, Any]]  # noqa: UP007 (a runtime alias, Python 3.10)
 
 
 @dataclass(frozen=True, slots=True)
@@ -45,8 +47,11 @@ class LevelLabel:
 
     @property
     def public(self) -> PublicLabel:
-        """The label as the Solution and the errors report it: ``k``, ``"final"``, or
-        ``(step, inner)`` (e.g. ``("exact", 2)``, ``("highs", ("scale", 0))``)."""
+        """The label as the Solution and the errors report it.
+
+        ``k``, ``"final"``, or ``(step, inner)`` (e.g. ``("exact", 2)``,
+        ``("highs", ("scale", 0))``).
+        """
         kind, index = self.kind, self.index
         if kind == "level":
             return index

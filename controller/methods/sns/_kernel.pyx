@@ -2,25 +2,29 @@
 # cython: initializedcheck=False, nonecheck=False
 """SNS when no joint saturates, compiled: the common case of the control loop in one call.
 
-The same computation as the fast path of :func:`controller.methods.sns._unsaturated` (read
-its docstring first) when it solves every level (and the gradient step) with each point
-inside the box: the same LAPACK factorizations (``dgeqp3``, ``dtrtrs``, ``dorgqr`` through
-:mod:`scipy.linalg.cython_lapack`), the same rank rules, the same one-dimensional and identity
-shortcuts, and the products by BLAS (``dgemv``, ``dgemm`` through
-:mod:`scipy.linalg.cython_blas`), so the same point up to rounding.
+The same computation as the reference, the plain per-level path of
+:func:`controller.methods.sns.sns` (:func:`~controller.methods.sns.level.sns_level` level by
+level), on a cycle where every level's unsaturated increment (and the gradient step) keeps
+the point inside the box: the same LAPACK factorizations as
+:func:`~controller.methods.sns.level.level_factor` (``dgeqp3``, ``dtrtrs``, ``dorgqr`` through
+:mod:`scipy.linalg.cython_lapack`), the same rank rules, and the products by BLAS (``dgemv``,
+``dgemm`` through :mod:`scipy.linalg.cython_blas`), so the same point up to rounding. Two
+shortcuts skip a QR: a one-dimensional null space (``(J z)^# t = (J z . t) / |J z|^2``, rank
+by :func:`~controller.methods.sns.level.one_dim_rank`'s certified rule) and a posture of every
+joint (``Z Z' t``, rank by :func:`~controller.methods.sns.level.identity_rank_is_clear`).
 On top it returns what :func:`controller.methods.sns.sns` builds its Solution from: the box
 margins, each level's rank and residual ``|A qdot - b|`` and ``|b|``.
 
 Every decision that rounding could tip is taken only when it is clear by a relative margin of
 1e-8 (rank tests against their thresholds); anything else is declined (None) and the caller
-runs the Python path, which then takes the same decision with its own rounding. Declined:
+runs the reference path, which then takes the same decision with its own rounding. Declined:
 
 * a point (after any level, or after the gradient step) with a joint outside its bounds, even
   within ``tol``: the saturation of the plain path takes over;
 * a first level that is empty, rank deficient or with more rows than joints (it may be
   unreachable); a lower level ``J Z`` that is rank deficient or has more rows than freedom
   (the plain path's normal equations), except a posture of every joint (``J = I``: ``J Z``
-  has orthonormal columns, see :func:`controller.methods.sns.identity_rank_is_clear`); a
+  has orthonormal columns, see :func:`controller.methods.sns.level.identity_rank_is_clear`); a
   rank decision too close to its threshold;
 * arrays that are not C-contiguous float64 of the expected shapes.
 """
@@ -46,8 +50,8 @@ cdef double _CLEAR = 1e-8
 
 cdef inline bint _inside(const double* x, const double* lo, const double* up, int n,
                          double lim2) noexcept:
-    """Every joint of ``x`` within its bounds (first the inner-radius test of the Python
-    path: ``|x|^2 <= lim2`` means every joint is more than 1e-9 inside)."""
+    """Every joint of ``x`` within its bounds (first an inner-radius test: ``|x|^2 <= lim2``
+    means every joint is more than 1e-9 inside)."""
     cdef int i
     cdef double s = 0.0
     for i in range(n):
@@ -143,7 +147,7 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
     cdef bint identity
     ranks = []
 
-    # the inner radius of the box around 0 (as the Python path: < 0 when it excludes 0)
+    # the inner radius of the box around 0 (< 0 when it excludes 0)
     rho = INFINITY
     for i in range(n):
         s = up[i] if up[i] < -lo[i] else -lo[i]
@@ -168,7 +172,7 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
         thr = rcond * fabs(Mt[0])
         if thr < atol:
             thr = atol
-        # the same QR output as the Python path's: its rank decision is taken bit for bit
+        # the same QR output as level_factor's: its rank decision is taken bit for bit
         if not fabs(Mt[(m - 1) + (m - 1) * n]) > thr:
             return None  # rank deficient: maybe unreachable, the plain path decides
         if _row_space_solve(n, m, Mt, jpvt, tau, b, y, Q, work, lwork):

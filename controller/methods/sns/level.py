@@ -68,7 +68,8 @@ def factor(M: np.ndarray, threshold: float | None, rcond: float, atol: float = 0
         M: (m, d) matrix, m >= 1, d >= 1.
         threshold: a pivot ``|R_ii|`` counts when above it; None means
             ``max(rcond * |R_00|, atol)``.
-        rcond, atol: relative and absolute rank tolerances (used when ``threshold`` is None).
+        rcond: relative rank tolerance (used when ``threshold`` is None).
+        atol: absolute rank tolerance (used when ``threshold`` is None).
         null: also return an orthonormal basis of ker ``M``.
     """
     m, d = M.shape
@@ -79,8 +80,10 @@ def factor(M: np.ndarray, threshold: float | None, rcond: float, atol: float = 0
 
 def from_qr(qr: np.ndarray, jpvt: np.ndarray, tau: np.ndarray, m: int, d: int, thr: float,
             null: bool) -> QRFactor:
-    """:func:`factor` from the ``dgeqp3`` output of ``M^T`` ((m, d) ``M``) and the pivot
-    threshold ``thr``."""
+    """:func:`factor` from the ``dgeqp3`` output of ``M^T`` and the pivot threshold ``thr``.
+
+    ``M`` is (m, d); ``qr``, ``jpvt``, ``tau`` are what ``dgeqp3`` returns for ``M^T``.
+    """
     k = min(m, d)
     if abs(qr[k - 1, k - 1]) > thr:  # pivots are non-increasing: full rank
         rank = k
@@ -218,7 +221,8 @@ def task_scaling(a: np.ndarray, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray
     Args:
         a: task-dependent part of the increment (n,).
         beta: the rest (saturation motion and compensation of the levels above) (n,).
-        lo, hi: bounds on the increment (n,) (box minus the velocity of the levels above).
+        lo: lower bounds on the increment (n,) (box minus the velocity of the levels above).
+        hi: upper bounds on the increment (n,), likewise.
         movable: free (not yet saturated) joints the free space can move; the others are
             treated as not moving and must already fit.
         tol: slack on the bounds [rad/s].
@@ -316,10 +320,12 @@ _EPS = 2.3e-16
 
 def one_dim(J: np.ndarray, z: np.ndarray, t: np.ndarray, rcond: float,
             atol: float) -> np.ndarray | None:
-    """``z (J z)^# t`` (n,) for a one-dimensional space ``z`` (unit (n,) vector) left by the
-    levels above; None when ``J z`` is numerically zero (rank 0: ``|J z|^2`` at most
-    ``max(rcond^2 |J|_F^2, atol^2)``, with ``|J|_F^2`` summed by einsum; a BLAS sum decides
-    unless it is too close to call)."""
+    """``z (J z)^# t`` (n,) for a one-dimensional space ``z`` left by the levels above.
+
+    ``z`` is a unit (n,) vector. None when ``J z`` is numerically zero (rank 0: ``|J z|^2``
+    at most ``max(rcond^2 |J|_F^2, atol^2)``, with ``|J|_F^2`` summed by einsum; a BLAS sum
+    decides unless it is too close to call).
+    """
     Mv = J.dot(z)
     nn = float(Mv.dot(Mv))
     v = J.ravel()  # |J|_F^2 by a BLAS dot, within rel of the einsum sum (J.size terms >= 0)
@@ -335,9 +341,10 @@ def one_dim(J: np.ndarray, z: np.ndarray, t: np.ndarray, rcond: float,
 
 
 def one_dim_rank(J: np.ndarray, Mv: np.ndarray, nn: float, rcond: float, atol: float) -> int:
-    """Rank (1 or 0) of the (m, 1) matrix ``J z`` by the rule of :func:`level_factor`, from
-    ``Mv = J z`` (z a unit vector) and ``nn = |Mv|^2``; -1 when too close to call without
-    the QR.
+    """Rank (1 or 0) of the (m, 1) matrix ``J z`` by the rule of :func:`level_factor`.
+
+    From ``Mv = J z`` (z a unit vector) and ``nn = |Mv|^2``; -1 when too close to call
+    without the QR (the compiled kernel's certified rule, stated and tested here).
 
     The rule is ``max_i |(J z)_i| > max(rcond |J|_F, atol)`` (``|R_00|`` of the pivoted QR of a
     single row is its largest entry); ``max_i |Mv_i|`` lies in ``[|Mv| / sqrt(m), |Mv|]``, and
@@ -357,9 +364,10 @@ def one_dim_rank(J: np.ndarray, Mv: np.ndarray, nn: float, rcond: float, atol: f
 
 
 def identity_rank_is_clear(n: int, d: int, rcond: float, atol: float) -> bool:
-    """Whether the identity level's ``J Z = Z`` ((n, d), orthonormal columns) certainly has
-    rank ``d`` under :func:`level_factor`'s rule (the compiled kernel's shortcut for a
-    posture level; stated and tested here).
+    """Whether the identity level's ``J Z = Z`` certainly has rank ``d`` (QR rule).
+
+    ``Z`` is (n, d) with orthonormal columns; the rank is :func:`level_factor`'s (the
+    compiled kernel's shortcut for a posture level, stated and tested here).
 
     The pivoted QR of ``Z'`` has ``R`` with orthonormal rows, and pivoting picks the largest
     remaining column, so its last pivot is at least ``1 / sqrt(n - d + 1)``; the threshold is
@@ -370,8 +378,11 @@ def identity_rank_is_clear(n: int, d: int, rcond: float, atol: float) -> bool:
 
 
 def _stay(qd: np.ndarray, Z: np.ndarray | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """The increment of a level that cannot act: none, or for the first level (``Z`` None) the
-    move to the nearest box point when the box excludes ``qd``."""
+    """The increment [rad/s] of a level that cannot act.
+
+    None, or for the first level (``Z`` None) the move to the nearest box point when the box
+    excludes ``qd``.
+    """
     return np.clip(0.0, lo - qd, hi - qd) if Z is None else np.zeros(qd.shape[0])
 
 
@@ -396,8 +407,10 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         b: (m,) task right-hand side, or (n,) desired increment for the gradient level.
         qd: (n,) joint velocity produced by the levels above (inside the box).
         Z: (n, d) orthonormal basis of the null space of the levels above (None: identity).
-        lo, hi: (n,) box [rad/s].
-        rcond, atol: relative and absolute rank tolerances (see :func:`level_factor`).
+        lo: (n,) lower bounds of the box [rad/s].
+        hi: (n,) upper bounds of the box [rad/s].
+        rcond: relative rank tolerance (see :func:`level_factor`).
+        atol: absolute rank tolerance (see :func:`level_factor`).
         tol: box slack [rad/s].
         null: also compute the null space of ``J Z`` (stored in ``base.null``).
         at_rest: ``qd`` is known to be zero (first level): skips ``J qd``.

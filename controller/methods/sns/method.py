@@ -133,8 +133,11 @@ _DEFAULTS = SnsOptions()
 
 def _first_reachable(J: np.ndarray, b: np.ndarray, base: QRFactor | None,
                      res_tol: float) -> bool:
-    """Whether ``b`` is in the range of ``J`` (first level, factor ``base`` of ``J``): the
-    least-squares residual ``|J J^# b - b|`` is at most ``res_tol * max(1, |b|)``."""
+    """Whether ``b`` is in the range of ``J`` (first level, factor ``base`` of ``J``).
+
+    It is when the least-squares residual ``|J J^# b - b|`` is at most
+    ``res_tol * max(1, |b|)`` [task units].
+    """
     d = -b if base is None or base.rank == 0 else J @ lstsq(base, b) - b
     return math.sqrt(float(d @ d)) <= res_tol * max(1.0, math.sqrt(float(b @ b)))
 
@@ -142,12 +145,15 @@ def _first_reachable(J: np.ndarray, b: np.ndarray, base: QRFactor | None,
 def _level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None, lo: np.ndarray,
            hi: np.ndarray, kw: dict[str, Any], first: bool, base: QRFactor | None = None
            ) -> tuple[LevelResult, bool]:
-    """Basic SNS for one level. For the first level with a box excluding 0, when SNS from 0
-    does not meet the task unscaled, SNS is also run from ``q0``, the box point nearest 0, as
-    if a level above had produced it (the task compensating ``J q0``), and the larger feasible
-    scale is kept (``delta`` is then the whole velocity ``q0 + increment``). ``base``: the
-    factor of ``J Z`` when the caller has it (see :func:`sns_level`). Returns the result and
-    whether it is the one from ``q0``."""
+    """Basic SNS for one level.
+
+    For the first level with a box excluding 0, when SNS from 0 does not meet the task
+    unscaled, SNS is also run from ``q0``, the box point nearest 0, as if a level above had
+    produced it (the task compensating ``J q0``), and the larger feasible scale is kept
+    (``delta`` is then the whole velocity ``q0 + increment`` [rad/s]). ``base``: the factor
+    of ``J Z`` when the caller has it (see :func:`sns_level`). Returns the result and whether
+    it is the one from ``q0``.
+    """
     res = sns_level(J, b, qd, Z, lo, hi, at_rest=first, base=base, **kw)
     if not first or (res.feasible and res.scale >= 1.0) or (
             np.maximum.reduce(lo, initial=0.0) <= 0.0 <= np.minimum.reduce(hi, initial=0.0)):
@@ -167,9 +173,12 @@ _Record = tuple
 
 def _finish(levels: Sequence[Level], records: list[_Record], qd: np.ndarray,
             res_tol: float) -> tuple[list[dict[str, Any]], list[float], list[int], list[int]]:
-    """``info["levels"]`` (each record plus ``residual`` = ``|A_k qd - s_k b_k|``,
+    """The per-level report of the velocity ``qd``.
+
+    Returns ``info["levels"]`` (each record plus ``residual`` = ``|A_k qd - s_k b_k|``,
     ``met_residual`` and ``met``), the residuals ``|A_k qd - b_k|``, the unmet levels and
-    the levels whose residual after scaling is above tolerance."""
+    the levels whose residual after scaling is above tolerance.
+    """
     per_level, residuals, unmet, off = [], [], [], []
     for k, lev in enumerate(levels):
         name, s, sat, sides, it, rank, feasible, partial, reachable = records[k]
@@ -200,9 +209,11 @@ def _finish(levels: Sequence[Level], records: list[_Record], qd: np.ndarray,
 
 def _compiled_solution(compiled: tuple[Any, ...], levels: Sequence[Level], res_tol: float,
                        tol: float, optimal: bool, t0: float) -> Solution:
-    """The Solution of the compiled unsaturated path's output: what :func:`sns` makes of the
-    Python fast path's records when it did everything (every scale 1, nothing saturated, no
-    clip), with the residuals computed in C."""
+    """The Solution of the compiled unsaturated path's output.
+
+    It is what the reference path makes of such a cycle (every scale 1, nothing saturated,
+    no clip), with the residuals computed in C.
+    """
     qd, margin, ranks, residuals, b_norms, iterations, gradient_step = compiled
     per_level, unmet = [], []
     for k, lev in enumerate(levels):
@@ -231,19 +242,23 @@ def _at_bound(margin: np.ndarray) -> tuple[int, ...]:
 
 
 def _status(off: list[int], scales: list[float], correction: float, tol: float) -> str:
-    """:func:`controller.problem.priority_status` from the levels ``off`` whose residual after
-    scaling is above ``res_tol`` (a first level that found no feasible scale has scale 0:
-    ``infeasible``); ``box_violated`` (never expected) when the final clip was larger than
-    ~``1e3 tol``."""
+    """The status: :func:`controller.problem.priority_status`, or ``box_violated``.
+
+    From the levels ``off`` whose residual after scaling is above ``res_tol`` (a first level
+    that found no feasible scale has scale 0: ``infeasible``); ``box_violated`` (never
+    expected) when the final clip was larger than ~``1e3 tol`` [rad/s].
+    """
     if correction > 1e3 * tol + 1e-9:
         return BOX_VIOLATED  # the saturation keeps every level inside: an internal error
     return priority_status(off, scales)
 
 
 def _valid(levels: Sequence[Level], box: Box, gradient: Any) -> np.ndarray | None:
-    """The checks of :func:`controller.problem.check_stack` plus equality levels only; returns
-    the gradient (the caller's array when it is a valid float (n,) array already: sns only
-    reads it)."""
+    """The checks of :func:`controller.problem.check_stack`, plus equality levels only.
+
+    Returns the gradient (the caller's array when it is a valid float (n,) array already:
+    sns only reads it).
+    """
     lo = box.lower
     n = lo.shape[0]
     for lev in levels:

@@ -68,8 +68,11 @@ class _Working:
         self.Q = _orgqr(qr, tau)[0]
 
     def forward(self, rhs: np.ndarray) -> np.ndarray:
-        """``w = R^-T rhs``: ``Q w`` is the minimum-norm ``y`` with ``A y = rhs`` and
-        ``R^-1 w`` the multipliers ``nu`` with ``A A^T nu = rhs``."""
+        """``w = R^-T rhs``.
+
+        ``Q w`` is the minimum-norm ``y`` with ``A y = rhs`` and ``R^-1 w`` the multipliers
+        ``nu`` with ``A A^T nu = rhs``.
+        """
         return _trtrs(self.R, rhs, 0, 1)[0]
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
@@ -162,8 +165,11 @@ class _LevelQP:
 
     def follow(self, W: list[int], sides: list[int], t: float, base: np.ndarray,
                direction: np.ndarray) -> tuple[float, np.ndarray] | None:
-        """Follow the optimum of ``target = base + t direction`` as t grows from an optimum at
-        ``t`` up to 1 or to the largest feasible t. Returns (t reached, y) or None (failed)."""
+        """Follow the optimum of ``target = base + t direction`` as t grows.
+
+        From an optimum at ``t`` up to 1 or to the largest feasible t. Returns (t reached, y)
+        or None (failed).
+        """
         r = self.r
         y = np.zeros(self.C.shape[1])
         while self.it < self.budget:
@@ -216,8 +222,10 @@ class _LevelQP:
 
 
 def _complement(u: np.ndarray) -> np.ndarray:
-    """(r, r - 1) orthonormal basis of the complement of the unit vector ``u`` (r >= 2): the
-    last columns of the Householder reflector that maps ``e_0`` to ``-sign(u_0) u``."""
+    """(r, r - 1) orthonormal basis of the complement of the unit vector ``u`` (r >= 2).
+
+    The last columns of the Householder reflector that maps ``e_0`` to ``-sign(u_0) u``.
+    """
     w = u.copy()
     w[0] += 1.0 if u[0] >= 0.0 else -1.0
     H = np.eye(u.shape[0]) - np.outer(w, w) * (2.0 / float(w @ w))
@@ -226,8 +234,10 @@ def _complement(u: np.ndarray) -> np.ndarray:
 
 def _phase1(qp: _LevelQP, zb: np.ndarray, zc: np.ndarray, y0: np.ndarray
             ) -> tuple[float, np.ndarray, list[int], list[int]] | None:
-    """A feasible start ``(s0, y, W, sides)``: ``C y = s0 z_b - z_c`` in the box, ``s0`` real,
-    ``y`` the minimum-norm point at ``s0`` with its working set; None when no ``s0`` exists.
+    """A feasible start ``(s0, y, W, sides)``, or None when no ``s0`` exists.
+
+    ``C y = s0 z_b - z_c`` in the box, ``s0`` real, ``y`` the minimum-norm point at ``s0``
+    with its working set.
 
     The rows of ``C`` orthogonal to ``z_b`` (``C' = B^T C``) are driven from their value at the
     box point ``y0`` to their target ``-B^T z_c`` by following the optimum (a parametric QP
@@ -275,11 +285,14 @@ def optimal_level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | 
     r"""Opt-SNS for one level (rank > 0), from the basic SNS result ``res``.
 
     Args:
-        J: (m, n) task Jacobian; ``b``: (m,) its right-hand side.
+        J: (m, n) task Jacobian.
+        b: (m,) its right-hand side [task units].
         qd: (n,) joint velocity of the levels above (0 for the first level) [rad/s].
         Z: (n, d) orthonormal null-space basis of the levels above (None: identity).
-        lo, hi: (n,) box [rad/s]; it may exclude 0 for the first level.
-        res: the basic SNS result of this level; ``f``: QR factor of ``J Z``.
+        lo: (n,) lower bounds of the box [rad/s]; the box may exclude 0 for the first level.
+        hi: (n,) upper bounds of the box [rad/s].
+        res: the basic SNS result of this level.
+        f: QR factor of ``J Z``.
         tol: box slack [rad/s] (decides whether ``qd`` is inside the box).
         max_iter: budget of active-set steps.
 
