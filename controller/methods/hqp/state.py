@@ -9,7 +9,6 @@ can import :class:`Resume` while the package is being imported.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any, NamedTuple, Union
 
 import numpy as np
@@ -19,9 +18,12 @@ import numpy as np
 PublicLabel = Union[int, str, tuple[str, Any]]  # noqa: UP007 (a runtime alias, Python 3.10)
 
 
-@dataclass(frozen=True, slots=True)
 class LevelLabel:
     """Which QP of the cascade a QP is: a level's, the final level's, or a step of one.
+
+    An immutable value, compared by ``(kind, index)``; :meth:`level` and :meth:`step` hand out
+    one shared object per label (the cascade labels every QP it makes: no allocation per
+    cycle), and :attr:`public` is computed once.
 
     Attributes:
         kind: ``"level"`` (``index``: the level's index in the stack), ``"final"`` (the last,
@@ -31,34 +33,61 @@ class LevelLabel:
             ``"scale"`` (the scale of a scaled level), ``"retry"`` (a QP given once more with
             a wider margin), ``"highs"`` (a scale step solved as an LP by HiGHS).
         index: see ``kind``.
+        public: the label as the Solution and the errors report it: ``k``, ``"final"``, or
+            ``(step, inner)`` (e.g. ``("exact", 2)``, ``("highs", ("scale", 0))``).
     """
 
+    __slots__ = ("_steps", "index", "kind", "public")
+
     kind: str
-    index: int | LevelLabel | None = None
+    index: int | LevelLabel | None
+    public: PublicLabel
+
+    def __init__(self, kind: str, index: int | LevelLabel | None = None) -> None:
+        if kind == "level":
+            public: PublicLabel = index
+        elif kind == "final":
+            public = "final"
+        else:
+            public = (kind, index.public)
+        set_ = object.__setattr__
+        set_(self, "kind", kind)
+        set_(self, "index", index)
+        set_(self, "public", public)
+        set_(self, "_steps", {})
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"LevelLabel is immutable (cannot set {name!r})")
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, LevelLabel):
+            return NotImplemented
+        return self.kind == other.kind and self.index == other.index
+
+    def __hash__(self) -> int:
+        return hash((self.kind, self.index))
+
+    def __repr__(self) -> str:
+        return f"LevelLabel({self.kind!r}, {self.index!r})"
 
     @staticmethod
     def level(k: int) -> LevelLabel:
         """The label of level ``k``'s own QP."""
-        return LevelLabel("level", k)
+        label = _LEVELS.get(k)
+        if label is None:
+            label = _LEVELS[k] = LevelLabel("level", k)
+        return label
 
     def step(self, kind: str) -> LevelLabel:
         """The label of the step ``kind`` (``"exact"``, ``"slack"``, ...) of this QP."""
-        return LevelLabel(kind, self)
+        label = self._steps.get(kind)
+        if label is None:
+            label = self._steps[kind] = LevelLabel(kind, self)
+        return label
 
-    @property
-    def public(self) -> PublicLabel:
-        """The label as the Solution and the errors report it.
 
-        ``k``, ``"final"``, or ``(step, inner)`` (e.g. ``("exact", 2)``,
-        ``("highs", ("scale", 0))``).
-        """
-        kind, index = self.kind, self.index
-        if kind == "level":
-            return index
-        if kind == "final":
-            return "final"
-        return (kind, index.public)
-
+#: the shared labels of the levels' own QPs, by index
+_LEVELS: dict[int, LevelLabel] = {}
 
 #: the label of the final level's QP
 FINAL = LevelLabel("final")
