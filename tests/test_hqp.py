@@ -331,3 +331,17 @@ def test_random_suite_feasible_problems_are_met_at_the_min_norm_point(backend):
         else:
             assert sol.status == INFEASIBLE, (p.index, sol.status)
     assert feasible >= 100  # the check is not vacuous
+
+
+def test_level_labels_are_shared_immutable_values_with_the_documented_public_form():
+    from controller.methods.hqp.state import FINAL, LevelLabel
+
+    two = LevelLabel.level(2)
+    assert LevelLabel.level(2) is two and two == LevelLabel("level", 2) and two != FINAL
+    assert hash(two) == hash(LevelLabel("level", 2))
+    assert (two.kind, two.index, two.public) == ("level", 2, 2)
+    assert FINAL.public == "final" and FINAL.step("retry").public == ("retry", "final")
+    assert two.step("exact").public == ("exact", 2) and two.step("exact") is two.step("exact")
+    assert two.step("scale").step("highs").public == ("highs", ("scale", 2))
+    with pytest.raises(AttributeError):
+        two.kind = "final"
