@@ -20,6 +20,8 @@ import math
 import numpy as np
 from scipy.linalg import lapack
 
+from controller.methods._qr import pivoted_rank
+
 _dgeqp3 = lapack.dgeqp3
 _dorgqr = lapack.dorgqr
 _dtrtrs = lapack.dtrtrs
@@ -68,14 +70,7 @@ class RowSpace:
             self.R = self.piv = None  # built on demand by _pivot_one (scaling only)
             return
         qr, jpvt, tau, _work, _info = _dgeqp3(M.T)
-        k = min(m, r)
-        thr = rank_tol * max(1.0, abs(qr[0, 0]))
-        # dgeqp3 orders |R_ii| non-increasingly: full rank iff the last one is large
-        if abs(qr[k - 1, k - 1]) > thr:
-            p = k
-        else:
-            p = int(np.count_nonzero(np.abs(qr.diagonal()) > thr))
-        self.rank = p
+        self.rank = pivoted_rank(qr, min(m, r), rank_tol * max(1.0, abs(qr[0, 0])))
         self.piv = jpvt - 1
         self.R = qr
         self._tau = tau

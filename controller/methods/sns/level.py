@@ -21,6 +21,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import lapack
 
+from controller.methods._qr import pivoted_rank
+
 _geqp3 = lapack.dgeqp3
 _geqrf = lapack.dgeqrf
 _orgqr = lapack.dorgqr
@@ -85,10 +87,7 @@ def from_qr(qr: np.ndarray, jpvt: np.ndarray, tau: np.ndarray, m: int, d: int, t
     ``M`` is (m, d); ``qr``, ``jpvt``, ``tau`` are what ``dgeqp3`` returns for ``M^T``.
     """
     k = min(m, d)
-    if abs(qr[k - 1, k - 1]) > thr:  # pivots are non-increasing: full rank
-        rank = k
-    else:
-        rank = int(np.count_nonzero(np.abs(qr.diagonal()) > thr))
+    rank = pivoted_rank(qr, k, thr)
     piv = jpvt - 1
     # (f2py calls with positional arguments: the default lwork 3 d, overwrite_a for a fresh
     # array that needs no copy)
