@@ -1,10 +1,11 @@
-"""The compiled hqp kernels (controller.methods._hqp_ckernel) against their Python twins.
+"""The compiled hqp kernels (controller.methods.hqp._kernel) against the Python reference.
 
-The compiled kernel must return the Python kernel's point (the same factorizations; only the
-rounding of the small products differs) whenever it answers, answer on every full-rank
-equality stack whose point is inside the box, decline (None) exactly the cases it leaves to
-Python, and give through ``hqp`` the same Solution as the Python path. The compiled
-one-dimensional level QP and point report (of the general cascade) equal their Python twins.
+The compiled kernel must return the point of the reference, the general cascade's optimistic
+run (the same factorizations; only the rounding of the small products differs), whenever it
+answers, and its hand-over when the run needs a QP; answer on every full-rank equality stack
+whose point is inside the box, decline (None) only the cases it leaves to Python, and give
+through ``hqp`` the same Solution as the reference path. The compiled one-dimensional level
+QP and point report (of the general cascade) equal their Python references.
 """
 
 from __future__ import annotations
@@ -14,15 +15,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_hqp_fast_kernel import _random_stack  # the same random stacks
+from test_hqp_fast_kernel import reference as _python  # the reference: the cascade's run
 
 from controller import Box, Level, hqp
-from controller.methods import hqp as hqp_module
-from controller.methods._hqp_fast import Resume
-from controller.methods._hqp_fast import equality_cascade as python_cascade
+from controller.methods.hqp import method as hqp_module
+from controller.methods.hqp.state import Resume
 from controller.qp.daqp import DaqpBackend
 
 try:
-    from controller.methods import _hqp_ckernel as compiled
+    from controller.methods.hqp import _kernel as compiled
 except ImportError:  # not built (no C compiler at install): tests/test_packaging.py says so
     compiled = None
 compiled_cascade = None if compiled is None else compiled.equality_cascade
@@ -34,11 +35,6 @@ def _rounding(x: np.ndarray) -> float:
     """Agreement expected of two roundings of the same factorizations: 1e-10 relative (the
     products are summed in another order; random levels have condition numbers up to ~1e4)."""
     return 1e-10 * max(1.0, float(np.abs(x).max(initial=0.0)))
-
-
-def _python(levels, box, target):
-    x0 = np.minimum(np.maximum(box.lower, 0.0), box.upper)
-    return python_cascade(levels, x0, not x0.any(), box.lower, box.upper, target, 1e-10, 1e-10)
 
 
 def _assert_same_point(out, ref, levels, box):
@@ -135,7 +131,7 @@ def test_a_rank_deficient_level_and_unusual_arrays_are_declined():
     assert not fortran[0].A.flags.c_contiguous or fortran[0].A.shape[0] == 1
     assert compiled_cascade(fortran, box.lower, box.upper, None, 1e-10, 1e-10) is None
     assert compiled_cascade([], box.lower[:0], box.upper[:0], None, 1e-10, 1e-10) is None
-    # and hqp still answers them (the Python kernel), as it does without the compiled one
+    # and hqp still answers them (the reference cascade), as it does without the compiled one
     for levels in (deficient, fortran):
         sol = hqp(levels, box)
         assert sol.status == "ok" and sol.info["qp_levels"] == []
@@ -181,7 +177,7 @@ def test_compiled_interval_qp_equals_the_python_one(seed):
     """The one-dimensional level QP: the same z (the same operations in the same order) or
     the same failure, with rows through 0 or not, zero rows, infinite bounds, z bounds."""
     from controller.errors import SolverError
-    from controller.methods import _hqp_cascade as cascade
+    from controller.methods.hqp import level_qp
 
     rng = np.random.default_rng(seed)
     m = int(rng.integers(0, 6))
@@ -201,17 +197,17 @@ def test_compiled_interval_qp_equals_the_python_one(seed):
 
     def solve():
         try:
-            return cascade._interval_qp(h, f, g, lo, hi, *bounds, "lev")
+            return level_qp.interval_qp(h, f, g, lo, hi, *bounds, "lev")
         except SolverError as err:
             return err.status
 
     compiled = solve()
-    saved = cascade._compiled_interval_qp
-    cascade._compiled_interval_qp = None
+    saved = level_qp._compiled_interval_qp
+    level_qp._compiled_interval_qp = None
     try:
         plain = solve()
     finally:
-        cascade._compiled_interval_qp = saved
+        level_qp._compiled_interval_qp = saved
     if isinstance(plain, str):
         assert compiled == plain
     else:
@@ -222,7 +218,7 @@ def test_compiled_interval_qp_equals_the_python_one(seed):
 @settings(max_examples=300, deadline=None, derandomize=True)
 @given(st.integers(0, 2**32 - 1))
 def test_point_report_equals_the_python_margins_clip_and_slacks(seed):
-    from controller.methods.hqp import _clipped, _slacks
+    from controller.methods.hqp.method import _clipped, _slacks
 
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 9))

@@ -21,6 +21,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import lapack
 
+from controller.methods._qr import pivoted_rank
+
 _geqp3 = lapack.dgeqp3
 _geqrf = lapack.dgeqrf
 _orgqr = lapack.dorgqr
@@ -68,7 +70,8 @@ def factor(M: np.ndarray, threshold: float | None, rcond: float, atol: float = 0
         M: (m, d) matrix, m >= 1, d >= 1.
         threshold: a pivot ``|R_ii|`` counts when above it; None means
             ``max(rcond * |R_00|, atol)``.
-        rcond, atol: relative and absolute rank tolerances (used when ``threshold`` is None).
+        rcond: relative rank tolerance (used when ``threshold`` is None).
+        atol: absolute rank tolerance (used when ``threshold`` is None).
         null: also return an orthonormal basis of ker ``M``.
     """
     m, d = M.shape
@@ -79,13 +82,12 @@ def factor(M: np.ndarray, threshold: float | None, rcond: float, atol: float = 0
 
 def from_qr(qr: np.ndarray, jpvt: np.ndarray, tau: np.ndarray, m: int, d: int, thr: float,
             null: bool) -> QRFactor:
-    """:func:`factor` from the ``dgeqp3`` output of ``M^T`` ((m, d) ``M``) and the pivot
-    threshold ``thr``."""
+    """:func:`factor` from the ``dgeqp3`` output of ``M^T`` and the pivot threshold ``thr``.
+
+    ``M`` is (m, d); ``qr``, ``jpvt``, ``tau`` are what ``dgeqp3`` returns for ``M^T``.
+    """
     k = min(m, d)
-    if abs(qr[k - 1, k - 1]) > thr:  # pivots are non-increasing: full rank
-        rank = k
-    else:
-        rank = int(np.count_nonzero(np.abs(qr.diagonal()) > thr))
+    rank = pivoted_rank(qr, k, thr)
     piv = jpvt - 1
     # (f2py calls with positional arguments: the default lwork 3 d, overwrite_a for a fresh
     # array that needs no copy)
@@ -218,7 +220,8 @@ def task_scaling(a: np.ndarray, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray
     Args:
         a: task-dependent part of the increment (n,).
         beta: the rest (saturation motion and compensation of the levels above) (n,).
-        lo, hi: bounds on the increment (n,) (box minus the velocity of the levels above).
+        lo: lower bounds on the increment (n,) (box minus the velocity of the levels above).
+        hi: upper bounds on the increment (n,), likewise.
         movable: free (not yet saturated) joints the free space can move; the others are
             treated as not moving and must already fit.
         tol: slack on the bounds [rad/s].
@@ -316,10 +319,12 @@ _EPS = 2.3e-16
 
 def one_dim(J: np.ndarray, z: np.ndarray, t: np.ndarray, rcond: float,
             atol: float) -> np.ndarray | None:
-    """``z (J z)^# t`` (n,) for a one-dimensional space ``z`` (unit (n,) vector) left by the
-    levels above; None when ``J z`` is numerically zero (rank 0: ``|J z|^2`` at most
-    ``max(rcond^2 |J|_F^2, atol^2)``, with ``|J|_F^2`` summed by einsum; a BLAS sum decides
-    unless it is too close to call)."""
+    """``z (J z)^# t`` (n,) for a one-dimensional space ``z`` left by the levels above.
+
+    ``z`` is a unit (n,) vector. None when ``J z`` is numerically zero (rank 0: ``|J z|^2``
+    at most ``max(rcond^2 |J|_F^2, atol^2)``, with ``|J|_F^2`` summed by einsum; a BLAS sum
+    decides unless it is too close to call).
+    """
     Mv = J.dot(z)
     nn = float(Mv.dot(Mv))
     v = J.ravel()  # |J|_F^2 by a BLAS dot, within rel of the einsum sum (J.size terms >= 0)
@@ -335,9 +340,10 @@ def one_dim(J: np.ndarray, z: np.ndarray, t: np.ndarray, rcond: float,
 
 
 def one_dim_rank(J: np.ndarray, Mv: np.ndarray, nn: float, rcond: float, atol: float) -> int:
-    """Rank (1 or 0) of the (m, 1) matrix ``J z`` by the rule of :func:`level_factor`, from
-    ``Mv = J z`` (z a unit vector) and ``nn = |Mv|^2``; -1 when too close to call without
-    the QR.
+    """Rank (1 or 0) of the (m, 1) matrix ``J z`` by the rule of :func:`level_factor`.
+
+    From ``Mv = J z`` (z a unit vector) and ``nn = |Mv|^2``; -1 when too close to call
+    without the QR (the compiled kernel's certified rule, stated and tested here).
 
     The rule is ``max_i |(J z)_i| > max(rcond |J|_F, atol)`` (``|R_00|`` of the pivoted QR of a
     single row is its largest entry); ``max_i |Mv_i|`` lies in ``[|Mv| / sqrt(m), |Mv|]``, and
@@ -356,9 +362,26 @@ def one_dim_rank(J: np.ndarray, Mv: np.ndarray, nn: float, rcond: float, atol: f
     return -1
 
 
+def identity_rank_is_clear(n: int, d: int, rcond: float, atol: float) -> bool:
+    """Whether the identity level's ``J Z = Z`` certainly has rank ``d`` (QR rule).
+
+    ``Z`` is (n, d) with orthonormal columns; the rank is :func:`level_factor`'s (the
+    compiled kernel's shortcut for a posture level, stated and tested here).
+
+    The pivoted QR of ``Z'`` has ``R`` with orthonormal rows, and pivoting picks the largest
+    remaining column, so its last pivot is at least ``1 / sqrt(n - d + 1)``; the threshold is
+    ``max(rcond |I|_F, atol) = max(rcond sqrt(n), atol)`` (a relative margin of 1e-8 on top).
+    """
+    thr = max(rcond * math.sqrt(n), atol)
+    return 1.0 / math.sqrt(n - d + 1) > thr * (1.0 + 1e-8)
+
+
 def _stay(qd: np.ndarray, Z: np.ndarray | None, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """The increment of a level that cannot act: none, or for the first level (``Z`` None) the
-    move to the nearest box point when the box excludes ``qd``."""
+    """The increment [rad/s] of a level that cannot act.
+
+    None, or for the first level (``Z`` None) the move to the nearest box point when the box
+    excludes ``qd``.
+    """
     return np.clip(0.0, lo - qd, hi - qd) if Z is None else np.zeros(qd.shape[0])
 
 
@@ -366,7 +389,7 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
               lo: np.ndarray, hi: np.ndarray, *, rcond: float, atol: float, tol: float,
               null: bool, at_rest: bool = False,
               box_slack: tuple[np.ndarray, np.ndarray] | None = None,
-              base: QRFactor | None = None, full: np.ndarray | None = None) -> LevelResult:
+              base: QRFactor | None = None) -> LevelResult:
     r"""One SNS level (Flacco, De Luca, Khatib 2015, Alg. 3 with task scaling).
 
     Iterates: with the saturated joints ``S`` pinned, the increment is
@@ -383,17 +406,16 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         b: (m,) task right-hand side, or (n,) desired increment for the gradient level.
         qd: (n,) joint velocity produced by the levels above (inside the box).
         Z: (n, d) orthonormal basis of the null space of the levels above (None: identity).
-        lo, hi: (n,) box [rad/s].
-        rcond, atol: relative and absolute rank tolerances (see :func:`level_factor`).
+        lo: (n,) lower bounds of the box [rad/s].
+        hi: (n,) upper bounds of the box [rad/s].
+        rcond: relative rank tolerance (see :func:`level_factor`).
+        atol: absolute rank tolerance (see :func:`level_factor`).
         tol: box slack [rad/s].
         null: also compute the null space of ``J Z`` (stored in ``base.null``).
         at_rest: ``qd`` is known to be zero (first level): skips ``J qd``.
         box_slack: ``(lo - tol, hi + tol)`` when the caller has them already.
         base: :func:`level_factor` of ``J`` and ``Z`` (with this ``null``) when the caller has
             it already (task levels only).
-        full: with ``base`` (or for a one-dimensional ``Z`` without ``null``), the unsaturated
-            increment ``Zf (J Zf)^# (b - J qd)`` when the caller has computed it (as this
-            function does) and found that ``qd + full`` leaves the box: saturate at once.
     """
     n = qd.shape[0]
     task = J is not None
@@ -403,12 +425,6 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         if J.shape[0] == 0 or J.shape[1] == 0 or (Z is not None and Z.shape[1] == 0):
             return LevelResult(_stay(qd, Z, lo, hi), 1.0, [], [], 0, True, 0, None)
         Jqd = None if at_rest else J.dot(qd)
-        if full is not None:  # the caller's unsaturated increment, known to leave the box
-            r0 = 1 if base is None else base.rank  # (None: the one-dimensional case)
-            if base is None:
-                base = level_factor(J, Z, rcond, atol)
-            return _saturate(J, b, qd, Z, lo - qd, hi - qd, base, r0, rcond, tol,
-                             np.zeros(J.shape[0]) if at_rest else Jqd, full if at_rest else None)
         t = b if at_rest else b - Jqd
         if base is None and Z is not None and Z.shape[1] == 1 and not null:  # 1-D null space
             full = one_dim(J, Z[:, 0], t, rcond, atol)

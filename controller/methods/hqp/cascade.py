@@ -24,14 +24,12 @@ from typing import Any
 import numpy as np
 
 from controller.errors import SolverError
-from controller.methods._hqp_linalg import ZERO_ENTRY, RowSpace
+from controller.methods.hqp.level_qp import interval_qp
+from controller.methods.hqp.rowspace import ZERO_ENTRY, RowSpace
+from controller.methods.hqp.scaling import scale_level
+from controller.methods.hqp.state import FINAL, LevelLabel, Pending, Resume, Snapshot
 from controller.problem import Level, _all_true
 from controller.qp.base import QPBackend
-
-try:  # the compiled one-dimensional QP (controller.methods._hqp_ckernel, built by setup.py)
-    from controller.methods._hqp_ckernel import interval_qp as _compiled_interval_qp
-except ImportError:  # not built: _interval_qp computes it in Python
-    _compiled_interval_qp = None
 
 # the ufunc reductions themselves (ndarray.any adds a Python-level wrapper, ~0.5 us)
 _any = np.logical_or.reduce
@@ -88,6 +86,7 @@ class Cascade:
         "cu",
         "fast",
         "final_at",
+        "handover",
         "ineq_tol",
         "iterations",
         "lower",
@@ -122,6 +121,8 @@ class Cascade:
         #: QP is skipped while ``x`` is this very object: from its own optimum, with several
         #: bounds active within box_tol, OSQP stalled)
         self.final_at: np.ndarray | None = None
+        #: where the optimistic run handed over to the QPs (as the compiled kernel does)
+        self.handover: Resume | None = None
 
     # --- the freedom ---------------------------------------------------------------------
     @property
@@ -173,7 +174,7 @@ class Cascade:
             self.cl = np.concatenate((self.cl, lo))
             self.cu = np.concatenate((self.cu, hi))
 
-    def qp(self, H: np.ndarray, f: np.ndarray, level: Any, *, extra: int = 0,
+    def qp(self, H: np.ndarray, f: np.ndarray, level: LevelLabel, *, extra: int = 0,
            rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
            base: np.ndarray | None = None, D: np.ndarray | None = None) -> np.ndarray:
         """Solve ``min 1/2 v'Hv + f'v`` over ``v = (z, extra variables)``.
@@ -229,13 +230,14 @@ class Cascade:
             his.append(rows[2])
         lo = np.concatenate(los) if los else np.zeros(0)
         hi = np.concatenate(his) if his else np.zeros(0)
+        label = level.public  # (as the backend, its errors and info["qp_levels"] name it)
         if nv == 1:  # one variable: exact, and immune to the thin sets that trip solvers
-            z = _interval_qp(float(H[0, 0]), float(f[0]), G[:, 0], lo, hi, lb, ub, level)
-            self.qp_levels.append(level)
+            z = interval_qp(float(H[0, 0]), float(f[0]), G[:, 0], lo, hi, lb, ub, label)
+            self.qp_levels.append(label)
             self.iterations.append(0)
             return z
         try:
-            res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=level)
+            res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=label)
         except SolverError:
             if not at_x or rows is not None:
                 raise
@@ -249,9 +251,9 @@ class Cascade:
             np.maximum(hi[:widened], RETRY_MARGIN, out=hi[:widened])
             if lb is not None:
                 lb, ub = np.minimum(lb, -RETRY_MARGIN), np.maximum(ub, RETRY_MARGIN)
-            res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=level)
-            level = ("retry", level)
-        self.qp_levels.append(level)
+            res = self.backend.solve(H, f, G, lo, hi, lb, ub, level=label)
+            label = level.step("retry").public
+        self.qp_levels.append(label)
         self.iterations.append(res.iterations)
         return res.x
 
@@ -267,7 +269,7 @@ class Cascade:
         step = self.lift(rs.lstsq(rhs))
         return step if self.at_origin else self.x + step
 
-    def qp_point(self, rs: RowSpace, rhs: np.ndarray, level: Any) -> np.ndarray:
+    def qp_point(self, rs: RowSpace, rhs: np.ndarray, level: LevelLabel) -> np.ndarray:
         """The level's constrained optimum ``min ||M z - rhs||^2``, by QP.
 
         First ``min ||M z - rhs||^2 + reg ||z||^2`` (the Hessian is singular on the null
@@ -300,7 +302,7 @@ class Cascade:
                     D = N if self.Z is None else self.Z.dot(N)
                     g = D.T.dot(base if self.target is None else base - self.target)
                     try:
-                        t = self.qp(np.eye(q), g, ("exact", level), base=base, D=D)
+                        t = self.qp(np.eye(q), g, level.step("exact"), base=base, D=D)
                     except SolverError:
                         pass  # the box cuts the least-squares set off: keep the QP optimum
                     else:
@@ -308,7 +310,8 @@ class Cascade:
                         return self.final_at
         return self.x + self.lift(z)
 
-    def inequality(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> None:
+    def inequality(self, A: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                   level: LevelLabel) -> None:
         """Minimise the slack of ``lo <= A x <= hi``; fix met rows, pin violated/equal ones."""
         keep = np.isfinite(lo) | np.isfinite(hi)
         if not _all_true(keep):
@@ -341,7 +344,8 @@ class Cascade:
             A, lo, hi, w = A[keep], lo[keep], hi[keep], w[keep]
         self.fix_rows(A, lo + np.minimum(w, 0.0), hi + np.maximum(w, 0.0))
 
-    def _slack_phase(self, M: np.ndarray, lo: np.ndarray, hi: np.ndarray, level: Any) -> np.ndarray:
+    def _slack_phase(self, M: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                     level: LevelLabel) -> np.ndarray:
         """``min ||w||^2`` s.t. ``lo <= M z - w <= hi`` (the rows cannot all be met).
 
         A zero weight on ``z`` makes this QP semidefinite, and a tiny one made solvers call
@@ -354,9 +358,10 @@ class Cascade:
         H = np.diag(np.concatenate((np.full(r, eps), np.ones(m))))
         G = np.hstack((M, -np.eye(m)))
         zk = np.zeros(r)
+        slack = level.step("slack")
         for _ in range(SLACK_STEPS):
             f = np.concatenate((-eps * zk, np.zeros(m)))
-            z = self.qp(H, f, ("slack", level), extra=m, rows=(G, lo, hi))[:r]
+            z = self.qp(H, f, slack, extra=m, rows=(G, lo, hi))[:r]
             done = float(np.max(np.abs(z - zk), initial=0.0)) <= 1e-12 * (1.0 + float(np.max(np.abs(z), initial=0.0)))
             zk = z
             if done:
@@ -368,7 +373,11 @@ class Cascade:
         d = -self.x if target is None else target - self.x
         return self.x + (d if self.Z is None else self.Z.dot(self.Z.T.dot(d)))
 
-    def final_qp(self, target: np.ndarray | None, level: Any) -> np.ndarray:
+    def final_qp(self, target: np.ndarray | None, level: LevelLabel = FINAL) -> np.ndarray:
+        """Closest point to ``target`` (the origin when None) in the freedom, by QP.
+
+        The box and the fixed rows hold; ``level`` labels the QP.
+        """
         d = -self.x if target is None else target - self.x
         z0 = d if self.Z is None else self.Z.T.dot(d)
         return self.x + self.lift(self.qp(np.eye(z0.shape[0]), -z0, level))
@@ -382,17 +391,21 @@ def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np
     for the whole run, see the module docstring); a failed run is redone from its first
     infeasible level with QPs, checking level by level from then on.
 
-    ``resumed``: the optimistic run was made already (by
-    :func:`controller.methods._hqp_fast.equality_cascade`) and failed at level ``start``:
-    ``cas`` holds the state before it, the levels above are solved, and the cascade goes on
-    from ``start`` as after a failed run here (level ``start`` by its QP; ``start ==
-    len(levels)``: the final level).
+    This optimistic run is the reference of the compiled closed form
+    (``equality_cascade`` of :mod:`controller.methods.hqp._kernel`). When it fails, the
+    hand-over the compiled kernel gives in that case is left in ``cas.handover`` (a
+    :class:`~controller.methods.hqp.state.Resume`).
+
+    ``resumed``: the optimistic run was made already (by the compiled kernel) and failed at
+    level ``start``: ``cas`` holds the state before it, the levels above are solved, and the
+    cascade goes on from ``start`` as after a failed run here (level ``start`` by its QP;
+    ``start == len(levels)``: the final level).
     """
     scales = [1.0] * len(levels)
     cas.target = target
     fallback: list[int] = []
     optimistic = cas.fast and not resumed
-    pending: list[tuple] = []  # (level, (x, Z, at_origin) before it, rs, rhs, point after it)
+    pending: list[Pending] = []  # the closed-form levels not checked yet
     redo: tuple | None = None  # (rs, rhs) of a level whose least-squares point is infeasible
     final_done = False
     k, L = start, len(levels)
@@ -405,56 +418,61 @@ def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np
                 k += 1
                 continue
             if optimistic and lev.is_equality and not flags[k] and len(pending) < MAX_RUN:
-                snap = (cas.x, cas.Z, cas.at_origin)
+                snap = Snapshot(cas.x, cas.Z, cas.at_origin)
                 rs, rhs = cas.factor(lev.A, lev.lower)
                 x = cas.ls_point(rs, rhs)
-                pending.append((k, snap, rs, rhs, x))
+                pending.append(Pending(LevelLabel.level(k), snap, rs, rhs, x))
                 cas.commit(x, rs)
                 k += 1
                 continue
         at_end = k >= L or cas.dim == 0
         if at_end and optimistic and cas.dim > 0 and not final_done:
-            snap = (cas.x, cas.Z, cas.at_origin)
+            snap = Snapshot(cas.x, cas.Z, cas.at_origin)
             x = cas.final_point(target)
-            pending.append(("final", snap, None, None, x))
+            pending.append(Pending(FINAL, snap, None, None, x))
             cas.x, cas.at_origin, final_done = x, False, True
         if pending:  # confirm the run of unchecked levels
             bad = _verify(cas, pending)
             pending = []
             if bad is not None:
                 optimistic, final_done = False, False
-                k, (cas.x, cas.Z, cas.at_origin), rs, rhs = bad
-                if k == "final":
-                    cas.x, cas.at_origin = cas.final_qp(target, "final"), False
+                label, (cas.x, cas.Z, cas.at_origin), rs, rhs = bad[:4]
+                final = label is FINAL
+                if cas.handover is None:
+                    cas.handover = Resume(L if final else label.index, *bad.before)
+                if final:
+                    cas.x, cas.at_origin = cas.final_qp(target), False
                     return scales, fallback
+                k = label.index
                 redo = (rs, rhs)
                 continue
         if at_end:
             if cas.dim > 0 and not final_done and cas.final_at is not cas.x:
                 x = cas.final_point(target) if cas.fast else None
                 if x is None or not cas.feasible(x):
-                    x = cas.final_qp(target, "final")
+                    x = cas.final_qp(target)
                 cas.x, cas.at_origin = x, False
             return scales, fallback
         lev = levels[k]
         if not lev.is_equality:
-            cas.inequality(lev.A, lev.lower, lev.upper, k)
+            cas.inequality(lev.A, lev.lower, lev.upper, LevelLabel.level(k))
             k += 1
             continue
         # a checked equality level (scaled, after a failed run, or with fast=False)
+        label = LevelLabel.level(k)
         if redo is not None:
             rs, rhs = redo
-            x = cas.qp_point(rs, rhs, k)
+            x = cas.qp_point(rs, rhs, label)
             redo = None
         else:
             rs, rhs = cas.factor(lev.A, lev.lower)
             x = cas.ls_point(rs, rhs) if cas.fast else None
             if x is None or not cas.feasible(x):
-                x = cas.qp_point(rs, rhs, k)
+                x = cas.qp_point(rs, rhs, label)
         if flags[k]:
             w = lev.A @ x - lev.lower
             if float(w @ w) > tol * tol:
-                scaled = scale_level(cas, lev.A, lev.lower, rs, ("scale", k), tol)
+                scaled = scale_level(cas, lev.A, lev.lower, rs, label.step("scale"), tol)
                 if scaled is None:
                     fallback.append(k)
                 else:
@@ -463,193 +481,11 @@ def run(cas: Cascade, levels: Sequence[Level], flags: Sequence[bool], target: np
         k += 1
 
 
-def _verify(cas: Cascade, pending: list) -> tuple | None:
+def _verify(cas: Cascade, pending: list[Pending]) -> Pending | None:
     """None when the last pending point is feasible, else the first infeasible entry."""
-    if cas.feasible(pending[-1][4]):
+    if cas.feasible(pending[-1].after):
         return None
     for entry in pending:
-        if not cas.feasible(entry[4]):
-            return entry[:4]
-    return pending[-1][:4]  # unreachable in exact arithmetic; be safe
-
-
-def scale_level(cas: Cascade, A: np.ndarray, b: np.ndarray, rs: RowSpace, level: Any,
-                tol: float) -> tuple[np.ndarray, float] | None:
-    """Largest ``s`` in [0, 1] with ``A x = s b`` in the freedom; the point and ``s``, or None.
-
-    With ``M = A Z`` factored by ``rs``: ``x = xc + s d + N t`` where ``t`` spans the null
-    space of ``M``; the dependent rows of ``M`` impose ``s beta + gamma = 0``. The LP
-    ``max s`` is solved as the QP ``min 1/2 (s - 1)^2 + reg/2 ||t||^2`` (same maximiser: the
-    objective decreases in ``s`` up to 1), or by a ratio test when ``t`` is empty. When the
-    backend fails on that QP (or on the feasibility QP of a fixed ``s``), the same problem is
-    solved as an LP by HiGHS (:func:`_scale_lp`, listed in ``qp_levels`` as ``("highs",
-    level)``); if HiGHS fails too, the backend's error is raised (status ``solver_failed``).
-    Returns None when no ``s`` in [0, 1] is feasible (the direction of ``b`` cannot be kept).
-    """
-    c = -(A @ cas.x)
-    s_fixed: float | None = None
-    beta = rs.consistency(b)
-    if beta.size:
-        gamma = rs.consistency(c)
-        nb = float(beta @ beta)
-        if nb <= tol * tol:
-            if float(np.linalg.norm(gamma)) > tol:
-                return None
-        else:
-            s_fixed = -float(beta @ gamma) / nb
-            if np.linalg.norm(s_fixed * beta + gamma) > tol or not (-tol <= s_fixed <= 1 + tol):
-                return None
-            s_fixed = min(max(s_fixed, 0.0), 1.0)
-    xc = cas.x + cas.lift(rs.exact_particular(c))
-    d = cas.lift(rs.exact_particular(b))
-    N = rs.null()
-    N = N if cas.Z is None else cas.Z @ N
-    q = N.shape[1]
-    if s_fixed is not None:
-        base = xc + s_fixed * d
-        if q == 0:
-            return (base, s_fixed) if cas.feasible(base) else None
-        try:
-            t = cas.qp(np.eye(q), np.zeros(q), level, base=base, D=N)
-        except SolverError as err:
-            t = _scale_lp(cas, base, N, False, level, err)
-            if t is None:
-                return None
-        return base + N @ t, s_fixed
-    if q == 0 and cas.fast:
-        s = _ratio(cas, xc, d)
-        return None if s is None else (xc + s * d, s)
-    D = np.hstack((d[:, None], N))
-    H = np.zeros((q + 1, q + 1))
-    H[0, 0] = 1.0
-    H.flat[q + 2:: q + 2] = cas.reg
-    f = np.zeros(q + 1)
-    f[0] = -1.0
-    srow = (np.eye(1, q + 1), np.zeros(1), np.ones(1))
-    try:
-        v = cas.qp(H, f, level, rows=srow, base=xc, D=D)
-    except SolverError as err:
-        v = _scale_lp(cas, xc, D, True, level, err)
-        if v is None:
-            return None
-    s = min(max(float(v[0]), 0.0), 1.0)
-    return xc + D @ v, s
-
-
-#: HiGHS feasibility tolerances of the scale LP (its smallest allowed values)
-_LP_TOL = 1e-10
-
-
-def _scale_lp(cas: Cascade, base: np.ndarray, D: np.ndarray, maximise_first: bool, level: Any,
-              err: SolverError) -> np.ndarray | None:
-    """The scale subproblem as an LP, by HiGHS, after the backend failed on it with ``err``.
-
-    Variables ``v`` with ``x = base + D v`` in the box and the fixed rows (the constraints of
-    the backend's QP); ``maximise_first``: ``max v[0]`` with ``0 <= v[0] <= 1`` (the scale),
-    else any feasible ``v`` (a vertex). Returns ``v``, or None when HiGHS proves the problem
-    infeasible; re-raises ``err`` when HiGHS fails too (or when ``err`` was exact already).
-    """
-    if err.backend == "interval":  # the exact one-variable solve: its infeasibility is proven
-        return None
-    from scipy.optimize import linprog
-
-    blocks, rhs = [D, -D], [cas.upper - base, base - cas.lower]
-    if cas.C is not None:
-        CD, y = cas.C @ D, cas.C @ base
-        up, dn = np.isfinite(cas.cu), np.isfinite(cas.cl)
-        blocks += [CD[up], -CD[dn]]
-        rhs += [(cas.cu - y)[up], (y - cas.cl)[dn]]
-    nv = D.shape[1]
-    cost = np.zeros(nv)
-    bounds = [(None, None)] * nv
-    if maximise_first:
-        cost[0] = -1.0
-        bounds[0] = (0.0, 1.0)
-    res = linprog(cost, A_ub=np.vstack(blocks), b_ub=np.concatenate(rhs), bounds=bounds,
-                  method="highs", options={"primal_feasibility_tolerance": _LP_TOL,
-                                           "dual_feasibility_tolerance": _LP_TOL})
-    if res.status == 2:  # proven infeasible: no scale in [0, 1] keeps the direction
-        return None
-    if res.status != 0 or res.x is None:
-        raise err
-    cas.qp_levels.append(("highs", level))
-    cas.iterations.append(int(res.nit))
-    return np.asarray(res.x, dtype=float)
-
-
-def _interval_qp(h: float, f: float, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                 lb: np.ndarray | None, ub: np.ndarray | None, level: Any) -> np.ndarray:
-    """``min 1/2 h z^2 + f z`` s.t. ``lo <= g z <= hi`` (and ``lb <= z <= ub``), z scalar.
-
-    Computed by the compiled twin of this function when it is built and takes the arrays
-    (the same operations in the same order), else below.
-    """
-    if _compiled_interval_qp is not None:
-        out = _compiled_interval_qp(h, f, g, lo, hi, lb, ub)
-        if out is not None:
-            z, status = out
-            if status == 0:
-                return np.array([z])
-            _interval_failed(status == 1, level)
-    z_lo, z_hi = -np.inf, np.inf
-    if lb is not None:
-        z_lo, z_hi = float(lb[0]), float(ub[0])
-    if g.size:
-        if _all_true(lo < 0.0) and _all_true(hi > 0.0):  # z = 0 strictly inside: no 0 * inf
-            if _all_true(g != 0.0):
-                inv = 1.0 / g
-            else:
-                with np.errstate(divide="ignore"):
-                    inv = 1.0 / g
-            t1, t2 = lo * inv, hi * inv
-            z_lo = max(z_lo, float(_max_reduce(np.minimum(t1, t2))))
-            z_hi = min(z_hi, float(_min_reduce(np.maximum(t1, t2))))
-        else:
-            pos, neg, zero = g > 0.0, g < 0.0, g == 0.0
-            if pos.any():
-                z_lo = max(z_lo, float(np.max(lo[pos] / g[pos])))
-                z_hi = min(z_hi, float(np.min(hi[pos] / g[pos])))
-            if neg.any():
-                z_lo = max(z_lo, float(np.max(hi[neg] / g[neg])))
-                z_hi = min(z_hi, float(np.min(lo[neg] / g[neg])))
-            if zero.any() and (np.any(lo[zero] > 0.0) or np.any(hi[zero] < 0.0)):
-                z_lo = np.inf
-    if z_lo > z_hi:
-        _interval_failed(True, level)
-    if h > 0.0:
-        z = -f / h
-    else:  # linear (or zero) objective: the bound it decreases towards, else 0
-        z = np.inf if f < 0.0 else (-np.inf if f > 0.0 else 0.0)
-    z = min(max(z, z_lo), z_hi)
-    if not np.isfinite(z):
-        _interval_failed(False, level)
-    return np.array([z])
-
-
-def _interval_failed(infeasible: bool, level: Any) -> None:
-    """Raise the SolverError of an infeasible (else unbounded) one-dimensional level QP."""
-    what = "infeasible" if infeasible else "unbounded"
-    raise SolverError("interval", f"{what} one-dimensional level QP", level=level, status=what)
-
-
-def _ratio(cas: Cascade, xc: np.ndarray, d: np.ndarray) -> float | None:
-    """Largest ``s`` in [0, 1] with ``xc + s d`` feasible (an interval: convex constraints)."""
-    lb, ub = cas.relaxed_box()
-    rows = [(np.eye(cas.n), lb, ub)]
-    if cas.C is not None:
-        rows.append((cas.C, cas.cl, cas.cu))
-    s_lo, s_hi = 0.0, 1.0
-    for G, lo, hi in rows:
-        y0 = G @ xc
-        dy = G @ d
-        with np.errstate(divide="ignore", invalid="ignore"):
-            up = np.where(dy > 0, (hi - y0) / dy, np.where(dy < 0, (lo - y0) / dy, np.inf))
-            dn = np.where(dy > 0, (lo - y0) / dy, np.where(dy < 0, (hi - y0) / dy, -np.inf))
-        still = dy == 0
-        if np.any(still & ((y0 < lo) | (y0 > hi))):
-            return None
-        s_hi = min(s_hi, float(np.min(up, initial=np.inf)))
-        s_lo = max(s_lo, float(np.max(dn, initial=-np.inf)))
-    if s_lo > s_hi:
-        return None
-    return s_hi
+        if not cas.feasible(entry.after):
+            return entry
+    return pending[-1]  # unreachable in exact arithmetic; be safe
