@@ -49,6 +49,8 @@ DEFAULT_TOLERANCE = 1e-9
 _FLOAT = np.dtype(float)
 _TRUE = b"\x01"
 _max_reduce = np.maximum.reduce
+_min_reduce = np.minimum.reduce
+_INF = math.inf
 
 
 def all_true(b: np.ndarray) -> bool:
@@ -93,6 +95,33 @@ def box_excess(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
     np.maximum(over, qdot - upper, out=over)
     worst = _max_reduce(over)
     return float(worst) if worst > 0.0 else 0.0
+
+
+def into_box(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """A method's own last step: its point moved into the box, with the margins on the way.
+
+    A solver's point may leave ``[lower, upper]`` by its round-off tolerance; it is clipped
+    (projected) into the box then. The margins are what the methods report saturation from.
+
+    Args:
+        qdot: (n,) the method's point [rad/s or m/s], finite.
+        lower: (n,) lower bounds of the box.
+        upper: (n,) upper bounds of the box.
+
+    Returns:
+        ``(qdot, margin, closest, raw)``: the point (the input itself when it is inside),
+        ``margin`` (n,) the distance of each joint to its nearer bound, ``closest`` its
+        minimum (inf for n = 0), and ``raw`` how far the input was outside (0.0 inside).
+    """
+    margin = qdot - lower
+    np.minimum(margin, upper - qdot, out=margin)
+    closest = float(_min_reduce(margin, initial=_INF))
+    if closest < 0.0:  # project
+        qdot = np.minimum(np.maximum(qdot, lower), upper)
+        margin = np.minimum(qdot - lower, upper - qdot)
+        return qdot, margin, float(_min_reduce(margin, initial=_INF)), -closest
+    return qdot, margin, closest, 0.0
 
 
 def step_excess(qdot: np.ndarray, previous: np.ndarray, max_step: np.ndarray) -> float:

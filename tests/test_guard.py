@@ -246,3 +246,23 @@ def test_a_status_member_encodes_as_its_plain_string_on_both_wires():
 
     for wire in ("zenoh-ext", "json"):
         assert cmd(SCALED).encode(wire) == cmd("scaled").encode(wire) == cmd(str(SCALED)).encode(wire)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(st.integers(0, 2**32 - 1))
+def test_into_box_projects_round_off_and_reports_the_margins(seed):
+    """The methods' last step (hqp and sns): against an independent clip, bit for bit."""
+    from controller.guard import into_box
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 9))
+    lower, upper = -rng.uniform(0.0, 1.0, n), rng.uniform(0.0, 1.0, n)
+    qdot = rng.uniform(-1.1, 1.1, n)
+    x, margin, closest, raw = into_box(qdot, lower, upper)
+    clipped = np.clip(qdot, lower, upper)
+    np.testing.assert_array_equal(x, clipped)
+    np.testing.assert_array_equal(margin, np.minimum(clipped - lower, upper - clipped))
+    assert closest == margin.min()
+    assert raw == float(np.max(np.abs(clipped - qdot)))  # sns's box_correction, as it was
+    if raw == 0.0:
+        assert x is qdot  # inside: the point itself, not a copy

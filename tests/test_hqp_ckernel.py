@@ -218,7 +218,8 @@ def test_compiled_interval_qp_equals_the_python_one(seed):
 @settings(max_examples=300, deadline=None, derandomize=True)
 @given(st.integers(0, 2**32 - 1))
 def test_point_report_equals_the_python_margins_clip_and_slacks(seed):
-    from controller.methods.hqp.method import _clipped, _slacks
+    from controller.guard import into_box
+    from controller.methods.hqp.method import _slacks
 
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 9))
@@ -238,7 +239,7 @@ def test_point_report_equals_the_python_margins_clip_and_slacks(seed):
     qdot = rng.uniform(-1.2, 1.2, n)  # often a little outside the box
     out = compiled.point_report(levels, qdot, box.lower, box.upper)
     before = qdot.copy()
-    x, margin, closest, raw = _clipped(qdot, box.lower, box.upper, None, 0.0)
+    x, margin, closest, raw = into_box(qdot, box.lower, box.upper)
     slacks, _ = _slacks(levels, x, [1.0] * len(levels), True)
     np.testing.assert_array_equal(qdot, before)  # the input is not modified
     np.testing.assert_array_equal(out[0], x)

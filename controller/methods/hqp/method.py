@@ -35,6 +35,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from controller.errors import SolverError
+from controller.guard import into_box
 from controller.methods.base import Method, MethodOptions, OptionError, boolean, option, register
 from controller.methods.hqp.cascade import Cascade, run
 from controller.methods.hqp.state import Resume
@@ -268,7 +269,7 @@ def _solution(qdot: np.ndarray, qp_levels: list[Any], iterations: list[int | Non
         qdot, margin, closest, raw, slacks = report
         residuals = slacks.copy()
     else:
-        qdot, margin, closest, raw = _clipped(qdot, lower, upper, None, 0.0)
+        qdot, margin, closest, raw = into_box(qdot, lower, upper)
         slacks, residuals = _slacks(levels, qdot, scales, unscaled)
     unmet = [k for k, sl in enumerate(slacks) if sl > tol]
     status = priority_status(unmet, scales)
@@ -300,28 +301,6 @@ def _slacks(levels: Sequence[Level], qdot: np.ndarray, scales: list[float],
     residuals = [sl if s == 1.0 else _slack(lev, qdot, 1.0)
                  for lev, s, sl in zip(levels, scales, slacks)]
     return slacks, residuals
-
-
-def _clipped(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-             margin: np.ndarray | None, closest: float) -> tuple[np.ndarray, np.ndarray, float,
-                                                                float]:
-    """``(qdot, margin, closest, raw)``: the point clipped into the box, and its margins.
-
-    The point is clipped when it leaves the box (by the cascade's or the backend's
-    tolerance); ``margin`` (n,) and its minimum ``closest`` are the distances to the nearer
-    bounds, ``raw`` the violation before clipping [rad/s]; ``margin`` / ``closest`` are
-    computed unless given.
-    """
-    if margin is None:
-        margin = qdot - lower
-        np.minimum(margin, upper - qdot, out=margin)
-        closest = float(_min_reduce(margin, initial=_INF))
-    if closest < 0.0:  # project
-        raw = -closest
-        qdot = np.minimum(np.maximum(qdot, lower), upper)
-        margin = np.minimum(qdot - lower, upper - qdot)
-        return qdot, margin, float(_min_reduce(margin, initial=_INF)), raw
-    return qdot, margin, closest, 0.0
 
 
 def _closed_solution(compiled: tuple[np.ndarray, int, np.ndarray, float, float, list[float]],

@@ -37,6 +37,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from controller.errors import MethodError
+from controller.guard import into_box
 from controller.methods.base import Method, MethodOptions, OptionError, boolean, option, register
 from controller.methods.sns.level import (
     LevelResult,
@@ -364,7 +365,6 @@ def _sns(levels: Sequence[Level], box: Box, gradient: Any, opts: SnsOptions, t0:
             total_it += it
             scales.append(s)
             records.append((lev.name, s, sat, sides, it, res.rank, feasible, partial, reachable))
-    correction = 0.0
     grad_scale = None
     if not levels and not want_grad:
         qd = np.clip(0.0, lo, hi)  # nothing asked: the smallest velocity in the box
@@ -373,12 +373,7 @@ def _sns(levels: Sequence[Level], box: Box, gradient: Any, opts: SnsOptions, t0:
                         tol=tol, null=False)
         qd = qd + res.delta
         grad_scale, total_it = res.scale, total_it + res.iterations
-    margin = np.minimum(qd - lo, hi - qd)  # distance to the nearest bound, < 0 outside
-    if margin.min(initial=0.0) < 0.0:  # remove round-off beyond the box (<= tol)
-        raw = qd
-        qd = np.minimum(np.maximum(raw, lo), hi)
-        correction = float(np.max(np.abs(qd - raw)))
-        margin = np.minimum(qd - lo, hi - qd)
+    qd, margin, _, correction = into_box(qd, lo, hi)  # round-off beyond the box (<= tol)
     saturated = _at_bound(margin)
     per_level, residuals, unmet, off = _finish(levels, records, qd, res_tol)
     info = {"iterations": total_it, "levels": per_level, "unmet_levels": unmet,
