@@ -1,6 +1,7 @@
-"""Redundancy-resolution methods: :class:`~controller.methods.base.Method` objects built once
-with their validated options, and their free functions ``f(levels, box, *, gradient=None,
-**options) -> Solution``.
+"""Redundancy-resolution methods, as method objects and as free functions.
+
+:class:`~controller.methods.base.Method` objects are built once with their validated options;
+the free functions are ``f(levels, box, *, gradient=None, **options) -> Solution``.
 
 Each method module registers its class (:func:`register`); :func:`method_class` imports a
 built-in method's module on first use, so ``import controller.methods`` stays cheap.
@@ -31,9 +32,14 @@ from controller.methods.base import (
 
 
 def get_method(name: str) -> Callable:
-    """The free function of the method called ``name`` (its module's function of the same
-    name; for a registered class without one, an instance with default options, callable
-    alike); an unknown name lists the known ones."""
+    """The free function of the method called ``name``.
+
+    That is its module's function of the same name; for a registered class without one, an
+    instance with default options, callable alike.
+
+    Raises:
+        UnknownNameError: an unknown ``name`` (the error lists the known ones).
+    """
     import importlib
 
     if name not in method_names():

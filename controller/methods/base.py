@@ -123,8 +123,11 @@ class MethodOptions:
 
     @classmethod
     def _build_spec(cls) -> tuple[tuple[str, ...], tuple[tuple[str, Any, Check], ...]]:
-        """(option names, (name, default, validator) of each validated option), computed once
-        per class."""
+        """The option spec of the class, computed once per class (cached as ``_spec_``).
+
+        Returns:
+            (option names, (name, default, validator) of each validated option).
+        """
         fields = dataclasses.fields(cls)
         spec = (tuple(f.name for f in fields),
                 tuple((f.name, f.default, f.metadata["check"]) for f in fields
@@ -152,8 +155,12 @@ class MethodOptions:
 
     @classmethod
     def problems(cls, options: Mapping[str, Any]) -> list[tuple[str | None, RedctlError]]:
-        """Every problem of ``options`` as (option name, error), each found independently;
-        the name is None for a problem of several options together. Empty when valid."""
+        """Every problem of ``options``, each found independently.
+
+        Returns:
+            (option name, error) pairs; the name is None for a problem of several options
+            together. Empty when ``options`` are valid.
+        """
         known = cls.names()
         out: list[tuple[str | None, RedctlError]] = []
         for key, value in options.items():
@@ -207,8 +214,10 @@ class Method:
         self.options = options
 
     def solve(self, levels: Sequence[Level], box: Box, gradient: Any = None) -> Solution:
-        """One cycle's joint velocity [rad/s] for ``levels`` under ``box``, ascending the
-        objective ``gradient`` ((n,) or None) where the method uses it."""
+        """One cycle's joint velocity [rad/s] for ``levels`` under ``box``.
+
+        The method ascends the objective ``gradient`` ((n,) or None) where it uses it.
+        """
         raise NotImplementedError
 
     def __call__(self, levels: Sequence[Level], box: Box, *, gradient: Any = None) -> Solution:
@@ -216,9 +225,12 @@ class Method:
         return self.solve(levels, box, gradient)
 
     def check(self, levels: Sequence[Level], box: Box) -> None:
-        """Raise MethodError (or OptionError) when this method cannot take a stack of the
-        shape of ``levels`` (equality / inequality rows, sizes), without solving it. The
-        levels are the ones the method is handed (``levels[:1]`` for a primary-only one)."""
+        """Raise MethodError (or OptionError) if this method cannot take a stack like ``levels``.
+
+        Only the shape of the stack is checked (equality / inequality rows, sizes); nothing is
+        solved. The levels are the ones the method is handed (``levels[:1]`` for a primary-only
+        one).
+        """
 
     def reset(self) -> None:
         """Forget what the method remembers across cycles (nothing unless ``stateful``)."""
@@ -252,8 +264,14 @@ def register(cls: _M) -> _M:
 
 
 def method_class(name: str) -> type[Method]:
-    """The method class called ``name`` (``"zero"`` included); an unknown name lists the
-    known ones. Imports a built-in method's module on first use."""
+    """The method class called ``name`` (``"zero"`` included).
+
+    Imports a built-in method's module on first use.
+
+    Raises:
+        UnknownNameError: an unknown ``name`` (the error lists the known ones).
+        ImportError: a built-in method's module does not register ``name``.
+    """
     cls = REGISTRY.get(name)
     if cls is not None:
         return cls
@@ -268,8 +286,10 @@ def method_class(name: str) -> type[Method]:
 
 
 def method_names() -> list[str]:
-    """Names of every method (the built-in ones in a fixed order, then any registered
-    since), without ``zero``."""
+    """Names of every method, without ``zero``.
+
+    The built-in ones come first, in a fixed order, then any registered since.
+    """
     return [*METHOD_MODULES, *(n for n in REGISTRY if n not in METHOD_MODULES and n != ZERO)]
 
 
@@ -330,8 +350,9 @@ class FunctionOptions(MethodOptions):
 
 
 class FunctionMethod(Method):
-    """A callable ``f(levels, box, *, gradient=None, **options) -> Solution`` as a method
-    (a custom method given to the controller directly); it takes every level and any
+    """A callable ``f(levels, box, *, gradient=None, **options) -> Solution`` as a method.
+
+    It wraps a custom method given to the controller directly; it takes every level and any
     per-cycle ``weights`` keyword.
 
     Args:
@@ -434,8 +455,10 @@ def integer(minimum: int) -> Check:
 
 
 def read_only_weights(method: str, name: str, value: Any) -> np.ndarray:
-    """An SPD (n, n) matrix or (n,) positive diagonal, as a read-only float array (the size is
-    checked against the stack when solving)."""
+    """An SPD (n, n) matrix or (n,) positive diagonal, as a read-only float array.
+
+    The size is checked against the stack when solving.
+    """
     from controller.linalg import weight_inverse_root
 
     try:

@@ -61,8 +61,10 @@ _DEFAULTS = PinvOptions()
 
 def _pinv(levels: Sequence[Level], box: Box, gradient: Any, opts: PinvOptions, weights: Any,
           t0: float, S: np.ndarray | None = None) -> Solution:
-    """The pinv solution with validated options; ``S`` the inverse root of ``weights`` when
-    the caller has it."""
+    """The pinv solution with validated options.
+
+    ``S`` is the inverse root of ``weights`` when the caller has it (else it is computed here).
+    """
     g = check_stack(levels, box, gradient, method="pinv")
     n = box.n
     J, b = stack(equality_rows(levels, "pinv"), n)
@@ -106,8 +108,10 @@ def pinv(levels: Sequence[Level], box: Box, *, gradient: Any = None, **options: 
 
 @register
 class Pinv(Method):
-    """:func:`pinv` as a method object; ``solve`` also takes per-cycle ``weights`` (they
-    replace ``options.weights`` for that call)."""
+    """:func:`pinv` as a method object.
+
+    ``solve`` also takes per-cycle ``weights``; they replace ``options.weights`` for that call.
+    """
 
     name = "pinv"
     weighted = True

@@ -52,8 +52,10 @@ from controller.problem import SINGULAR, Box, Level, Solution, check_stack
 
 
 def _column_set(method: str, name: str, value: Any) -> tuple[int, ...]:
-    """Distinct column indices >= 0, as a sorted tuple (their count and range are checked
-    against the level when solving)."""
+    """Distinct column indices >= 0, as a sorted tuple.
+
+    Their count and range are checked against the level when solving.
+    """
     try:
         cols = tuple(sorted(int(c) for c in value))
     except (TypeError, ValueError):
@@ -256,8 +258,11 @@ class ReducedGradient(Method):
         return sol
 
     def check(self, levels: Sequence[Level], box: Box) -> None:
-        """One equality level of 1 <= m < n rows, at most ``max_minors`` minors; ``minor`` of
-        its size."""
+        """Raise MethodError unless ``levels`` is one equality level this method can take.
+
+        The level needs 1 <= m < n rows and at most ``max_minors`` m x m minors; a fixed
+        ``minor`` option must hold m column indices in [0, n) (else InputError).
+        """
         _, _, m, n = _shape(levels, self.options)
         _columns(self.options.minor, "minor", n, m)
 
