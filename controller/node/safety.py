@@ -20,23 +20,9 @@ import numpy as np
 from controller import guard
 from controller.errors import InputError
 from controller.guard import DEFAULT_TOLERANCE
+from controller.node import codec
 from controller.node.plausibility import Plausibility
-from controller.node.wire import (
-    BAD_STAMP,
-    DROP_REASONS,
-    MALFORMED,
-    NON_FINITE,
-    OUT_OF_ORDER,
-    OUT_OF_RANGE,
-    OVERSIZED,
-    REJECTED,
-    UNKNOWN_FIELD,
-    UNKNOWN_TASK,
-    WRONG_LENGTH,
-    JointState,
-    PayloadError,
-    Target,
-)
+from controller.node.wire import JointState, PayloadError, Target
 
 
 class StopRamp:
@@ -145,10 +131,13 @@ class Counters:
 
 #: the drop reasons each input kind can have
 INPUT_DROP_REASONS: dict[str, tuple[str, ...]] = {
-    "state": (OVERSIZED, MALFORMED, WRONG_LENGTH, NON_FINITE, UNKNOWN_FIELD, OUT_OF_RANGE,
-              BAD_STAMP, OUT_OF_ORDER),
-    "target": DROP_REASONS,
+    "state": (codec.OVERSIZED, codec.MALFORMED, codec.WRONG_LENGTH, codec.NON_FINITE,
+              codec.UNKNOWN_FIELD, codec.OUT_OF_RANGE, codec.BAD_STAMP, codec.OUT_OF_ORDER),
+    "target": codec.DROP_REASONS,
 }
+
+#: the drop reasons whose detail is noted for the next status (:meth:`InputChecker.take_notes`)
+_NOTED_REASONS = (codec.REJECTED, codec.OUT_OF_RANGE, codec.OUT_OF_ORDER, codec.BAD_STAMP)
 
 
 def drop_counter_names() -> list[str]:
@@ -202,7 +191,7 @@ class InputChecker:
     def _drop(self, kind: str, exc: PayloadError) -> None:
         self.counters.inc(f"{kind}_dropped")
         self.counters.inc(f"{kind}_{exc.reason}")
-        if exc.reason in (REJECTED, OUT_OF_RANGE, OUT_OF_ORDER, BAD_STAMP):
+        if exc.reason in _NOTED_REASONS:
             with self._lock:
                 if len(self._notes) < 8:
                     self._notes.append(f"{kind} {exc.reason}: {exc.detail}")
@@ -232,21 +221,21 @@ class InputChecker:
             if self.plausibility is not None:
                 why = self.plausibility.state(state.position, state.velocity)
                 if why is not None:
-                    raise PayloadError(OUT_OF_RANGE, why)
+                    raise PayloadError(codec.OUT_OF_RANGE, why)
             if state.stamp_ns > time.time_ns() + MAX_STAMP_LEAD_NS:
-                raise PayloadError(BAD_STAMP, f"stamp_ns {state.stamp_ns} more than "
+                raise PayloadError(codec.BAD_STAMP, f"stamp_ns {state.stamp_ns} more than "
                                    f"{MAX_STAMP_LEAD_NS // 10**9} s ahead of the node's clock")
             if superseded is not None:
                 if state.stamp_ns < superseded:
-                    raise PayloadError(OUT_OF_ORDER, f"stamp_ns {state.stamp_ns} before the "
+                    raise PayloadError(codec.OUT_OF_ORDER, f"stamp_ns {state.stamp_ns} before the "
                                        f"last accepted state's {superseded}")
                 return state
             now = time.perf_counter()
             with self._lock:
                 if state.stamp_ns < self._last_stamp and \
                         now - self._last_arrival <= self.order_window:
-                    raise PayloadError(OUT_OF_ORDER, f"stamp_ns {state.stamp_ns} before the last "
-                                       f"accepted state's {self._last_stamp}")
+                    raise PayloadError(codec.OUT_OF_ORDER, f"stamp_ns {state.stamp_ns} before "
+                                       f"the last accepted state's {self._last_stamp}")
                 self._last_stamp, self._last_arrival = state.stamp_ns, now
             return state
         except PayloadError as exc:
@@ -259,12 +248,13 @@ class InputChecker:
         try:
             fields = self.target_fields.get(task)
             if fields is None:
-                raise PayloadError(UNKNOWN_TASK, f"no task {task!r}; known: {sorted(self.target_fields)}")
+                raise PayloadError(codec.UNKNOWN_TASK,
+                                   f"no task {task!r}; known: {sorted(self.target_fields)}")
             target = Target.decode(payload, self.wire).validate(fields)
             if self.plausibility is not None:
                 why = self.plausibility.target(task, target.fields)
                 if why is not None:
-                    raise PayloadError(REJECTED, why)
+                    raise PayloadError(codec.REJECTED, why)
             return target
         except PayloadError as exc:
             self._drop("target", exc)
@@ -272,4 +262,4 @@ class InputChecker:
 
     def rejected_target(self, why: str = "") -> None:
         """Count a target the controller refused (``set_target`` raised)."""
-        self._drop("target", PayloadError(REJECTED, why or "refused by the task"))
+        self._drop("target", PayloadError(codec.REJECTED, why or "refused by the task"))
