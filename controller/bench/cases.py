@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from controller.bench.harness import RowKey
 from controller.bench.loop import Circle, RedctlLoop
 from controller.errors import InputError
 
@@ -200,19 +201,13 @@ def planar_problem(n: int, levels: int) -> Problem:
     return Problem(f"planar_n{n}_L{levels}", stack, q0, "tip", pos, ff, levels)
 
 
-@dataclass(frozen=True)
-class Case:
-    """One row to measure: a problem builder, a method and its options.
+@dataclass
+class Case(RowKey):
+    """One row to measure: its key, a problem builder, a method's options.
 
     ``build`` returns a fresh :class:`Problem`; ``note`` is printed in the table.
     """
 
-    bench: str
-    name: str
-    method: str
-    backend: str | None
-    n: int
-    levels: int
     build: Callable[[], Problem]
     options: dict[str, Any] = field(default_factory=dict)
     note: str = ""

@@ -134,8 +134,11 @@ def _count(value: Any, what: str, minimum: int) -> int:
 
 
 @dataclass
-class BenchRow:
-    """One row of a benchmark table (one case, one method / backend).
+class RowKey:
+    """What a row of a benchmark table is of: table, case, method / backend and size.
+
+    The fields :class:`BenchRow` and :class:`~controller.bench.cases.Case` (the row to
+    measure) share.
 
     Attributes:
         bench: the table it belongs to (``"panda_pose"``, ``"scaling_n"``, ...).
@@ -144,9 +147,6 @@ class BenchRow:
         backend: QP backend (hqp, pink), else None.
         n: number of joints.
         levels: number of priority levels (pink: number of weighted tasks).
-        timing: the measured :class:`Timing`, or None when not applicable.
-        na: why the method cannot run this case (then ``timing`` is None).
-        extra: facts about the run (statuses, fallbacks, tracking error, ratios).
     """
 
     bench: str
@@ -155,6 +155,18 @@ class BenchRow:
     backend: str | None
     n: int
     levels: int
+
+
+@dataclass
+class BenchRow(RowKey):
+    """One row of a benchmark table (one case, one method / backend): its key, then the result.
+
+    Attributes:
+        timing: the measured :class:`Timing`, or None when not applicable.
+        na: why the method cannot run this case (then ``timing`` is None).
+        extra: facts about the run (statuses, fallbacks, tracking error, ratios).
+    """
+
     timing: Timing | None = None
     na: str | None = None
     extra: dict[str, Any] = field(default_factory=dict)
