@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -162,71 +162,72 @@ class _Reader:
     def bad(self, path: str, message: str, *, value: Any = None, expected: str = "") -> None:
         self.problems.append(ConfigProblem(path, message, value=value, expected=expected))
 
-    def number(self, data: Mapping, key: str, path: str, *, default: Any = ..., positive: bool = False,
-               minimum: float | None = None) -> float | None:
-        p = f"{path}{key}"
-        if key not in data:
-            if default is ...:
-                self.bad(p, "missing", expected="a number")
-                return None
-            return default
-        val = data[key]
-        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-            self.bad(p, "not a finite number", value=val, expected="a number")
-            return None
-        if positive and val <= 0:
-            self.bad(p, "must be > 0", value=val, expected="a number > 0")
-            return None
-        if minimum is not None and val < minimum:
-            self.bad(p, f"must be >= {minimum}", value=val, expected=f"a number >= {minimum}")
-            return None
-        return float(val)
+    def _read(self, data: Mapping, key: str, path: str, default: Any, expected: str,
+              problem: Callable[[Any], tuple[str, str] | None],
+              convert: Callable[[Any], Any]) -> Any:
+        """``convert(data[key])``; a problem and None when ``problem`` names one.
 
-    def integer(self, data: Mapping, key: str, path: str, *, default: Any = ..., minimum: int = 0) -> int | None:
+        ``problem(value)`` is None for a good value, else ``(message, expected)``. A missing
+        key gives ``default``; without one (``...``) it is a problem (``expected``) and None.
+        """
         p = f"{path}{key}"
         if key not in data:
             if default is ...:
-                self.bad(p, "missing", expected="an integer")
+                self.bad(p, "missing", expected=expected)
             return None if default is ... else default
         val = data[key]
-        if isinstance(val, bool) or not isinstance(val, int) or val < minimum:
-            self.bad(p, "not a valid integer", value=val, expected=f"an integer >= {minimum}")
+        why = problem(val)
+        if why is not None:
+            self.bad(p, why[0], value=val, expected=why[1])
             return None
-        return int(val)
+        return convert(val)
+
+    def number(self, data: Mapping, key: str, path: str, *, default: Any = ..., positive: bool = False,
+               minimum: float | None = None) -> float | None:
+        def problem(val: Any) -> tuple[str, str] | None:
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+                return "not a finite number", "a number"
+            if positive and val <= 0:
+                return "must be > 0", "a number > 0"
+            if minimum is not None and val < minimum:
+                return f"must be >= {minimum}", f"a number >= {minimum}"
+            return None
+
+        return self._read(data, key, path, default, "a number", problem, float)
+
+    def integer(self, data: Mapping, key: str, path: str, *, default: Any = ..., minimum: int = 0) -> int | None:
+        def problem(val: Any) -> tuple[str, str] | None:
+            if isinstance(val, bool) or not isinstance(val, int) or val < minimum:
+                return "not a valid integer", f"an integer >= {minimum}"
+            return None
+
+        return self._read(data, key, path, default, "an integer", problem, int)
 
     def vector(self, data: Mapping, key: str, path: str, *, default: Any = ..., size: int | None = None,
                ) -> tuple[float, ...] | None:
-        p = f"{path}{key}"
-        if key not in data:
-            if default is ...:
-                self.bad(p, "missing", expected="a list of numbers")
-            return None if default is ... else default
-        val = data[key]
-        ok = isinstance(val, (list, tuple)) and all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in val)
-        if not ok or not val:
-            self.bad(p, "not a list of finite numbers", value=val, expected="a list of numbers")
+        def problem(val: Any) -> tuple[str, str] | None:
+            ok = isinstance(val, (list, tuple)) and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                for x in val)
+            if not ok or not val:
+                return "not a list of finite numbers", "a list of numbers"
+            if size is not None and len(val) != size:
+                return f"has {len(val)} values", f"{size} numbers"
             return None
-        if size is not None and len(val) != size:
-            self.bad(p, f"has {len(val)} values", value=val, expected=f"{size} numbers")
-            return None
-        return tuple(float(x) for x in val)
+
+        return self._read(data, key, path, default, "a list of numbers", problem,
+                          lambda val: tuple(float(x) for x in val))
 
     def string(self, data: Mapping, key: str, path: str, *, default: Any = ...,
                choices: Sequence[str] | None = None) -> str | None:
-        p = f"{path}{key}"
-        if key not in data:
-            if default is ...:
-                self.bad(p, "missing", expected="a string")
-            return None if default is ... else default
-        val = data[key]
-        if not isinstance(val, str) or not val:
-            self.bad(p, "not a non-empty string", value=val, expected="a string")
+        def problem(val: Any) -> tuple[str, str] | None:
+            if not isinstance(val, str) or not val:
+                return "not a non-empty string", "a string"
+            if choices is not None and val not in choices:
+                return f"unknown value {val!r}", f"one of {', '.join(choices)}"
             return None
-        if choices is not None and val not in choices:
-            self.bad(p, f"unknown value {val!r}", value=val, expected=f"one of {', '.join(choices)}")
-            return None
-        return val
+
+        return self._read(data, key, path, default, "a string", problem, lambda val: val)
 
     def unknown_keys(self, data: Mapping, allowed: Sequence[str], path: str) -> None:
         for key in data:

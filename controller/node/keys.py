@@ -3,6 +3,23 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
+
+
+class _Key:
+    """A key under the node's namespace, read as an attribute of :class:`Keys`: ``<ns>/<suffix>``.
+
+    Args:
+        suffix: the key after ``<ns>/``.
+        doc: what the key is for (the attribute's docstring, completed with the key).
+    """
+
+    def __init__(self, suffix: str, doc: str) -> None:
+        self.suffix = suffix
+        self.__doc__ = f"{doc}: ``<ns>/{suffix}``."
+
+    def __get__(self, keys: Any, owner: Any = None) -> Any:
+        return self if keys is None else f"{keys.namespace}/{self.suffix}"
 
 
 @dataclass(frozen=True)
@@ -11,39 +28,16 @@ class Keys:
 
     namespace: str
 
-    @property
-    def state(self) -> str:
-        """Key of the incoming joint states (JointState): ``<ns>/state/joints``."""
-        return f"{self.namespace}/state/joints"
-
-    @property
-    def target_prefix(self) -> str:
-        """Prefix of the task target keys: ``<ns>/target/``."""
-        return f"{self.namespace}/target/"
+    state = _Key("state/joints", "Key of the incoming joint states (JointState)")
+    target_prefix = _Key("target/", "Prefix of the task target keys")
+    cmd = _Key("cmd/joint_velocity", "Key of the outgoing joint-velocity commands (Command)")
+    status = _Key("status", "Key of the outgoing status (Status)")
+    config = _Key("config", "Key of the queryable that answers the JSON configuration")
+    alive = _Key("alive", "Key of the liveliness token, present while the node runs")
 
     def target(self, task: str) -> str:
         """Key of the incoming targets (Target) of the task ``task``: ``<ns>/target/<task>``."""
-        return f"{self.namespace}/target/{task}"
-
-    @property
-    def cmd(self) -> str:
-        """Key of the outgoing joint-velocity commands (Command): ``<ns>/cmd/joint_velocity``."""
-        return f"{self.namespace}/cmd/joint_velocity"
-
-    @property
-    def status(self) -> str:
-        """Key of the outgoing status (Status): ``<ns>/status``."""
-        return f"{self.namespace}/status"
-
-    @property
-    def config(self) -> str:
-        """Key of the queryable that answers the JSON configuration: ``<ns>/config``."""
-        return f"{self.namespace}/config"
-
-    @property
-    def alive(self) -> str:
-        """Key of the liveliness token, present while the node runs: ``<ns>/alive``."""
-        return f"{self.namespace}/alive"
+        return f"{self.target_prefix}{task}"
 
 
 #: what a namespace (key prefix) looks like, for messages
