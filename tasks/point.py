@@ -95,7 +95,7 @@ class PointTask(Task):
     def error(self, robot: Any) -> np.ndarray:
         """``p_target - p`` on the selected axes [m] (zero without a target)."""
         if self._latch:
-            self._p_target, self._latched, self._latch = self.position(robot), True, False
+            self._latch_position(robot)
         if self._p_target is None:
             return np.zeros(self.dim)
         e = self._p_target - self._kin(robot)[0]
@@ -113,7 +113,7 @@ class PointTask(Task):
         numbers of :meth:`bounds`).
         """
         if self._latch:
-            self._p_target, self._latched, self._latch = self.position(robot), True, False
+            self._latch_position(robot)
         if self._offset is None:  # the frame origin: read pinocchio directly, no cache
             data = robot.data
             jac = _frame_jacobian(robot.model, data, self._fid, _WORLD_ALIGNED)
@@ -153,6 +153,12 @@ class PointTask(Task):
             self._latch = False
         else:
             self._p_target, self._latched = value.copy(), False
+
+    def _latch_position(self, robot: Any) -> None:
+        """Hold the current position where there is no target (a target set since is kept)."""
+        if self._p_target is None:
+            self._p_target, self._latched = self.position(robot), True
+        self._latch = False
 
     def reset_target(self) -> None:
         """Zero the velocity; keep the position target or latch the current position."""

@@ -185,6 +185,21 @@ def test_point_targets_and_offset(panda):
     assert task.target_position is None
 
 
+@pytest.mark.parametrize("drop", ["reset_target", "hold"])
+@pytest.mark.parametrize("cls", [PointTask, FrameTask])
+def test_a_position_target_set_while_a_latch_is_pending_is_kept(panda, cls, drop):
+    """reset_target / hold latch the current position at the next evaluation, unless a target
+    arrives before it: that target is kept (PointTask used to overwrite it)."""
+    panda.update(np.zeros(7))
+    task = cls("t", panda)
+    getattr(task, drop)()
+    task.set_target(position=[0.4, 0.1, 0.5])
+    task.error(panda)
+    np.testing.assert_array_equal(task.target_position, [0.4, 0.1, 0.5])
+    task.set_target(**{next(iter(task.target_fields)): np.zeros(task.dim)})
+    np.testing.assert_array_equal(task.target_position, [0.4, 0.1, 0.5])  # set, not latched
+
+
 # --------------------------------------------------------------------------- joint tasks
 def test_posture_latches_the_first_configuration_and_takes_targets(planar_arm):
     robot = planar_arm(3)
