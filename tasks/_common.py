@@ -91,6 +91,17 @@ def axes_rows(axes: Any, allowed: dict[str, int], what: str = "axes") -> np.ndar
     return np.array(rows, dtype=np.intp)
 
 
+def axes_vector(value: Any, rows: np.ndarray, full: int, what: str) -> np.ndarray:
+    """A finite vector on the axes ``rows``: ``len(rows)`` numbers, or ``full`` (one per axis).
+
+    Of ``full`` numbers the selected axes are taken (a fresh array either way).
+    """
+    size = len(value) if hasattr(value, "__len__") and not isinstance(value, str) else -1
+    if size == full and rows.size != full:
+        return vector(value, full, what)[rows]
+    return vector(value, rows.size, what)
+
+
 def row_selector(rows: np.ndarray) -> slice | np.ndarray:
     """Return ``rows`` as a slice when they are consecutive and ascending, else as they are.
 

@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from tasks import _common as c
-from tasks.base import Task
+from tasks.base import PoseTask
 
 # hot-path callables bound once (a module attribute lookup each is ~0.05 us per cycle)
 _frame_jacobian, _log3 = pin.getFrameJacobian, pin.log3
@@ -33,7 +33,7 @@ _subtract, _multiply = np.subtract, np.multiply
 _WORLD_ALIGNED = c.WORLD_ALIGNED
 
 
-class FrameTask(Task):
+class FrameTask(PoseTask):
     """Track a twist and/or a pose of a frame on a subset of its 6 world-aligned axes.
 
     Args:
@@ -67,42 +67,12 @@ class FrameTask(Task):
         target_orientation: Sequence[float] | None = None,
         twist: Sequence[float] | None = None,
     ) -> None:
-        super().__init__(name, gain=c.check_gain(gain))
-        self.frame, self._fid = c.frame_id(robot, frame)
-        self._rows = c.axes_rows(axes, c.FRAME_AXES)
-        self.axes = tuple(axes)
-        self._all = self._rows.size == 6 and bool(np.all(self._rows == np.arange(6)))
-        self._select = c.row_selector(self._rows)  # the rows for the hot path: a slice if it can
-        self._has_lin = bool(np.any(self._rows < 3))
-        self._has_ang = bool(np.any(self._rows >= 3))
+        super().__init__(name, robot, frame=frame, axes=axes, allowed=c.FRAME_AXES, gain=gain,
+                         target_position=target_position, target_orientation=target_orientation,
+                         velocity=twist, velocity_name="twist")
         self.target_fields = {"twist": self.dim, "position": 3, "quaternion": 4}
-        self._p_target = None if target_position is None else c.vector(target_position, 3,
-                                                                       "target_position")
-        self._R_target = None if target_orientation is None else c.quaternion_matrix(
-            target_orientation, "target_orientation")
-        self._twist = np.zeros(self.dim) if twist is None else self._twist_vector(twist, "twist")
-        self._latch = False
-        self._latched_p = self._latched_R = False
         self._err6 = np.zeros(6)
         self._err_lin, self._err_ang = self._err6[:3], self._err6[3:]
-        self._views = c.PlacementViews(self._fid)
-
-    def _twist_vector(self, value: Any, what: str) -> np.ndarray:
-        """``len(axes)`` numbers, or 6 numbers of which the selected axes are taken."""
-        size = len(value) if hasattr(value, "__len__") and not isinstance(value, str) else -1
-        if size == 6 and self.dim != 6:
-            return c.vector(value, 6, what)[self._rows]
-        return c.vector(value, self.dim, what)
-
-    @property
-    def dim(self) -> int:
-        """Number of rows: one per selected axis."""
-        return int(self._rows.size)
-
-    @property
-    def target_position(self) -> np.ndarray | None:
-        """Current position target [m, world] (None: no position target)."""
-        return None if self._p_target is None else self._p_target.copy()
 
     @property
     def target_rotation(self) -> np.ndarray | None:
@@ -159,44 +129,5 @@ class FrameTask(Task):
             select = self._select
             A[...] = jac[select]
             _multiply(e[select], self._gain_array, out=lower)
-        lower += self._twist
+        lower += self._velocity
         upper[...] = lower
-
-    def feedforward(self) -> np.ndarray:
-        """The commanded twist on the selected axes [m/s, rad/s], world-aligned."""
-        return self._twist.copy()
-
-    def _apply_target(self, key: str, value: np.ndarray) -> None:
-        if key == "twist":
-            self._twist[...] = value
-            if self._latched_p:
-                self._p_target, self._latched_p = None, False
-            if self._latched_R:
-                self._R_target, self._latched_R = None, False
-            self._latch = False
-        elif key == "position":
-            self._p_target, self._latched_p = value.copy(), False
-        else:
-            self._R_target = c.quaternion_matrix(value, f"task {self.name!r} target 'quaternion'")
-            self._latched_R = False
-
-    def reset_target(self) -> None:
-        """Zero the twist; keep the pose target, latching the current pose where there is none."""
-        self._twist[:] = 0.0
-        self._latch = (self._p_target is None and self._has_lin) or (
-            self._R_target is None and self._has_ang)
-
-    def hold(self) -> None:
-        """Zero the twist and drop the pose target: the current pose is held (latched)."""
-        self._twist[:] = 0.0
-        self._p_target = self._R_target = None
-        self._latched_p = self._latched_R = False
-        self._latch = self._has_lin or self._has_ang
-
-    def _latch_pose(self, p: np.ndarray, R: np.ndarray) -> None:
-        """Hold the current position ``p`` (3,) / rotation ``R`` (3, 3) where there is no target."""
-        if self._p_target is None and self._has_lin:
-            self._p_target, self._latched_p = p.copy(), True
-        if self._R_target is None and self._has_ang:
-            self._R_target, self._latched_R = R.copy(), True
-        self._latch = False

@@ -11,10 +11,10 @@ from typing import Any, ClassVar
 import numpy as np
 
 from tasks import _common as c
-from tasks.base import Task
+from tasks.base import JointTask
 
 
-class JointCenteringTask(Task):
+class JointCenteringTask(JointTask):
     """Selected joints toward their mid-range.
 
     Args:
@@ -32,22 +32,10 @@ class JointCenteringTask(Task):
     def __init__(self, name: str, robot: Any, *, joints: Sequence[str | int] | None = None,
                  gain: float = 1.0) -> None:
         super().__init__(name, gain=c.check_gain(gain))
-        self.joints = c.limited_joints(robot, joints)
-        k = self.joints.size
-        self._S = np.zeros((k, robot.n))
-        self._S[np.arange(k), self.joints] = 1.0
-
-    @property
-    def dim(self) -> int:
-        """Number of rows: one per selected joint."""
-        return int(self.joints.size)
+        self._select_joints(robot, c.limited_joints(robot, joints))
 
     def error(self, robot: Any) -> np.ndarray:
         """``(q_min + q_max) / 2 - q`` on the selected joints [rad or m]."""
         lo = robot.lower_position_limits[self.joints]
         hi = robot.upper_position_limits[self.joints]
         return 0.5 * (lo + hi) - robot.q[self.joints]
-
-    def jacobian(self, robot: Any) -> np.ndarray:
-        """(k, n) selection matrix."""
-        return self._S.copy()

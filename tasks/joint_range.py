@@ -15,10 +15,10 @@ import numpy as np
 
 from controller.errors import InputError
 from tasks import _common as c
-from tasks.base import Task
+from tasks.base import JointTask
 
 
-class JointRangeTask(Task):
+class JointRangeTask(JointTask):
     """Damped inequality rows keeping the selected joints in ``[lower, upper]``.
 
     Args:
@@ -46,7 +46,7 @@ class JointRangeTask(Task):
         gain: float = 1.0,
     ) -> None:
         super().__init__(name, gain=c.number(gain, "gain", minimum=0.0, strict=True))
-        self.joints = c.joint_indices(robot, joints)
+        self._select_joints(robot, c.joint_indices(robot, joints))
         k = self.joints.size
         self.lower = c.per_joint(lower, k, "lower")
         self.upper = c.per_joint(upper, k, "upper")
@@ -56,21 +56,10 @@ class JointRangeTask(Task):
                              f"joint {robot.joint_names[self.joints[i]]!r}: "
                              f"[{self.lower[i]}, {self.upper[i]}]")
         self.middle = 0.5 * (self.lower + self.upper)
-        self._S = np.zeros((k, robot.n))
-        self._S[np.arange(k), self.joints] = 1.0
-
-    @property
-    def dim(self) -> int:
-        """Number of rows: one per selected joint."""
-        return int(self.joints.size)
 
     def error(self, robot: Any) -> np.ndarray:
         """``(lower + upper) / 2 - q`` on the selected joints [rad or m] (signed offset)."""
         return self.middle - robot.q[self.joints]
-
-    def jacobian(self, robot: Any) -> np.ndarray:
-        """(k, n) selection matrix."""
-        return self._S.copy()
 
     def bounds(self, robot: Any) -> tuple[np.ndarray, np.ndarray]:
         """``(gain (lower - q), gain (upper - q))`` [rad/s or m/s]."""

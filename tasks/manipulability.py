@@ -24,7 +24,7 @@ import pinocchio as pin
 
 from controller.errors import InputError
 from tasks import _common as c
-from tasks.base import Objective
+from tasks.base import CachedObjective
 
 
 def jacobian_derivatives(jac: np.ndarray) -> np.ndarray:
@@ -73,7 +73,7 @@ def contract_derivatives(jac: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.einsum("an,an->n", w, suffix) + np.einsum("an,an->n", v, prefix)
 
 
-class ManipulabilityObjective(Objective):
+class ManipulabilityObjective(CachedObjective):
     """``H = weight * sqrt(det(J J^T))`` of a frame's Jacobian on a subset of axes (maximised).
 
     Args:
@@ -95,22 +95,17 @@ class ManipulabilityObjective(Objective):
         axes: Sequence[str] = ("x", "y", "z", "rx", "ry", "rz"),
         weight: float = 1.0,
     ) -> None:
-        super().__init__(name, weight=c.check_weight(weight))
+        super().__init__(name, robot, weight=c.check_weight(weight))
         self.frame, self._fid = c.frame_id(robot, frame)
         self._rows = c.axes_rows(axes, c.FRAME_AXES)
         if self._rows.size > robot.n:
             raise InputError("axes", f"at most {robot.n} axes (the robot has {robot.n} joints; "
                              "more rows make det(J J^T) identically 0)", list(axes))
         self.axes = tuple(axes)
-        self._key: bytes | None = None
-        self._value = 0.0
-        self._gradient = np.zeros(robot.n)
         self._y = np.zeros((6, robot.n))
 
-    def _evaluate(self, robot: Any) -> None:
-        key = robot.q.tobytes()
-        if key == self._key:
-            return
+    def _compute(self, robot: Any) -> tuple[float, np.ndarray]:
+        """``(sqrt(det(J J^T)), its gradient)`` at the robot's configuration, unweighted."""
         jac = pin.getFrameJacobian(robot.model, robot.data, self._fid, c.WORLD_ALIGNED)
         u, s, vt = np.linalg.svd(jac[self._rows], full_matrices=False)
         w = float(np.prod(s))
@@ -120,16 +115,4 @@ class ManipulabilityObjective(Objective):
             cof = np.array([np.prod(np.delete(s, k)) for k in range(s.size)])
         # dw/dq_i = sum_k cof_k u_k^T dJ_i v_k = <U diag(cof) V^T, dJ_i>
         self._y[self._rows] = (u * cof) @ vt
-        self._value = self.weight * w
-        self._gradient = self.weight * contract_derivatives(jac, self._y)
-        self._key = key
-
-    def value(self, robot: Any) -> float:
-        """``weight * sqrt(det(J J^T))`` at the robot's configuration."""
-        self._evaluate(robot)
-        return self._value
-
-    def gradient(self, robot: Any) -> np.ndarray:
-        """dH/dq (n,) at the robot's configuration."""
-        self._evaluate(robot)
-        return self._gradient.copy()
+        return w, contract_derivatives(jac, self._y)

@@ -15,14 +15,14 @@ import numpy as np
 import pinocchio as pin
 
 from tasks import _common as c
-from tasks.base import Task
+from tasks.base import PoseTask
 
 # hot-path callables bound once (a module attribute lookup each is ~0.05 us per cycle)
 _frame_jacobian, _subtract = pin.getFrameJacobian, np.subtract
 _WORLD_ALIGNED = c.WORLD_ALIGNED
 
 
-class PointTask(Task):
+class PointTask(PoseTask):
     """Track a linear velocity and/or a target position of a point fixed on a link.
 
     Args:
@@ -54,39 +54,14 @@ class PointTask(Task):
         target_position: Sequence[float] | None = None,
         velocity: Sequence[float] | None = None,
     ) -> None:
-        super().__init__(name, gain=c.check_gain(gain))
-        self.frame, self._fid = c.frame_id(robot, frame)
+        super().__init__(name, robot, frame=frame, axes=axes, allowed=c.LINEAR_AXES, gain=gain,
+                         target_position=target_position, velocity=velocity,
+                         velocity_name="velocity")
         off = c.vector(offset, 3, "offset")
         self.offset = off
         self._offset = off if np.any(off != 0.0) else None
         self._kin = c.PointKinematics(self._fid, self._offset)
-        self._views = c.PlacementViews(self._fid)
-        self._rows = c.axes_rows(axes, c.LINEAR_AXES)
-        self.axes = tuple(axes)
-        self._all = self._rows.size == 3 and bool(np.all(self._rows == np.arange(3)))
-        self._select = c.row_selector(self._rows)  # the rows for the hot path: a slice if it can
         self.target_fields = {"velocity": self.dim, "position": 3}
-        self._p_target = None if target_position is None else c.vector(target_position, 3,
-                                                                       "target_position")
-        self._velocity = np.zeros(self.dim)
-        if velocity is not None:
-            size = len(velocity) if hasattr(velocity, "__len__") and not isinstance(velocity, str) else -1
-            if size == 3 and self.dim != 3:
-                self._velocity = c.vector(velocity, 3, "velocity")[self._rows]
-            else:
-                self._velocity = c.vector(velocity, self.dim, "velocity")
-        self._latch = False
-        self._latched = False
-
-    @property
-    def dim(self) -> int:
-        """Number of rows: one per selected axis."""
-        return int(self._rows.size)
-
-    @property
-    def target_position(self) -> np.ndarray | None:
-        """Current position target [m, world], or None."""
-        return None if self._p_target is None else self._p_target.copy()
 
     def position(self, robot: Any) -> np.ndarray:
         """(3,) world position of the point [m]."""
@@ -95,7 +70,7 @@ class PointTask(Task):
     def error(self, robot: Any) -> np.ndarray:
         """``p_target - p`` on the selected axes [m] (zero without a target)."""
         if self._latch:
-            self._latch_position(robot)
+            self._latch_pose(self._kin(robot)[0], None)
         if self._p_target is None:
             return np.zeros(self.dim)
         e = self._p_target - self._kin(robot)[0]
@@ -113,7 +88,7 @@ class PointTask(Task):
         numbers of :meth:`bounds`).
         """
         if self._latch:
-            self._latch_position(robot)
+            self._latch_pose(self._kin(robot)[0], None)
         if self._offset is None:  # the frame origin: read pinocchio directly, no cache
             data = robot.data
             jac = _frame_jacobian(robot.model, data, self._fid, _WORLD_ALIGNED)
@@ -140,32 +115,3 @@ class PointTask(Task):
             lower *= self._gain_array
             lower += self._velocity
         upper[...] = lower
-
-    def feedforward(self) -> np.ndarray:
-        """Commanded linear velocity on the selected axes [m/s, world]."""
-        return self._velocity.copy()
-
-    def _apply_target(self, key: str, value: np.ndarray) -> None:
-        if key == "velocity":
-            self._velocity[...] = value
-            if self._latched:
-                self._p_target, self._latched = None, False
-            self._latch = False
-        else:
-            self._p_target, self._latched = value.copy(), False
-
-    def _latch_position(self, robot: Any) -> None:
-        """Hold the current position where there is no target (a target set since is kept)."""
-        if self._p_target is None:
-            self._p_target, self._latched = self.position(robot), True
-        self._latch = False
-
-    def reset_target(self) -> None:
-        """Zero the velocity; keep the position target or latch the current position."""
-        self._velocity[:] = 0.0
-        self._latch = self._p_target is None
-
-    def hold(self) -> None:
-        """Zero the velocity and drop the position target: the current position is held."""
-        self._velocity[:] = 0.0
-        self._p_target, self._latched, self._latch = None, False, True

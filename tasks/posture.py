@@ -11,12 +11,12 @@ from typing import Any
 import numpy as np
 
 from tasks import _common as c
-from tasks.base import Task
+from tasks.base import FeedforwardTask, JointTask
 
 _subtract = np.subtract  # bound once for the hot path
 
 
-class PostureTask(Task):
+class PostureTask(FeedforwardTask, JointTask):
     """Joint-space posture: selected joints toward ``target``.
 
     Args:
@@ -43,21 +43,14 @@ class PostureTask(Task):
         gain: float = 1.0,
     ) -> None:
         super().__init__(name, gain=c.check_gain(gain))
-        self.joints = c.joint_indices(robot, joints)
+        self._select_joints(robot, c.joint_indices(robot, joints))
         self._n = robot.n
         k = self.joints.size
         self.target_fields = {"position": k, "velocity": k}
         self._target = None if target is None else c.per_joint(target, k, "target")
         self._velocity = np.zeros(k) if velocity is None else c.per_joint(velocity, k, "velocity")
-        self._S = np.zeros((k, robot.n))
-        self._S[np.arange(k), self.joints] = 1.0
         #: every joint in q order (robot.q is read without an index)
         self._every = k == robot.n and bool(np.all(self.joints == np.arange(k)))
-
-    @property
-    def dim(self) -> int:
-        """Number of rows: one per selected joint."""
-        return int(self.joints.size)
 
     @property
     def target(self) -> np.ndarray | None:
@@ -70,14 +63,6 @@ class PostureTask(Task):
         if self._target is None:
             self._target = q.copy()
         return self._target - q
-
-    def jacobian(self, robot: Any) -> np.ndarray:
-        """(k, n) selection matrix of the chosen joints."""
-        return self._S.copy()
-
-    def feedforward(self) -> np.ndarray:
-        """Feedforward velocities of the selected joints [rad/s or m/s]."""
-        return self._velocity.copy()
 
     def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
         """Write the rows in place (the stack's hot path).
@@ -104,11 +89,7 @@ class PostureTask(Task):
         else:
             self._target = value.copy()
 
-    def reset_target(self) -> None:
-        """Zero the velocity; the position target is kept."""
-        self._velocity[:] = 0.0
-
     def hold(self) -> None:
         """Zero the velocity and drop the position target: the current joints are held."""
-        self._velocity[:] = 0.0
+        self.reset_target()
         self._target = None

@@ -16,7 +16,7 @@ import numpy as np
 
 from controller.errors import InputError
 from tasks import _common as c
-from tasks.base import Objective
+from tasks.base import CachedObjective
 
 
 def load_function(path: Any, what: str = "function") -> Callable[..., Any]:
@@ -42,7 +42,7 @@ def load_function(path: Any, what: str = "function") -> Callable[..., Any]:
     return obj
 
 
-class PythonObjective(Objective):
+class PythonObjective(CachedObjective):
     """``H = weight * value`` from a user function ``function(robot, q, **params)``.
 
     Args:
@@ -59,24 +59,21 @@ class PythonObjective(Objective):
 
     def __init__(self, name: str, robot: Any, *, function: str,
                  params: Mapping[str, Any] | None = None, weight: float = 1.0) -> None:
-        super().__init__(name, weight=c.check_weight(weight))
+        super().__init__(name, robot, weight=c.check_weight(weight))
         if params is not None and not isinstance(params, Mapping):
             raise InputError("params", "a mapping of keyword arguments", repr(params))
         self.path = function
         self._fn = load_function(function)
         self._params = dict(params or {})
         self._n = robot.n
-        self._key: bytes | None = None
-        self._value = 0.0
-        self._gradient = np.zeros(robot.n)
-        self._evaluate(robot, what="function")
+        self._what = "function"  # what a bad return names: the parameter, at construction
+        self._evaluate(robot)
+        self._what = f"objective {name!r}"
 
-    def _evaluate(self, robot: Any, what: str | None = None) -> None:
-        key = robot.q.tobytes()
-        if key == self._key:
-            return
+    def _compute(self, robot: Any) -> tuple[float, np.ndarray]:
+        """The function's ``(value, gradient)`` at the robot's ``q``, checked (one call)."""
         out = self._fn(robot, robot.q.copy(), **self._params)
-        what = what or f"objective {self.name!r}"
+        what = self._what
         where = f"{self.path} returned"
         if not isinstance(out, (tuple, list)) or len(out) != 2:
             raise InputError(what, "a function returning a pair (value, gradient)",
@@ -92,14 +89,4 @@ class PythonObjective(Objective):
                              f"{where} {grad.size} values")
         if not (np.isfinite(value) and np.all(np.isfinite(grad))):
             raise InputError(what, "finite value and gradient", f"{where} NaN or inf")
-        self._value, self._gradient, self._key = self.weight * value, self.weight * grad, key
-
-    def value(self, robot: Any) -> float:
-        """``weight * value`` of the function at the robot's ``q`` (one call per configuration)."""
-        self._evaluate(robot)
-        return self._value
-
-    def gradient(self, robot: Any) -> np.ndarray:
-        """``weight * gradient`` of the function at the robot's ``q``, a new (n,) array."""
-        self._evaluate(robot)
-        return self._gradient.copy()
+        return value, grad

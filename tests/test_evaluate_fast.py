@@ -369,13 +369,13 @@ def test_non_finite_rows_are_still_named_after_the_one_reduction(panda):
     stack = _stack(panda)
     stack.evaluate(Q0)
     hand = stack.task("hand")
-    hand._twist[0] = math.nan  # a NaN the validation of set_target would refuse
+    hand._velocity[0] = math.nan  # a NaN the validation of set_target would refuse
     with pytest.raises(InputError, match="'hand'"):
         stack.evaluate(Q0)
-    hand._twist[0] = math.inf
+    hand._velocity[0] = math.inf
     with pytest.raises(InputError, match="'hand'"):
         stack.evaluate(Q0)
-    hand._twist[0] = 0.0
+    hand._velocity[0] = 0.0
     stack.evaluate(Q0)  # inequality level with infinite bounds: fine
     with pytest.raises(InputError, match="q"):
         stack.evaluate(np.full(7, math.nan))
@@ -406,7 +406,7 @@ def test_the_evaluated_stack_object_is_reused_and_its_fields_reset(panda):
 # ---------------------------------------------------------------- set_target
 def _state(task):
     return {k: (None if v is None else np.array(v, float)) for k, v in vars(task).items()
-            if k in ("_p_target", "_R_target", "_twist", "_velocity", "_target")}
+            if k in ("_p_target", "_R_target", "_velocity", "_target")}
 
 
 @SETTINGS

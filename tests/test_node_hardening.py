@@ -136,7 +136,7 @@ def test_a_target_that_gives_non_finite_rows_costs_no_cycle():
         node, client = r.node, r.client
         assert _running(client)
         seq = client.last_command().seq
-        node.controller.stack.task("hand")._twist[0] = np.inf  # what a bad target would leave
+        node.controller.stack.task("hand")._velocity[0] = np.inf  # what a bad target would leave
         assert client.wait_for(lambda: node.counters["target_holds"] >= 1, WAIT)
         assert client.wait_for(lambda: client.last_command().seq > seq + 50, WAIT)
         after = [c for c in commands(client) if c.seq > seq]
