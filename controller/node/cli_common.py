@@ -1,7 +1,8 @@
 """Plumbing shared by ``redctl serve``, ``redctl sim`` and ``redctl demo``.
 
 Configuration loading with a rate override, the node's namespace and options from the YAML
-``node:`` block and the command line, the common zenoh arguments, and SIGINT/SIGTERM handling.
+``node:`` block and the command line, the common zenoh arguments, SIGINT/SIGTERM handling and
+the run of a node or simulator loop with its start and stop lines.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import copy
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -134,6 +135,23 @@ def stop_on_signals() -> Iterator[threading.Event]:
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old)
+
+
+def run_until_stopped(loop: Any, args: argparse.Namespace, stop: threading.Event, *,
+                      started: str, stopped: Callable[[dict[str, int]], str]) -> None:
+    """Run a node or a simulator ``loop`` until ``stop`` is set or ``--duration``, then close it.
+
+    Unless ``--quiet``: the line ``started`` goes to stderr first and, once the loop ended and
+    is closed, ``stopped(counters)`` with a snapshot of the loop's counters.
+    """
+    if not args.quiet:
+        print(started, file=sys.stderr)
+    try:
+        loop.run(duration=args.duration, stop=stop)
+    finally:
+        loop.close()
+    if not args.quiet:
+        print(stopped(loop.counters.snapshot()), file=sys.stderr)
 
 
 def run_as_module(command: str, argv: list[str] | None = None) -> int:

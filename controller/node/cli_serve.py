@@ -11,6 +11,7 @@ from controller.node.cli_common import (
     add_session_arguments,
     load_node_config,
     node_options,
+    run_until_stopped,
     session_settings,
     stop_on_signals,
 )
@@ -52,20 +53,15 @@ def run(args: argparse.Namespace) -> int:
     with stop_on_signals() as stop, zenoh.open(zenoh_cfg) as session:
         node = ControlNode(controller, session, options,
                            description={"file": cfg.file, "config": served_config(cfg)})
-        if not args.quiet:
-            print(f"redctl serve: {options.namespace} at {node.rate_hz:g} Hz, method "
-                  f"{controller.method} (fallback {', '.join(controller.fallback)}), wire "
-                  f"{options.wire}, {endpoints_line(zenoh_cfg, settings)}", file=sys.stderr)
-        try:
-            node.run(duration=args.duration, stop=stop)
-        finally:
-            node.close()
-    if not args.quiet:
-        c = node.counters.snapshot()
-        print(f"redctl serve: stopped after {c['cycles']} cycles, "
-              f"{node.clock.deadline_misses} deadline misses, {c['stale_cycles']} stale, "
-              f"{c['state_dropped'] + c['target_dropped']} inputs dropped, "
-              f"{c['fallbacks']} fallbacks", file=sys.stderr)
+        run_until_stopped(
+            node, args, stop,
+            started=f"redctl serve: {options.namespace} at {node.rate_hz:g} Hz, method "
+            f"{controller.method} (fallback {', '.join(controller.fallback)}), wire "
+            f"{options.wire}, {endpoints_line(zenoh_cfg, settings)}",
+            stopped=lambda c: f"redctl serve: stopped after {c['cycles']} cycles, "
+            f"{node.clock.deadline_misses} deadline misses, {c['stale_cycles']} stale, "
+            f"{c['state_dropped'] + c['target_dropped']} inputs dropped, "
+            f"{c['fallbacks']} fallbacks")
     return 0
 
 

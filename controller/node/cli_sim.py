@@ -10,6 +10,7 @@ from controller.node.cli_common import (
     add_session_arguments,
     load_node_config,
     namespace_of,
+    run_until_stopped,
     session_settings,
     stop_on_signals,
 )
@@ -41,19 +42,14 @@ def run(args: argparse.Namespace) -> int:
     with stop_on_signals() as stop, settings.open() as session:
         sim = simulator_for(cfg, session, namespace=namespace, wire=wire, latency=args.latency,
                             noise=args.noise, seed=args.seed)
-        if not args.quiet:
-            print(f"redctl sim: {namespace} at {1.0 / sim.dt:g} Hz, {sim.n} joints, connect "
-                  f"{list(settings.connect) or 'default'}", file=sys.stderr)
-        try:
-            sim.run(duration=args.duration, stop=stop)
-        finally:
-            sim.close()
-    if not args.quiet:
-        c = sim.counters.snapshot()
-        print(f"redctl sim: stopped after {c['states']} states, {c['cmd_received']} commands "
-              f"({c['cmd_dropped']} dropped, {c['cmd_clipped']} clipped)", file=sys.stderr)
+        run_until_stopped(
+            sim, args, stop,
+            started=f"redctl sim: {namespace} at {1.0 / sim.dt:g} Hz, {sim.n} joints, connect "
+            f"{list(settings.connect) or 'default'}",
+            stopped=lambda c: f"redctl sim: stopped after {c['states']} states, "
+            f"{c['cmd_received']} commands ({c['cmd_dropped']} dropped, {c['cmd_clipped']} "
+            "clipped)")
     return 0
-
 
 
 if __name__ == "__main__":
