@@ -285,6 +285,7 @@ class PoseTask(FeedforwardTask):
             target_orientation, "target_orientation")
         self._velocity = np.zeros(self.dim) if velocity is None else c.axes_vector(
             velocity, self._rows, full, velocity_name)
+        self._velocity_name = velocity_name
         self._latch = False
         self._latched_p = self._latched_R = False
         self._views = c.PlacementViews(self._fid)
@@ -300,18 +301,18 @@ class PoseTask(FeedforwardTask):
         return None if self._p_target is None else self._p_target.copy()
 
     def _apply_target(self, key: str, value: np.ndarray) -> None:
-        if key == "position":
-            self._p_target, self._latched_p = value.copy(), False
-        elif key == "quaternion":
-            self._R_target = c.quaternion_matrix(value, f"task {self.name!r} target 'quaternion'")
-            self._latched_R = False
-        else:  # the feedforward: streaming again, the latched parts are dropped
+        if key == self._velocity_name:  # streaming again: the latched parts are dropped
             self._velocity[...] = value
             if self._latched_p:
                 self._p_target, self._latched_p = None, False
             if self._latched_R:
                 self._R_target, self._latched_R = None, False
             self._latch = False
+        elif key == "position":
+            self._p_target, self._latched_p = value.copy(), False
+        else:
+            self._R_target = c.quaternion_matrix(value, f"task {self.name!r} target 'quaternion'")
+            self._latched_R = False
 
     def reset_target(self) -> None:
         """Zero the feedforward; keep the pose target or latch the current one where none is set."""
