@@ -21,16 +21,12 @@ from controller.errors import (
     WireError,
 )
 from controller.guard import CycleResult
+from controller.methods.base import METHOD_MODULES
 from controller.problem import Box, Level, Solution, SolutionStatus
 
 _LAZY: dict[str, str] = {
-    # methods
-    "pinv": "controller.methods.pinv",
-    "task_priority": "controller.methods.task_priority",
-    "augmented": "controller.methods.augmented",
-    "reduced_gradient": "controller.methods.reduced_gradient",
-    "sns": "controller.methods.sns",
-    "hqp": "controller.methods.hqp",
+    # methods: each free function from its module (the registry's table), and the registry
+    **METHOD_MODULES,
     "get_method": "controller.methods",
     "method_names": "controller.methods",
     "method_class": "controller.methods",

@@ -12,23 +12,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from controller.errors import UnknownNameError
-from controller.methods.base import (
-    METHOD_MODULES,
-    REGISTRY,
-    ZERO,
-    FunctionMethod,
-    LevelsTaken,
-    Method,
-    MethodOptions,
-    OptionError,
-    UnknownOptionError,
-    build_method,
-    method_class,
-    method_names,
-    option,
-    register,
-    split_weights,
-)
+from controller.methods import base
+from controller.methods.base import *  # the package re-exports base's public names
+from controller.methods.base import method_class, method_names
 
 
 def get_method(name: str) -> Callable:
@@ -49,21 +35,4 @@ def get_method(name: str) -> Callable:
     return func if callable(func) else cls()
 
 
-__all__ = [
-    "METHOD_MODULES",
-    "REGISTRY",
-    "ZERO",
-    "FunctionMethod",
-    "LevelsTaken",
-    "Method",
-    "MethodOptions",
-    "OptionError",
-    "UnknownOptionError",
-    "build_method",
-    "get_method",
-    "method_class",
-    "method_names",
-    "option",
-    "register",
-    "split_weights",
-]
+__all__ = [*base.__all__, "get_method"]  # noqa: PLE0604 (base.__all__ holds strings)

@@ -2,16 +2,37 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar
 
 import numpy as np
 
 from controller.errors import MethodError
+from controller.methods.base import Method
 from controller.problem import BOX_VIOLATED, OK, Box, Level, Solution, finish
 
 #: box tolerance of the status, as in :func:`controller.problem.finish` [rad/s]
 BOX_TOL = 1e-7
+
+
+class EqualityMethod(Method):
+    """A method of equality levels only, computed by one function of its validated options.
+
+    Subclasses set ``name``, ``Options`` and ``compute``, a function
+    ``compute(levels, box, gradient, options, t0) -> Solution`` (``t0``: the start time
+    [s, perf_counter] the Solution's ``solve_time`` is measured from).
+    """
+
+    compute: ClassVar[Callable[..., Solution]]
+
+    def solve(self, levels: Sequence[Level], box: Box, gradient: Any = None) -> Solution:
+        """The solution of ``compute`` with this object's options."""
+        return self.compute(levels, box, gradient, self.options, time.perf_counter())
+
+    def check(self, levels: Sequence[Level], box: Box) -> None:
+        """Equality levels only (MethodError naming the first inequality level)."""
+        equality_rows(levels, self.name)
 
 
 def equality_rows(levels: Sequence[Level], method: str) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -20,9 +20,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from controller.linalg import _count, _decompose, _svd
-from controller.methods._common import done, equality_rows, project, stack
+from controller.methods._common import EqualityMethod, done, equality_rows, project, stack
 from controller.methods.base import (
-    Method,
     MethodOptions,
     finite,
     nonneg,
@@ -115,16 +114,9 @@ def _augmented(levels: Sequence[Level], box: Box, gradient: Any, opts: Augmented
 
 
 @register
-class Augmented(Method):
+class Augmented(EqualityMethod):
     """:func:`augmented` as a method object."""
 
     name = "augmented"
     Options = AugmentedOptions
-
-    def solve(self, levels: Sequence[Level], box: Box, gradient: Any = None) -> Solution:
-        """The :func:`augmented` solution with this object's options."""
-        return _augmented(levels, box, gradient, self.options, time.perf_counter())
-
-    def check(self, levels: Sequence[Level], box: Box) -> None:
-        """Equality levels only."""
-        equality_rows(levels, "augmented")
+    compute = staticmethod(_augmented)

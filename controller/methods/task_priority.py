@@ -28,9 +28,8 @@ from typing import Any, ClassVar
 import numpy as np
 
 from controller.linalg import BASIS_ZERO, _decompose
-from controller.methods._common import done, equality_rows, project
+from controller.methods._common import EqualityMethod, done, equality_rows, project
 from controller.methods.base import (
-    Method,
     MethodOptions,
     choice,
     finite,
@@ -132,16 +131,9 @@ def _task_priority(levels: Sequence[Level], box: Box, gradient: Any, opts: TaskP
 
 
 @register
-class TaskPriority(Method):
+class TaskPriority(EqualityMethod):
     """:func:`task_priority` as a method object."""
 
     name = "task_priority"
     Options = TaskPriorityOptions
-
-    def solve(self, levels: Sequence[Level], box: Box, gradient: Any = None) -> Solution:
-        """The :func:`task_priority` solution with this object's options."""
-        return _task_priority(levels, box, gradient, self.options, time.perf_counter())
-
-    def check(self, levels: Sequence[Level], box: Box) -> None:
-        """Equality levels only."""
-        equality_rows(levels, "task_priority")
+    compute = staticmethod(_task_priority)
