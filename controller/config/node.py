@@ -1,8 +1,8 @@
 """The ``node:`` section: the streaming node's namespace, timeouts, zenoh settings, ranges.
 
-:class:`NodeSettings` is the one table of the node's defaults that the YAML and the node's
+:class:`NodeSettings` is the table of the node's settings that the YAML and the node's
 command line (:mod:`controller.node.cli_common`) read: a field the YAML leaves out keeps its
-default here; the plausibility ranges default to :class:`~controller.node.plausibility.Ranges`'
+default, taken from :class:`~controller.node.options.NodeOptions` (the node's own, one table); the plausibility ranges default to :class:`~controller.node.plausibility.Ranges`'
 and are checked against its minima (:data:`~controller.node.plausibility.RANGE_MINIMA`).
 """
 
@@ -16,6 +16,7 @@ from typing import Any
 from controller.config.schema import Problems, check_list, check_mapping, check_number, check_str
 from controller.node import WIRE_FORMATS
 from controller.node.keys import NAMESPACE_RULE, default_namespace, is_namespace
+from controller.node.options import NodeOptions
 from controller.node.plausibility import RANGE_MINIMA, Ranges
 
 #: the node's plausibility ranges: key -> (default, minimum, strictly above the minimum), from
@@ -25,6 +26,8 @@ NODE_RANGE_KEYS: dict[str, tuple[float, float, bool]] = {
     for f in fields(Ranges)
 }
 NODE_MODES = ("peer", "client", "router")
+#: the node's own defaults (controller.node.options.NodeOptions), the ones the YAML shares
+_OPTION_DEFAULTS: dict[str, Any] = {f.name: f.default for f in fields(NodeOptions)}
 #: loop rate [Hz] of the node when neither the YAML (``control.rate_hz`` / ``dt``) nor
 #: ``--rate`` sets one
 NODE_DEFAULT_RATE_HZ = 500.0
@@ -51,12 +54,12 @@ class NodeSettings(Mapping[str, Any]):
     """
 
     namespace: str = "redctl"
-    state_timeout: float = 0.1
-    target_timeout: float = 0.5
+    state_timeout: float = _OPTION_DEFAULTS["state_timeout"]
+    target_timeout: float = _OPTION_DEFAULTS["target_timeout"]
     listen: list[str] = field(default_factory=list)
     connect: list[str] = field(default_factory=list)
     zenoh_config: str | dict[str, Any] | None = None
-    wire: str = "zenoh-ext"
+    wire: str = _OPTION_DEFAULTS["wire"]
     mode: str = "peer"
     ranges: Ranges = field(default_factory=Ranges)
 

@@ -47,13 +47,12 @@ alone) and restores it after.
 from __future__ import annotations
 
 import json
-import math
 import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -62,10 +61,10 @@ import zenoh
 from controller import guard
 from controller.errors import InputError, NonFiniteRowsError, RedctlError, UnknownNameError
 from controller.guard import CycleResult
-from controller.node import WIRE_FORMATS
 from controller.node.clock import RateClock
-from controller.node.keys import NAMESPACE_RULE, Keys, is_namespace
-from controller.node.plausibility import Plausibility, Ranges
+from controller.node.keys import Keys
+from controller.node.options import NodeOptions
+from controller.node.plausibility import Plausibility
 from controller.node.safety import (
     Counters,
     InputChecker,
@@ -99,51 +98,6 @@ NODE_COUNTERS: tuple[str, ...] = (
     "fallbacks", "guard_rejected", "step_errors", "publish_errors", "deadline_misses",
     "skipped_cycles", "bound_conflicts",
 )
-
-
-@dataclass(frozen=True)
-class NodeOptions:
-    """Run-time options of a :class:`ControlNode` (validated at construction).
-
-    Attributes:
-        namespace: key prefix ``<ns>``.
-        wire: payload format, ``"zenoh-ext"`` or ``"json"``.
-        state_timeout: joint states older than this are stale [s].
-        target_timeout: streamed targets older than this are reset [s].
-        status_every: publish the status every N cycles (1: every cycle).
-        spin_s: the loop spins this long before each deadline instead of sleeping [s].
-        ranges: plausibility ranges of joint states and targets
-            (:class:`~controller.node.plausibility.Ranges`).
-        switch_interval_s: the interpreter's thread switch interval while the loop runs [s]
-            (``sys.setswitchinterval``; it is only ever lowered), or None: left alone.
-    """
-
-    namespace: str
-    wire: str = "zenoh-ext"
-    state_timeout: float = 0.1
-    target_timeout: float = 0.5
-    status_every: int = 1
-    spin_s: float = 2e-4
-    ranges: Ranges = field(default_factory=Ranges)
-    switch_interval_s: float | None = 1e-4
-
-    def __post_init__(self) -> None:
-        if not is_namespace(self.namespace):
-            raise InputError("namespace", NAMESPACE_RULE, self.namespace)
-        if self.wire not in WIRE_FORMATS:
-            raise UnknownNameError("wire format", self.wire, WIRE_FORMATS)
-        for name in ("state_timeout", "target_timeout"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise InputError(name, "a finite number > 0 [s]", value)
-        if isinstance(self.status_every, bool) or not isinstance(self.status_every, int) \
-                or self.status_every < 1:
-            raise InputError("status_every", "an integer >= 1", self.status_every)
-        if not isinstance(self.ranges, Ranges):
-            raise InputError("ranges", "a controller.node.plausibility.Ranges", self.ranges)
-        si = self.switch_interval_s
-        if si is not None and not (isinstance(si, (int, float)) and math.isfinite(si) and si > 0):
-            raise InputError("switch_interval_s", "a finite number > 0 [s] or None", si)
 
 
 class ControlNode:
