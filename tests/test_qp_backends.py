@@ -14,6 +14,8 @@ from controller.qp import (
     backend_class,
     get_backend,
     installed_backends,
+    native_backends,
+    qpsolvers_backends,
 )
 from controller.qp.base import definite, kkt_residuals
 
@@ -71,7 +73,13 @@ def stacked(C, lo, hi, lb, ub):
 
 def test_all_four_backends_are_registered_and_the_declared_ones_installed():
     assert set(BACKENDS) == {"proxqp", "osqp", "daqp", "quadprog"}
-    assert INSTALLED == [b for b in BACKENDS if b in INSTALLED]
+    native = native_backends()
+    assert native == [b for b in BACKENDS if b in INSTALLED]
+    # then one qpsolvers backend per solver qpsolvers reports installed, sorted
+    import qpsolvers
+
+    assert INSTALLED == native + qpsolvers_backends()
+    assert qpsolvers_backends() == [f"qpsolvers:{s}" for s in sorted(qpsolvers.available_solvers)]
     # daqp, proxqp (proxsuite) and osqp are dependencies of the package; quadprog is optional
     assert {"daqp", "proxqp", "osqp"} <= set(INSTALLED) and DEFAULT_BACKEND in INSTALLED
 
@@ -136,7 +144,7 @@ def test_solver_objects_are_built_once_per_shape_and_reused(backend):
     rng = np.random.default_rng(3)
     for _ in range(4):
         be.solve(*random_qp(rng, n=3, m=2))
-    if backend != "quadprog":  # quadprog is stateless: nothing to keep
+    if backend != "quadprog" and not backend.startswith("qpsolvers:"):  # stateless ones
         assert len(be._cache) == 1
         be.solve(*random_qp(rng, n=4, m=1))
         assert len(be._cache) == 2

@@ -3,6 +3,12 @@
 Every backend solves the same small dense QP (see :mod:`controller.qp.base`) and is a
 singleton per name, so the solver objects it caches per problem shape are reused across
 control cycles.
+
+Two kinds of names: the native adapters of :data:`BACKENDS` (``daqp``, ``proxqp``, ``osqp``,
+``quadprog``, and any added with :func:`register_backend`), and ``"qpsolvers:<name>"`` for
+each solver qpsolvers reports installed (``qpsolvers:clarabel``, ``qpsolvers:piqp``, ...,
+also those a native adapter covers, e.g. ``qpsolvers:daqp``, as a cross-check): see
+:mod:`controller.qp.qpsolvers_backend`.
 """
 
 from __future__ import annotations
@@ -28,16 +34,77 @@ DEFAULT_BACKEND = "daqp"
 _PACKAGES = {"daqp": "daqp", "proxqp": "proxsuite", "osqp": "osqp", "quadprog": "quadprog"}
 _INSTANCES: dict[str, QPBackend] = {}
 
+#: prefix of the names of the qpsolvers backends (``"qpsolvers:clarabel"``)
+QPSOLVERS_PREFIX = "qpsolvers:"
+_QPSOLVERS: list[str] | None = None  # the qpsolvers names, found once (importing costs ~0.4 s)
+
+
+def register_backend(name: str, target: type[QPBackend] | str, *, package: str | None = None) -> None:
+    """Make the backend ``target`` available as ``name`` (YAML, ``--solver``, ``get_backend``).
+
+    Args:
+        name: the registry name (not starting with ``"qpsolvers:"``); an existing one is
+            replaced (its cached instance dropped).
+        target: the :class:`QPBackend` subclass, or ``"module:Class"`` to import it lazily.
+        package: the module that must be importable for the backend to count as installed;
+            default the class's ``package`` (required with a ``"module:Class"`` string).
+
+    Raises:
+        ValueError: a ``qpsolvers:`` name, a string that is not ``"module:Class"``, or no
+            package for a string target.
+    """
+    if name.startswith(QPSOLVERS_PREFIX):
+        raise ValueError(f"{name!r}: the {QPSOLVERS_PREFIX}<name> backends are built in")
+    if isinstance(target, str):
+        module, sep, cls = target.partition(":")
+        if not sep or not module or not cls or package is None:
+            raise ValueError(f"{target!r}: expected 'module:Class' and a package")
+    else:
+        module, cls = target.__module__, target.__qualname__
+        package = package or target.package
+    BACKENDS[name] = (module, cls)
+    _PACKAGES[name] = package
+    _INSTANCES.pop(name, None)
+
+
+def native_backends() -> list[str]:
+    """Names of the installed backends of :data:`BACKENDS` (no qpsolvers ones), in order."""
+    return [name for name in BACKENDS if importlib.util.find_spec(_PACKAGES[name]) is not None]
+
+
+def qpsolvers_backends() -> list[str]:
+    """``"qpsolvers:<name>"`` for each solver qpsolvers reports installed, sorted by name."""
+    global _QPSOLVERS
+    if _QPSOLVERS is None:
+        if importlib.util.find_spec("qpsolvers") is None:
+            _QPSOLVERS = []
+        else:
+            from controller.qp.qpsolvers_backend import available_solvers
+
+            _QPSOLVERS = [QPSOLVERS_PREFIX + s for s in available_solvers()]
+    return list(_QPSOLVERS)
+
 
 def installed_backends() -> list[str]:
-    """Names of the backends whose solver package can be imported, in registry order."""
-    return [name for name in BACKENDS if importlib.util.find_spec(_PACKAGES[name]) is not None]
+    """Every installed backend: the native ones in registry order, then the qpsolvers ones."""
+    return native_backends() + qpsolvers_backends()
+
+
+def is_installed(name: str) -> bool:
+    """Whether ``name`` is an installed backend (qpsolvers is imported only for its names)."""
+    if name.startswith(QPSOLVERS_PREFIX):
+        return name in qpsolvers_backends()
+    return name in BACKENDS and importlib.util.find_spec(_PACKAGES[name]) is not None
 
 
 def backend_class(name: str) -> type[QPBackend]:
     """The backend class called ``name``; an unknown or missing one lists the installed."""
-    if name not in BACKENDS or importlib.util.find_spec(_PACKAGES[name]) is None:
+    if not is_installed(name):
         raise UnknownNameError("QP backend", name, installed_backends())
+    if name.startswith(QPSOLVERS_PREFIX):
+        from controller.qp.qpsolvers_backend import solver_class
+
+        return solver_class(name[len(QPSOLVERS_PREFIX):])
     module, cls = BACKENDS[name]
     return getattr(importlib.import_module(module), cls)
 
@@ -57,8 +124,9 @@ def get_backend(name: str | None = None, **settings: Any) -> QPBackend:
     return inst
 
 
-__all__ = ["BACKENDS", "DEFAULT_BACKEND", "QPBackend", "QPResult", "backend_class", "get_backend",
-           "installed_backends"]
+__all__ = ["BACKENDS", "DEFAULT_BACKEND", "QPSOLVERS_PREFIX", "QPBackend", "QPResult",
+           "backend_class", "get_backend", "installed_backends", "is_installed", "native_backends",
+           "qpsolvers_backends", "register_backend"]
 
 
 def reset_backends() -> None:
