@@ -13,7 +13,7 @@ import yaml
 from controller import cli
 from controller.cli import SUBCOMMANDS, main
 from controller.methods import method_names
-from controller.qp import installed_backends
+from controller.qp import installed_backends, verified_backends
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = ROOT / "config" / "seed"
@@ -55,7 +55,7 @@ def test_solve_guarded_reports_the_fallback(capsys):
 
 
 def test_solve_with_solver(capsys):
-    for backend in installed_backends():
+    for backend in verified_backends():
         code, out, _ = run(capsys, "solve", str(SEED / "ex4_3r.yaml"), "--method", "hqp",
                            "--solver", backend, "--json")
         assert code == 0 and json.loads(out)["info"]["backend"] == backend

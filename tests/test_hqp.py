@@ -8,9 +8,9 @@ from controller.methods import get_method
 from controller.methods.hqp import hqp
 from controller.methods.hqp.rowspace import RowSpace
 from controller.problem import INFEASIBLE, OK, PARTIAL, SCALED, SOLVER_FAILED
-from controller.qp import get_backend, installed_backends
+from controller.qp import get_backend, installed_backends, verified_backends
 
-BACKENDS = installed_backends()
+BACKENDS = verified_backends()  # the native ones and the qpsolvers ones of the extra
 
 # Seed exam, Exercise 3: planar 4R at q = 0, l = 0.5 m, v = (0, 10) m/s, |qdot| <= (4, 2, 1, 1)
 EX3_J = np.array([[0.0, 0.0, 0.0, 0.0], [2.0, 1.5, 1.0, 0.5]])
@@ -156,7 +156,7 @@ def test_solution_fields_agree_with_the_contract_helpers():
 def test_unknown_backend_lists_the_installed_ones():
     with pytest.raises(UnknownNameError) as err:
         hqp([Level(EX3_J, EX3_V)], EX3_BOX, backend="gurobi")
-    assert err.value.known == sorted(BACKENDS)
+    assert err.value.known == sorted(installed_backends())
 
 
 def test_unknown_option_is_refused_with_the_known_ones():

@@ -10,10 +10,10 @@ from controller.compare.random_suite import lp_optimal_scale
 from controller.errors import SolverError
 from controller.methods.hqp import hqp
 from controller.problem import OK, PARTIAL, SCALED, SOLVER_FAILED
-from controller.qp import backend_class, installed_backends
+from controller.qp import backend_class, verified_backends
 from controller.qp.base import QPBackend
 
-BACKENDS = installed_backends()
+BACKENDS = verified_backends()  # the native ones and the qpsolvers ones of the extra
 
 # Seed exam, Exercise 3 (as in tests/test_hqp.py)
 EX3_J = np.array([[0.0, 0.0, 0.0, 0.0], [2.0, 1.5, 1.0, 0.5]])

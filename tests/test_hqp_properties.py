@@ -9,7 +9,7 @@ from scipy.optimize import linprog, minimize
 
 from controller import Box, Level
 from controller.methods.hqp import hqp
-from controller.qp import backend_class, installed_backends, reset_backends
+from controller.qp import backend_class, reset_backends, verified_backends
 
 SETTINGS = {"derandomize": True, "deadline": None}
 
@@ -111,8 +111,10 @@ def oracle_cascade(levels, box, x_hints):
 #: box violation of the cascade's point before the final clip: ~0 for the active-set
 #: backends; osqp stops at eps 1e-7 (max 8.6e-8 over 1500 random stacks); proxqp's solves
 #: are accepted at a primal residual of 1e-9 each and the cascade widens the box to contain
-#: the current point, so a few QPs in a row can add up (max 1.6e-9 over 1000 random stacks)
-RAW_BOX = {"daqp": 1e-9, "quadprog": 1e-9, "osqp": 1e-6, "proxqp": 5e-9}
+#: the current point, so a few QPs in a row can add up (max 1.6e-9 over 1000 random stacks);
+#: the qpsolvers backends are accepted by the same KKT check (primal 1e-9 per QP)
+RAW_BOX = {"daqp": 1e-9, "quadprog": 1e-9, "osqp": 1e-6, "proxqp": 5e-9,
+           "qpsolvers:clarabel": 5e-9, "qpsolvers:piqp": 5e-9}
 
 
 def check_lexicographic(backend: str, seed: int, n: int, n_levels: int) -> None:
@@ -131,7 +133,7 @@ def check_lexicographic(backend: str, seed: int, n: int, n_levels: int) -> None:
             break  # a tiny difference up the hierarchy changes what the next levels can do
 
 
-@pytest.mark.parametrize("backend", installed_backends())
+@pytest.mark.parametrize("backend", verified_backends())
 @settings(max_examples=30, **SETTINGS)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 6), n_levels=st.integers(2, 3))
 def test_lexicographic_optimality_against_an_independent_cascade(backend, seed, n, n_levels):
@@ -147,7 +149,7 @@ PROXQP_ONCE_FAILED = [(21, 5, 3), (2299185480, 6, 2), (3965899313, 5, 3), (40156
                       (2030948842, 5, 3), (632334446, 4, 2), (2936075117, 4, 3)]
 
 
-@pytest.mark.skipif("proxqp" not in installed_backends(), reason="proxsuite not installed")
+@pytest.mark.skipif("proxqp" not in verified_backends(), reason="proxsuite not installed")
 @pytest.mark.parametrize(("seed", "n", "n_levels"), PROXQP_ONCE_FAILED)
 def test_stacks_proxqp_once_failed_are_lexicographically_optimal(seed, n, n_levels):
     check_lexicographic("proxqp", seed, n, n_levels)
@@ -207,7 +209,8 @@ def test_fast_path_equals_plain_path(seed, n, n_levels, small, use_gradient):
 # --- every backend gives the same solution ------------------------------------------------
 #: agreement with daqp (proxqp, cold and KKT-checked: worst over 997 random stacks 6.9e-7 on
 #: the slacks, 2.7e-6 on qdot)
-TOLERANCE = {"daqp": 1e-9, "quadprog": 1e-5, "osqp": 1e-5, "proxqp": 1e-5}
+TOLERANCE = {"daqp": 1e-9, "quadprog": 1e-5, "osqp": 1e-5, "proxqp": 1e-5,
+             "qpsolvers:clarabel": 1e-5, "qpsolvers:piqp": 1e-5}
 
 
 @settings(max_examples=30, **SETTINGS)
@@ -215,7 +218,7 @@ TOLERANCE = {"daqp": 1e-9, "quadprog": 1e-5, "osqp": 1e-5, "proxqp": 1e-5}
 def test_every_backend_gives_the_same_solution(seed, n, n_levels):
     levels, box = random_stack(seed, n, n_levels)
     # fresh instances: no warm start carried over from other examples (deterministic)
-    sols = {b: hqp(levels, box, backend=backend_class(b)()) for b in installed_backends()}
+    sols = {b: hqp(levels, box, backend=backend_class(b)()) for b in verified_backends()}
     ref = sols["daqp"]
     for name, sol in sols.items():
         tol = TOLERANCE[name]
@@ -231,10 +234,11 @@ def test_every_backend_gives_the_same_solution(seed, n, n_levels):
 #: its inaccurate scale QPs into retries); osqp's scale QP is an LP in disguise that ADMM
 #: sometimes does not finish: it is retried with other settings and, if it still fails,
 #: solved by HiGHS (docs/methods_hqp.md)
-SCALE_TOL = {"daqp": 1e-6, "quadprog": 1e-6, "osqp": 1e-6, "proxqp": 1e-6}
+SCALE_TOL = {"daqp": 1e-6, "quadprog": 1e-6, "osqp": 1e-6, "proxqp": 1e-6,
+             "qpsolvers:clarabel": 1e-6, "qpsolvers:piqp": 1e-6}
 
 
-@pytest.mark.parametrize("backend", installed_backends())
+@pytest.mark.parametrize("backend", verified_backends())
 @settings(max_examples=60, **SETTINGS)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 7), m=st.integers(1, 6),
        in_range=st.booleans(), gain=st.floats(0.1, 20.0))

@@ -54,13 +54,13 @@ def test_seed_ex3_without_bounds_is_the_pseudoinverse_solution():
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 7), n_levels=st.integers(1, 3))
 def test_hqp_through_the_qp_backends_equals_task_priority(seed, n, n_levels):
     """The same equality as above with ``fast=False``: every level goes through the backend."""
-    from controller.qp import installed_backends, reset_backends
+    from controller.qp import reset_backends, verified_backends
 
     levels = equality_stack(seed, n, n_levels)
     tp = task_priority(levels, Box.unbounded(n))
     box = Box.symmetric(np.abs(tp.qdot) + 1.0)
     reset_backends()
-    for backend in installed_backends():
+    for backend in verified_backends():
         sol = hqp(levels, box, backend=backend, fast=False)
         assert sol.info["qp_levels"]  # the cascade called the QP backend
         tol = 1e-5

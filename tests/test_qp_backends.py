@@ -298,3 +298,108 @@ def test_proxqp_answers_do_not_depend_on_what_was_solved_before():
         assert after.iterations == fresh.iterations
         np.testing.assert_array_equal(after.x, fresh.x)
     assert len(used._cache) == 1
+
+
+# --- the qpsolvers backends: by name, KKT-checked, attempts listed ----------------------
+QPSOLVERS = qpsolvers_backends()
+needs_clarabel = pytest.mark.skipif("qpsolvers:clarabel" not in QPSOLVERS,
+                                    reason="clarabel not installed (the solvers extra)")
+
+
+@pytest.mark.parametrize("name", ["qpsolvers:mosek", "qpsolvers:", "qpsolvers:nope", "clarabel"])
+def test_an_unknown_or_uninstalled_qpsolvers_name_lists_the_installed_ones(name):
+    with pytest.raises(UnknownNameError) as err:
+        get_backend(name)
+    assert err.value.known == sorted(INSTALLED) and name in str(err.value)
+    assert all(b in str(err.value) for b in QPSOLVERS)
+
+
+def test_the_qpsolvers_class_refuses_an_uninstalled_solver_with_the_installed_ones():
+    from controller.qp.qpsolvers_backend import QpsolversBackend, available_solvers
+
+    with pytest.raises(UnknownNameError) as err:
+        QpsolversBackend("mosek")
+    assert err.value.known == available_solvers() and "mosek" in str(err.value)
+
+
+@pytest.mark.parametrize("backend", QPSOLVERS)
+def test_a_qpsolvers_backend_is_a_singleton_with_its_name_and_precise_settings(backend):
+    from controller.qp.qpsolvers_backend import PRECISE, QpsolversBackend
+
+    be = get_backend(backend)
+    assert be is get_backend(backend) and isinstance(be, QpsolversBackend)
+    solver = backend.split(":", 1)[1]
+    assert be.name == backend and be.solver == solver and type(be) is backend_class(backend)
+    assert PRECISE.get(solver, {}).items() <= be.settings.items()
+    assert be.settings["primal_tol"] == be.settings["dual_tol"] == be.settings["gap_tol"] == 1e-9
+
+
+@needs_clarabel
+def test_a_qpsolvers_answer_that_fails_the_kkt_check_is_retried_and_said_so():
+    rng = np.random.default_rng(3)
+    qp = random_qp(rng, n=3, m=2)
+    # tolerances 1e-3 stop clarabel early: the KKT check (1e-9) refuses it, the retry passes
+    sloppy = get_backend("qpsolvers:clarabel", tol_gap_abs=1e-3, tol_gap_rel=1e-3, tol_feas=1e-3)
+    res = sloppy.solve(*qp)
+    assert res.status == "found (KKT-verified, retry 1)"
+    np.testing.assert_allclose(res.x, oracle(qp[0], qp[1], *stacked(*qp[2:])), atol=1e-8)
+    sloppy.retries = ()  # without the retry: a SolverError, never the unverified answer
+    with pytest.raises(SolverError) as err:
+        sloppy.solve(*qp, level=3)
+    assert err.value.status == "found (KKT check failed)" and err.value.level == 3
+    sloppy.retries = ({"max_iter": 1},) * 2  # every attempt listed
+    with pytest.raises(SolverError) as err:
+        sloppy.solve(*qp)
+    assert err.value.status.count("; retry: ") == 2
+    assert err.value.status.startswith("found (KKT check failed); retry: not found")
+
+
+@needs_clarabel
+def test_qpsolvers_multipliers_of_rows_and_bounds_with_infinite_sides_are_mapped_back():
+    # an infinite simple bound moves the box into G; equality and one-sided rows
+    be = get_backend("qpsolvers:clarabel")
+    H, f = np.diag([1.0, 2.0, 3.0]), np.array([-1.0, -4.0, 3.0])
+    C = np.array([[1.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    lo, hi = np.array([0.5, -np.inf]), np.array([0.5, -2.0])
+    lb, ub = np.array([-np.inf, -1.0, -5.0]), np.array([0.1, np.inf, 5.0])
+    res = be.solve(H, f, C, lo, hi, lb, ub)
+    ref = oracle(H, f, *stacked(C, lo, hi, lb, ub))
+    np.testing.assert_allclose(res.x, ref, atol=1e-7)
+    assert be._cache == {}  # stateless: every solve is cold
+
+
+@pytest.mark.skipif("qpsolvers:highs" not in QPSOLVERS, reason="highspy not installed")
+def test_highs_wrong_answer_on_a_slack_qp_of_the_cascade_is_refused():
+    # hqp's slack QP of "x1 >= 3 in |x| <= 1" (then "x = (0, 1, 1)"): HiGHS 1.16 cycled on it
+    # (with the iteration limit it stops at x2 = x3 = -1, not 0): a SolverError, not an answer
+    H, f = np.diag([1e-4, 1e-4, 1e-4, 1.0]), np.array([-1e-4, 0.0, 0.0, 0.0])
+    C, lo, hi = np.array([[1.0, 0.0, 0.0, -1.0]]), np.array([3.0]), np.array([np.inf])
+    lb, ub = np.array([-1.0, -1.0, -1.0, -np.inf]), np.array([1.0, 1.0, 1.0, np.inf])
+    try:
+        res = get_backend("qpsolvers:highs").solve(H, f, C, lo, hi, lb, ub)
+    except SolverError as err:  # what happens with HiGHS 1.16
+        assert "KKT check failed" in err.status
+    else:  # once HiGHS solves it
+        np.testing.assert_allclose(res.x, [1.0, 0.0, 0.0, -2.0], atol=1e-7)
+
+
+def test_register_backend_makes_a_class_available_by_name(monkeypatch):
+    import controller.qp as registry
+    from controller.qp import register_backend
+    from controller.qp.quadprog import QuadprogBackend
+
+    class Mine(QuadprogBackend):
+        name = "mine"
+
+    monkeypatch.setattr(registry, "BACKENDS", dict(BACKENDS))
+    monkeypatch.setattr(registry, "_PACKAGES", dict(registry._PACKAGES))
+    monkeypatch.setattr(registry, "_CLASSES", dict(registry._CLASSES))
+    register_backend("mine", Mine)
+    assert "mine" in registry.installed_backends() and backend_class("mine") is Mine
+    register_backend("lazy", "controller.qp.quadprog:QuadprogBackend", package="quadprog")
+    assert backend_class("lazy") is QuadprogBackend
+    register_backend("absent", "controller.qp.quadprog:QuadprogBackend", package="no_such_pkg")
+    assert "absent" not in registry.installed_backends()
+    for bad in (("qpsolvers:x", Mine), ("x", "no_colon"), ("x", "a:B")):
+        with pytest.raises(ValueError):
+            register_backend(*bad)

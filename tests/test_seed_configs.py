@@ -16,7 +16,7 @@ import pytest
 from controller.cli import main
 from controller.config import load_config
 from controller.methods import method_names
-from controller.qp import installed_backends
+from controller.qp import verified_backends
 
 ROOT = Path(__file__).resolve().parents[1]
 SEED = ROOT / "config" / "seed"
@@ -47,7 +47,7 @@ def test_ex3_sns_is_the_seed_solution():
     assert data["status"] == "ok" and set(data["saturated"]) == {1, 2}
 
 
-@pytest.mark.parametrize("backend", installed_backends())
+@pytest.mark.parametrize("backend", verified_backends())
 def test_ex3_hqp_matches_sns(backend):
     data = solve_json(SEED / "ex3_4r.yaml", "--method", "hqp", "--solver", backend)
     assert data["qdot"] == pytest.approx([2.8235, 2.0, 1.0, 0.7059], abs=1e-4)
@@ -77,7 +77,7 @@ def test_ex4_augmented_has_no_algorithmic_singularity():
     assert data["ranks"] == [2, 1, 3] and data["singular"] is False
 
 
-@pytest.mark.parametrize("backend", installed_backends())
+@pytest.mark.parametrize("backend", verified_backends())
 def test_ex4_hqp_with_the_circle_as_level_2(backend):
     data = solve_json(SEED / "ex4_3r.yaml", "--method", "hqp", "--solver", backend)
     assert data["qdot"] == pytest.approx([0.0, 0.0, -2.0], abs=1e-6)
@@ -103,7 +103,7 @@ def test_ex1_inertia_weighted_pseudoinverse():
 
 
 # ---------------------------------------------------------------------- real robots
-CASES = [(m, b) for m in method_names() for b in (installed_backends() if m == "hqp" else [None])]
+CASES = [(m, b) for m in method_names() for b in (verified_backends() if m == "hqp" else [None])]
 GUARDLESS = {"pinv", "task_priority", "augmented", "reduced_gradient"}
 
 

@@ -33,9 +33,14 @@ DEFAULT_BACKEND = "daqp"
 
 _PACKAGES = {"daqp": "daqp", "proxqp": "proxsuite", "osqp": "osqp", "quadprog": "quadprog"}
 _INSTANCES: dict[str, QPBackend] = {}
+_CLASSES: dict[str, type[QPBackend]] = {}  # the classes register_backend was given as such
 
 #: prefix of the names of the qpsolvers backends (``"qpsolvers:clarabel"``)
 QPSOLVERS_PREFIX = "qpsolvers:"
+#: the qpsolvers solvers of the ``solvers`` extra (``pip install redctl[solvers]``), which
+#: the backend agreement tests run on; highs (highspy) was left out: HiGHS 1.16's QP solver
+#: cycled on hqp's slack QPs and returned wrong points there (which the KKT check rejects)
+EXTRA_SOLVERS = ("clarabel", "piqp")
 _QPSOLVERS: list[str] | None = None  # the qpsolvers names, found once (importing costs ~0.4 s)
 
 
@@ -59,9 +64,11 @@ def register_backend(name: str, target: type[QPBackend] | str, *, package: str |
         module, sep, cls = target.partition(":")
         if not sep or not module or not cls or package is None:
             raise ValueError(f"{target!r}: expected 'module:Class' and a package")
+        _CLASSES.pop(name, None)
     else:
         module, cls = target.__module__, target.__qualname__
         package = package or target.package
+        _CLASSES[name] = target
     BACKENDS[name] = (module, cls)
     _PACKAGES[name] = package
     _INSTANCES.pop(name, None)
@@ -90,6 +97,17 @@ def installed_backends() -> list[str]:
     return native_backends() + qpsolvers_backends()
 
 
+def verified_backends() -> list[str]:
+    """The installed native backends and the installed ones of :data:`EXTRA_SOLVERS`.
+
+    The backends the test suite checks against each other on hqp's problems (seed Ex. 3,
+    the random stacks, the random suite); the other qpsolvers backends are KKT-checked all
+    the same, but only on small QPs by the tests.
+    """
+    return native_backends() + [b for b in (QPSOLVERS_PREFIX + s for s in EXTRA_SOLVERS)
+                                if b in qpsolvers_backends()]
+
+
 def is_installed(name: str) -> bool:
     """Whether ``name`` is an installed backend (qpsolvers is imported only for its names)."""
     if name.startswith(QPSOLVERS_PREFIX):
@@ -105,6 +123,8 @@ def backend_class(name: str) -> type[QPBackend]:
         from controller.qp.qpsolvers_backend import solver_class
 
         return solver_class(name[len(QPSOLVERS_PREFIX):])
+    if name in _CLASSES:
+        return _CLASSES[name]
     module, cls = BACKENDS[name]
     return getattr(importlib.import_module(module), cls)
 
@@ -124,9 +144,9 @@ def get_backend(name: str | None = None, **settings: Any) -> QPBackend:
     return inst
 
 
-__all__ = ["BACKENDS", "DEFAULT_BACKEND", "QPSOLVERS_PREFIX", "QPBackend", "QPResult",
+__all__ = ["BACKENDS", "DEFAULT_BACKEND", "EXTRA_SOLVERS", "QPSOLVERS_PREFIX", "QPBackend", "QPResult",
            "backend_class", "get_backend", "installed_backends", "is_installed", "native_backends",
-           "qpsolvers_backends", "register_backend"]
+           "qpsolvers_backends", "register_backend", "verified_backends"]
 
 
 def reset_backends() -> None:

@@ -30,6 +30,8 @@ Settings that make each solver precise enough for that check are in :data:`PRECI
 * highs (active set for QPs): ``qp_regularization_value`` 0 (its default 1e-7 is added to
   the Hessian: dual residuals ~1e-7, every answer failed the check), retried with 1e-10;
   ``primal_feasibility_tolerance`` and ``dual_feasibility_tolerance`` 1e-10 (defaults 1e-7);
+  ``qp_iteration_limit`` 1000 (HiGHS 1.16 cycled forever on a slack QP of the cascade, and
+  stops there with a wrong point the KKT check rejects: see :data:`controller.qp.EXTRA_SOLVERS`);
 * daqp: ``eps_prox`` 1e-6 (as the native backend, for the nearly singular Hessians);
 * osqp: ``eps_abs``, ``eps_rel`` 1e-9 with polishing (``polishing`` on, as the native one);
 * proxqp: ``eps_abs`` 1e-9, ``eps_rel`` 0, ``check_duality_gap`` with 1e-9 (as the native);
@@ -68,7 +70,7 @@ PRECISE: dict[str, dict[str, Any]] = {
     "piqp": {"eps_abs": 1e-10, "eps_rel": 0.0, "check_duality_gap": True,
              "eps_duality_gap_abs": 1e-10, "eps_duality_gap_rel": 0.0},
     "highs": {"primal_feasibility_tolerance": 1e-10, "dual_feasibility_tolerance": 1e-10,
-              "qp_regularization_value": 0.0},
+              "qp_regularization_value": 0.0, "qp_iteration_limit": 1000},
     "daqp": {"eps_prox": 1e-6},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 200000},
     "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "check_duality_gap": True,
@@ -127,6 +129,8 @@ class QpsolversBackend(QPBackend):
         super().__init__()
         self.settings.update(settings)  # any solver option: the solver checks the names
         self._options = {k: v for k, v in self.settings.items() if k not in _CHECK}
+        #: the options of the cold retries, in order (:data:`RETRIES` of the solver)
+        self.retries: tuple[dict[str, Any], ...] = RETRIES.get(solver, ())
         import qpsolvers
 
         #: the solver takes sparse matrices only (qpsolvers converts and warns otherwise)
@@ -159,7 +163,7 @@ class QpsolversBackend(QPBackend):
         problem = Problem(P, f, G, h if h.size else None, A, lo[eq] if n_eq else None,
                           None if box_rows else lb, None if box_rows else ub)
         statuses: list[str] = []
-        attempts = (self._options, *({**self._options, **r} for r in RETRIES.get(self.solver, ())))
+        attempts = (self._options, *({**self._options, **r} for r in self.retries))
         for i, options in enumerate(attempts):
             try:
                 sol = solve_problem(problem, self.solver, **options)
