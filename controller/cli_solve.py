@@ -108,7 +108,8 @@ def _q0(cfg: Any) -> np.ndarray:
 def _solve_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", metavar="FILE", help="YAML task stack")
     parser.add_argument("--method", "-m", help="override the configured method")
-    parser.add_argument("--solver", "-s", help="QP backend (hqp), e.g. daqp, proxqp, osqp, quadprog")
+    parser.add_argument("--solver", "-s", help="QP backend (hqp), e.g. daqp, proxqp, osqp, quadprog, "
+                        "qpsolvers:clarabel (see redctl methods)")
     parser.add_argument("--guarded", action="store_true",
                         help="run the runtime guard and fallback chain (default: raw method output)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -172,22 +173,24 @@ def _methods_run(args: argparse.Namespace) -> int:
         except ImportError as exc:  # the method's module is missing from this installation
             rows.append((name, False, f"not available: {exc}"))
     try:
-        from controller.qp import DEFAULT_BACKEND, installed_backends
+        from controller.qp import DEFAULT_BACKEND, native_backends, qpsolvers_backends
 
-        backends, default = list(installed_backends()), DEFAULT_BACKEND
+        native, bridged, default = native_backends(), qpsolvers_backends(), DEFAULT_BACKEND
     except ImportError:
-        backends, default = [], None
+        native, bridged, default = [], [], None
     if args.json:
         print(json.dumps({"methods": [n for n, ok, _ in rows if ok],
                           "unavailable": [n for n, ok, _ in rows if not ok],
-                          "backends": backends, "default_backend": default}))
+                          "backends": native + bridged, "native_backends": native,
+                          "qpsolvers_backends": bridged, "default_backend": default}))
         return 0
     width = max(len(n) for n, _, _ in rows)
     print("methods:")
     for name, ok, doc in rows:
         print(f"  {name:<{width}}  {doc}")
-    print("QP backends (installed): " + (", ".join(
-        f"{b} (default)" if b == default else b for b in backends) or "none"))
+    print("QP backends (installed, native): " + (", ".join(
+        f"{b} (default)" if b == default else b for b in native) or "none"))
+    print("QP backends (installed, through qpsolvers): " + (", ".join(bridged) or "none"))
     return 0
 
 

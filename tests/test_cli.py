@@ -77,6 +77,10 @@ def test_methods_lists_methods_and_backends(capsys):
     code, out, _ = run(capsys, "methods", "--json")
     data = json.loads(out)
     assert set(data["methods"]) == set(method_names()) and data["backends"] == installed_backends()
+    # both kinds, each on its own line
+    assert data["backends"] == data["native_backends"] + data["qpsolvers_backends"]
+    assert all(b.startswith("qpsolvers:") for b in data["qpsolvers_backends"])
+    assert "daqp" in data["native_backends"] and "qpsolvers:daqp" in data["qpsolvers_backends"]
 
 
 BAD = {

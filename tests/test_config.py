@@ -210,6 +210,16 @@ def test_unknown_backend_lists_the_installed():
     assert "cplex" in msg and all(b in msg for b in installed_backends())
 
 
+def test_a_qpsolvers_backend_is_accepted_and_an_uninstalled_one_lists_the_installed():
+    raw = planar()
+    raw["method"] = {"name": "hqp", "options": {"backend": "qpsolvers:daqp"}}
+    assert load_config(raw).method_options == {"backend": "qpsolvers:daqp"}
+    raw["method"] = {"name": "hqp", "options": {"backend": "qpsolvers:mosek"}}
+    msg = problems_of(raw)["method.options.backend"]
+    assert "qpsolvers:mosek" in msg and all(b in msg for b in installed_backends())
+    assert "qpsolvers:daqp" in msg
+
+
 def test_unknown_task_type_lists_the_types():
     raw = planar()
     raw["stack"][0]["tasks"][0]["type"] = "framez"
