@@ -43,11 +43,12 @@ def format_table(bench: str, rows: Sequence[BenchRow]) -> str:
     t = next((r.timing for r in rows if r.timing is not None), None)
     runs = f" ({t.cycles} cycles after {t.warmup} warm-up)" if t is not None else ""
     lines = [f"== {bench}: {TITLES.get(bench, bench)}{runs}"]
-    head = (f"{'case':<17} {'method':<17} {'backend':<9} {'n':>4} {'L':>2} {'p50 us':>9} "
+    bw = max([9] + [len(r.backend or "") for r in rows])  # qpsolvers:<name> is longer
+    head = (f"{'case':<17} {'method':<17} {'backend':<{bw}} {'n':>4} {'L':>2} {'p50 us':>9} "
             f"{'p99 us':>9} {'max us':>9} {'fallb':>5} {'err um':>7}  statuses / note")
     lines += [head, "-" * len(head)]
     for r in rows:
-        lead = (f"{r.name:<17} {r.method:<17} {r.backend or '-':<9} {r.n:>4} {r.levels:>2}")
+        lead = (f"{r.name:<17} {r.method:<17} {r.backend or '-':<{bw}} {r.n:>4} {r.levels:>2}")
         if r.timing is None:
             lines.append(f"{lead} n/a: {r.na}")
             continue
