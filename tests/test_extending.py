@@ -273,16 +273,18 @@ def test_hqp_with_the_qpsolvers_backend_equals_hqp_with_daqp():
 
 
 def test_qpsolvers_backend_by_name(monkeypatch):
-    """What the two registry entries give: ``backend: qpsolvers`` in a YAML file, through
+    """What ``register_backend`` gives: the backend by name (``--solver mine``), through
     hqp's box-active cascade, with the same commands as daqp."""
-    monkeypatch.setitem(qp_registry.BACKENDS, "qpsolvers", (__name__, "QpsolversBackend"))
-    monkeypatch.setitem(qp_registry._PACKAGES, "qpsolvers", "qpsolvers")
-    monkeypatch.setitem(qp_registry._INSTANCES, "qpsolvers", QpsolversBackend())
-    assert "qpsolvers" in qp_registry.installed_backends()
+    monkeypatch.setattr(qp_registry, "BACKENDS", dict(qp_registry.BACKENDS))
+    monkeypatch.setattr(qp_registry, "_PACKAGES", dict(qp_registry._PACKAGES))
+    monkeypatch.setattr(qp_registry, "_CLASSES", dict(qp_registry._CLASSES))
+    monkeypatch.setattr(qp_registry, "_INSTANCES", dict(qp_registry._INSTANCES))
+    qp_registry.register_backend("mine", QpsolversBackend)
+    assert "mine" in qp_registry.installed_backends()
     raw = yaml.safe_load((ROOT / "config/panda.yaml").read_text(encoding="utf-8"))
     raw["limits"]["velocity"] = 0.3  # the box is active: hqp solves level QPs
     cfg = load_config(raw)
-    ours = Controller.from_config(cfg, solver="qpsolvers")
+    ours = Controller.from_config(cfg, solver="mine")
     ref = Controller.from_config(load_config(raw), solver="daqp")  # a stack of its own
     q, qdot, qps = np.array(cfg.q0, dtype=float), np.zeros(7), 0
     for _ in range(50):
