@@ -82,7 +82,10 @@ RETRIES: dict[str, tuple[dict[str, Any], ...]] = {
     "clarabel": ({"tol_gap_abs": 1e-12, "tol_gap_rel": 1e-12, "tol_feas": 1e-12,
                   "max_iter": 400},),
     "piqp": ({"eps_abs": 1e-12, "eps_duality_gap_abs": 1e-12, "max_iter": 1000},),
-    "daqp": ({"eps_prox": 1e-2},),
+    # eps_prox 1e-6 stops the proximal iterations with dual residuals up to ~1e-8 on cond
+    # ~1e10 Hessians (1 level QP in 500 bench cycles failed the check; the same x as the
+    # native daqp, which is not KKT-checked); without it DAQP solved that QP exactly
+    "daqp": ({"eps_prox": 0.0}, {"eps_prox": 1e-2}),
     "highs": ({"qp_regularization_value": 1e-10},),
     "proxqp": ({"primal_infeasibility_solving": True},),
 }
