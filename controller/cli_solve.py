@@ -6,7 +6,7 @@
   qdot, scales, residuals, saturated, status, solve_time, (ranks, singular), joint_names,
   levels, q, box, info (its JSON-safe entries).
 * ``redctl validate FILE``: load and check everything, print a summary.
-* ``redctl methods``: the methods and the installed QP backends.
+* ``redctl methods``: the methods and the installed QP backends (native, then qpsolvers').
 """
 
 from __future__ import annotations

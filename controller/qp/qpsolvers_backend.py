@@ -32,7 +32,8 @@ Settings that make each solver precise enough for that check are in :data:`PRECI
   ``primal_feasibility_tolerance`` and ``dual_feasibility_tolerance`` 1e-10 (defaults 1e-7);
   ``qp_iteration_limit`` 1000 (HiGHS 1.16 cycled forever on a slack QP of the cascade, and
   stops there with a wrong point the KKT check rejects: see :data:`controller.qp.EXTRA_SOLVERS`);
-* daqp: ``eps_prox`` 1e-6 (as the native backend, for the nearly singular Hessians);
+* daqp: ``eps_prox`` 1e-6 (as the native backend, for the nearly singular Hessians), retried
+  with 0 (the proximal iterations stopped at dual residuals ~1e-8 on one bench QP) then 1e-2;
 * osqp: ``eps_abs``, ``eps_rel`` 1e-9 with polishing (``polishing`` on, as the native one);
 * proxqp: ``eps_abs`` 1e-9, ``eps_rel`` 0, ``check_duality_gap`` with 1e-9 (as the native);
 * quadprog: none (exact), but its Hessian must be definite: the smallest diagonal shift

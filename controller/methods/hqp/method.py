@@ -115,8 +115,9 @@ class HqpOptions(MethodOptions):
     """Options of :func:`hqp`.
 
     Attributes:
-        backend: QP backend name (see :func:`controller.qp.installed_backends`) or instance;
-            None for :data:`controller.qp.DEFAULT_BACKEND`.
+        backend: QP backend name (see :func:`controller.qp.installed_backends`: a native
+            one such as ``"daqp"``, or ``"qpsolvers:<name>"`` for a solver qpsolvers has
+            installed) or instance; None for :data:`controller.qp.DEFAULT_BACKEND`.
         scaling: True to scale every unmet equality level, or one bool per level.
         regularization: weight of ``||z||^2`` in every equality-level QP, relative to the
             largest diagonal entry of its Hessian ``M'M`` (at least 1); keeps the QP definite
