@@ -1,13 +1,15 @@
-"""``redctl compare SCENARIO... [--methods m1,m2] [--out DIR] [--jobs N] [--seed S]``.
+"""``redctl compare SCENARIO... [--methods m1,m2] [--out DIR] [--jobs N | --executor dask ...]``.
 
-Runs every (scenario, method) pair and writes ``results.csv``, ``results.md`` and the PNG plots
+Runs every (scenario, method) pair (in this process, in ``--jobs`` worker processes, or as Dask
+tasks with ``--executor dask [--scheduler ADDRESS] [--workers N]``) and writes ``results.csv``, ``results.md`` and the PNG plots
 into DIR; prints the table on stdout, progress and errors on stderr.
 
 Exit codes:
     0: every scenario ran and every ``expected:`` value matched.
     1: every scenario ran, but at least one ``expected:`` value did not match.
     2: at least one scenario file is invalid (its path and YAML key are printed) or one of its
-       units failed to run; the valid scenarios still ran and their rows are written.
+       units failed to run; the valid scenarios still ran and their rows are written. Usage
+       errors, and a ``--scheduler`` that does not answer, also exit 2.
 """
 
 from __future__ import annotations
@@ -37,6 +39,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output directory for results.csv, results.md and PNGs (default %(default)s)")
     parser.add_argument("--jobs", type=int, default=1, metavar="N",
                         help="worker processes (default %(default)s: run in this process)")
+    parser.add_argument("--executor", choices=("local", "dask"), default="local",
+                        help="local: this process or --jobs processes (default); dask: Dask tasks "
+                             "on a LocalCluster of --workers workers, or on --scheduler")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="with --executor dask: a running `dask scheduler` (tcp://host:8786)")
+    parser.add_argument("--workers", type=int, default=2, metavar="N",
+                        help="with --executor dask and no --scheduler: LocalCluster workers "
+                             "(default %(default)s)")
     parser.add_argument("--seed", type=int, default=None, metavar="S",
                         help="seed replacing the random scenarios' seeds")
     parser.add_argument("--count", type=int, default=None, metavar="K",
@@ -50,6 +60,13 @@ def run(args: argparse.Namespace) -> int:
     err = sys.stderr
     if args.jobs < 1:
         err.write(f"redctl compare: --jobs must be >= 1, got {args.jobs}\n")
+        return EXIT_SCENARIO_ERROR
+    executor = getattr(args, "executor", "local")
+    if executor != "dask" and (getattr(args, "scheduler", None) is not None):
+        err.write("redctl compare: --scheduler needs --executor dask\n")
+        return EXIT_SCENARIO_ERROR
+    if getattr(args, "workers", 2) < 1:
+        err.write(f"redctl compare: --workers must be >= 1, got {args.workers}\n")
         return EXIT_SCENARIO_ERROR
     if args.count is not None and args.count < 1:
         err.write(f"redctl compare: --count must be >= 1, got {args.count}\n")
@@ -79,7 +96,18 @@ def run(args: argparse.Namespace) -> int:
 
     from controller.compare.runner import run_all
 
-    outcome = run_all(scenarios, jobs=args.jobs, progress=not args.quiet, stream=err)
+    if executor == "dask":
+        from controller.compare.dask_exec import SchedulerUnreachableError, dask_executor
+        from controller.compare.random_suite import MissingDependencyError
+
+        try:
+            with dask_executor(args.scheduler, workers=args.workers) as ex:
+                outcome = run_all(scenarios, progress=not args.quiet, stream=err, executor=ex)
+        except (SchedulerUnreachableError, MissingDependencyError) as exc:
+            err.write(f"redctl compare: {exc}\n")
+            return EXIT_SCENARIO_ERROR
+    else:
+        outcome = run_all(scenarios, jobs=args.jobs, progress=not args.quiet, stream=err)
     failures += outcome.failures
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

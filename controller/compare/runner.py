@@ -3,7 +3,9 @@
 Work units: one per (scenario, method) for ``oneshot`` and ``trajectory`` scenarios (each loads
 its own config, so no state is shared between methods); one per chunk of problems for
 ``random`` scenarios (the LP oracle is solved once per problem, then every method). With
-``jobs > 1`` units run in a ``ProcessPoolExecutor`` (spawned workers); results are merged in
+``jobs > 1`` units run in a ``ProcessPoolExecutor`` (spawned workers), or, with a
+:class:`~controller.compare.dask_exec.DaskExecutor`, as Dask tasks (the same :func:`run_unit`);
+results are gathered as they complete and merged in
 scenario and method order, random samples in problem order, and the QP backends' cached solver
 objects (warm starts) are dropped before every unit and every random problem, so the output
 does not depend on ``jobs`` or on which worker ran what. A progress bar goes to stderr.
@@ -20,8 +22,8 @@ import math
 import sys
 import time
 import traceback
-from collections.abc import Callable, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from multiprocessing import get_context
 from typing import Any, TextIO
@@ -86,6 +88,10 @@ class UnitOutput:
     certificates: dict[str, list[bool | None]] = field(default_factory=dict)
     indices: list[int] = field(default_factory=list)
     timing: dict[str, list[float]] = field(default_factory=dict)
+    #: random chunks: per method label whose call raised an unexpected error (not a
+    #: :data:`METHOD_ERRORS` one), the error text with its traceback; that method's samples of
+    #: the chunk are dropped, the other methods' kept
+    failed: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -102,6 +108,19 @@ class Unit:
         if self.entry is not None:
             return f"{self.scenario.name}/{self.entry.label}"
         return f"{self.scenario.name}[{self.indices[0]}..{self.indices[-1]}]"
+
+    @property
+    def where(self) -> str:
+        """Scenario, method and chunk: ``sc/method`` or ``sc chunk k (problems a..b)``."""
+        if self.entry is not None:
+            return f"{self.scenario.name}/{self.entry.label}"
+        return f"{self.scenario.name} {self.chunk_text}"
+
+    @property
+    def chunk_text(self) -> str:
+        """``chunk k (problems a..b)`` of a random unit (k counts from 0)."""
+        k = self.indices[0] // max(1, getattr(self.scenario, "chunk", 1))
+        return f"chunk {k} (problems {self.indices[0]}..{self.indices[-1]})"
 
 
 def units_of(scenario: Scenario) -> list[Unit]:
@@ -277,6 +296,8 @@ def run_random_chunk(scenario: RandomScenario, indices: Sequence[int]) -> UnitOu
         s_lp, _ = lp_optimal_scale(prob.J, prob.v, box)
         out.lp_scales.append(s_lp)
         for entry in scenario.methods:
+            if entry.label in out.failed:
+                continue
             t0 = time.perf_counter()
             try:
                 sol: Solution = funcs[entry.label](levels, box, **entry.options)
@@ -285,6 +306,11 @@ def run_random_chunk(scenario: RandomScenario, indices: Sequence[int]) -> UnitOu
                     levels, box, exc, t=float(i), solve_time=time.perf_counter() - t0,
                     qdot=np.full(prob.n, np.nan)))
                 out.certificates[entry.label].append(None)
+                continue
+            except Exception as exc:  # noqa: BLE001 -- a bug of this method: reported, the others go on
+                out.failed[entry.label] = (f"problem {i}: {type(exc).__name__}: {exc}\n"
+                                           + "".join(traceback.format_exception(exc)))
+                del out.samples[entry.label], out.certificates[entry.label]
                 continue
             sample = mt.make_sample(levels, box, sol, t=float(i))
             out.samples[entry.label].append(sample)
@@ -392,6 +418,10 @@ def _merge(scenario: Scenario, outputs: list[UnitOutput]) -> list[PairResult]:
             certs = [c for o in parts for c in o.certificates[entry.label]]
             row.update(mt.random_columns([s.scales[0] for s in samples], lp, certs))
             ser["lp_scale"] = np.asarray(lp, float)
+            if len(samples) < scenario.spec.count:
+                gap = (f"incomplete: {len(samples)} of {scenario.spec.count} problems "
+                       "(failed chunks are listed in results.md)")
+                row["note"] = "; ".join(t for t in (gap, row.get("note")) if t)
         if scenario.kind == "oneshot" and samples:
             row["qdot"] = ";".join(f"{x:.10g}" for x in samples[0].qdot_raw)
         if entry.expected:
@@ -410,47 +440,77 @@ def _base_row(scenario: Scenario, entry: MethodEntry, levels: list[str]) -> dict
             "levels": ";".join(levels)}
 
 
-def run_all(scenarios: Sequence[Scenario], *, jobs: int = 1, progress: bool = True,
-            stream: TextIO | None = None) -> RunOutcome:
-    """Run every unit of every scenario, in ``jobs`` worker processes (1: in this one).
+#: what an executor yields per finished unit: its key, the unit, and a call that returns its
+#: output or raises the unit's error
+Finished = tuple[Any, Unit, Callable[[], UnitOutput]]
 
-    A unit that raises is reported in ``failures`` (with its traceback on ``stream``) and the
-    others still run.
+
+class LocalExecutor:
+    """Runs units in this process (``jobs == 1``) or in a spawned ``ProcessPoolExecutor``.
+
+    Args:
+        jobs: number of worker processes (1: run in this process, in order).
     """
-    if jobs < 1:
-        raise InputError("jobs", "an integer >= 1", jobs)
+
+    def __init__(self, jobs: int = 1) -> None:
+        if jobs < 1:
+            raise InputError("jobs", "an integer >= 1", jobs)
+        self.jobs = jobs
+
+    def run(self, units: Sequence[tuple[Any, Unit]]) -> Iterator[Finished]:
+        """Yield every unit as it finishes (in order when ``jobs == 1``)."""
+        if self.jobs == 1:
+            for key, unit in units:
+                yield key, unit, (lambda u=unit: run_unit(u))
+            return
+        with ProcessPoolExecutor(max_workers=self.jobs, mp_context=get_context("spawn")) as pool:
+            futures: dict[Future, tuple[Any, Unit]] = {pool.submit(run_unit, u): (k, u) for k, u in units}
+            for fut in as_completed(futures):
+                key, unit = futures.pop(fut)
+                yield key, unit, fut.result
+
+
+def run_all(scenarios: Sequence[Scenario], *, jobs: int = 1, progress: bool = True,
+            stream: TextIO | None = None, executor: Any = None) -> RunOutcome:
+    """Run every unit of every scenario and merge the outputs into one result per pair.
+
+    Args:
+        scenarios: the scenarios, in the order of the rows.
+        jobs: worker processes of the default :class:`LocalExecutor` (1: in this process).
+        progress: draw the progress bar on ``stream``.
+        stream: where progress and error tracebacks go (default ``sys.stderr``).
+        executor: anything with ``run(units) -> iterator of (key, unit, result call)``, e.g.
+            a :class:`~controller.compare.dask_exec.DaskExecutor`; default ``LocalExecutor(jobs)``.
+
+    A unit that raises is reported in ``failures`` as ``scenario/method`` or ``scenario chunk
+    k (problems a..b)``, a method that raises an unexpected error inside a random chunk as
+    ``scenario/method chunk k (...)`` (with its traceback on ``stream``); the others still run
+    and their rows are merged.
+    """
+    if executor is None:
+        executor = LocalExecutor(jobs)
     err = stream if stream is not None else sys.stderr
     plan = [(sc, units_of(sc)) for sc in scenarios]
     total = sum(len(u) for _, u in plan)
     bar = Progress(total, stream=err, enabled=progress)
     outputs: dict[tuple[int, int], UnitOutput] = {}
     failures: list[str] = []
-
-    def record(key: tuple[int, int], unit: Unit, fn: Callable[[], UnitOutput]) -> None:
+    work = [((i, j), unit) for i, (_, units) in enumerate(plan) for j, unit in enumerate(units)]
+    for key, unit, result in executor.run(work):
         try:
-            outputs[key] = fn()
+            out = outputs[key] = result()
         except Exception as exc:  # noqa: BLE001 -- reported with its traceback; the run goes on
             # (a batch run must finish the other scenarios; the exit code says it failed)
-            failures.append(f"{unit.label}: {type(exc).__name__}: {exc}")
-            err.write(f"\nerror in {unit.label} ({unit.scenario.file}):\n"
+            failures.append(f"{unit.where}: {type(exc).__name__}: {exc}")
+            err.write(f"\nerror in {unit.where} ({unit.scenario.file}):\n"
                       + "".join(traceback.format_exception(exc)))
+        else:
+            for label, text in out.failed.items():
+                first = text.split("\n", 1)[0]
+                failures.append(f"{unit.scenario.name}/{label} {unit.chunk_text}: {first}")
+                err.write(f"\nerror in {unit.scenario.name}/{label} {unit.chunk_text} "
+                          f"({unit.scenario.file}):\n{text}")
         bar.update(unit.label)
-
-    if jobs == 1:
-        for i, (_, units) in enumerate(plan):
-            for j, unit in enumerate(units):
-                record((i, j), unit, lambda u=unit: run_unit(u))
-    else:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-            futures: dict[Future, tuple[tuple[int, int], Unit]] = {}
-            for i, (_, units) in enumerate(plan):
-                for j, unit in enumerate(units):
-                    futures[pool.submit(run_unit, unit)] = ((i, j), unit)
-            from concurrent.futures import as_completed
-
-            for fut in as_completed(futures):
-                key, unit = futures[fut]
-                record(key, unit, fut.result)
     results: list[PairResult] = []
     for i, (sc, units) in enumerate(plan):
         outs = [outputs[(i, j)] for j in range(len(units)) if (i, j) in outputs]
