@@ -56,7 +56,9 @@ def test_local_cluster_of_2_workers_reproduces_the_jobs_2_csv(tmp_path):
     assert sum(r["scenario"] == "random_1000" for r in jobs) == 8
     _same_but_timings(jobs, dask)
     psutil = pytest.importorskip("psutil")  # a dependency of distributed
-    assert not psutil.Process().children(recursive=True)  # the cluster's workers are gone
+    left = [p.cmdline() for p in psutil.Process().children(recursive=True)]
+    # the cluster's workers are gone (multiprocessing's resource tracker stays, by design)
+    assert not [c for c in left if not any("resource_tracker" in a for a in c)], left
 
 
 def _free_port():
