@@ -15,12 +15,19 @@ Exit codes:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 from controller.compare import report
-from controller.compare.scenario import check_config, load_scenario, select_methods, with_overrides
+from controller.compare.scenario import (
+    RandomScenario,
+    check_config,
+    load_scenario,
+    select_methods,
+    with_overrides,
+)
 from controller.errors import ConfigError, UnknownNameError
 
 EXIT_OK, EXIT_MISMATCH, EXIT_SCENARIO_ERROR = 0, 1, 2
@@ -51,6 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seed replacing the random scenarios' seeds")
     parser.add_argument("--count", type=int, default=None, metavar="K",
                         help="number of problems replacing the random scenarios' counts")
+    parser.add_argument("--stream", action="store_true",
+                        help="stream the random scenarios' per-problem results to "
+                             "DIR/<scenario>.problems/ and summarise from there (as `stream: true`)")
     parser.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     parser.add_argument("--quiet", action="store_true", help="no progress bar and no table on stdout")
 
@@ -86,7 +96,10 @@ def run(args: argparse.Namespace) -> int:
         except UnknownNameError as exc:
             err.write(f"redctl compare: {exc}\n")
             return EXIT_SCENARIO_ERROR
-        scenarios.append(with_overrides(sc, seed=args.seed, count=args.count))
+        sc = with_overrides(sc, seed=args.seed, count=args.count)
+        if getattr(args, "stream", False) and isinstance(sc, RandomScenario):
+            sc = dataclasses.replace(sc, stream=True)
+        scenarios.append(sc)
     seen: dict[str, str] = {}
     for sc in scenarios:
         if sc.name in seen:
@@ -96,21 +109,24 @@ def run(args: argparse.Namespace) -> int:
 
     from controller.compare.runner import run_all
 
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
     if executor == "dask":
         from controller.compare.dask_exec import SchedulerUnreachableError, dask_executor
         from controller.compare.random_suite import MissingDependencyError
 
         try:
             with dask_executor(args.scheduler, workers=args.workers) as ex:
-                outcome = run_all(scenarios, progress=not args.quiet, stream=err, executor=ex)
+                outcome = run_all(scenarios, progress=not args.quiet, stream=err, executor=ex,
+                                  stream_out=str(out))
         except (SchedulerUnreachableError, MissingDependencyError) as exc:
             err.write(f"redctl compare: {exc}\n")
             return EXIT_SCENARIO_ERROR
     else:
-        outcome = run_all(scenarios, jobs=args.jobs, progress=not args.quiet, stream=err)
+        outcome = run_all(scenarios, jobs=args.jobs, progress=not args.quiet, stream=err,
+                          stream_out=str(out))
     failures += outcome.failures
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     rows = [r.row for r in outcome.results]
     report.write_csv(rows, out / "results.csv")
     plot_paths: list[Path] = []

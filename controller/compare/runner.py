@@ -470,8 +470,30 @@ class LocalExecutor:
                 yield key, unit, fut.result
 
 
+def _merge_streamed(scenario: RandomScenario, directory: Any) -> list[PairResult]:
+    """The rows of a streamed random suite, read back from its per-method files."""
+    from controller.compare.stream import summary_row
+
+    results = []
+    for entry in scenario.methods:
+        cols, ser = summary_row(directory, entry.label)
+        if not cols.get("samples"):
+            continue
+        row = _base_row(scenario, entry, ["task"])
+        row.update(cols)
+        if cols["samples"] < scenario.spec.count:
+            gap = (f"incomplete: {cols['samples']} of {scenario.spec.count} problems "
+                   "(failed chunks are listed in results.md)")
+            row["note"] = "; ".join(t for t in (gap, row.get("note")) if t)
+        results.append(PairResult(scenario=scenario.name, kind=scenario.kind, file=scenario.file,
+                                  label=entry.label, method=entry.name, row=row, series=ser,
+                                  level_names=["task"], joint_names=[]))
+    return results
+
+
 def run_all(scenarios: Sequence[Scenario], *, jobs: int = 1, progress: bool = True,
-            stream: TextIO | None = None, executor: Any = None) -> RunOutcome:
+            stream: TextIO | None = None, executor: Any = None,
+            stream_out: str | None = None) -> RunOutcome:
     """Run every unit of every scenario and merge the outputs into one result per pair.
 
     Args:
@@ -481,6 +503,10 @@ def run_all(scenarios: Sequence[Scenario], *, jobs: int = 1, progress: bool = Tr
         stream: where progress and error tracebacks go (default ``sys.stderr``).
         executor: anything with ``run(units) -> iterator of (key, unit, result call)``, e.g.
             a :class:`~controller.compare.dask_exec.DaskExecutor`; default ``LocalExecutor(jobs)``.
+        stream_out: output directory of the random scenarios with ``stream: true``: their chunk
+            outputs are appended to ``<stream_out>/<scenario>.problems/`` as they arrive, not
+            kept, and their rows are read back from there (:mod:`controller.compare.stream`).
+            None: every scenario is kept in memory.
 
     A unit that raises is reported in ``failures`` as ``scenario/method`` or ``scenario chunk
     k (problems a..b)``, a method that raises an unexpected error inside a random chunk as
@@ -496,9 +522,21 @@ def run_all(scenarios: Sequence[Scenario], *, jobs: int = 1, progress: bool = Tr
     outputs: dict[tuple[int, int], UnitOutput] = {}
     failures: list[str] = []
     work = [((i, j), unit) for i, (_, units) in enumerate(plan) for j, unit in enumerate(units)]
+    streamed: dict[int, Any] = {}
+    if stream_out is not None:
+        from controller.compare import stream as st
+
+        for i, (sc, _) in enumerate(plan):
+            if isinstance(sc, RandomScenario) and sc.stream:
+                streamed[i] = st.stream_dir(stream_out, sc.name)
+                st.start(streamed[i], [e.label for e in sc.methods])
     for key, unit, result in executor.run(work):
         try:
-            out = outputs[key] = result()
+            out = result()
+            if key[0] in streamed:
+                st.write_chunk(streamed[key[0]], out)  # and not kept
+            else:
+                outputs[key] = out
         except Exception as exc:  # noqa: BLE001 -- reported with its traceback; the run goes on
             # (a batch run must finish the other scenarios; the exit code says it failed)
             failures.append(f"{unit.where}: {type(exc).__name__}: {exc}")
@@ -513,6 +551,9 @@ def run_all(scenarios: Sequence[Scenario], *, jobs: int = 1, progress: bool = Tr
         bar.update(unit.label)
     results: list[PairResult] = []
     for i, (sc, units) in enumerate(plan):
+        if i in streamed:
+            results.extend(_merge_streamed(sc, streamed[i]))
+            continue
         outs = [outputs[(i, j)] for j in range(len(units)) if (i, j) in outputs]
         results.extend(_merge(sc, outs))
     return RunOutcome(results=results, failures=failures)

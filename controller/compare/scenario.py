@@ -142,11 +142,16 @@ class TrajectoryScenario(ConfigScenario):
 
 @dataclass(frozen=True, kw_only=True)
 class RandomScenario(Scenario):
-    """A seeded random suite; ``chunk`` problems per work unit; KKT tolerance ``cert_tol``."""
+    """A seeded random suite; ``chunk`` problems per work unit; KKT tolerance ``cert_tol``.
+
+    ``stream``: write the per-problem results to disk as chunks arrive and summarise them from
+    there (:mod:`controller.compare.stream`), for suites too large to keep in memory.
+    """
 
     spec: RandomSpec
     chunk: int = 50
     cert_tol: float = 1e-6
+    stream: bool = False
 
 
 # --- the reader ------------------------------------------------------------------------------
@@ -463,12 +468,16 @@ def parse_scenario(data: Any, *, file: str) -> Scenario:
     elif kind == "random":
         r.unknown_keys(data, _COMMON + ("count", "seed", "m", "n", "rank_deficient", "infeasible",
                                         "load", "bound_range", "zero_bound", "shifted_box", "chunk",
-                                        "cert_tol"), "")
+                                        "cert_tol", "stream"), "")
         spec = _random_spec(r, data)
         chunk = r.integer(data, "chunk", "", default=50, minimum=1)
         cert_tol = r.number(data, "cert_tol", "", default=1e-6, positive=True)
+        stream = data.get("stream", False)
+        if not isinstance(stream, bool):
+            r.bad("stream", "not a boolean", value=stream, expected="true or false")
         if not r.problems:
-            scenario = RandomScenario(**common, spec=spec, chunk=chunk, cert_tol=cert_tol)
+            scenario = RandomScenario(**common, spec=spec, chunk=chunk, cert_tol=cert_tol,
+                                      stream=stream)
     if r.problems or scenario is None:
         raise ConfigError(file, r.problems or [ConfigProblem("kind", "missing")])
     return scenario
