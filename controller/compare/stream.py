@@ -16,8 +16,8 @@ of a chunk that failed.
 from __future__ import annotations
 
 import csv
-import itertools
 import re
+from array import array
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -67,32 +67,54 @@ def write_chunk(directory: Path, output: Any) -> None:
                             "" if s.minor is None else repr(s.minor), s.error or ""])
 
 
-def _read(directory: Path, label: str) -> dict[str, list[str]]:
-    """The method's columns as strings, sorted by problem index."""
-    cols: dict[str, list[str]] = {c: [] for c in COLUMNS}
+_NUMERIC = ("problem", "solve_time_s", "scale", "residual", "dir_err_deg", "qdot_norm",
+            "box_violation", "lp_scale")
+
+
+def _read(directory: Path, label: str) -> dict[str, Any]:
+    """The method's file as typed columns sorted by problem index, plus its counts.
+
+    Numbers go to ``array('d')`` columns, the certificate and the selection to small integer
+    codes, statuses to a counter: about 75 bytes per problem, whatever the text.
+    """
+    num = {c: array("d") for c in _NUMERIC}
+    cert, minor = array("b"), array("q")
+    minors: dict[str, int] = {}
+    statuses: Counter[str] = Counter()
+    switched = 0
+    first_error: tuple[float, str] | None = None
     path = method_file(directory, label)
-    if not path.is_file():
-        return cols
-    with path.open(newline="") as fh:
-        reader = csv.reader(fh)
-        next(reader, None)
-        for row in reader:
-            for c, v in zip(COLUMNS, row):
-                cols[c].append(v)
-    order = np.argsort(np.array([int(v) for v in cols["problem"]], dtype=np.int64), kind="stable")
-    return {c: [v[k] for k in order] for c, v in cols.items()}
+    if path.is_file():
+        with path.open(newline="") as fh:
+            reader = csv.reader(fh)
+            head = next(reader, None) or list(COLUMNS)
+            at = {c: head.index(c) for c in COLUMNS}
+            for row in reader:
+                for c in _NUMERIC:
+                    num[c].append(float(row[at[c]]))
+                ce = row[at["cert"]]
+                cert.append(-1 if ce == "" else int(ce))
+                mi = row[at["minor"]]
+                minor.append(-1 if mi == "" else minors.setdefault(mi, len(minors)))
+                statuses[row[at["status"]]] += 1
+                switched += row[at["switched"]] == "1"
+                err = row[at["error"]]
+                if err and (first_error is None or num["problem"][-1] < first_error[0]):
+                    first_error = (num["problem"][-1], err)
+    order = np.argsort(np.frombuffer(num["problem"], float), kind="stable")
+    cols: dict[str, Any] = {c: np.frombuffer(v, float)[order] for c, v in num.items()}
+    cols["cert"] = np.frombuffer(cert, np.int8)[order]
+    cols["minor"] = np.frombuffer(minor, np.int64)[order]
+    cols.update(statuses=statuses, switched=switched, first_error=first_error and first_error[1])
+    return cols
 
 
-def _arr(values: list[str]) -> np.ndarray:
-    return np.array([float(v) for v in values], float)
-
-
-def _count_switches(switched: list[str], minors: list[str]) -> int:
-    flagged = sum(1 for s in switched if s == "1")
-    if flagged:
-        return flagged
-    seq = [m for m in minors if m != ""]
-    return sum(1 for a, b in itertools.pairwise(seq) if a != b)
+def _count_switches(switched: int, minors: np.ndarray) -> int:
+    """As :func:`controller.compare.metrics.count_switches`, on the flags and selection codes."""
+    if switched:
+        return switched
+    seq = minors[minors >= 0]
+    return int(np.count_nonzero(seq[1:] != seq[:-1]))
 
 
 def summary_row(directory: Path, label: str) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -102,34 +124,33 @@ def summary_row(directory: Path, label: str) -> tuple[dict[str, Any], dict[str, 
     :func:`~controller.compare.metrics.random_columns`, for the problems in the files.
     """
     c = _read(directory, label)
-    n = len(c["problem"])
+    n = int(c["problem"].size)
     if n == 0:
         return {"samples": 0}, {}
-    res, sca, dirs = _arr(c["residual"]), _arr(c["scale"]), _arr(c["dir_err_deg"])
-    norms, viol, times = _arr(c["qdot_norm"]), _arr(c["box_violation"]), _arr(c["solve_time_s"])
+    res, sca, dirs = c["residual"], c["scale"], c["dir_err_deg"]
+    norms, viol, times = c["qdot_norm"], c["box_violation"], c["solve_time_s"]
     st = mt._nan_stat
     out: dict[str, Any] = {
         "samples": n,
-        "errors": sum(1 for s in c["status"] if s == mt.ERROR),
+        "errors": c["statuses"].get(mt.ERROR, 0),
         "task_error_rms": st(res, "rms"), "task_error_max": st(res, "max"),
         "scale_min": st(sca, "min"), "scale_mean": st(sca, "mean"),
         "dir_err_mean_deg": st(dirs, "mean"), "dir_err_max_deg": st(dirs, "max"),
         "qdot_norm_mean": st(norms, "mean"), "qdot_norm_max": st(norms, "max"),
         "box_violation_max": st(viol, "max"),
-        "n_algorithmic_singularity": sum(1 for s in c["status"] if s == ALGORITHMIC_SINGULARITY),
+        "n_algorithmic_singularity": c["statuses"].get(ALGORITHMIC_SINGULARITY, 0),
         "n_switches": _count_switches(c["switched"], c["minor"]),
-        "status_counts": mt.format_counts(dict(sorted(Counter(c["status"]).items()))),
+        "status_counts": mt.format_counts(dict(sorted(c["statuses"].items()))),
         "err_rms_1": st(res, "rms"), "err_max_1": st(res, "max"),
         "scale_min_1": st(sca, "min"), "scale_mean_1": st(sca, "mean"),
         "dir_err_max_deg_1": st(dirs, "max"),
     }
     out.update(mt.time_stats_us(times))
-    first_error = next((e for e in c["error"] if e), None)
-    if first_error:
-        out["note"] = first_error
-    lp = _arr(c["lp_scale"])
-    certs = [None if v == "" else v == "1" for v in c["cert"]]
+    if c["first_error"]:
+        out["note"] = c["first_error"]
+    lp = c["lp_scale"]
+    certs = [None if v < 0 else bool(v) for v in c["cert"].tolist()]
     out.update(mt.random_columns(sca, lp, certs))
-    series = {"t": _arr(c["problem"]), "residuals": res[:, None], "scales": sca[:, None],
+    series = {"t": c["problem"], "residuals": res[:, None], "scales": sca[:, None],
               "solve_time_us": times * 1e6, "box_violation": viol, "lp_scale": lp}
     return out, series
