@@ -261,10 +261,17 @@ def test_the_backlog_drains_even_when_no_cycle_has_time_left():
                            NodeOptions(namespace="redctl/backlog"))
         client = NodeClient(s_client, "redctl/backlog", block=True)
         try:
+            deadline = time.monotonic() + WAIT
+            # a command reaching the client means the node's declarations (its target
+            # subscriber among them, sent before on the same link) have reached the client's
+            # session: targets published from then on are delivered
+            while client.last_command() is None and time.monotonic() < deadline:
+                node.cycle()
+                time.sleep(0.005)
+            assert client.last_command() is not None
             node._input_budget = -1.0  # every cycle starts with its input time already gone
             for k in range(sent):
                 client.send_raw(client.keys.target("hand"), b"\x00" * (k + 1))
-            deadline = time.monotonic() + WAIT
             while node.counters["target_dropped"] < sent and time.monotonic() < deadline:
                 queued, dropped = len(node._backlog), node.counters["target_dropped"]
                 node.cycle()
