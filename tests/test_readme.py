@@ -17,7 +17,7 @@ def test_the_readme_python_block_runs_and_its_comments_are_true(monkeypatch, cap
     monkeypatch.chdir(ROOT)  # its paths are relative to the checkout
     scope: dict = {}
     for block in blocks:
-        exec(compile(block, "README.md", "exec"), scope)
+        exec(compile(block, "README.md", "exec"), scope)  # noqa: S102 (the README's own code)
     # the values its comments state (seed Ex. 3)
     levels, box = scope["levels"], scope["box"]
     assert scope["pinv"](levels, box).status == "box_violated"
