@@ -293,12 +293,6 @@ def method_names() -> list[str]:
     return [*METHOD_MODULES, *(n for n in REGISTRY if n not in METHOD_MODULES and n != ZERO)]
 
 
-def build_method(name: str, options: Mapping[str, Any] | None = None) -> Method:
-    """The method ``name`` built with ``options`` (a mapping of keyword options)."""
-    cls = method_class(name)
-    return cls(cls.Options.of(options or {}))
-
-
 def split_weights(cls: type[Method], options: Mapping[str, Any] | None
                   ) -> tuple[dict[str, Any], Any]:
     """(the keyword options of ``cls.Options``, the weights source left to the caller).
@@ -482,7 +476,6 @@ __all__ = [
     "OptionError",
     "UnknownOptionError",
     "Zero",
-    "build_method",
     "method_class",
     "method_names",
     "option",
