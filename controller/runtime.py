@@ -33,6 +33,7 @@ import numpy as np
 from controller import guard
 from controller.errors import InputError, RedctlError, UnknownNameError
 from controller.guard import PASSED, CycleResult, Verdict
+from controller.methods import method_names
 from controller.methods.base import (
     ZERO,
     FunctionMethod,
@@ -221,8 +222,6 @@ class Controller:
         Raises:
             UnknownNameError: unknown method or backend (the known ones listed).
         """
-        from controller.methods import method_names
-
         name = cfg.method if method is None else method
         if name not in method_names():
             raise UnknownNameError("method", name, method_names())

@@ -150,3 +150,40 @@ def test_every_module_imports_in_a_fresh_interpreter(first):
     run = subprocess.run([sys.executable, "-c", code, *order], capture_output=True, text=True,
                          cwd=ROOT, timeout=300, check=False)
     assert run.returncode == 0, run.stderr[-2000:]
+
+
+def _lazy_allowed(module: str) -> bool:
+    """Where a project module may be imported inside a function.
+
+    The command-line entry points (``redctl --help`` must not import pinocchio, zenoh and
+    every method) and ``controller.qp``, which defers the optional qpsolvers adapter (its
+    module imports ``qpsolvers`` at its top).
+    """
+    leaf = module.rpartition(".")[2]
+    return leaf == "cli" or leaf.startswith("cli_") or module == "controller.qp"
+
+
+def function_local_project_imports() -> list[tuple[str, int, str]]:
+    """(module, line, imported module) for each import of a project module inside a function."""
+    found = []
+    for module, path in module_files().items():
+        tree = ast.parse(path.read_text(), str(path))
+        for fn in ast.walk(tree):
+            if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for node in ast.walk(fn):
+                if not isinstance(node, (ast.Import, ast.ImportFrom)):
+                    continue
+                for target in _targets(node, module, path.name == "__init__.py", module_files()):
+                    if target.partition(".")[0] in PACKAGES:
+                        found.append((module, node.lineno, target))
+    return found
+
+
+def test_project_modules_are_imported_lazily_only_by_command_line_entry_points():
+    """A function-local import hides a dependency: only the CLI (start-up time) and the
+    optional qpsolvers adapter may defer one; everywhere else it is at the module's top."""
+    found = function_local_project_imports()
+    assert found, "the scan finds the CLI's lazy imports (it is looking)"
+    bad = [f"{m}:{line} imports {t}" for m, line, t in found if not _lazy_allowed(m)]
+    assert not bad, "move to the module's top: " + "; ".join(bad)

@@ -12,15 +12,15 @@ from __future__ import annotations
 
 from typing import Any
 
-from controller.bench.cases import Problem, panda_problem, planar_problem
+from controller import guard
+from controller.bench.cases import TIGHT_VELOCITY, Problem, panda_problem, planar_problem
 from controller.bench.harness import Timing, time_call
 from controller.errors import InputError
+from controller.methods import get_method
 
 
 def problem_named(case: str) -> Problem:
     """``panda_pose``, ``panda_3level``, ``panda_3level_box`` or ``planar_n<N>_L<L>``."""
-    from controller.bench.cases import TIGHT_VELOCITY
-
     if case == "panda_pose":
         return panda_problem(1)
     if case == "panda_3level":
@@ -44,8 +44,6 @@ def breakdown(problem: Problem, method: str, options: dict[str, Any] | None = No
     ``rounds`` times (interleaved with the other stages) and the round with the lowest median
     is kept: on a shared machine that filters other processes out.
     """
-    from controller.methods import get_method
-
     loop = problem.loop(method, options)
     for _ in range(settle):
         loop.cycle()
@@ -105,7 +103,6 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
 
     import numpy as np
 
-    from controller import guard
 
     loop = problem.loop(method, options)
     for _ in range(settle):

@@ -31,6 +31,12 @@ import pinocchio as pin
 from controller.bench.harness import RowKey
 from controller.bench.loop import Circle, RedctlLoop
 from controller.errors import InputError
+from controller.methods import LevelsTaken, method_class, method_names
+from controller.qp import DEFAULT_BACKEND, installed_backends
+from controller.robot import Robot
+from controller.runtime import Controller
+from controller.stack import Stack
+from tasks import FrameTask, MidRangeObjective, PointTask, PostureTask
 
 #: control period of every problem [s]
 DT = 1e-3
@@ -88,14 +94,11 @@ class Problem:
 
     def loop(self, method: str, options: dict[str, Any] | None = None) -> RedctlLoop:
         """A closed loop running ``method`` (with ``options``) through ``Controller.step``."""
-        from controller.runtime import Controller
-
         controller = Controller(self.stack, method, options=options or {})
         return RedctlLoop(controller, self.tracked, self.positions, self.feedforward, self.q0)
 
 
 def _pose_task(robot: Any, name: str, frame: str, axes: tuple[str, ...]) -> Any:
-    from tasks import FrameTask
 
     rot, pos = robot.frame_placement(frame)
     quat = pin.Quaternion(rot).coeffs()  # [x, y, z, w]
@@ -104,7 +107,6 @@ def _pose_task(robot: Any, name: str, frame: str, axes: tuple[str, ...]) -> Any:
 
 
 def _hold_point(robot: Any, name: str, frame: str, axes: tuple[str, ...]) -> Any:
-    from tasks import PointTask
 
     return PointTask(name, robot, frame=frame, axes=axes, gain=POINT_GAIN,
                      target_position=robot.point_position(frame))
@@ -131,10 +133,6 @@ def panda_problem(levels: int, *, velocity_limit: float | None = None) -> Proble
     reached on the circle): with :data:`TIGHT_VELOCITY` the box is active in about 90 % of the
     cycles (case ``panda_3level_box``), so hqp solves QPs instead of its closed-form shortcut.
     """
-    from controller.robot import Robot
-    from controller.stack import Stack
-    from tasks import MidRangeObjective, PostureTask
-
     if levels not in (1, 3):
         raise InputError("panda_problem levels", "1 or 3", levels)
     robot = Robot.from_example_robot_data("panda")
@@ -159,8 +157,6 @@ def panda_problem(levels: int, *, velocity_limit: float | None = None) -> Proble
 
 def planar_robot(n: int) -> Any:
     """A planar nR chain from a DH table: links of 1/n m, |qdot| <= 2 rad/s, |q| <= 2.8 rad."""
-    from controller.robot import Robot
-
     if isinstance(n, bool) or not isinstance(n, int) or n < 2:
         raise InputError("planar chain n", "an integer >= 2", repr(n))
     table = [{"alpha": 0.0, "a": 1.0 / n, "d": 0.0} for _ in range(n)]
@@ -178,9 +174,6 @@ def planar_q0(n: int) -> np.ndarray:
 
 def planar_problem(n: int, levels: int) -> Problem:
     """The planar tracking problem with ``n`` joints and 1 to 5 levels (:data:`PLANAR_LEVELS`)."""
-    from controller.stack import Stack
-    from tasks import PostureTask
-
     if levels not in PLANAR_LEVELS:
         raise InputError("planar_problem levels", f"one of {sorted(PLANAR_LEVELS)}", levels)
     robot = planar_robot(n)
@@ -215,8 +208,6 @@ class Case(RowKey):
 
 def not_applicable(method: str, levels: int) -> str | None:
     """Why ``method`` cannot run a stack of ``levels`` levels, or None."""
-    from controller.methods import LevelsTaken, method_class
-
     if method_class(method).levels is LevelsTaken.PRIMARY and levels > 1:
         return "takes one level (the primary) plus the objective gradient"
     return None
@@ -232,7 +223,6 @@ def method_note(method: str, levels: int) -> str:
 
 
 def _default_backend() -> str:
-    from controller.qp import DEFAULT_BACKEND
 
     return DEFAULT_BACKEND
 
@@ -248,9 +238,6 @@ def _method_cases(bench: str, methods: tuple[str, ...], builder: Callable[[], Pr
 
 def bench_cases(bench: str) -> list[Case]:
     """The cases of one redctl bench (see the module docstring)."""
-    from controller.methods import method_names
-    from controller.qp import installed_backends
-
     if bench == "panda_pose":
         return _method_cases(bench, tuple(method_names()), lambda: panda_problem(1),
                              name="panda_pose", n=7, levels=1)

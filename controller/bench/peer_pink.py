@@ -29,6 +29,7 @@ import numpy as np
 from controller.bench.cases import DT, PANDA_Q0, PERIOD, POINT_GAIN, POSE_GAIN, POSTURE_GAIN, RADIUS
 from controller.bench.loop import Circle
 from controller.errors import InputError, UnknownNameError
+from controller.robot import Robot
 
 #: pink task costs: hand pose, elbow position, posture
 HAND_COST, ELBOW_COST, POSTURE_COST = 1.0, 0.1, 1e-3
@@ -62,7 +63,6 @@ class PinkLoop:
         from pink.limits import ConfigurationLimit, VelocityLimit
         from pink.tasks import FrameTask, PostureTask
 
-        from controller.robot import Robot
 
         if levels not in (1, 3):
             raise InputError("pink levels", "1 or 3", levels)

@@ -13,7 +13,9 @@ from collections.abc import Callable, Iterable, Sequence
 
 from controller.bench.cases import REDCTL_BENCHES, Case, bench_cases, not_applicable, panda_problem
 from controller.bench.harness import BenchRow, time_loop
+from controller.bench.peer_pink import PinkLoop, pink_available
 from controller.errors import InputError, MethodError, UnknownNameError
+from controller.qp import DEFAULT_BACKEND
 
 PEER = "peer_pink"
 #: every bench, in the order they run
@@ -55,8 +57,6 @@ def run_case(case: Case, *, cycles: int, warmup: int, min_cycles: int = 1) -> Be
 def run_pink(solver: str, levels: int, *, cycles: int, warmup: int,
              min_cycles: int = 1) -> BenchRow:
     """Time pink with ``solver`` on the Panda problem with ``levels`` tasks (n/a without pink)."""
-    from controller.bench.peer_pink import PinkLoop, pink_available
-
     name = "panda_pose" if levels == 1 else "panda_3level"
     row = BenchRow(PEER, name, "pink", solver, 7, levels,
                    extra={"note": "weighted tasks, QP in dq = v dt" if levels > 1
@@ -72,7 +72,6 @@ def run_pink(solver: str, levels: int, *, cycles: int, warmup: int,
 
 
 def _peer_comparators() -> list[Case]:
-    from controller.qp import DEFAULT_BACKEND
 
     out = []
     for levels, name in ((1, "panda_pose"), (3, "panda_3level")):

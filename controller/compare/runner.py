@@ -31,6 +31,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from controller.compare import metrics as mt
+from controller.compare import stream as st
 from controller.compare.random_suite import (
     lp_optimal_scale,
     make_problem,
@@ -45,7 +46,12 @@ from controller.compare.scenario import (
     field_values,
     load_run_config,
 )
+from controller.compare.stream import summary_row
 from controller.errors import InputError, RedctlError
+from controller.methods import get_method
+from controller.problem import Solution
+from controller.qp import reset_backends
+from controller.runtime import Controller, zero_command
 
 #: errors of a method call that are recorded as an ``error`` sample (as the runtime falls back)
 METHOD_ERRORS = (RedctlError, np.linalg.LinAlgError, ArithmeticError)
@@ -151,7 +157,6 @@ class _Refused:
 
 
 def _controller(cfg: Any, entry: MethodEntry) -> Any:
-    from controller.runtime import Controller
 
     weights = None
     if entry.name == cfg.method and cfg.stack.weights_spec is not None and "weights" not in entry.options:
@@ -189,8 +194,6 @@ def _solve(ctrl: Any, q: np.ndarray, qdot_prev: np.ndarray | None, *, t: float,
            qdot_applied: Callable[[np.ndarray, Any], np.ndarray] | None = None,
            track: bool = False) -> tuple[mt.Sample, np.ndarray]:
     """One raw solve at q -> (sample, applied command)."""
-    from controller.runtime import zero_command
-
     t0 = time.perf_counter()
     try:
         sol = ctrl.solve_raw(q, qdot_prev=qdot_prev)
@@ -217,8 +220,6 @@ def reset_solver_caches() -> None:
 
     Then a unit or a random problem does not depend on what the worker process solved before.
     """
-    from controller.qp import reset_backends
-
     reset_backends()
 
 
@@ -282,9 +283,6 @@ def run_trajectory(scenario: TrajectoryScenario, entry: MethodEntry) -> UnitOutp
 
 def run_random_chunk(scenario: RandomScenario, indices: Sequence[int]) -> UnitOutput:
     """Problems ``indices``: the LP-optimal scale once, then every method and its certificate."""
-    from controller.methods import get_method
-    from controller.problem import Solution
-
     funcs = {e.label: get_method(e.name) for e in scenario.methods}
     out = UnitOutput(samples={e.label: [] for e in scenario.methods}, level_names=["task"],
                      joint_names=[], certificates={e.label: [] for e in scenario.methods},
@@ -472,8 +470,6 @@ class LocalExecutor:
 
 def _merge_streamed(scenario: RandomScenario, directory: Any) -> list[PairResult]:
     """The rows of a streamed random suite, read back from its per-method files."""
-    from controller.compare.stream import summary_row
-
     results = []
     for entry in scenario.methods:
         cols, ser = summary_row(directory, entry.label)
@@ -524,7 +520,6 @@ def run_all(scenarios: Sequence[Scenario], *, jobs: int = 1, progress: bool = Tr
     work = [((i, j), unit) for i, (_, units) in enumerate(plan) for j, unit in enumerate(units)]
     streamed: dict[int, Any] = {}
     if stream_out is not None:
-        from controller.compare import stream as st
 
         for i, (sc, _) in enumerate(plan):
             if isinstance(sc, RandomScenario) and sc.stream:

@@ -20,7 +20,10 @@ import numpy as np
 import yaml
 
 from controller.compare.random_suite import RandomSpec
+from controller.config import load_config
+from controller.config.schema import numbers_in
 from controller.errors import ConfigError, ConfigProblem, InputError, UnknownNameError
+from controller.methods import method_names
 
 KINDS = ("oneshot", "trajectory", "random")
 EXPECTED_KEYS = ("qdot", "norm", "scale", "box_violation", "task_error", "status")
@@ -244,7 +247,6 @@ class _Reader:
 
 
 def _methods(r: _Reader, data: Mapping) -> tuple[MethodEntry, ...]:
-    from controller.methods import method_names
 
     known = method_names()
     raw = data.get("methods")
@@ -415,8 +417,6 @@ def _with_numbers(data: Mapping) -> dict:
     See :func:`controller.config.schema.numbers_in`; invalid expressions stay strings and are
     reported by the typed readers.
     """
-    from controller.config.schema import numbers_in
-
     out = dict(data)
     for key in _NUMERIC_KEYS:
         if key in out:
@@ -508,8 +508,6 @@ def load_run_config(scenario: ConfigScenario, *, dt: float | None = None) -> Any
         dt: control period [s] replacing the config's ``control`` section (the stack turns
             position limits into velocity bounds over it), or None.
     """
-    from controller.config import load_config
-
     if dt is None:
         return load_config(scenario.config, base_dir=scenario.base_dir)
     if isinstance(scenario.config, str):
@@ -599,8 +597,6 @@ def select_methods(scenario: Scenario, names: Sequence[str]) -> Scenario:
     A name the scenario does not list is added with default options. Unknown method names
     raise :class:`UnknownNameError`.
     """
-    from controller.methods import method_names
-
     chosen: list[MethodEntry] = []
     for name in names:
         by_label = [e for e in scenario.methods if e.label == name]

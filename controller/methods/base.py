@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, TypeVar
 import numpy as np
 
 from controller.errors import InputError, RedctlError, UnknownNameError
+from controller.linalg import weight_inverse_root
 from controller.problem import Box, Level, Solution, finish
 
 if TYPE_CHECKING:
@@ -453,8 +454,6 @@ def read_only_weights(method: str, name: str, value: Any) -> np.ndarray:
 
     The size is checked against the stack when solving.
     """
-    from controller.linalg import weight_inverse_root
-
     try:
         weight_inverse_root(value, None, what=f"{method} option {name!r}")
     except InputError as exc:

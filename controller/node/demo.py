@@ -22,6 +22,11 @@ from typing import Any
 import numpy as np
 
 from controller.errors import InputError, RedctlError
+from controller.node.cli_common import load_node_config, namespace_of
+from controller.node.client import Background, NodeClient
+from controller.node.demo_report import Recorder, live_line, summarize, write_outputs
+from controller.node.session import client_settings, free_tcp_port, loopback_endpoint
+from controller.node.sim import initial_configuration, simulator_for
 
 #: the default configuration: Panda hand on a circle near its joint limits
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "demo_panda_circle.yaml"
@@ -107,12 +112,6 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
     Raises:
         RedctlError: the node process failed to start or died.
     """
-    from controller.node.cli_common import load_node_config, namespace_of
-    from controller.node.client import Background, NodeClient
-    from controller.node.demo_report import Recorder, live_line, summarize, write_outputs
-    from controller.node.session import client_settings, free_tcp_port, loopback_endpoint
-    from controller.node.sim import initial_configuration, simulator_for
-
     stream = stream if stream is not None else sys.stdout
     path = str(config or DEFAULT_CONFIG)
     cfg = load_node_config(path, rate_hz=rate)

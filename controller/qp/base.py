@@ -20,7 +20,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from controller.errors import InputError, SolverError
+from controller.errors import InputError, SolverError, UnknownNameError
 
 _all = np.logical_and.reduce  # ndarray.all without its Python-level wrapper
 _max = np.maximum.reduce  # likewise ndarray.max
@@ -63,7 +63,6 @@ class QPBackend(abc.ABC):
     def __init__(self, **settings: Any) -> None:
         unknown = set(settings) - set(self.defaults)
         if unknown:
-            from controller.errors import UnknownNameError
 
             raise UnknownNameError(f"{self.name} setting", min(unknown), self.defaults)
         self.settings: dict[str, Any] = {**self.defaults, **settings}

@@ -56,7 +56,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from controller.errors import SolverError
+from controller.errors import SolverError, UnknownNameError
 from controller.qp.base import QPBackend, QPResult, definite, kkt_residuals
 
 #: prefix of the registry names of these backends
@@ -124,7 +124,6 @@ class QpsolversBackend(QPBackend):
         solver = solver or self.solver
         installed = available_solvers()
         if solver not in installed:
-            from controller.errors import UnknownNameError
 
             raise UnknownNameError("qpsolvers solver (installed)", str(solver), installed)
         self.solver = solver
