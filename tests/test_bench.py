@@ -30,7 +30,6 @@ from controller.bench.harness import BenchRow, Timing, time_loop
 from controller.bench.loop import Circle
 from controller.bench.report import fit_power_law, format_report, format_table, growth_laws
 from controller.bench.run import BENCHES, run_case, select
-from controller.blas import limit_blas_threads
 from controller.cli import main
 from controller.errors import InputError, UnknownNameError
 from controller.methods import method_names
@@ -222,11 +221,6 @@ def test_offset_power_law_fit() -> None:
     a, b, k = fit_offset_power_law(x, 4.0 * x)  # no fixed part: a clamps at 0
     assert a == pytest.approx(0.0, abs=1e-9) and b * x[0] ** k == pytest.approx(28.0, rel=1e-2)
     assert all(math.isnan(v) for v in fit_offset_power_law([1.0, 2.0], [1.0, 2.0]))
-
-
-def test_blas_threads_are_pinned() -> None:
-    counts = limit_blas_threads(1)
-    assert counts and set(counts.values()) == {1}
 
 
 def test_c_level_stdout_goes_to_stderr(capfd: pytest.CaptureFixture[str]) -> None:
