@@ -18,6 +18,7 @@ from controller.node import WIRE_FORMATS
 from controller.node.keys import NAMESPACE_RULE, default_namespace, is_namespace
 from controller.node.options import NodeOptions
 from controller.node.plausibility import RANGE_MINIMA, Ranges
+from controller.ros2.options import Ros2Options, build_ros2
 
 #: the node's plausibility ranges: key -> (default, minimum, strictly above the minimum), from
 #: controller.node.plausibility (Ranges' defaults, RANGE_MINIMA)
@@ -51,6 +52,8 @@ class NodeSettings(Mapping[str, Any]):
         wire: payload format, one of :data:`controller.node.WIRE_FORMATS`.
         mode: zenoh mode, one of :data:`NODE_MODES`.
         ranges: the plausibility ranges of the node's inputs.
+        ros2: the ROS 2 interface (``node.ros2``, :class:`~controller.ros2.options.Ros2Options`),
+            None when the YAML has none.
     """
 
     namespace: str = "redctl"
@@ -62,6 +65,7 @@ class NodeSettings(Mapping[str, Any]):
     wire: str = _OPTION_DEFAULTS["wire"]
     mode: str = "peer"
     ranges: Ranges = field(default_factory=Ranges)
+    ros2: Ros2Options | None = None
 
     def __getitem__(self, key: str) -> Any:
         if key in NODE_RANGE_KEYS:
@@ -115,8 +119,9 @@ def build_node(value: Any, robot_name: str | None, base: Path, problems: Problem
                      kind="wire format")
     mode = check_str(sec.get("mode"), "node.mode", p, default=d.mode, choices=NODE_MODES,
                      kind="zenoh mode")
+    ros2 = build_ros2(sec.get("ros2"), p, "node.ros2")
     return NodeSettings(namespace=ns, **timeouts, **endpoints, zenoh_config=zenoh_config,
-                        wire=wire, mode=mode, ranges=Ranges(**ranges))
+                        wire=wire, mode=mode, ranges=Ranges(**ranges), ros2=ros2)
 
 
 def _endpoints(value: Any, path: str, p: Problems) -> list[str]:

@@ -7,6 +7,7 @@ import sys
 from typing import Any
 
 from controller.blas import limit_blas_threads
+from controller.ros2.options import ros2_line, ros2_options
 from controller.node.cli_common import (
     add_session_arguments,
     load_node_config,
@@ -35,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--method", default=None, help="override the configured method")
     parser.add_argument("--solver", default=None, help="QP backend, e.g. daqp")
     parser.add_argument("--quiet", action="store_true", help="no start/stop lines on stderr")
+    parser.add_argument("--ros2", action="store_true",
+                        help="also speak ROS 2 over rmw_zenoh (YAML node.ros2 or its defaults; "
+                        "docs/ros2.md)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,12 +56,13 @@ def run(args: argparse.Namespace) -> int:
     zenoh_cfg = settings.zenoh_config_object()
     with stop_on_signals() as stop, zenoh.open(zenoh_cfg) as session:
         node = ControlNode(controller, session, options,
-                           description={"file": cfg.file, "config": served_config(cfg)})
+                           description={"file": cfg.file, "config": served_config(cfg)},
+                           ros2=ros2_options(cfg.node.ros2, enabled=args.ros2))
         run_until_stopped(
             node, args, stop,
             started=f"redctl serve: {options.namespace} at {node.rate_hz:g} Hz, method "
             f"{controller.method} (fallback {', '.join(controller.fallback)}), wire "
-            f"{options.wire}, {endpoints_line(zenoh_cfg, settings)}",
+            f"{options.wire}{ros2_line(node.ros2)}, {endpoints_line(zenoh_cfg, settings)}",
             stopped=lambda c: f"redctl serve: stopped after {c['cycles']} cycles, "
             f"{node.clock.deadline_misses} deadline misses, {c['stale_cycles']} stale, "
             f"{c['state_dropped'] + c['target_dropped']} inputs dropped, "

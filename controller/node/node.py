@@ -110,13 +110,16 @@ class ControlNode:
         options: keys, wire format, timeouts.
         description: extra JSON-ready data served on ``<ns>/config`` (e.g. the raw YAML).
         record: number of cycle compute times kept for :meth:`stats` (0: none).
+        ros2: :class:`controller.ros2.options.Ros2Options` to speak ROS 2 over rmw_zenoh in the
+            same session as well (:class:`controller.ros2.bridge.Ros2Bridge`), or None.
 
     The loop rate is ``1 / controller.dt``: the controller's acceleration-shaped bounds and
     the node's stop ramp both assume that period.
     """
 
     def __init__(self, controller: Any, session: zenoh.Session, options: NodeOptions, *,
-                 description: Mapping[str, Any] | None = None, record: int = 0) -> None:
+                 description: Mapping[str, Any] | None = None, record: int = 0,
+                 ros2: Any = None) -> None:
         self.controller = controller
         self.session = session
         self.options = options
@@ -170,9 +173,27 @@ class ControlNode:
         self._target_sub = session.declare_subscriber(
             self.keys.target_prefix + "**", zenoh.handlers.FifoChannel(INPUT_QUEUE))
         self._subs = [self._state_sub, self._target_sub]
+        # ---- inputs: (subscriber, decoder) of states, (subscriber, task, decoder) of targets;
+        # decoder None: the native codec, the task from the key (None)
+        self._state_inputs: list[tuple[Any, Any]] = [(self._state_sub, None)]
+        self._target_inputs: list[tuple[Any, Any, Any]] = [(self._target_sub, None, None)]
+        #: the ROS 2 side (controller.ros2.bridge.Ros2Bridge), None without ``ros2`` options
+        self.ros2 = None
+        if ros2 is not None:
+            from controller.ros2.bridge import Ros2Bridge
+            from controller.ros2.messages import ROS2_DROP_REASONS
+
+            self.ros2 = Ros2Bridge(session, controller, ros2, queue=INPUT_QUEUE)
+            self._state_inputs += self.ros2.state_inputs
+            self._target_inputs += self.ros2.target_inputs
+            for reason in ROS2_DROP_REASONS:
+                self.counters.inc(f"state_{reason}", 0)
+                self.counters.inc(f"target_{reason}", 0)
+            self._description = self._describe({**(description or {}),
+                                                "ros2": self.ros2.describe()})
         #: inputs taken from zenoh, not validated yet: (STATE or TARGET, arrival, sample,
-        #: the last accepted stamp before it); its states are superseded (only counted)
-        self._backlog: deque[tuple[int, float, zenoh.Sample, int]] = deque()
+        #: the last accepted stamp before it, task, decoder); its states are superseded
+        self._backlog: deque[tuple[int, float, zenoh.Sample, int, Any, Any]] = deque()
         #: the share of a cycle spent on validating inputs before the solve [s]; the rest of
         #: the backlog is validated in the slack before the next deadline (RateClock.wait)
         self._input_budget = 0.2 * self.dt
@@ -202,22 +223,25 @@ class ControlNode:
         now = time.perf_counter() if now is None else now
         try:
             states = []
-            receive = self._state_sub.try_recv
-            while len(states) + len(self._backlog) < INPUT_QUEUE \
-                    and (sample := receive()) is not None:
-                states.append(sample)
-            receive = self._target_sub.try_recv
-            while len(self._backlog) < INPUT_QUEUE and (sample := receive()) is not None:
-                self._backlog.append((TARGET, now, sample, 0))
+            for sub, decode in self._state_inputs:
+                receive = sub.try_recv
+                while len(states) + len(self._backlog) < INPUT_QUEUE \
+                        and (sample := receive()) is not None:
+                    states.append((sample, decode))
+            for sub, task, decode in self._target_inputs:
+                receive = sub.try_recv
+                while len(self._backlog) < INPUT_QUEUE and (sample := receive()) is not None:
+                    self._backlog.append((TARGET, now, sample, 0, task, decode))
         except zenoh.ZError:  # close() undeclared the subscribers meanwhile
             return
         check, before = self.checker.state, self.checker.last_stamp
         for k in range(len(states) - 1, -1, -1):
-            state = check(states[k].payload.to_bytes())
+            sample, decode = states[k]
+            state = check(_payload(sample, decode), decode=decode)
             if state is not None or time.perf_counter() > until:
                 if state is not None:
                     self._state = (state, now)
-                self._backlog.extend((STATE, now, s, before) for s in states[:k])
+                self._backlog.extend((STATE, now, s, before, None, d) for s, d in states[:k])
                 break
         self._work_backlog(until, MIN_BACKLOG_PER_CALL)
 
@@ -231,12 +255,12 @@ class ControlNode:
         backlog, prefix = self._backlog, len(self.keys.target_prefix)
         while backlog and (at_least > 0 or time.perf_counter() <= until):
             at_least -= 1
-            kind, arrival, sample, before = backlog.popleft()
+            kind, arrival, sample, before, task, decode = backlog.popleft()
             if kind == STATE:
-                self.checker.state(sample.payload.to_bytes(), superseded=before)
+                self.checker.state(_payload(sample, decode), superseded=before, decode=decode)
                 continue
-            task = str(sample.key_expr)[prefix:]
-            target = self.checker.target(task, sample.payload.to_bytes())
+            task = str(sample.key_expr)[prefix:] if task is None else task
+            target = self.checker.target(task, _payload(sample, decode), decode=decode)
             if target is not None:
                 self._pending.setdefault(task, {}).update(target.fields)
                 self._target_arrival[task] = arrival
@@ -339,6 +363,8 @@ class ControlNode:
         cmd = Command(seq=self._seq, stamp_ns=time.time_ns(), qdot=qdot, status=status,
                       scales=scales, state_stamp_ns=state_stamp)
         self._put(self._pub_cmd, cmd)
+        if self.ros2 is not None:
+            self._put_ros2(self.ros2.publish_command, cmd)
         self.counters.inc("commands")
         self._last_qdot = qdot
         t1 = time.perf_counter()
@@ -352,7 +378,10 @@ class ControlNode:
         self._used_stamp = state_stamp
         self.last_result = result
         if self._seq % self.options.status_every == 0:
-            self._put(self._pub_status, self._status(cmd, result, age, elapsed))
+            status_msg = self._status(cmd, result, age, elapsed)
+            self._put(self._pub_status, status_msg)
+            if self.ros2 is not None:
+                self._put_ros2(self.ros2.publish_status, status_msg)
             self._notes.clear()
         return cmd, sol
 
@@ -385,6 +414,16 @@ class ControlNode:
                 return
             try:
                 publisher.put(payload)
+            except zenoh.ZError:
+                self.counters.inc("publish_errors")
+
+    def _put_ros2(self, publish: Any, message: Any) -> None:
+        """``publish(message)`` on the ROS 2 side, unless closed (publish errors counted)."""
+        with self._pub_lock:
+            if self._closed:
+                return
+            try:
+                publish(message)
             except zenoh.ZError:
                 self.counters.inc("publish_errors")
 
@@ -482,12 +521,19 @@ class ControlNode:
                 entity.undeclare()
             except zenoh.ZError:
                 pass  # the session was closed first: nothing left to undeclare
+        if self.ros2 is not None:
+            self.ros2.close()
 
     def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _payload(sample: zenoh.Sample, decode: Any) -> Any:
+    """What the input's decoder takes: the bytes for the native codec, else the sample."""
+    return sample.payload.to_bytes() if decode is None else sample
 
 
 def _yaml_type(task: Any) -> str:

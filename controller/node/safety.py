@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 import threading
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -207,8 +207,12 @@ class InputChecker:
         """``stamp_ns`` of the last accepted state (0: none yet)."""
         return self._last_stamp
 
-    def state(self, payload: bytes, *, superseded: int | None = None) -> JointState | None:
+    def state(self, payload: Any, *, superseded: int | None = None,
+              decode: Callable[[Any], JointState] | None = None) -> JointState | None:
         """The decoded, validated joint state, or None (counted) when it must be dropped.
+
+        ``decode``: turns ``payload`` into a JointState (raising PayloadError), for another
+        wire (:mod:`controller.ros2`); default: the node's own codec (``payload``: bytes).
 
         ``superseded``: a newer state of the same batch was already accepted, and this is the
         stamp of the state accepted before that batch: the payload is checked (out of order
@@ -217,7 +221,8 @@ class InputChecker:
         """
         self.counters.inc("state_received")
         try:
-            state = JointState.decode(payload, self.wire).validate(self.n)
+            state = (JointState.decode(payload, self.wire) if decode is None
+                     else decode(payload)).validate(self.n)
             if self.plausibility is not None:
                 why = self.plausibility.state(state.position, state.velocity)
                 if why is not None:
@@ -242,15 +247,20 @@ class InputChecker:
             self._drop("state", exc)
             return None
 
-    def target(self, task: str, payload: bytes) -> Target | None:
-        """The decoded, validated target of ``task``, or None (counted) when it must be dropped."""
+    def target(self, task: str, payload: Any, *,
+               decode: Callable[[Any], Target] | None = None) -> Target | None:
+        """The decoded, validated target of ``task``, or None (counted) when it must be dropped.
+
+        ``decode``: as for :meth:`state`.
+        """
         self.counters.inc("target_received")
         try:
             fields = self.target_fields.get(task)
             if fields is None:
                 raise PayloadError(codec.UNKNOWN_TASK,
                                    f"no task {task!r}; known: {sorted(self.target_fields)}")
-            target = Target.decode(payload, self.wire).validate(fields)
+            target = (Target.decode(payload, self.wire) if decode is None
+                      else decode(payload)).validate(fields)
             if self.plausibility is not None:
                 why = self.plausibility.target(task, target.fields)
                 if why is not None:
