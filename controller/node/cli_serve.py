@@ -7,7 +7,6 @@ import sys
 from typing import Any
 
 from controller.blas import limit_blas_threads
-from controller.ros2.options import ros2_line, ros2_options
 from controller.node.cli_common import (
     add_session_arguments,
     load_node_config,
@@ -16,6 +15,7 @@ from controller.node.cli_common import (
     session_settings,
     stop_on_signals,
 )
+from controller.ros2.options import ros2_line, ros2_options
 
 HELP = "Run the streaming controller node over zenoh (joint states in, joint velocities out)."
 

@@ -1,5 +1,6 @@
-"""Liveliness tokens of the ROS graph on rmw_zenoh: node (``NN``), publisher (``MP``),
-subscription (``MS``), their QoS strings and GIDs.
+"""Liveliness tokens of the ROS graph on rmw_zenoh: node, publisher, subscription, QoS, GID.
+
+The kinds: node ``NN``, publisher ``MP``, subscription ``MS``.
 
 Read from rmw_zenoh_cpp ``src/detail/liveliness_utils.cpp`` (``Entity::Entity``,
 ``qos_to_keyexpr``, ``mangle_name``) and ``src/detail/qos.cpp`` (the defaults a QoS string

@@ -1,0 +1,228 @@
+"""The node on the ROS 2 wire, end to end on loopback, against an independent ROS 2 client.
+
+The client below is written from the rmw_zenoh wire as documented (docs/ros2.md,
+tests/test_ros2_wire.py): rosbags for CDR and type hashes, zenoh for transport, the key
+expressions and the 33-byte attachment built here with ``struct`` -- none of controller.ros2.
+"""
+
+from __future__ import annotations
+
+import struct
+import threading
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.typesys import Stores, get_typestore
+
+from controller.config import load_config
+from controller.node.client import Background, NodeClient
+from controller.node.node import ControlNode, NodeOptions
+from controller.node.session import client_settings, free_tcp_port, node_settings
+from controller.ros2.options import Ros2Options
+from controller.runtime import Controller
+
+ROOT = Path(__file__).resolve().parents[1]
+PANDA = str(ROOT / "config" / "panda.yaml")
+TS = get_typestore(Stores.ROS2_JAZZY)
+T = TS.types
+JS, F64 = "sensor_msgs/msg/JointState", "std_msgs/msg/Float64MultiArray"
+
+
+def key(domain: int, topic: str, msgtype: str, type_hash: str | None = None) -> str:
+    """``<domain>/<topic>/<pkg>::msg::dds_::<Name>_/<RIHS01 hash>`` (rmw_zenoh's data key)."""
+    pkg, _, name = msgtype.split("/")
+    return f"{domain}/{topic.strip('/')}/{pkg}::msg::dds_::{name}_/" \
+           f"{type_hash or TS.hash_rihs01(msgtype)}"
+
+
+def header(stamp_ns: int, frame: str = "") -> object:
+    return T["std_msgs/msg/Header"](T["builtin_interfaces/msg/Time"](
+        stamp_ns // 10**9, stamp_ns % 10**9), frame)
+
+
+def joint_state_cdr(names, position, stamp_ns, velocity=()) -> bytes:
+    msg = T[JS](header(stamp_ns), list(names), np.asarray(position, dtype=float),
+                np.asarray(velocity, dtype=float), np.zeros(0))
+    return bytes(TS.serialize_cdr(msg, JS))
+
+
+class RosClient:
+    """Publishes with rmw_zenoh's attachment (int64 seq, int64 stamp, 0x10, 16-byte gid)."""
+
+    def __init__(self, session, domain: int) -> None:
+        self.session, self.domain, self.seq = session, domain, 0
+        self.commands: list[tuple[int, np.ndarray]] = []  # (attachment seq, data)
+        self._lock = threading.Lock()
+        self._sub = session.declare_subscriber(
+            key(domain, "/forward_velocity_controller/commands", F64), self._on_cmd)
+        self._pubs: dict[str, object] = {}
+
+    def _on_cmd(self, sample) -> None:
+        seq, _, n, _ = struct.unpack("<qqB16s", sample.attachment.to_bytes())
+        assert n == 16
+        data = TS.deserialize_cdr(sample.payload.to_bytes(), F64).data
+        with self._lock:
+            self.commands.append((seq, np.array(data)))
+
+    def put(self, k: str, payload: bytes, *, attach: bool = True) -> None:
+        pub = self._pubs.get(k) or self._pubs.setdefault(k, self.session.declare_publisher(k))
+        self.seq += 1
+        a = struct.pack("<qqB16s", self.seq, time.time_ns(), 16, b"\x07" * 16)
+        pub.put(payload, attachment=a if attach else None)
+
+    def close(self) -> None:
+        self._sub.undeclare()
+        for p in self._pubs.values():
+            p.undeclare()
+
+
+@contextmanager
+def ros2_node(domain: int, namespace: str):
+    port = free_tcp_port()
+    controller = Controller.from_config(load_config(PANDA))
+    with node_settings(port).open() as s_node, client_settings(port).open() as s_client:
+        node = ControlNode(controller, s_node, NodeOptions(namespace=namespace, target_timeout=60.0),
+                           ros2=Ros2Options(domain_id=domain))
+        ros, native = RosClient(s_client, domain), NodeClient(s_client, namespace, block=True)
+        bg = Background(node).start()
+        try:
+            assert native.wait_for(lambda: native.last_command() is not None and ros.commands,
+                                   10.0), "no command arrived"
+            yield node, ros, native
+        finally:
+            bg.stop()
+            node.close()
+            ros.close()
+            native.close()
+
+
+def test_shuffled_joint_states_give_commands_in_model_order_equal_to_the_solve():
+    cfg = load_config(PANDA)
+    ref = Controller.from_config(load_config(PANDA))
+    names = list(ref.joint_names)
+    rng = np.random.default_rng(3)
+    states: dict[int, np.ndarray] = {}
+    with ros2_node(31, "redctl/ros2_e2e") as (node, ros, native):
+        js_key = key(31, "/joint_states", JS)
+        for _ in range(12):
+            q = cfg.q0 + rng.normal(0.0, 0.05, 7)
+            order = rng.permutation(9)  # 7 arm joints + the 2 fingers, shuffled
+            all_names = names + ["panda_finger_joint1", "panda_finger_joint2"]
+            all_q = np.concatenate([q, [0.02, 0.02]])
+            stamp = time.time_ns()
+            ros.put(js_key, joint_state_cdr([all_names[i] for i in order], all_q[order], stamp))
+            states[stamp] = q
+            assert native.wait_for(lambda s=stamp: any(
+                c.state_stamp_ns == s for _, c in native.snapshot()[0]), 10.0)
+        last = native.last_command().seq
+        assert native.wait_for(lambda: ros.commands and ros.commands[-1][0] >= last + 1, 10.0)
+    cmds = {c.seq: c for _, c in native.snapshot()[0]}
+    seqs = [s for s, _ in ros.commands]
+    assert seqs == sorted(set(seqs)) and len(seqs) > 20  # strictly increasing
+    compared = set()
+    for seq, data in ros.commands:
+        cmd, prev = cmds.get(seq - 1), cmds.get(seq - 2)  # rmw_zenoh counts from 1, the node from 0
+        if cmd is None:
+            continue
+        np.testing.assert_array_equal(data, cmd.qdot)  # the same command, model order
+        if cmd.state_stamp_ns in states and prev is not None and cmd.status != "stale_state":
+            expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot)
+            np.testing.assert_allclose(data, expected.qdot, rtol=0, atol=1e-9)
+            compared.add(cmd.state_stamp_ns)
+    assert len(compared) >= 10  # (a state superseded before its first cycle is never used)
+    assert node.counters["state_received"] == 12 and node.counters["state_dropped"] == 0
+
+
+def test_liveliness_tokens_on_the_wire_and_the_command_gid():
+    with ros2_node(32, "redctl/ros2_graph") as (node, ros, _):
+        replies = ros.session.liveliness().get("@ros2_lv/32/**", timeout=5.0)
+        tokens = {str(r.ok.key_expr) for r in replies if r.ok is not None}
+        zid = str(node.session.info.zid())
+        f64_hash = TS.hash_rihs01(F64)
+        base = f"@ros2_lv/32/{zid}/0"
+        assert f"{base}/0/NN/%/%/redctl" in tokens
+        mp = [t for t in tokens if "/MP/" in t and "%forward_velocity_controller%commands" in t]
+        assert mp == [(f"{base}/{mp[0].split('/')[4]}/MP/%/%/redctl/%forward_velocity_controller"
+                       f"%commands/std_msgs::msg::dds_::Float64MultiArray_/{f64_hash}/::,10:,:,:,,")]
+        assert any(t.endswith(f"/MS/%/%/redctl/%joint_states/sensor_msgs::msg::dds_::JointState_/"
+                              f"{TS.hash_rihs01(JS)}/::,10:,:,:,,") for t in tokens)
+        assert any("/MS/%/%/redctl/%redctl%hand%twist/" in t for t in tokens)
+        assert any("/MP/%/%/redctl/%diagnostics/diagnostic_msgs::msg::dds_::DiagnosticArray_/"
+                   in t for t in tokens)
+        # the command's attachment carries the GID rmw_zenoh derives from the MP token
+        import xxhash
+        d = xxhash.xxh3_128_digest(mp[0].encode())
+        got: list[bytes] = []
+        sub = ros.session.declare_subscriber(
+            key(32, "/forward_velocity_controller/commands", F64),
+            lambda s: got.append(s.attachment.to_bytes()))
+        deadline = time.monotonic() + 10.0
+        while not got and time.monotonic() < deadline:
+            time.sleep(0.01)
+        sub.undeclare()
+        assert got and got[0][17:] == d[8:][::-1] + d[:8][::-1]
+
+
+@pytest.mark.parametrize("case", ["wrong_hash", "garbage", "truncated", "nan", "lengths",
+                                  "missing_joint", "no_attachment", "wrong_frame"])
+def test_bad_ros_input_is_dropped_and_counted(case):
+    cfg = load_config(PANDA)
+    names = [f"panda_joint{k}" for k in range(1, 8)]
+    with ros2_node(33, f"redctl/ros2_bad_{case}") as (node, ros, native):
+        js_key = key(33, "/joint_states", JS)
+        good = time.time_ns()
+        goods = {0, good}  # the stamps commands may come from (0: none, the stop ramp)
+        ros.put(js_key, joint_state_cdr(names, cfg.q0, good))
+        assert native.wait_for(lambda: node.counters["state_received"] == 1
+                               and node._state is not None, 10.0)
+        stamp = time.time_ns()
+        payload, k, counter = joint_state_cdr(names, cfg.q0 + 0.01, stamp), js_key, None
+        attach = True
+        if case == "wrong_hash":
+            k = key(33, "/joint_states", JS, "RIHS01_" + "0" * 64)
+        elif case == "garbage":
+            payload, counter = b"\x00\x01\x00\x00" + bytes(range(200, 255)), "state_malformed"
+        elif case == "truncated":
+            payload, counter = payload[: len(payload) // 2], "state_malformed"
+        elif case == "nan":
+            q = cfg.q0.copy()
+            q[3] = np.nan
+            payload, counter = joint_state_cdr(names, q, stamp), "state_non_finite"
+        elif case == "lengths":
+            payload, counter = joint_state_cdr(names, cfg.q0[:6], stamp), "state_wrong_length"
+        elif case == "missing_joint":
+            payload, counter = joint_state_cdr(names[:6], cfg.q0[:6], stamp), \
+                "state_missing_joint"
+        elif case == "no_attachment":
+            attach, counter = False, "state_malformed"
+        elif case == "wrong_frame":
+            tw = T["geometry_msgs/msg/TwistStamped"](header(stamp, "camera_link"), T[
+                "geometry_msgs/msg/Twist"](T["geometry_msgs/msg/Vector3"](0.1, 0.0, 0.0),
+                                           T["geometry_msgs/msg/Vector3"](0.0, 0.0, 0.0)))
+            payload = bytes(TS.serialize_cdr(tw, "geometry_msgs/msg/TwistStamped"))
+            k, counter = key(33, "/redctl/hand/twist", "geometry_msgs/msg/TwistStamped"), \
+                "target_wrong_frame"
+        ros.put(k, payload, attach=attach)
+        if counter is not None:
+            assert native.wait_for(lambda: node.counters[counter] == 1, 10.0), \
+                node.counters.snapshot()
+        else:  # another type hash is another key: never delivered to the node. A good state
+            # sent after it on the same link arrives after it: when it is counted, the
+            # first would have been
+            good = time.time_ns()
+            goods.add(good)
+            ros.put(js_key, joint_state_cdr(names, cfg.q0, good))
+            assert native.wait_for(lambda: node.counters["state_received"] == 2, 10.0)
+            assert native.wait_for(lambda: node._state[0].stamp_ns == good, 10.0)
+        kind = counter.split("_")[0] if counter else "state"
+        assert node.counters[f"{kind}_dropped"] == (1 if counter else 0)
+        assert node._state[0].stamp_ns == good  # the last good state stays in force
+        assert node.counters["target_applied"] == 0
+        seen = native.last_command().seq
+        assert native.wait_for(lambda: native.last_command().seq >= seen + 5, 10.0)
+    for seq, data in ros.commands:
+        assert np.all(np.isfinite(data)) and data.shape == (7,)
+    assert all(c.state_stamp_ns in goods for _, c in native.snapshot()[0])
