@@ -1,9 +1,9 @@
-"""The zenoh entities of the controller as one ROS 2 node on rmw_zenoh, beside the native keys.
+"""The controller as one ROS 2 node on rmw_zenoh, beside the native keys, in one session.
 
-:class:`Ros2Bridge` declares, in the node's own zenoh session, the node's liveliness token,
-a subscription (token + zenoh subscriber on the exact data key: rmw_zenoh matches type hashes
-exactly, no wildcard) for the joint states and for each task target topic, and a publisher
-(token + zenoh publisher) for the command, the optional JointState command and
+:class:`Ros2Bridge` declares, through a :class:`~controller.ros2.graph.Ros2Graph`, the node's
+token, a subscription (token + zenoh subscriber on the exact data key: rmw_zenoh matches type
+hashes exactly, no wildcard) for the joint states and for each task target topic, and a
+publisher (token + zenoh publisher) for the command, the optional JointState command and
 ``/diagnostics``. It gives the :class:`~controller.node.node.ControlNode` its extra inputs
 (:attr:`state_inputs`, :attr:`target_inputs`: a subscriber and a decoder into the node's own
 messages) and takes its outputs (:meth:`publish_command`, :meth:`publish_status`). The node
@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -26,16 +25,7 @@ import zenoh
 from controller.node.wire import MALFORMED, Command, PayloadError, Status
 from controller.ros2 import attachment as att
 from controller.ros2 import messages as m
-from controller.ros2.keys import fully_qualified, topic_key
-from controller.ros2.liveliness import (
-    PUBLISHER,
-    SUBSCRIPTION,
-    NodeIdentity,
-    Qos,
-    endpoint_token,
-    gid,
-    node_token,
-)
+from controller.ros2.graph import Ros2Graph
 from controller.ros2.options import Ros2Options
 from tasks.frame import FrameTask
 from tasks.point import PointTask
@@ -55,22 +45,6 @@ def root_frame(robot: Any) -> str:
     return str(frames[0].name) if frames else "universe"
 
 
-@dataclass
-class _Publisher:
-    """One ROS publisher: zenoh publisher, token, GID, sequence number (from 1)."""
-
-    publisher: zenoh.Publisher
-    token: Any
-    gid: bytes
-    layout: str
-    seq: int = 1
-
-    def put(self, payload: bytes) -> None:
-        a = att.Attachment(self.seq, time.time_ns(), self.gid)
-        self.seq += 1
-        self.publisher.put(payload, attachment=att.encode(a, self.layout))
-
-
 class Ros2Bridge:
     """The ROS 2 side of a control node (see the module docstring).
 
@@ -84,93 +58,61 @@ class Ros2Bridge:
     def __init__(self, session: zenoh.Session, controller: Any, options: Ros2Options, *,
                  queue: int = 4096) -> None:
         self.options = options
-        self.session = session
+        self.graph = Ros2Graph(session, options)
+        self.msgs, self.tokens = self.graph.msgs, self.graph.tokens
         self.joint_names = [str(n) for n in controller.joint_names]
         stack = controller.stack
         self.world_frame = options.world_frame or root_frame(stack.robot)
-        self.msgs = m.Ros2Messages(options.distro)
-        self.identity = NodeIdentity(domain_id=int(options.domain_id), zid=str(session.info.zid()),
-                                     node_id=0, namespace=options.namespace,
-                                     name=options.node_name)
-        self._next_id = 1
-        self._qos = Qos(depth=options.qos_depth)
-        self._layout = options.attachment
-        self._entities: list[Any] = [session.liveliness().declare_token(node_token(self.identity))]
-        #: data key -> liveliness token of every endpoint (for the docs and the tests)
-        self.tokens: dict[str, str] = {"node": node_token(self.identity)}
-        self._queue = queue
-        self._matcher = m.JointMatcher(self.joint_names)
+        fifo = zenoh.handlers.FifoChannel
+        matcher = m.JointMatcher(self.joint_names)
+        msgs = self.msgs
         self.state_inputs: list[tuple[Any, Callable[[zenoh.Sample], Any]]] = [
-            (self._subscribe(options.joint_states, m.JOINT_STATE), self._decode_state)]
+            (self.graph.subscribe(options.joint_states, m.JOINT_STATE, fifo(queue)),
+             self._checked(lambda p: m.joint_state(msgs, p, matcher)))]
         self.target_inputs: list[tuple[Any, str, Callable[[zenoh.Sample], Any]]] = []
         for name, task in stack.tasks.items():
             for suffix, msgtype, decode in self._target_decoders(task):
                 topic = f"{options.target_prefix}/{name}/{suffix}"
-                self.target_inputs.append((self._subscribe(topic, msgtype), name, decode))
-        self._cmd = self._advertise(options.command, m.FLOAT64_ARRAY)
-        self._cmd_js = (self._advertise(options.joint_velocity, m.JOINT_STATE)
+                self.target_inputs.append(
+                    (self.graph.subscribe(topic, msgtype, fifo(queue)), name, decode))
+        self._cmd = self.graph.advertise(options.command, m.FLOAT64_ARRAY)
+        self._cmd_js = (self.graph.advertise(options.joint_velocity, m.JOINT_STATE)
                         if options.command_joint_state else None)
-        self._diag = self._advertise(options.diagnostics, m.DIAGNOSTIC_ARRAY)
+        self._diag = self.graph.advertise(options.diagnostics, m.DIAGNOSTIC_ARRAY)
         self._diag_next = 0.0
         self._hardware_id = str(getattr(stack.robot, "name", "robot"))
 
-    # ---------------------------------------------------------------- declaration
-    def _entity(self, kind: str, topic: str, msgtype: str) -> tuple[str, str]:
-        topic = fully_qualified(topic, self.options.namespace)
-        key = topic_key(self.identity.domain_id, topic, msgtype, self.msgs.hashes[msgtype])
-        token = endpoint_token(self.identity, self._next_id, kind, topic, msgtype,
-                               self.msgs.hashes[msgtype], self._qos)
-        self._next_id += 1
-        self.tokens[key] = token
-        self._entities.append(self.session.liveliness().declare_token(token))
-        return key, token
-
-    def _subscribe(self, topic: str, msgtype: str) -> Any:
-        key, _ = self._entity(SUBSCRIPTION, topic, msgtype)
-        sub = self.session.declare_subscriber(key, zenoh.handlers.FifoChannel(self._queue))
-        self._entities.append(sub)
-        return sub
-
-    def _advertise(self, topic: str, msgtype: str) -> _Publisher:
-        key, token = self._entity(PUBLISHER, topic, msgtype)
-        pub = self.session.declare_publisher(key, congestion_control=zenoh.CongestionControl.DROP,
-                                             express=False)
-        self._entities.append(pub)
-        return _Publisher(pub, token, gid(token), self._layout)
-
     def _target_decoders(self, task: Any) -> list[tuple[str, str, Callable[[zenoh.Sample], Any]]]:
-        """(topic suffix, message type, decoder) of each target topic of ``task``."""
+        """(topic suffix, message type, decoder) of each target topic of ``task``.
+
+        Frame tasks: ``twist``, ``pose`` and ``point`` (the position alone); point tasks:
+        ``point``; posture tasks: ``joints`` (by name).
+        """
         msgs, world = self.msgs, self.world_frame
+        point = ("point", m.POINT_STAMPED, self._checked(lambda p: m.point_target(msgs, p, world)))
         if isinstance(task, FrameTask):
             rows = np.array([_FRAME_AXES.index(a) for a in task.axes], dtype=np.intp)
             return [("twist", m.TWIST_STAMPED,
                      self._checked(lambda p: m.twist_target(msgs, p, rows, world))),
                     ("pose", m.POSE_STAMPED,
-                     self._checked(lambda p: m.pose_target(msgs, p, world)))]
+                     self._checked(lambda p: m.pose_target(msgs, p, world))), point]
         if isinstance(task, PointTask):
-            return [("point", m.POINT_STAMPED,
-                     self._checked(lambda p: m.point_target(msgs, p, world)))]
+            return [point]
         if isinstance(task, PostureTask):
             matcher = m.JointMatcher([self.joint_names[int(i)] for i in task.joints])
             return [("joints", m.JOINT_STATE,
                      self._checked(lambda p: m.posture_target(msgs, p, matcher)))]
         return []
 
-    # ---------------------------------------------------------------- inputs
-    def _attachment(self, sample: zenoh.Sample) -> None:
-        raw = sample.attachment
-        try:
-            att.decode(raw.to_bytes() if raw is not None else None, self._layout)
-        except att.AttachmentError as exc:
-            raise PayloadError(MALFORMED, f"attachment: {exc}") from None
-
-    def _decode_state(self, sample: zenoh.Sample) -> Any:
-        self._attachment(sample)
-        return m.joint_state(self.msgs, sample.payload.to_bytes(), self._matcher)
-
     def _checked(self, decode: Callable[[bytes], Any]) -> Callable[[zenoh.Sample], Any]:
+        """``decode`` of the payload, after the attachment check (``malformed`` without one)."""
+        check = self.graph.check_attachment
+
         def run(sample: zenoh.Sample) -> Any:
-            self._attachment(sample)
+            try:
+                check(sample)
+            except att.AttachmentError as exc:
+                raise PayloadError(MALFORMED, f"attachment: {exc}") from None
             return decode(sample.payload.to_bytes())
         return run
 
@@ -193,15 +135,10 @@ class Ros2Bridge:
 
     def describe(self) -> dict[str, Any]:
         """The ROS 2 side for the node's ``<ns>/config``: world frame, keys and tokens."""
-        return {"domain_id": self.identity.domain_id, "node": self.options.node_name,
-                "world_frame": self.world_frame, "attachment": self._layout,
+        return {"domain_id": self.graph.identity.domain_id, "node": self.options.node_name,
+                "world_frame": self.world_frame, "attachment": self.options.attachment,
                 "tokens": dict(self.tokens)}
 
     def close(self) -> None:
         """Undeclare every token, subscriber and publisher (idempotent)."""
-        entities, self._entities = self._entities, []
-        for entity in entities:
-            try:
-                entity.undeclare()
-            except zenoh.ZError:
-                pass
+        self.graph.close()
