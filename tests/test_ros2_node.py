@@ -14,7 +14,6 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
-import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from controller.config import load_config
@@ -166,63 +165,71 @@ def test_liveliness_tokens_on_the_wire_and_the_command_gid():
         assert got and got[0][17:] == d[8:][::-1] + d[:8][::-1]
 
 
-@pytest.mark.parametrize("case", ["wrong_hash", "garbage", "truncated", "nan", "lengths",
-                                  "missing_joint", "no_attachment", "wrong_frame"])
-def test_bad_ros_input_is_dropped_and_counted(case):
+CASES = ["wrong_hash", "garbage", "truncated", "nan", "lengths", "missing_joint",
+         "no_attachment", "wrong_frame"]
+
+
+def bad_input(case: str, names, q0, js_key: str, stamp: int):
+    """(key, payload, with attachment, the counter that counts its drop or None)."""
+    payload = joint_state_cdr(names, q0 + 0.01, stamp)
+    if case == "wrong_hash":  # another type hash is another key: never delivered
+        return key(33, "/joint_states", JS, "RIHS01_" + "0" * 64), payload, True, None
+    if case == "garbage":
+        return js_key, b"\x00\x01\x00\x00" + bytes(range(200, 255)), True, "state_malformed"
+    if case == "truncated":
+        return js_key, payload[: len(payload) // 2], True, "state_malformed"
+    if case == "nan":
+        q = q0.copy()
+        q[3] = np.nan
+        return js_key, joint_state_cdr(names, q, stamp), True, "state_non_finite"
+    if case == "lengths":  # 7 names, 6 positions
+        return js_key, joint_state_cdr(names, q0[:6], stamp), True, "state_wrong_length"
+    if case == "missing_joint":
+        return js_key, joint_state_cdr(names[:6], q0[:6], stamp), True, "state_missing_joint"
+    if case == "no_attachment":
+        return js_key, payload, False, "state_malformed"
+    assert case == "wrong_frame"
+    v3 = T["geometry_msgs/msg/Vector3"]
+    tw = T["geometry_msgs/msg/TwistStamped"](
+        header(stamp, "camera_link"), T["geometry_msgs/msg/Twist"](v3(0.1, 0.0, 0.0),
+                                                                   v3(0.0, 0.0, 0.0)))
+    return (key(33, "/redctl/hand/twist", "geometry_msgs/msg/TwistStamped"),
+            bytes(TS.serialize_cdr(tw, "geometry_msgs/msg/TwistStamped")), True,
+            "target_wrong_frame")
+
+
+def test_bad_ros_input_is_dropped_and_counted():
+    """Each bad input is counted under its reason, the last good state stays in force, and
+    every command stays finite and comes from a good state. After each bad input a good
+    state follows on the same link: once it is counted, the bad one was handled (zenoh keeps
+    the order of one session's samples), so a never-delivered input is checked too."""
     cfg = load_config(PANDA)
     names = [f"panda_joint{k}" for k in range(1, 8)]
-    with ros2_node(33, f"redctl/ros2_bad_{case}") as (node, ros, native):
+    with ros2_node(33, "redctl/ros2_bad") as (node, ros, native):
         js_key = key(33, "/joint_states", JS)
-        good = time.time_ns()
-        goods = {0, good}  # the stamps commands may come from (0: none, the stop ramp)
-        ros.put(js_key, joint_state_cdr(names, cfg.q0, good))
-        assert native.wait_for(lambda: node.counters["state_received"] == 1
-                               and node._state is not None, 10.0)
-        stamp = time.time_ns()
-        payload, k, counter = joint_state_cdr(names, cfg.q0 + 0.01, stamp), js_key, None
-        attach = True
-        if case == "wrong_hash":
-            k = key(33, "/joint_states", JS, "RIHS01_" + "0" * 64)
-        elif case == "garbage":
-            payload, counter = b"\x00\x01\x00\x00" + bytes(range(200, 255)), "state_malformed"
-        elif case == "truncated":
-            payload, counter = payload[: len(payload) // 2], "state_malformed"
-        elif case == "nan":
-            q = cfg.q0.copy()
-            q[3] = np.nan
-            payload, counter = joint_state_cdr(names, q, stamp), "state_non_finite"
-        elif case == "lengths":
-            payload, counter = joint_state_cdr(names, cfg.q0[:6], stamp), "state_wrong_length"
-        elif case == "missing_joint":
-            payload, counter = joint_state_cdr(names[:6], cfg.q0[:6], stamp), \
-                "state_missing_joint"
-        elif case == "no_attachment":
-            attach, counter = False, "state_malformed"
-        elif case == "wrong_frame":
-            tw = T["geometry_msgs/msg/TwistStamped"](header(stamp, "camera_link"), T[
-                "geometry_msgs/msg/Twist"](T["geometry_msgs/msg/Vector3"](0.1, 0.0, 0.0),
-                                           T["geometry_msgs/msg/Vector3"](0.0, 0.0, 0.0)))
-            payload = bytes(TS.serialize_cdr(tw, "geometry_msgs/msg/TwistStamped"))
-            k, counter = key(33, "/redctl/hand/twist", "geometry_msgs/msg/TwistStamped"), \
-                "target_wrong_frame"
-        ros.put(k, payload, attach=attach)
-        if counter is not None:
-            assert native.wait_for(lambda: node.counters[counter] == 1, 10.0), \
-                node.counters.snapshot()
-        else:  # another type hash is another key: never delivered to the node. A good state
-            # sent after it on the same link arrives after it: when it is counted, the
-            # first would have been
+        goods = {0}  # the stamps commands may come from (0: none, the stop ramp)
+        for i, case in enumerate(CASES):
+            before = node.counters.snapshot()
+            k, payload, attach, counter = bad_input(case, names, cfg.q0, js_key, time.time_ns())
+            ros.put(k, payload, attach=attach)
             good = time.time_ns()
             goods.add(good)
             ros.put(js_key, joint_state_cdr(names, cfg.q0, good))
-            assert native.wait_for(lambda: node.counters["state_received"] == 2, 10.0)
-            assert native.wait_for(lambda: node._state[0].stamp_ns == good, 10.0)
-        kind = counter.split("_")[0] if counter else "state"
-        assert node.counters[f"{kind}_dropped"] == (1 if counter else 0)
-        assert node._state[0].stamp_ns == good  # the last good state stays in force
+            assert native.wait_for(lambda g=good: node._state is not None
+                                   and node._state[0].stamp_ns == g, 10.0), case
+            after = node.counters.snapshot()
+            dropped = {c: after[c] - before.get(c, 0) for c in after
+                       if after[c] != before.get(c, 0) and ("dropped" in c or c.startswith(
+                           ("state_", "target_")) and not c.endswith("received"))}
+            if counter is None:
+                assert dropped == {}, case
+                assert after["state_received"] - before["state_received"] == 1
+            else:
+                kind = counter.split("_")[0]
+                assert dropped == {counter: 1, f"{kind}_dropped": 1}, (case, dropped)
         assert node.counters["target_applied"] == 0
         seen = native.last_command().seq
         assert native.wait_for(lambda: native.last_command().seq >= seen + 5, 10.0)
-    for seq, data in ros.commands:
-        assert np.all(np.isfinite(data)) and data.shape == (7,)
+    assert ros.commands and all(np.all(np.isfinite(d)) and d.shape == (7,)
+                                for _, d in ros.commands)
     assert all(c.state_stamp_ns in goods for _, c in native.snapshot()[0])

@@ -26,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--radius", type=float, default=None, metavar="M", help="circle radius [m]")
     parser.add_argument("--period", type=float, default=None, metavar="S", help="one lap [s]")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.add_argument("--ros2", action="store_true",
+                        help="the loop on the ROS 2 wire: /joint_states, the Float64MultiArray "
+                        "command and the targets over rmw_zenoh (docs/ros2.md)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -56,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
                    if v is not None}
         circle = replace(circle, **changes)
     summary = run_demo(args.config, duration=args.duration, out_dir=args.out, rate=args.rate,
-                       circle=circle, task=args.task, live=not args.quiet)
+                       circle=circle, task=args.task, live=not args.quiet, ros2=args.ros2)
     print(format_summary(summary))
     return 0 if summary["node_rc"] == 0 else 1
 

@@ -28,12 +28,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="std of Gaussian noise on the published positions [rad or m]")
     parser.add_argument("--seed", type=int, default=0, help="seed of the noise")
     parser.add_argument("--quiet", action="store_true", help="no start/stop lines on stderr")
+    parser.add_argument("--ros2", action="store_true",
+                        help="publish /joint_states and take the Float64MultiArray command over "
+                        "rmw_zenoh (YAML node.ros2 or its defaults; docs/ros2.md)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Simulate until SIGINT/SIGTERM or ``--duration``; 0 on a clean stop."""
     limit_blas_threads(1)  # small matrices: BLAS threads cost more than they save
     from controller.node.sim import simulator_for
+    from controller.ros2.options import ros2_options
 
     cfg = load_node_config(args.config, rate_hz=args.rate)
     namespace = namespace_of(cfg, args.namespace)
@@ -41,10 +45,12 @@ def run(args: argparse.Namespace) -> int:
     settings = session_settings(cfg, args, role="client")
     with stop_on_signals() as stop, settings.open() as session:
         sim = simulator_for(cfg, session, namespace=namespace, wire=wire, latency=args.latency,
-                            noise=args.noise, seed=args.seed)
+                            noise=args.noise, seed=args.seed,
+                            ros2=ros2_options(cfg.node.ros2, enabled=args.ros2))
         run_until_stopped(
             sim, args, stop,
-            started=f"redctl sim: {namespace} at {1.0 / sim.dt:g} Hz, {sim.n} joints, connect "
+            started=f"redctl sim: {namespace if sim.ros2 is None else 'ROS 2'} at "
+            f"{1.0 / sim.dt:g} Hz, {sim.n} joints, connect "
             f"{list(settings.connect) or 'default'}",
             stopped=lambda c: f"redctl sim: stopped after {c['states']} states, "
             f"{c['cmd_received']} commands ({c['cmd_dropped']} dropped, {c['cmd_clipped']} "

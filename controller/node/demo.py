@@ -92,17 +92,22 @@ def default_circle(cfg: Any, start: np.ndarray, *, default_config: bool) -> Circ
                   start=tuple(start))
 
 
-def _serve_command(config: str, *, endpoint: str, namespace: str, rate: float | None) -> list[str]:
+def _serve_command(config: str, *, endpoint: str, namespace: str, rate: float | None,
+                   ros2: bool = False) -> list[str]:
     cmd = [sys.executable, "-m", "controller.node.cli_serve", config, "--listen", endpoint,
            "--namespace", namespace, "--status-every", "5", "--quiet"]
-    return cmd + (["--rate", str(rate)] if rate else [])
+    return cmd + (["--rate", str(rate)] if rate else []) + (["--ros2"] if ros2 else [])
 
 
 def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
              out_dir: str | os.PathLike = "out/demo", rate: float | None = None,
              circle: Circle | None = None, task: str | None = None, live: bool = True,
-             stream: Any = None) -> dict[str, Any]:
+             stream: Any = None, ros2: bool = False) -> dict[str, Any]:
     """Run node + simulator + circle targets for ``duration`` [s]; returns the summary.
+
+    ``ros2``: joint states, commands and targets go over the ROS 2 wire (rmw_zenoh topics,
+    :mod:`controller.ros2`); the report still reads the node's native command and status
+    keys, which the node publishes as well.
 
     Raises:
         RedctlError: the node process failed to start or died.
@@ -125,12 +130,13 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
     circle = circle or default_circle(cfg, start, default_config=config is None
                                       or Path(path).resolve() == DEFAULT_CONFIG)
     node_proc = subprocess.Popen(_serve_command(path, endpoint=loopback_endpoint(port),
-                                                namespace=ns, rate=rate),
+                                                namespace=ns, rate=rate, ros2=ros2),
                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         with client_settings(port).open() as session:
             client = NodeClient(session, ns, wire=wire)
-            sim = simulator_for(cfg, session, namespace=ns, wire=wire)
+            ros2_opts, send = _ros2_side(cfg, session, client, enabled=ros2)
+            sim = simulator_for(cfg, session, namespace=ns, wire=wire, ros2=ros2_opts)
             sim.clock.spin_s = 0.0  # sleep only: this process also records and publishes targets
             if not client.wait_for(lambda: client.last_command() is not None
                                    or node_proc.poll() is not None, 60.0) or node_proc.poll() is not None:
@@ -142,7 +148,7 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
             try:
                 while (t := time.perf_counter() - t0) < duration:
                     p, v = circle.reference(t)
-                    client.send_target(the_task.name, **target_fields(the_task, p, v))
+                    send(the_task, target_fields(the_task, p, v))
                     rec.sample(t, p, sim.q)
                     if live and t >= next_line:
                         print(live_line(t, rec, client), file=stream, flush=True)
@@ -166,6 +172,19 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
                         sim_counters=sim.counters.snapshot())
     summary["files"] = write_outputs(summary, rec, cmds, statuses, cfg, Path(out_dir))
     return summary
+
+
+def _ros2_side(cfg: Any, session: Any, client: Any, *, enabled: bool) -> tuple[Any, Any]:
+    """(ROS 2 options or None, ``send(task, fields)``: the targets on the chosen wire)."""
+    if not enabled:
+        return None, lambda task, fields: client.send_target(task.name, **fields)
+    from controller.ros2.bridge import root_frame
+    from controller.ros2.options import ros2_options
+    from controller.ros2.targets import TargetSender
+
+    options = ros2_options(cfg.node.ros2, enabled=True)
+    sender = TargetSender(session, options, options.world_frame or root_frame(cfg.robot))
+    return options, sender.send
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 5.0) -> float:

@@ -45,12 +45,16 @@ class Simulator:
         seed: seed of the noise generator.
         cmd_timeout: commands older than this are replaced by zero [s].
         record: how many latency samples to keep (0: none).
+        ros2: :class:`controller.ros2.options.Ros2Options`: speak ROS 2 instead (joint states
+            on its ``joint_states`` topic, the Float64MultiArray command in), or None.
+        joint_names: the joint names of the ROS 2 joint states (needed with ``ros2``).
     """
 
     def __init__(self, session: zenoh.Session, *, namespace: str, q0: Any, dt: float,
                  velocity_limits: Any, position_limits: tuple[Any, Any] | None = None,
                  wire: str = "zenoh-ext", latency: float = 0.0, noise: float = 0.0, seed: int = 0,
-                 cmd_timeout: float = 0.1, record: int = 0) -> None:
+                 cmd_timeout: float = 0.1, record: int = 0, ros2: Any = None,
+                 joint_names: Any = None) -> None:
         self.q = np.array(q0, dtype=float).reshape(-1)
         n = self.q.size
         if n == 0 or not np.isfinite(self.q).all():
@@ -89,17 +93,29 @@ class Simulator:
         self._published: dict[int, int] = {}  # state stamp -> publication time [ns]
         self._latency = np.zeros(max(int(record), 0))
         self._n_latency = 0
-        self._pub = session.declare_publisher(
-            self.keys.state, encoding=zenoh.Encoding(ENCODINGS[wire]),
-            congestion_control=zenoh.CongestionControl.DROP, express=False)
-        self._sub = session.declare_subscriber(self.keys.cmd, self._on_command)
+        #: the ROS 2 side (controller.ros2.sim.SimWire), None on the native keys
+        self.ros2 = None
+        self._encode = lambda state: state.encode(wire)
+        self._decode = lambda sample: Command.decode(sample.payload.to_bytes(), wire)
+        if ros2 is None:
+            self._pub = session.declare_publisher(
+                self.keys.state, encoding=zenoh.Encoding(ENCODINGS[wire]),
+                congestion_control=zenoh.CongestionControl.DROP, express=False)
+            self._sub = session.declare_subscriber(self.keys.cmd, self._on_command)
+        else:
+            from controller.ros2.sim import SimWire
+
+            self.ros2 = SimWire(session, ros2, joint_names)
+            self._encode, self._decode = self.ros2.encode_state, self.ros2.decode_command
+            self._pub = self.ros2.state_publisher
+            self._sub = self.ros2.subscribe_commands(self._on_command)
 
     def _on_command(self, sample: zenoh.Sample) -> None:
         now_ns = time.time_ns()
         arrival = time.perf_counter()
         self.counters.inc("cmd_received")
         try:
-            cmd = Command.decode(sample.payload.to_bytes(), self.wire).check_sizes(n=self.n)
+            cmd = self._decode(sample).check_sizes(n=self.n)
         except PayloadError:  # malformed, or qdot of the wrong length or not finite
             self.counters.inc("cmd_dropped")
             return
@@ -145,7 +161,7 @@ class Simulator:
                 self._published[state.stamp_ns] = time.time_ns()
                 if len(self._published) > 1000:  # states no command ever answered
                     self._published.pop(next(iter(self._published)))
-        payload = state.encode(self.wire)
+        payload = self._encode(state)
         with self._pub_lock:  # close() may run in another thread
             if self._closed:
                 return
@@ -186,6 +202,8 @@ class Simulator:
                 entity.undeclare()
             except zenoh.ZError:
                 pass  # session already closed
+        if self.ros2 is not None:
+            self.ros2.close()
 
     def __enter__(self) -> Self:
         return self
@@ -209,6 +227,8 @@ def simulator_for(cfg: Any, session: zenoh.Session, *, namespace: str, wire: str
     """A :class:`Simulator` for a loaded configuration (its robot limits and ``q0``)."""
     dt = 1.0 / rate_hz if rate_hz else cfg.dt
     stack = cfg.stack
+    if kwargs.get("ros2") is not None:
+        kwargs.setdefault("joint_names", list(stack.robot.joint_names))
     return Simulator(session, namespace=namespace, q0=initial_configuration(cfg), dt=dt,
                      velocity_limits=stack.velocity_limits,
                      position_limits=(stack.lower_position_limits, stack.upper_position_limits),
