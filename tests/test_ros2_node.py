@@ -104,7 +104,30 @@ def test_shuffled_joint_states_give_commands_in_model_order_equal_to_the_solve()
     names = list(ref.joint_names)
     rng = np.random.default_rng(3)
     states: dict[int, np.ndarray] = {}
+    # pose targets for both tasks (as the native end-to-end test: no pose latched at a first
+    # evaluation, whose state would differ between the node and the replay)
+    hand = {"position": [0.45, 0.1, 0.45], "quaternion": [1.0, 0.0, 0.0, 0.0],
+            "twist": [0.02, 0.0, 0.0, 0.0, 0.0, 0.0]}
+    ref.set_target("hand", **hand)
+    ref.set_target("elbow", position=[0.0, 0.05, 0.0])
     with ros2_node(31, "redctl/ros2_e2e") as (node, ros, native):
+        assert node.ros2.world_frame == "panda_link0"  # the model's root frame
+        g, t = "geometry_msgs/msg/", time.time_ns()
+        v3, pt = T[g + "Vector3"], T[g + "Point"]
+        ros.put(key(31, "/redctl/hand/pose", g + "PoseStamped"), bytes(TS.serialize_cdr(
+            T[g + "PoseStamped"](header(t, "panda_link0"), T[g + "Pose"](
+                pt(*hand["position"]), T[g + "Quaternion"](*hand["quaternion"]))),
+            g + "PoseStamped")))
+        ros.put(key(31, "/redctl/hand/twist", g + "TwistStamped"), bytes(TS.serialize_cdr(
+            T[g + "TwistStamped"](header(t, "panda_link0"), T[g + "Twist"](
+                v3(*hand["twist"][:3]), v3(*hand["twist"][3:]))), g + "TwistStamped")))
+        ros.put(key(31, "/redctl/elbow/point", g + "PointStamped"), bytes(TS.serialize_cdr(
+            T[g + "PointStamped"](header(t, "panda_link0"), pt(0.0, 0.05, 0.0)),
+            g + "PointStamped")))
+        assert native.wait_for(lambda: node.counters["target_received"] == 3
+                               and node.counters["target_applied"] >= 1
+                               and not node._pending, 10.0), node.counters.snapshot()
+        assert node.counters["target_dropped"] == 0
         js_key = key(31, "/joint_states", JS)
         for _ in range(12):
             q = cfg.q0 + rng.normal(0.0, 0.05, 7)
@@ -217,6 +240,9 @@ def test_bad_ros_input_is_dropped_and_counted():
             ros.put(js_key, joint_state_cdr(names, cfg.q0, good))
             assert native.wait_for(lambda g=good: node._state is not None
                                    and node._state[0].stamp_ns == g, 10.0), case
+            if counter is not None:  # targets are validated after states (the backlog)
+                assert native.wait_for(lambda c=counter, b=before: node.counters[c] > b.get(c, 0),
+                                       10.0), case
             after = node.counters.snapshot()
             dropped = {c: after[c] - before.get(c, 0) for c in after
                        if after[c] != before.get(c, 0) and ("dropped" in c or c.startswith(

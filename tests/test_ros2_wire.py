@@ -57,8 +57,12 @@ def test_attachment_bytes_match_the_fixture(layout, fixture):
     a = att.Attachment(SEQ, STAMP, GID)
     assert att.encode(a, layout) == fixture
     assert att.decode(fixture, layout) == a
-    # 33 bytes: int64 LE, int64 LE, LEB128 length 16, the gid
+    # 33 bytes: int64 LE, int64 LE, LEB128 length 16, the gid -- what the zenoh-ext
+    # serializer writes for (int64, int64, a sequence of 16 bytes), as zenoh-cpp does
     assert len(POSITIONAL) == 33 and POSITIONAL == struct.pack("<qqB16s", SEQ, STAMP, 16, GID)
+    from zenoh.ext import Int64, UInt8, z_serialize
+    assert z_serialize((Int64(SEQ), Int64(STAMP), [UInt8(b) for b in GID])).to_bytes() == \
+        POSITIONAL
 
 
 @pytest.mark.parametrize("bad", [None, b"", POSITIONAL[:20], KEYED, b"\x00" * 8])
