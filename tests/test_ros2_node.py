@@ -79,12 +79,12 @@ class RosClient:
 
 
 @contextmanager
-def ros2_node(domain: int, namespace: str):
+def ros2_node(domain: int, namespace: str, **ros2_options):
     port = free_tcp_port()
     controller = Controller.from_config(load_config(PANDA))
     with node_settings(port).open() as s_node, client_settings(port).open() as s_client:
         node = ControlNode(controller, s_node, NodeOptions(namespace=namespace, target_timeout=60.0),
-                           ros2=Ros2Options(domain_id=domain))
+                           ros2=Ros2Options(domain_id=domain, **ros2_options))
         ros, native = RosClient(s_client, domain), NodeClient(s_client, namespace, block=True)
         bg = Background(node).start()
         try:
@@ -159,7 +159,7 @@ def test_shuffled_joint_states_give_commands_in_model_order_equal_to_the_solve()
 
 
 def test_liveliness_tokens_on_the_wire_and_the_command_gid():
-    with ros2_node(32, "redctl/ros2_graph") as (node, ros, _):
+    with ros2_node(32, "redctl/ros2_graph", command_joint_state=True) as (node, ros, _):
         replies = ros.session.liveliness().get("@ros2_lv/32/**", timeout=5.0)
         tokens = {str(r.ok.key_expr) for r in replies if r.ok is not None}
         zid = str(node.session.info.zid())
@@ -186,6 +186,26 @@ def test_liveliness_tokens_on_the_wire_and_the_command_gid():
             time.sleep(0.01)
         sub.undeclare()
         assert got and got[0][17:] == d[8:][::-1] + d[:8][::-1]
+        # the JointState command (command_joint_state) and /diagnostics, decoded by rosbags
+        seen: dict[str, object] = {}
+        subs = [ros.session.declare_subscriber(
+            key(32, topic, msgtype), lambda s, t=msgtype: seen.setdefault(
+                t, TS.deserialize_cdr(s.payload.to_bytes(), t)))
+            for topic, msgtype in (("/redctl/joint_velocity", JS),
+                                   ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"))]
+        deadline = time.monotonic() + 10.0
+        while len(seen) < 2 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        for sub in subs:
+            sub.undeclare()
+    js_cmd, diag = seen[JS], seen["diagnostic_msgs/msg/DiagnosticArray"]
+    assert list(js_cmd.name) == list(node.controller.joint_names)
+    assert len(js_cmd.velocity) == 7 and len(js_cmd.position) == 0
+    (status,) = diag.status
+    values = {kv.key: kv.value for kv in status.values}
+    # no joint state was sent: the node holds still, an ERROR with its reason and counters
+    assert status.level == 2 and values["status"] == "stale_state"
+    assert {"method", "fallback", "scales", "saturated_joints", "state_dropped"} <= set(values)
 
 
 CASES = ["wrong_hash", "garbage", "truncated", "nan", "lengths", "missing_joint",

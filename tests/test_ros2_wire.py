@@ -17,6 +17,7 @@ Sources (docs/ros2.md has the full list):
 from __future__ import annotations
 
 import struct
+from pathlib import Path
 
 import pytest
 
@@ -26,6 +27,7 @@ from controller.ros2.liveliness import NodeIdentity, Qos, endpoint_token, gid, n
 from controller.ros2.messages import JOINT_STATE, Ros2Messages
 
 JOINT_STATE_HASH = "RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e"
+ROOT = Path(__file__).resolve().parents[1]
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
 
 
@@ -96,3 +98,28 @@ def test_gid_is_xxh3_128_of_the_token_low_half_first():
     import xxhash  # the reference implementation of XXH3 (rmw_zenoh vendors a simplified one)
     digest = xxhash.xxh3_128_digest(token.encode())  # canonical: big-endian, high half first
     assert g == digest[8:][::-1] + digest[:8][::-1]
+
+
+def test_node_ros2_options_from_yaml_with_paths(monkeypatch):
+    import yaml
+
+    from controller.config import load_config
+    from controller.errors import ConfigError
+    from controller.ros2.options import Ros2Options
+
+    raw = yaml.safe_load((ROOT / "config" / "panda.yaml").read_text())
+    raw["node"]["ros2"] = {"domain_id": 300, "distro": "humble", "joint_states": "bad topic",
+                           "colour": 1}
+    with pytest.raises(ConfigError) as err:
+        load_config(raw, base_dir=ROOT / "config")
+    where = {p.path for p in err.value.problems}
+    assert where == {"node.ros2.domain_id", "node.ros2.distro", "node.ros2.joint_states",
+                     "node.ros2.colour"}, where
+    raw["node"]["ros2"] = True
+    monkeypatch.setenv("ROS_DOMAIN_ID", "17")
+    assert load_config(raw, base_dir=ROOT / "config").node.ros2 == Ros2Options(domain_id=17)
+    raw["node"]["ros2"] = {"domain_id": 3, "command_joint_state": True}
+    opts = load_config(raw, base_dir=ROOT / "config").node.ros2
+    assert opts.domain_id == 3 and opts.command_joint_state and opts.node_name == "redctl"
+    del raw["node"]["ros2"]
+    assert load_config(raw, base_dir=ROOT / "config").node.ros2 is None
