@@ -48,6 +48,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="stream a hand target on a horizontal circle of radius R [m] "
                              "(period 4 s, ~200 Hz, as redctl demo) instead of the config's "
                              "one-shot target (0: none)")
+    parser.add_argument("--ros2", action="store_true",
+                        help="the loop on the ROS 2 wire (serve --ros2, the simulator on "
+                        "/joint_states and the Float64MultiArray command; docs/ros2.md)")
     args = parser.parse_args(argv)
 
     from controller.node.cli_common import load_node_config, namespace_of
@@ -63,13 +66,15 @@ def main(argv: list[str] | None = None) -> int:
              "--status-every", str(args.status_every)]
     if args.spin is not None:
         serve += ["--spin", str(args.spin)]
+    if args.ros2:
+        serve += ["--ros2"]
     node = subprocess.Popen(serve, stderr=subprocess.PIPE)
     try:
         with client_settings(port).open() as session:
             client = NodeClient(session, ns)
             expected = int(args.duration * args.rate * 1.2) + 1000
             sim = simulator_for(cfg, session, namespace=ns, wire=cfg.node.get("wire", "zenoh-ext"),
-                                record=expected)
+                                record=expected, ros2=_ros2_options(cfg) if args.ros2 else None)
             if not client.wait_for(lambda: client.last_command() is not None, 60.0):
                 raise SystemExit(f"node did not start: {node.stderr.read().decode()}")
             with Background(sim):
@@ -106,14 +111,18 @@ def main(argv: list[str] | None = None) -> int:
     fallbacks = last.counters["fallbacks"] - status0.counters["fallbacks"]
     ms = 1e3
     target = f"circle r = {args.circle} m" if args.circle > 0.0 else "config target"
-    print(f"node loop: {cfg.file} ({cfg.method}, {target}), {args.rate:.0f} Hz nominal, "
+    print(f"node loop{' (ROS 2 wire)' if args.ros2 else ''}: {cfg.file} ({cfg.method}, "
+          f"{target}), {args.rate:.0f} Hz nominal, "
           f"{elapsed:.1f} s, "
           f"load average {load0[0]:.2f} / {os.cpu_count()} cores at start")
     print(f"  achieved rate      {len(cmds) / elapsed:8.1f} Hz ({len(cmds)} commands)")
     print(f"  deadline misses    {misses:8d} ({100 * misses / max(len(cmds), 1):.2f} % of cycles), "
           f"{skipped} slots skipped, {stale} stale cycles, {fallbacks} fallbacks")
-    print(f"  state->command     p50 {np.percentile(lat, 50) * ms:6.3f} ms   "
-          f"p99 {np.percentile(lat, 99) * ms:6.3f} ms   ({lat.size} states answered)")
+    if lat.size:
+        print(f"  state->command     p50 {np.percentile(lat, 50) * ms:6.3f} ms   "
+              f"p99 {np.percentile(lat, 99) * ms:6.3f} ms   ({lat.size} states answered)")
+    else:  # a Float64MultiArray command does not say which state it was computed from
+        print("  state->command     not measured (ROS 2: the command carries no state stamp)")
     print(f"  cycle compute      p50 {np.percentile(cycle, 50) * ms:6.3f} ms   "
           f"p99 {np.percentile(cycle, 99) * ms:6.3f} ms")
     print(f"  solve ({last.method:>4})       p50 {np.percentile(solve, 50) * ms:6.3f} ms   "
@@ -123,6 +132,12 @@ def main(argv: list[str] | None = None) -> int:
                                              for kind, count in kinds.most_common()))
     print(f"  node exit rc {node.returncode}")
     return 0 if node.returncode == 0 else 1
+
+
+def _ros2_options(cfg: Any) -> Any:
+    from controller.ros2.options import ros2_options
+
+    return ros2_options(cfg.node.ros2, enabled=True)
 
 
 def _stream_circle(client: Any, cfg: Any, radius: float, stop: threading.Event) -> None:
