@@ -11,6 +11,7 @@ and :class:`~controller.node.wire.Status`.
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Sequence
 from typing import Any
 
@@ -78,7 +79,8 @@ class Ros2Messages:
             raise PayloadError(OVERSIZED, f"{len(payload)} bytes > {MAX_PAYLOAD_BYTES}")
         try:
             return self.store.deserialize_cdr(payload, msgtype)
-        except (SerdeError, ValueError, IndexError, KeyError, TypeError) as exc:
+        except (SerdeError, ValueError, IndexError, KeyError, TypeError, OverflowError,
+                struct.error) as exc:  # what rosbags' generated readers raise on bad bytes
             raise PayloadError(MALFORMED, f"not a {msgtype} in CDR: {exc}"[:200]) from None
 
     def header(self, stamp_ns: int, frame_id: str = "") -> Any:
