@@ -60,9 +60,14 @@ class RosClient:
         self._pubs: dict[str, object] = {}
 
     def _on_cmd(self, sample) -> None:
-        seq, _, n, _ = struct.unpack("<qqB16s", sample.attachment.to_bytes())
-        assert n == 16
+        raw = sample.attachment.to_bytes()
         data = TS.deserialize_cdr(sample.payload.to_bytes(), F64).data
+        if len(raw) != 33:  # another layout (seq -1; the keyed test reads it itself)
+            with self._lock:
+                self.commands.append((-1, np.array(data)))
+            return
+        seq, _, n, _ = struct.unpack("<qqB16s", raw)
+        assert n == 16
         with self._lock:
             self.commands.append((seq, np.array(data)))
 
@@ -279,3 +284,32 @@ def test_bad_ros_input_is_dropped_and_counted():
     assert ros.commands and all(np.all(np.isfinite(d)) and d.shape == (7,)
                                 for _, d in ros.commands)
     assert all(c.state_stamp_ns in goods for _, c in native.snapshot()[0])
+
+
+def test_the_keyed_attachment_of_jazzy_0_2_3_is_selected_by_the_option():
+    """``attachment: keyed`` (rmw_zenoh jazzy 0.2.0-0.2.3): the node reads and writes the
+    names-before-values layout, built here with zenoh.ext as that release's
+    ze_serializer calls do, and drops a positional one as malformed."""
+    from zenoh.ext import Int64, z_serialize
+
+    cfg = load_config(PANDA)
+    names = [f"panda_joint{k}" for k in range(1, 8)]
+    with ros2_node(35, "redctl/ros2_keyed", attachment="keyed") as (node, ros, native):
+        js_key = key(35, "/joint_states", JS)
+        pub = ros.session.declare_publisher(js_key)
+        stamp = time.time_ns()
+        keyed = z_serialize(("sequence_number", Int64(1), "source_timestamp", Int64(stamp),
+                             "source_gid", b"\x09" * 16)).to_bytes()
+        pub.put(joint_state_cdr(names, cfg.q0, stamp), attachment=keyed)
+        assert native.wait_for(lambda: node._state is not None
+                               and node._state[0].stamp_ns == stamp, 10.0)
+        ros.put(js_key, joint_state_cdr(names, cfg.q0, time.time_ns()))  # positional
+        assert native.wait_for(lambda: node.counters["state_malformed"] == 1, 10.0)
+        got: list[bytes] = []
+        sub = ros.session.declare_subscriber(
+            key(35, "/forward_velocity_controller/commands", F64),
+            lambda s: got.append(s.attachment.to_bytes()))
+        assert native.wait_for(lambda: len(got) > 0, 10.0)
+        sub.undeclare()
+        pub.undeclare()
+    assert len(got[0]) == 77 and got[0][:16] == b"\x0fsequence_number"
