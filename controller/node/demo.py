@@ -27,6 +27,9 @@ from controller.node.client import Background, NodeClient
 from controller.node.demo_report import Recorder, live_line, summarize, write_outputs
 from controller.node.session import client_settings, free_tcp_port, loopback_endpoint
 from controller.node.sim import initial_configuration, simulator_for
+from controller.ros2.bridge import root_frame
+from controller.ros2.options import ros2_options
+from controller.ros2.targets import TargetSender
 
 #: the default configuration: Panda hand on a circle near its joint limits
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "demo_panda_circle.yaml"
@@ -177,10 +180,6 @@ def _ros2_side(cfg: Any, session: Any, client: Any, *, enabled: bool) -> tuple[A
     """(ROS 2 options or None, ``send(task, fields)``: the targets on the chosen wire)."""
     if not enabled:
         return None, lambda task, fields: client.send_target(task.name, **fields)
-    from controller.ros2.bridge import root_frame
-    from controller.ros2.options import ros2_options
-    from controller.ros2.targets import TargetSender
-
     options = ros2_options(cfg.node.ros2, enabled=True)
     sender = TargetSender(session, options, options.world_frame or root_frame(cfg.robot))
     return options, sender.send

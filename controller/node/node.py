@@ -73,6 +73,8 @@ from controller.node.safety import (
     drop_counter_names,
 )
 from controller.node.wire import ENCODINGS, Command, Status, finite_or
+from controller.ros2.bridge import Ros2Bridge
+from controller.ros2.messages import ROS2_DROP_REASONS
 from tasks import TASK_TYPES
 
 if TYPE_CHECKING:
@@ -180,9 +182,6 @@ class ControlNode:
         #: the ROS 2 side (controller.ros2.bridge.Ros2Bridge), None without ``ros2`` options
         self.ros2 = None
         if ros2 is not None:
-            from controller.ros2.bridge import Ros2Bridge
-            from controller.ros2.messages import ROS2_DROP_REASONS
-
             self.ros2 = Ros2Bridge(session, controller, ros2, queue=INPUT_QUEUE)
             self._state_inputs += self.ros2.state_inputs
             self._target_inputs += self.ros2.target_inputs

@@ -24,6 +24,7 @@ from controller.node.clock import RateClock
 from controller.node.keys import Keys
 from controller.node.safety import Counters, Watchdog
 from controller.node.wire import ENCODINGS, Command, JointState, PayloadError
+from controller.ros2.sim import SimWire
 
 if TYPE_CHECKING:
     from typing_extensions import Self
@@ -103,8 +104,6 @@ class Simulator:
                 congestion_control=zenoh.CongestionControl.DROP, express=False)
             self._sub = session.declare_subscriber(self.keys.cmd, self._on_command)
         else:
-            from controller.ros2.sim import SimWire
-
             self.ros2 = SimWire(session, ros2, joint_names)
             self._encode, self._decode = self.ros2.encode_state, self.ros2.decode_command
             self._pub = self.ros2.state_publisher
