@@ -36,6 +36,7 @@ SUBCOMMANDS: dict[str, str] = {
     "serve": "controller.node.cli_serve",
     "sim": "controller.node.cli_sim",
     "demo": "controller.node.cli_demo",
+    "view": "controller.view.cli",
     "compare": "controller.compare.cli",
     "bench": "controller.bench.cli",
 }

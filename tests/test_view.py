@@ -1,0 +1,314 @@
+"""redctl view: node + simulator + viewer on loopback; the scene against pinocchio and the wire,
+and the page in a real headless Chromium (Debian's ``chromium``), driven over its DevTools
+protocol.
+
+One node (in a thread), one simulator, one viewer and a recording client share a module
+fixture: the recording client is the oracle of what was published (its own subscriptions),
+and pinocchio, called here on its own model built from the URDF, is the oracle of the robot's
+placements.
+"""
+
+from __future__ import annotations
+
+import base64
+import functools
+import io
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+pytest.importorskip("viser", reason="the view extra (viser) is not installed")
+
+from controller import models  # noqa: E402
+from controller.config import load_config  # noqa: E402
+from controller.node.client import Background, NodeClient  # noqa: E402
+from controller.node.node import ControlNode, NodeOptions  # noqa: E402
+from controller.node.session import client_settings, free_tcp_port, node_settings  # noqa: E402
+from controller.node.sim import simulator_for  # noqa: E402
+from controller.node.wire import JointState  # noqa: E402
+from controller.runtime import Controller  # noqa: E402
+from controller.view.app import Viewer  # noqa: E402
+from controller.view.scene import obstacles_from_config  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = str(ROOT / "config" / "demo_panda_circle.yaml")
+NS = f"test/view/{os.getpid()}"
+TARGET = (0.45, 0.05, 0.35)  # hand target [m, world]
+CHROMIUM = next((p for p in (shutil.which("chromium"), shutil.which("chromium-browser"))
+                 if p), None)
+
+
+def wait_until(predicate, timeout=20.0, poll=0.01):
+    end = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > end:
+            return False
+        time.sleep(poll)
+    return True
+
+
+class StateRecorder:
+    """The test's own subscriber of ``<ns>/state/joints``: stamp -> position."""
+
+    def __init__(self, session):
+        self.lock = threading.Lock()
+        self.states: dict[int, np.ndarray] = {}
+        self.newest = 0
+        self.sub = session.declare_subscriber(f"{NS}/state/joints", self._on)
+
+    def _on(self, sample):
+        s = JointState.decode(sample.payload.to_bytes())
+        with self.lock:
+            self.states[s.stamp_ns] = s.position
+            self.newest = max(self.newest, s.stamp_ns)
+
+
+def start_node(cfg, port):
+    session = node_settings(port).open()
+    node = ControlNode(Controller.from_config(cfg), session,
+                       NodeOptions(namespace=NS, wire="zenoh-ext", status_every=1))
+    return session, node, Background(node).start()
+
+
+def stop_node(session, node, bg):
+    bg.stop()
+    node.close()
+    session.close()
+
+
+@pytest.fixture(scope="module")
+def rig():
+    port = free_tcp_port()
+    cfg = load_config(DEMO)
+    node = start_node(cfg, port)
+    sessions = [client_settings(port).open() for _ in range(3)]
+    s_view, s_sim, s_test = sessions
+    viewer = Viewer(load_config(DEMO), s_view, namespace=NS, wire="zenoh-ext",
+                    port=free_tcp_port())  # declared before the recorders: it hears first
+    states = StateRecorder(s_test)
+    client = NodeClient(s_test, NS)
+    sim = simulator_for(cfg, s_sim, namespace=NS, wire="zenoh-ext")
+    sim.clock.spin_s = 0.0
+    sim_bg = Background(sim).start()
+    rig = {"cfg": cfg, "port": port, "node": node, "viewer": viewer, "states": states,
+           "client": client, "sim": sim, "sim_bg": sim_bg, "s_sim": s_sim}
+    try:
+        assert wait_until(lambda: client.last_command() is not None), "no command from the node"
+        client.send_target("hand", position=list(TARGET))
+        yield rig
+    finally:
+        rig["sim_bg"].stop()
+        rig["sim"].close()
+        viewer.close()
+        client.close()
+        states.sub.undeclare()
+        stop_node(*rig["node"])
+        for s in sessions:
+            s.close()
+
+
+@functools.lru_cache(maxsize=1)
+def reference_model():
+    """pinocchio's own Panda model and visual geometry from the URDF (fingers locked)."""
+    urdf, share = str(models.urdf_path("panda")), str(models.data_root().parent)
+    full = pin.buildModelFromUrdf(urdf)
+    locked = [full.getJointId(n) for n in ("panda_finger_joint1", "panda_finger_joint2")]
+    model = pin.buildReducedModel(full, locked, pin.neutral(full))
+    return model, pin.buildGeomFromUrdf(model, urdf, pin.VISUAL, package_dirs=[share])
+
+
+def reference_placements(q: np.ndarray) -> dict[str, np.ndarray]:
+    """Visual geometry placements (and the hand frame) by pinocchio at ``q``."""
+    model, geom = reference_model()
+    data, gdata = model.createData(), pin.GeometryData(geom)
+    pin.forwardKinematics(model, data, q)
+    pin.updateGeometryPlacements(model, data, geom, gdata)
+    out = {o.name: gdata.oMg[i].homogeneous for i, o in enumerate(geom.geometryObjects)}
+    fid = model.getFrameId("panda_hand_tcp")
+    pin.updateFramePlacements(model, data)
+    out["panda_hand_tcp"] = data.oMf[fid].homogeneous
+    return out
+
+
+def test_scene_follows_states_and_commands(rig):
+    viewer, states, client = rig["viewer"], rig["states"], rig["client"]
+    assert wait_until(lambda: (s := viewer.step()).bars and s.q is not None and s.status
+                      and any(f.role == "target" and np.allclose(f.position, TARGET)
+                              for f in s.frames))
+    ref_model = None
+    for _ in range(12):
+        with states.lock:
+            newest_state = states.newest
+        cmds, _ = client.snapshot()
+        newest_seq = cmds[-1][1].seq
+        time.sleep(0.005)  # the viewer's subscriber was declared first: it has them already
+        scene = viewer.step()
+        # within one update: the newest state and command published before it, or newer
+        assert scene.state_stamp_ns >= newest_state
+        assert scene.command_seq >= newest_seq
+        assert wait_until(lambda: scene.state_stamp_ns in states.states, 2.0)
+        q = states.states[scene.state_stamp_ns]
+        np.testing.assert_array_equal(scene.q, q)
+        ref_model = reference_placements(q)
+        assert set(scene.parts) == set(ref_model) - {"panda_hand_tcp"}
+        for name, pose in scene.parts.items():
+            np.testing.assert_allclose(pose, ref_model[name], atol=1e-12, err_msg=name)
+        assert wait_until(lambda: any(c.seq == scene.command_seq for _, c in client.snapshot()[0]),
+                          2.0)
+        cmd = next(c for _, c in client.snapshot()[0] if c.seq == scene.command_seq)
+        assert [b.value for b in scene.bars] == cmd.qdot.tolist()  # the bars: the last command
+        assert [b.joint for b in scene.bars] == rig["cfg"].robot.joint_names
+        for b in scene.bars:
+            assert b.unit == "rad/s" and b.lower - 1e-9 <= b.value <= b.upper + 1e-9 <= b.limit
+    actual = next(f for f in scene.frames if f.role == "actual" and f.frame == "panda_hand_tcp")
+    np.testing.assert_allclose(actual.position, ref_model["panda_hand_tcp"][:3, 3], atol=1e-12)
+    target = next(f for f in scene.frames if f.role == "target")
+    np.testing.assert_array_equal(target.position, TARGET)  # what the test sent
+    np.testing.assert_allclose(target.rotation, np.diag([1.0, -1.0, -1.0]), atol=1e-12)  # YAML
+    statuses = {s.status for _, s in client.snapshot()[1]}
+    assert scene.status in statuses and scene.method == "hqp"
+    assert scene.node_alive and scene.node_starts == 1 and not scene.frozen
+    assert scene.command_rate_hz > 0 and scene.levels[0][0] == "hand_position"
+
+
+class DevTools:
+    """A minimal Chrome DevTools Protocol client over the page's websocket."""
+
+    def __init__(self, ws_url):
+        from websockets.sync.client import connect  # a dependency of viser
+
+        self.ws = connect(ws_url, max_size=None, open_timeout=20)
+        self.next_id = 0
+
+    def call(self, method, **params):
+        self.next_id += 1
+        self.ws.send(json.dumps({"id": self.next_id, "method": method, "params": params}))
+        while True:
+            msg = json.loads(self.ws.recv(timeout=30))
+            if msg.get("id") == self.next_id:
+                if "error" in msg:
+                    raise RuntimeError(f"{method}: {msg['error']}")
+                return msg["result"]
+
+    def evaluate(self, expression):
+        return self.call("Runtime.evaluate", expression=expression,
+                         returnByValue=True)["result"].get("value")
+
+    def screenshot(self) -> np.ndarray:
+        import matplotlib.image
+
+        png = base64.b64decode(self.call("Page.captureScreenshot", format="png")["data"])
+        return matplotlib.image.imread(io.BytesIO(png), format="png"), png
+
+
+@pytest.fixture
+def chromium():
+    if CHROMIUM is None:
+        pytest.skip("no chromium binary on PATH (Debian: apt-get install chromium)")
+    port = free_tcp_port()
+    profile = tempfile.mkdtemp(prefix="redctl-view-chromium-")
+    proc = subprocess.Popen(
+        [CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
+         "--enable-unsafe-swiftshader", "--disable-gpu-sandbox", "--no-first-run",
+         f"--remote-debugging-port={port}", f"--user-data-dir={profile}",
+         "--window-size=1100,700", "about:blank"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        def page_url():
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/json/list", timeout=2) as r:
+                    pages = [t for t in json.load(r) if t.get("type") == "page"]
+                return pages[0]["webSocketDebuggerUrl"] if pages else None
+            except OSError:
+                return None
+        assert wait_until(lambda: page_url() is not None, 30.0, 0.1), "chromium did not start"
+        tools = DevTools(page_url())
+        yield tools
+        tools.ws.close()
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+def test_page_in_headless_chromium(rig, chromium):
+    viewer, client = rig["viewer"], rig["client"]
+    stop = threading.Event()
+    loop = threading.Thread(target=viewer.run, kwargs={"stop": stop}, daemon=True)
+    loop.start()
+    try:
+        chromium.call("Page.enable")
+        chromium.call("Page.navigate", url=viewer.url)
+        text = lambda: chromium.evaluate("document.body ? document.body.innerText : ''") or ""  # noqa: E731
+        assert wait_until(lambda: "Status: " in text() and "panda_joint7" in text(), 40.0, 0.2), \
+            f"the page did not show the status: {text()[:500]!r}"
+        shown = next(line for line in text().splitlines() if line.startswith("Status: "))
+        statuses = {s.status for _, s in client.snapshot()[1]}
+        assert any(shown.startswith(f"Status: {s} (method hqp") for s in statuses), (shown, statuses)
+        assert "rad/s" in text() and "Legend" in text()
+        assert "FROZEN: no joint state for more than the state timeout" not in text()
+        # close the "software WebGL" notice, then the 3D canvas must show the robot
+        chromium.evaluate("document.querySelectorAll('.mantine-Notification-closeButton')"
+                          ".forEach(b => b.click())")
+        assert chromium.evaluate("document.querySelectorAll('canvas').length") >= 1
+
+        def canvas_variance():
+            image, png = chromium.screenshot()
+            canvas = image[:, : image.shape[1] // 2, :3]  # the left half: 3D view, no panel
+            return float(canvas.mean(axis=2).var()), png
+        assert wait_until(lambda: canvas_variance()[0] > 1e-3, 30.0, 0.3), canvas_variance()[0]
+        if os.environ.get("REDCTL_VIEW_SCREENSHOT"):  # keep one for docs/img
+            time.sleep(1.0)
+            Path(os.environ["REDCTL_VIEW_SCREENSHOT"]).write_bytes(chromium.screenshot()[1])
+    finally:
+        stop.set()
+        loop.join(5)
+
+
+def test_frozen_and_node_restart(rig):
+    viewer, cfg = rig["viewer"], rig["cfg"]
+    rig["sim_bg"].stop()  # no more states
+    rig["sim"].close()
+    assert wait_until(lambda: viewer.step().frozen, 10.0)
+    scene = viewer.scene
+    assert scene.state_age_s > scene.state_timeout_s == cfg.node.state_timeout
+    # the node stops and starts again on the same endpoint; the viewer keeps listening
+    stop_node(*rig["node"])
+    assert wait_until(lambda: not viewer.step().node_alive, 10.0)
+    last_seq = viewer.scene.command_seq
+    rig["node"] = start_node(cfg, rig["port"])
+    rig["sim"] = simulator_for(cfg, rig["s_sim"], namespace=NS, wire="zenoh-ext")
+    rig["sim"].clock.spin_s = 0.0
+    rig["sim_bg"] = Background(rig["sim"]).start()
+    assert wait_until(lambda: (s := viewer.step()).node_starts == 2 and not s.frozen
+                      and s.command_seq >= 0 and s.command_seq < last_seq and s.bars, 20.0)
+    cmds, _ = rig["client"].snapshot()
+    scene = viewer.scene
+    match = [c for _, c in cmds if c.seq == scene.command_seq and c.stamp_ns > 0]
+    assert match and [b.value for b in scene.bars] == match[-1].qdot.tolist()
+
+
+def test_obstacles_hook():
+    raw = {"obstacles": [{"name": "ball", "type": "sphere", "center": [0.5, 0, 0.3], "radius": 0.1},
+                         {"name": "table", "type": "box", "center": [0, 0, -0.05],
+                          "size": [1, 1, 0.1]},
+                         {"name": "odd", "type": "cone", "center": [0, 0, 0]}]}
+    obstacles, notes = obstacles_from_config(raw)
+    assert [(o.name, o.shape) for o in obstacles] == [("ball", "sphere"), ("table", "box")]
+    assert obstacles[0].radius == 0.1 and obstacles[1].size == (1.0, 1.0, 0.1)
+    assert len(notes) == 1 and "obstacles[2]" in notes[0] and "cone" in notes[0]
+    assert obstacles_from_config({}) == ((), [])
