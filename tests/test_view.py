@@ -29,16 +29,16 @@ import pytest
 
 pytest.importorskip("viser", reason="the view extra (viser) is not installed")
 
-from controller import models  # noqa: E402
-from controller.config import load_config  # noqa: E402
-from controller.node.client import Background, NodeClient  # noqa: E402
-from controller.node.node import ControlNode, NodeOptions  # noqa: E402
-from controller.node.session import client_settings, free_tcp_port, node_settings  # noqa: E402
-from controller.node.sim import simulator_for  # noqa: E402
-from controller.node.wire import JointState  # noqa: E402
-from controller.runtime import Controller  # noqa: E402
-from controller.view.app import Viewer  # noqa: E402
-from controller.view.scene import obstacles_from_config  # noqa: E402
+from controller import models
+from controller.config import load_config
+from controller.node.client import Background, NodeClient
+from controller.node.node import ControlNode, NodeOptions
+from controller.node.session import client_settings, free_tcp_port, node_settings
+from controller.node.sim import simulator_for
+from controller.node.wire import JointState
+from controller.runtime import Controller
+from controller.view.app import Viewer
+from controller.view.scene import obstacles_from_config
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = str(ROOT / "config" / "demo_panda_circle.yaml")
@@ -156,15 +156,15 @@ def test_scene_follows_states_and_commands(rig):
         # within one update: the newest state and command published before it, or newer
         assert scene.state_stamp_ns >= newest_state
         assert scene.command_seq >= newest_seq
-        assert wait_until(lambda: scene.state_stamp_ns in states.states, 2.0)
+        stamp, seq = scene.state_stamp_ns, scene.command_seq
+        assert wait_until(lambda s=stamp: s in states.states, 2.0)
         q = states.states[scene.state_stamp_ns]
         np.testing.assert_array_equal(scene.q, q)
         ref_model = reference_placements(q)
         assert set(scene.parts) == set(ref_model) - {"panda_hand_tcp"}
         for name, pose in scene.parts.items():
             np.testing.assert_allclose(pose, ref_model[name], atol=1e-12, err_msg=name)
-        assert wait_until(lambda: any(c.seq == scene.command_seq for _, c in client.snapshot()[0]),
-                          2.0)
+        assert wait_until(lambda k=seq: any(c.seq == k for _, c in client.snapshot()[0]), 2.0)
         cmd = next(c for _, c in client.snapshot()[0] if c.seq == scene.command_seq)
         assert [b.value for b in scene.bars] == cmd.qdot.tolist()  # the bars: the last command
         assert [b.joint for b in scene.bars] == rig["cfg"].robot.joint_names
@@ -253,7 +253,7 @@ def test_page_in_headless_chromium(rig, chromium):
     try:
         chromium.call("Page.enable")
         chromium.call("Page.navigate", url=viewer.url)
-        text = lambda: chromium.evaluate("document.body ? document.body.innerText : ''") or ""  # noqa: E731
+        text = lambda: chromium.evaluate("document.body ? document.body.innerText : ''") or ""
         assert wait_until(lambda: "Status: " in text() and "panda_joint7" in text(), 40.0, 0.2), \
             f"the page did not show the status: {text()[:500]!r}"
         shown = next(line for line in text().splitlines() if line.startswith("Status: "))

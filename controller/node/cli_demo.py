@@ -26,6 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--radius", type=float, default=None, metavar="M", help="circle radius [m]")
     parser.add_argument("--period", type=float, default=None, metavar="S", help="one lap [s]")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.add_argument("--view", nargs="?", type=int, const=8080, default=None, metavar="PORT",
+                        help="also serve the browser view (redctl view) on PORT (8080)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -56,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
                    if v is not None}
         circle = replace(circle, **changes)
     summary = run_demo(args.config, duration=args.duration, out_dir=args.out, rate=args.rate,
-                       circle=circle, task=args.task, live=not args.quiet)
+                       circle=circle, task=args.task, live=not args.quiet,
+                       view_port=args.view)
     print(format_summary(summary))
     return 0 if summary["node_rc"] == 0 else 1
 

@@ -101,8 +101,10 @@ def _serve_command(config: str, *, endpoint: str, namespace: str, rate: float | 
 def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
              out_dir: str | os.PathLike = "out/demo", rate: float | None = None,
              circle: Circle | None = None, task: str | None = None, live: bool = True,
-             stream: Any = None) -> dict[str, Any]:
+             stream: Any = None, view_port: int | None = None) -> dict[str, Any]:
     """Run node + simulator + circle targets for ``duration`` [s]; returns the summary.
+
+    ``view_port``: also serve the browser view (``redctl view``, docs/view.md) on that port.
 
     Raises:
         RedctlError: the node process failed to start or died.
@@ -132,8 +134,11 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
             client = NodeClient(session, ns, wire=wire)
             sim = simulator_for(cfg, session, namespace=ns, wire=wire)
             sim.clock.spin_s = 0.0  # sleep only: this process also records and publishes targets
+            stop_view = _start_view(cfg, session, ns, wire, view_port, stream)  # while it starts
             if not client.wait_for(lambda: client.last_command() is not None
                                    or node_proc.poll() is not None, 60.0) or node_proc.poll() is not None:
+                if stop_view is not None:
+                    stop_view()
                 raise RedctlError(f"the node did not start: {node_proc.stderr.read().decode()[-2000:]}")
             rec = Recorder(robot, the_task.frame, cfg.stack.velocity_limits)
             sim_loop = Background(sim).start()
@@ -154,6 +159,8 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
             finally:
                 sim_loop.stop()
                 sim.close()
+                if stop_view is not None:
+                    stop_view()
             exit_time = _stop(node_proc)
             cmds, statuses = client.snapshot()
             client.close()
@@ -166,6 +173,39 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
                         sim_counters=sim.counters.snapshot())
     summary["files"] = write_outputs(summary, rec, cmds, statuses, cfg, Path(out_dir))
     return summary
+
+
+def _start_view(cfg: Any, session: Any, ns: str, wire: str, port: int | None,
+                stream: Any) -> Any:
+    """Start the browser view in a thread; returns its stop function (None: no ``port``).
+
+    The viewer is built in the thread too (its meshes load while the node starts).
+    """
+    if port is None:
+        return None
+    import threading
+
+    from controller.node.cli_common import load_node_config
+    from controller.view.app import Viewer
+
+    stop = threading.Event()
+
+    def main() -> None:
+        viewer = Viewer(load_node_config(cfg.file, rate_hz=cfg.rate_hz), session, namespace=ns,
+                        wire=wire, port=port)  # its own robot and tasks, not the recorder's
+        print(f"redctl demo: view on {viewer.url}", file=stream, flush=True)
+        try:
+            viewer.run(stop=stop)
+        finally:
+            viewer.close()
+
+    thread = threading.Thread(target=main, daemon=True, name="redctl-view")
+    thread.start()
+
+    def stop_view() -> None:
+        stop.set()
+        thread.join(10.0)
+    return stop_view
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 5.0) -> float:

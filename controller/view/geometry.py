@@ -88,7 +88,7 @@ def _mesh_part(obj: Any) -> VisualPart:
                                                                          dtype=np.float32)
     faces = np.array([[t[0], t[1], t[2]] for t in map(geo.tri_indices, range(geo.num_tris))],
                      dtype=np.uint32).reshape(-1, 3)
-    rgb = tuple(int(round(255 * min(max(c, 0.0), 1.0))) for c in obj.meshColor[:3])
+    rgb = tuple(round(255 * min(max(float(c), 0.0), 1.0)) for c in obj.meshColor[:3])
     return VisualPart(str(obj.name), int(obj.parentJoint), obj.placement.homogeneous.copy(),
                       vertices, faces, rgb, "mesh")
 

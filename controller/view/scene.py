@@ -207,7 +207,7 @@ class SceneModel:
         self._heard = _Heard()
 
     def _task_frames(self) -> dict[str, list[Any]]:
-        """frame name -> the pose tasks on it (the default ee frame always shown)."""
+        """Frame name -> the pose tasks on it (the default ee frame always shown)."""
         frames: dict[str, list[Any]] = {self.robot.default_frame: []}
         for task in self.stack.tasks.values():
             frame = getattr(task, "frame", None)
