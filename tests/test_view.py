@@ -44,6 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DEMO = str(ROOT / "config" / "demo_panda_circle.yaml")
 NS = f"test/view/{os.getpid()}"
 TARGET = (0.45, 0.05, 0.35)  # hand target [m, world]
+TARGET_B = (0.3, -0.15, 0.5)  # the next one: the arm moves, joints hit the box
 CHROMIUM = next((p for p in (shutil.which("chromium"), shutil.which("chromium-browser"))
                  if p), None)
 
@@ -76,7 +77,8 @@ class StateRecorder:
 def start_node(cfg, port):
     session = node_settings(port).open()
     node = ControlNode(Controller.from_config(cfg), session,
-                       NodeOptions(namespace=NS, wire="zenoh-ext", status_every=1))
+                       NodeOptions(namespace=NS, wire="zenoh-ext", status_every=1,
+                                   switch_interval_s=None))  # the viewer and viser share the GIL
     return session, node, Background(node).start()
 
 
@@ -145,7 +147,8 @@ def test_scene_follows_states_and_commands(rig):
     assert wait_until(lambda: (s := viewer.step()).bars and s.q is not None and s.status
                       and any(f.role == "target" and np.allclose(f.position, TARGET)
                               for f in s.frames))
-    ref_model = None
+    client.send_target("hand", position=list(TARGET_B))
+    ref_model, checked_saturation, saturated_seen = None, 0, 0
     for _ in range(12):
         with states.lock:
             newest_state = states.newest
@@ -170,10 +173,18 @@ def test_scene_follows_states_and_commands(rig):
         assert [b.joint for b in scene.bars] == rig["cfg"].robot.joint_names
         for b in scene.bars:
             assert b.unit == "rad/s" and b.lower - 1e-9 <= b.value <= b.upper + 1e-9 <= b.limit
+        same = [st for _, st in client.snapshot()[1] if st.seq == seq]  # the node's own word
+        if scene.box_exact and same:
+            assert [i for i, b in enumerate(scene.bars) if b.saturated] == list(same[0].saturated)
+            checked_saturation += 1
+            saturated_seen += bool(same[0].saturated)
+    # the recomputed box saturates the joints the node said, moving to TARGET_B
+    assert checked_saturation > 0 and saturated_seen > 0
     actual = next(f for f in scene.frames if f.role == "actual" and f.frame == "panda_hand_tcp")
     np.testing.assert_allclose(actual.position, ref_model["panda_hand_tcp"][:3, 3], atol=1e-12)
-    target = next(f for f in scene.frames if f.role == "target")
-    np.testing.assert_array_equal(target.position, TARGET)  # what the test sent
+    assert wait_until(lambda: any(f.role == "target" and np.array_equal(f.position, TARGET_B)
+                                  for f in viewer.step().frames))  # what the test sent
+    target = next(f for f in viewer.scene.frames if f.role == "target")
     np.testing.assert_allclose(target.rotation, np.diag([1.0, -1.0, -1.0]), atol=1e-12)  # YAML
     statuses = {s.status for _, s in client.snapshot()[1]}
     assert scene.status in statuses and scene.method == "hqp"
@@ -312,3 +323,13 @@ def test_obstacles_hook():
     assert obstacles[0].radius == 0.1 and obstacles[1].size == (1.0, 1.0, 0.1)
     assert len(notes) == 1 and "obstacles[2]" in notes[0] and "cone" in notes[0]
     assert obstacles_from_config({}) == ((), [])
+
+
+def test_cli_view_refuses_bad_options(capsys):
+    from controller.cli import main
+
+    assert main(["view", DEMO, "--port", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "redctl view: error" in err and "--port" in err and "1..65535" in err
+    assert main(["view", DEMO, "--update-hz", "-1"]) == 2
+    assert "--update-hz" in capsys.readouterr().err

@@ -34,7 +34,7 @@ LEGEND = f"""**Legend**
 - Velocity bars (last command `<ns>/cmd/joint_velocity`, rad/s or m/s): grey = velocity
   limit range [-V, V]; green = this cycle's box; <span style="color:{COLOR_VALUE}">blue</span>
   = command; <span style="color:{COLOR_SATURATED}">red</span> = joint at a bound of the
-  box (status `saturated`).
+  box (saturated).
 - Scales: per priority level, 1 = task met in full.
 - FROZEN: no joint state for more than the node's state timeout.
 """
@@ -114,7 +114,7 @@ class ViserView:
                     section_size=0.5, shadow_opacity=0.0)
         look = np.array([0.25 * reach, 0.0, 0.35 * reach])
         server.initial_camera.look_at = look
-        server.initial_camera.position = look + reach * np.array([1.3, 0.9, 0.55])
+        server.initial_camera.position = look + reach * np.array([0.95, 0.7, 0.4])
         server.initial_camera.up = (0.0, 0.0, 1.0)
         self._meshes = {p.name: sc.add_mesh_simple(f"/robot/{p.name}", p.vertices, p.faces,
                                                   color=p.color, cast_shadow=False,

@@ -10,7 +10,9 @@ The cycle's box: the node does not publish it, so the model recomputes it with t
 own rule (:class:`controller.bounds.CycleBounds` of the configuration at the node's rate) from
 the joint state the command answers (``state_stamp_ns``) and the previous command
 (acceleration bounds). When either is missing (a lost sample, the stop ramp), the bar is drawn
-against the velocity limits and ``box_exact`` is False.
+against the velocity limits and ``box_exact`` is False. A joint is saturated when the command
+is at a bound of that box (the node's rule for its status ``saturated``; the node's status
+is often sent every N cycles only, so it may not be about the command shown).
 """
 
 from __future__ import annotations
@@ -58,7 +60,9 @@ class JointBar:
         joint: joint name. unit: ``rad/s`` or ``m/s``.
         value: commanded velocity. lower, upper: the cycle's box. limit: velocity limit V
             (the bar's full scale is [-V, V]). All in ``unit``.
-        saturated: the node reported the joint at a bound of the box (status ``saturated``).
+        saturated: the joint is at a bound of the box (within 1e-9, ``Box.saturated``: the
+            node's rule for its status ``saturated``); without the exact box, the status of
+            the same cycle says it.
     """
 
     joint: str
@@ -325,13 +329,17 @@ class SceneModel:
         v_max = np.asarray(self.stack.velocity_limits, dtype=float)
         q = h.states.get(cmd.state_stamp_ns) if cmd.state_stamp_ns else None
         prev = h.previous if h.previous is not None and h.previous.seq == cmd.seq - 1 else None
+        saturated: set[int] = set()
+        if h.status is not None and h.status.seq == cmd.seq:  # the node's word on this cycle
+            saturated = set(h.status.saturated)
         if q is not None:
             box = self.bounds.box(q, None if prev is None else prev.qdot)
             lower, upper = box.lower.copy(), box.upper.copy()
             exact = prev is not None or not np.isfinite(self.stack.acceleration_limits).any()
+            if exact:  # the node's rule (Box.saturated) on the recomputed box
+                saturated = set(box.saturated(cmd.qdot))
         else:
             lower, upper, exact = -v_max, v_max.copy(), False
-        saturated = set(h.status.saturated) if h.status is not None else set()
         bars = tuple(JointBar(name, self.units[i], float(cmd.qdot[i]), float(lower[i]),
                               float(upper[i]), float(v_max[i]), i in saturated)
                      for i, name in enumerate(self.robot.joint_names))
