@@ -13,6 +13,7 @@ from __future__ import annotations
 import base64
 import functools
 import io
+import itertools
 import json
 import os
 import shutil
@@ -31,6 +32,7 @@ pytest.importorskip("viser", reason="the view extra (viser) is not installed")
 
 from controller import models
 from controller.config import load_config
+from controller.node.cli_common import load_node_config
 from controller.node.client import Background, NodeClient
 from controller.node.node import ControlNode, NodeOptions
 from controller.node.session import client_settings, free_tcp_port, node_settings
@@ -38,11 +40,12 @@ from controller.node.sim import simulator_for
 from controller.node.wire import JointState
 from controller.runtime import Controller
 from controller.view.app import Viewer
-from controller.view.scene import obstacles_from_config
+from controller.view.elements import obstacles_from_config
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = str(ROOT / "config" / "demo_panda_circle.yaml")
 NS = f"test/view/{os.getpid()}"
+RATE_HZ = 100.0  # the node and the simulator (the YAML says 500 Hz: less CPU for the test)
 TARGET = (0.45, 0.05, 0.35)  # hand target [m, world]
 TARGET_B = (0.3, -0.15, 0.5)  # the next one: the arm moves, joints hit the box
 CHROMIUM = next((p for p in (shutil.which("chromium"), shutil.which("chromium-browser"))
@@ -91,10 +94,11 @@ def stop_node(session, node, bg):
 @pytest.fixture(scope="module")
 def rig():
     port = free_tcp_port()
-    cfg = load_config(DEMO)
+    cfg = load_node_config(DEMO, rate_hz=RATE_HZ)
     node = start_node(cfg, port)
     sessions = [client_settings(port).open() for _ in range(3)]
     s_view, s_sim, s_test = sessions
+    # the YAML's 500 Hz: the viewer takes the node's rate from <ns>/config (its box depends on it)
     viewer = Viewer(load_config(DEMO), s_view, namespace=NS, wire="zenoh-ext",
                     port=free_tcp_port())  # declared before the recorders: it hears first
     states = StateRecorder(s_test)
@@ -172,7 +176,8 @@ def test_scene_follows_states_and_commands(rig):
         assert [b.value for b in scene.bars] == cmd.qdot.tolist()  # the bars: the last command
         assert [b.joint for b in scene.bars] == rig["cfg"].robot.joint_names
         for b in scene.bars:
-            assert b.unit == "rad/s" and b.lower - 1e-9 <= b.value <= b.upper + 1e-9 <= b.limit
+            assert b.unit == "rad/s" and b.lower - 1e-9 <= b.value <= b.upper + 1e-9
+            assert -b.limit <= b.lower <= b.upper <= b.limit
         same = [st for _, st in client.snapshot()[1] if st.seq == seq]  # the node's own word
         if scene.box_exact and same:
             assert [i for i, b in enumerate(scene.bars) if b.saturated] == list(same[0].saturated)
@@ -232,7 +237,7 @@ def chromium():
         [CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
          "--enable-unsafe-swiftshader", "--disable-gpu-sandbox", "--no-first-run",
          f"--remote-debugging-port={port}", f"--user-data-dir={profile}",
-         "--window-size=1100,700", "about:blank"],
+         "--window-size=1000,620", "about:blank"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         def page_url():
@@ -259,6 +264,7 @@ def chromium():
 def test_page_in_headless_chromium(rig, chromium):
     viewer, client = rig["viewer"], rig["client"]
     stop = threading.Event()
+    viewer.period = 0.1  # 10 page updates per second: less rendering for the software GL
     loop = threading.Thread(target=viewer.run, kwargs={"stop": stop}, daemon=True)
     loop.start()
     try:
@@ -307,10 +313,11 @@ def test_frozen_and_node_restart(rig):
     rig["sim_bg"] = Background(rig["sim"]).start()
     assert wait_until(lambda: (s := viewer.step()).node_starts == 2 and not s.frozen
                       and s.command_seq >= 0 and s.command_seq < last_seq and s.bars, 20.0)
-    cmds, _ = rig["client"].snapshot()
-    scene = viewer.scene
-    match = [c for _, c in cmds if c.seq == scene.command_seq and c.stamp_ns > 0]
-    assert match and [b.value for b in scene.bars] == match[-1].qdot.tolist()
+    scene, client = viewer.scene, rig["client"]
+    key = (scene.command_seq, scene.command_stamp_ns)  # seq starts again at 0: the stamp too
+    assert wait_until(lambda: any((c.seq, c.stamp_ns) == key for _, c in client.snapshot()[0]))
+    cmd = next(c for _, c in client.snapshot()[0] if (c.seq, c.stamp_ns) == key)
+    assert [b.value for b in scene.bars] == cmd.qdot.tolist()
 
 
 def test_obstacles_hook():
@@ -333,3 +340,52 @@ def test_cli_view_refuses_bad_options(capsys):
     assert "redctl view: error" in err and "--port" in err and "1..65535" in err
     assert main(["view", DEMO, "--update-hz", "-1"]) == 2
     assert "--update-hz" in capsys.readouterr().err
+
+
+def test_dh_robot_gets_one_capsule_per_link_between_joint_origins():
+    from controller.view.geometry import part_placements, robot_parts
+
+    cfg = load_config(str(ROOT / "config" / "seed" / "ex3_4r.yaml"))
+    parts, note = robot_parts(cfg)
+    assert "capsules" in note and all(p.kind == "capsule" for p in parts)
+    model = cfg.robot.model
+    q = np.random.default_rng(3).uniform(-1.0, 1.0, model.nq)
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)  # pinocchio's own pass, not the robot's
+    pin.updateFramePlacements(model, data)
+    origins = [data.oMi[j].translation for j in range(model.njoints)]
+    origins.append(data.oMf[model.getFrameId(cfg.robot.default_frame)].translation)
+    cfg.robot.update(q)
+    poses = part_placements(cfg.robot.data, parts)
+    ends = []
+    for part in parts:
+        v = part.vertices.astype(float)
+        r = float(np.hypot(v[:, 0], v[:, 1]).max())
+        half = 0.5 * (v[:, 2].max() - v[:, 2].min()) - r
+        pose = poses[part.name]
+        ends.append([pose[:3, :3] @ [0, 0, s * half] + pose[:3, 3] for s in (-1.0, 1.0)])
+    # every link capsule joins two consecutive points of the chain world -> joints -> ee
+    segments = [(a, b) for a, b in itertools.pairwise(origins) if np.linalg.norm(b - a) > 1e-9]
+    assert len(ends) == len(segments)
+    for (a, b), (lo, hi) in zip(segments, ends):
+        np.testing.assert_allclose(lo, a, atol=1e-6)
+        np.testing.assert_allclose(hi, b, atol=1e-6)
+    # the page of a DH robot builds and draws (a state fed by hand, no node)
+    import contextlib
+
+    import viser
+
+    from controller.view.feed import FeedUpdate
+    from controller.view.render import ViserView
+    from controller.view.scene import SceneModel
+
+    model_v = SceneModel(cfg)
+    scene = model_v.update(FeedUpdate(states=[JointState(1, q)]))
+    assert scene.q == tuple(q) and not scene.bars and scene.status == ""
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=free_tcp_port(), verbose=False)
+    try:
+        ViserView(server, model_v, title="dh").draw(scene)
+    finally:
+        with contextlib.redirect_stdout(io.StringIO()):
+            server.stop()

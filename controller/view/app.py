@@ -8,8 +8,9 @@ import threading
 import time
 from typing import Any
 
+from controller.view.elements import Scene
 from controller.view.feed import ViewFeed
-from controller.view.scene import Scene, SceneModel
+from controller.view.scene import SceneModel
 
 #: page updates per second
 DEFAULT_UPDATE_HZ = 30.0

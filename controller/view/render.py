@@ -21,7 +21,8 @@ import numpy as np
 import pinocchio as pin
 import viser
 
-from controller.view.scene import JointBar, Scene, SceneModel
+from controller.view.elements import JointBar, Scene
+from controller.view.scene import SceneModel
 
 #: bar colours (CSS)
 COLOR_TRACK, COLOR_BOX, COLOR_VALUE, COLOR_SATURATED = "#e3e3e3", "#9fd8a4", "#2f6fd6", "#d62f2f"
