@@ -320,6 +320,32 @@ def test_frozen_and_node_restart(rig):
     assert [b.value for b in scene.bars] == cmd.qdot.tolist()
 
 
+def test_demo_view_option_serves_the_page(rig):
+    import argparse
+
+    from controller.node import cli_demo
+    from controller.node.demo import _start_view
+
+    parser = argparse.ArgumentParser()
+    cli_demo.add_arguments(parser)
+    assert parser.parse_args(["--view"]).view == 8080 and parser.parse_args([]).view is None
+    assert parser.parse_args(["--view", "8123"]).view == 8123
+    # what run_demo does with it: a viewer thread on the demo's session
+    port, out = free_tcp_port(), io.StringIO()
+    stop_view = _start_view(rig["cfg"], rig["s_sim"], NS, "zenoh-ext", port, out)
+    try:
+        def page():
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as r:
+                    return r.status == 200 and b"<html" in r.read(4096).lower()
+            except OSError:
+                return False
+        assert wait_until(page, 30.0, 0.1)
+        assert f"view on http://127.0.0.1:{port}/" in out.getvalue()
+    finally:
+        stop_view()
+
+
 def test_obstacles_hook():
     raw = {"obstacles": [{"name": "ball", "type": "sphere", "center": [0.5, 0, 0.3], "radius": 0.1},
                          {"name": "table", "type": "box", "center": [0, 0, -0.05],
