@@ -77,6 +77,20 @@ class StateRecorder:
             self.newest = max(self.newest, s.stamp_ns)
 
 
+class SessionSpy:
+    """A zenoh session that records which of its methods the viewer calls (read-only check)."""
+
+    def __init__(self, session, calls=None):
+        self._session, self.calls = session, calls if calls is not None else []
+
+    def __getattr__(self, name):
+        self.calls.append(name)
+        attr = getattr(self._session, name)
+        if name == "liveliness":  # its declare_token would publish: record what is used of it
+            return lambda: SessionSpy(attr(), self.calls)
+        return attr
+
+
 def start_node(cfg, port):
     session = node_settings(port).open()
     node = ControlNode(Controller.from_config(cfg), session,
@@ -99,14 +113,15 @@ def rig():
     sessions = [client_settings(port).open() for _ in range(3)]
     s_view, s_sim, s_test = sessions
     # the YAML's 500 Hz: the viewer takes the node's rate from <ns>/config (its box depends on it)
-    viewer = Viewer(load_config(DEMO), s_view, namespace=NS, wire="zenoh-ext",
+    spy = SessionSpy(s_view)
+    viewer = Viewer(load_config(DEMO), spy, namespace=NS, wire="zenoh-ext",
                     port=free_tcp_port())  # declared before the recorders: it hears first
     states = StateRecorder(s_test)
     client = NodeClient(s_test, NS)
     sim = simulator_for(cfg, s_sim, namespace=NS, wire="zenoh-ext")
     sim.clock.spin_s = 0.0
     sim_bg = Background(sim).start()
-    rig = {"cfg": cfg, "port": port, "node": node, "viewer": viewer, "states": states,
+    rig = {"cfg": cfg, "port": port, "node": node, "viewer": viewer, "spy": spy, "states": states,
            "client": client, "sim": sim, "sim_bg": sim_bg, "s_sim": s_sim}
     try:
         assert wait_until(lambda: client.last_command() is not None), "no command from the node"
@@ -318,6 +333,8 @@ def test_frozen_and_node_restart(rig):
     assert wait_until(lambda: any((c.seq, c.stamp_ns) == key for _, c in client.snapshot()[0]))
     cmd = next(c for _, c in client.snapshot()[0] if (c.seq, c.stamp_ns) == key)
     assert [b.value for b in scene.bars] == cmd.qdot.tolist()
+    # read-only all along: subscribers, a liveliness subscriber and config queries, nothing else
+    assert set(rig["spy"].calls) == {"declare_subscriber", "liveliness", "get"}, rig["spy"].calls
 
 
 def test_demo_view_option_serves_the_page(rig):
