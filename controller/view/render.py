@@ -90,8 +90,8 @@ def bar_html(bar: JointBar) -> str:
            f'<line x1="{zero:.1f}" y1="0" x2="{zero:.1f}" y2="{_BAR_H}" stroke="#555"/></svg>')
     flag = " SATURATED" if bar.saturated else ""
     return (f'<div style="font-size:11px;color:{COLOR_SATURATED if bar.saturated else "#222"}">'
-            f"{html.escape(bar.joint)}: {bar.value:+.3f} {bar.unit} in [{bar.lower:+.2f}, "
-            f"{bar.upper:+.2f}]{flag}</div>{svg}")
+            f"{html.escape(bar.joint)}: {bar.value:+.3f} {bar.unit} in [{bar.lower:+.3f}, "
+            f"{bar.upper:+.3f}]{flag}</div>{svg}")
 
 
 class ViserView:
