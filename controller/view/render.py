@@ -122,7 +122,7 @@ class ViserView:
                                                   receive_shadow=False, visible=False)
                         for p in model.parts}
         self._frames: dict[tuple[str, str], Any] = {}
-        for frame in model._frames:
+        for frame in model.task_frames:
             safe = frame.replace("/", "_")
             self._frames[(frame, "actual")] = sc.add_frame(
                 f"/frames/{safe}/actual", axes_length=0.12, axes_radius=0.006, visible=False)

@@ -74,7 +74,8 @@ class SceneModel:
         self.bounds = cfg.stack.bounds
         self.units = ["rad/s" if t == "revolute" else "m/s" for t in self.robot.joint_types]
         self.obstacles, self._notes = obstacles_from_config(cfg.raw)
-        self._frames = self._task_frames()
+        #: frame name -> the pose tasks on it (the default end-effector frame always listed)
+        self.task_frames = self._task_frames()
         model = self.robot.model
         #: chain length from the world origin [m] (the page's scale: grid, camera)
         self.reach = max(0.3, sum(float(np.linalg.norm(model.jointPlacements[j].translation))
@@ -99,10 +100,13 @@ class SceneModel:
         self.state_timeout = float(doc.get("state_timeout", self.state_timeout))
         names = doc.get("joint_names")
         if names is not None and list(names) != list(self.robot.joint_names):
-            self._notes.append(f"the node's joints {names} differ from the YAML's "
-                               f"{self.robot.joint_names}")
+            note = f"the node's joints {names} differ from the YAML's {self.robot.joint_names}"
+            if note not in self._notes:
+                self._notes.append(note)
         rate = doc.get("rate_hz")
-        if rate and abs(float(rate) * self.cfg.dt - 1.0) > 1e-9 and self.cfg.file != "<mapping>":
+        if not rate or abs(float(rate) * self.cfg.dt - 1.0) < 1e-9:
+            self.bounds = self.cfg.stack.bounds
+        elif self.cfg.file != "<mapping>":
             from controller.node.cli_common import load_node_config
 
             self.bounds = load_node_config(self.cfg.file, rate_hz=float(rate)).stack.bounds
@@ -181,7 +185,7 @@ class SceneModel:
 
     def _frame_poses(self) -> tuple[FramePose, ...]:
         out = []
-        for frame, tasks in self._frames.items():
+        for frame, tasks in self.task_frames.items():
             rot, pos = self.robot.frame_placement(frame)
             names = tuple(t.name for t in tasks)
             out.append(FramePose(frame, "actual", rot, pos, names))
