@@ -357,8 +357,9 @@ def test_demo_view_option_serves_the_page(rig):
                     return r.status == 200 and b"<html" in r.read(4096).lower()
             except OSError:
                 return False
-        assert wait_until(page, 30.0, 0.1)
-        assert f"view on http://127.0.0.1:{port}/" in out.getvalue()
+        line = f"view on http://127.0.0.1:{port}/"
+        assert wait_until(lambda: line in out.getvalue(), 30.0, 0.05)  # printed once built
+        assert page()
     finally:
         stop_view()
 
