@@ -110,10 +110,11 @@ def rig():
     port = free_tcp_port()
     cfg = load_node_config(DEMO, rate_hz=RATE_HZ)
     node = start_node(cfg, port)
-    sessions = [client_settings(port).open() for _ in range(3)]
-    s_view, s_sim, s_test = sessions
+    sessions = [client_settings(port).open() for _ in range(2)]
+    s_sim, s_test = sessions
     # the YAML's 500 Hz: the viewer takes the node's rate from <ns>/config (its box depends on it)
-    spy = SessionSpy(s_view)
+    # the viewer shares the recorders' session: each sample reaches its subscribers together
+    spy = SessionSpy(s_test)
     viewer = Viewer(load_config(DEMO), spy, namespace=NS, wire="zenoh-ext",
                     port=free_tcp_port())  # declared before the recorders: it hears first
     states = StateRecorder(s_test)
