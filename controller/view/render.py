@@ -113,23 +113,26 @@ class ViserView:
         reach = model.reach
         sc.add_grid("/ground", width=2.0 * reach, height=2.0 * reach, cell_size=0.1,
                     section_size=0.5, shadow_opacity=0.0)
-        look = np.array([0.25 * reach, 0.0, 0.35 * reach])
+        look, size = model.view_center, model.view_size
         server.initial_camera.look_at = look
-        server.initial_camera.position = look + reach * np.array([0.95, 0.7, 0.4])
+        server.initial_camera.position = look + size * np.array([1.5, 1.1, 0.8])
         server.initial_camera.up = (0.0, 0.0, 1.0)
         self._meshes = {p.name: sc.add_mesh_simple(f"/robot/{p.name}", p.vertices, p.faces,
                                                   color=p.color, cast_shadow=False,
                                                   receive_shadow=False, visible=False)
                         for p in model.parts}
         self._frames: dict[tuple[str, str], Any] = {}
+        axes = float(np.clip(0.15 * size, 0.08, 0.3))  # frame axes length [m]
         for frame in model.task_frames:
             safe = frame.replace("/", "_")
             self._frames[(frame, "actual")] = sc.add_frame(
-                f"/frames/{safe}/actual", axes_length=0.12, axes_radius=0.006, visible=False)
+                f"/frames/{safe}/actual", axes_length=axes, axes_radius=0.05 * axes,
+                visible=False)
             self._frames[(frame, "target")] = sc.add_frame(
-                f"/frames/{safe}/target", axes_length=0.07, axes_radius=0.004,
+                f"/frames/{safe}/target", axes_length=0.6 * axes, axes_radius=0.035 * axes,
                 origin_color=(230, 60, 60), visible=False)
-            sc.add_label(f"/frames/{safe}/target/label", "target", position=(0.0, 0.0, 0.03))
+            sc.add_label(f"/frames/{safe}/target/label", "target",
+                         position=(0.0, 0.0, 0.25 * axes))
         for ob in model.obstacles:
             if ob.shape == "sphere":
                 sc.add_icosphere(f"/obstacles/{ob.name}", radius=ob.radius, color=(220, 60, 60),
@@ -138,7 +141,7 @@ class ViserView:
                 sc.add_box(f"/obstacles/{ob.name}", color=(220, 60, 60), dimensions=ob.size,
                            opacity=0.4, position=ob.center)
         self._frozen = sc.add_label("/frozen", "FROZEN: no joint state",
-                                    position=(0.0, 0.0, 1.1 * reach), visible=True)
+                                    position=look + (0.0, 0.0, 0.7 * size), visible=True)
         gui.add_markdown(f"**redctl view** — `{title}`  \n{model.geometry_note}")
         self._status = gui.add_markdown("Status: waiting for the node")
         self._bars = gui.add_html("<div>no command yet</div>")

@@ -80,7 +80,22 @@ class SceneModel:
         #: chain length from the world origin [m] (the page's scale: grid, camera)
         self.reach = max(0.3, sum(float(np.linalg.norm(model.jointPlacements[j].translation))
                                   for j in range(1, model.njoints)))
+        self.view_center, self.view_size = self._extent()
         self._heard = _Heard()
+
+    def _extent(self) -> tuple[np.ndarray, float]:
+        """(centre [m], size [m]) of the robot's joint origins at ``q0`` (else mid-range).
+
+        Where the page's camera looks first; the robot's own copy is updated, nothing else.
+        """
+        from controller.node.sim import initial_configuration
+
+        self.robot.update(initial_configuration(self.cfg))
+        data = self.robot.data
+        points = np.array([data.oMi[j].translation for j in range(self.robot.model.njoints)]
+                          + [self.robot.point_position(self.robot.default_frame)])
+        lo, hi = points.min(axis=0), points.max(axis=0)
+        return 0.5 * (lo + hi), max(0.4, float(np.max(hi - lo)))
 
     def _task_frames(self) -> dict[str, list[Any]]:
         """Frame name -> the pose tasks on it (the default ee frame always shown)."""
