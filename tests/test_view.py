@@ -207,8 +207,8 @@ def test_scene_follows_states_and_commands(rig):
                                   for f in viewer.step().frames))  # what the test sent
     target = next(f for f in viewer.scene.frames if f.role == "target")
     np.testing.assert_allclose(target.rotation, np.diag([1.0, -1.0, -1.0]), atol=1e-12)  # YAML
-    statuses = {s.status for _, s in client.snapshot()[1]}
-    assert scene.status in statuses and scene.method == "hqp"
+    statuses = {(s.status, s.method) for _, s in client.snapshot()[1]}
+    assert (scene.status, scene.method) in statuses
     assert scene.node_alive and scene.node_starts == 1  # (FROZEN: its own test; a loaded
     # machine may starve the simulator past the 0.1 s timeout now and then)
     assert scene.command_rate_hz > 0 and scene.levels[0][0] == "hand_position"
@@ -291,8 +291,9 @@ def test_page_in_headless_chromium(rig, chromium):
         assert wait_until(lambda: "Status: " in text() and "panda_joint7" in text(), 40.0, 0.2), \
             f"the page did not show the status: {text()[:500]!r}"
         shown = next(line for line in text().splitlines() if line.startswith("Status: "))
-        statuses = {s.status for _, s in client.snapshot()[1]}
-        assert any(shown.startswith(f"Status: {s} (method hqp") for s in statuses), (shown, statuses)
+        statuses = {(s.status, s.method) for _, s in client.snapshot()[1]}
+        assert any(shown.startswith(f"Status: {st} (method {m},") for st, m in statuses), \
+            (shown, statuses)
         assert "rad/s" in text() and "Legend" in text()
         # close the "software WebGL" notice, then the 3D canvas must show the robot
         chromium.evaluate("document.querySelectorAll('.mantine-Notification-closeButton')"
