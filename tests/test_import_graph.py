@@ -152,15 +152,20 @@ def test_every_module_imports_in_a_fresh_interpreter(first):
     assert run.returncode == 0, run.stderr[-2000:]
 
 
-def _lazy_allowed(module: str) -> bool:
+#: project modules that need an optional extra at their top (qpsolvers, viser): whoever uses
+#: them imports them where they are used, so the rest works without the extra
+OPTIONAL_MODULES = ("controller.qp.qpsolvers_backend", "controller.view")
+
+
+def _lazy_allowed(module: str, target: str) -> bool:
     """Where a project module may be imported inside a function.
 
-    The command-line entry points (``redctl --help`` must not import pinocchio, zenoh and
-    every method) and ``controller.qp``, which defers the optional qpsolvers adapter (its
-    module imports ``qpsolvers`` at its top).
+    In the command-line entry points (``redctl --help`` must not import pinocchio, zenoh and
+    every method), and anywhere for a module of :data:`OPTIONAL_MODULES`.
     """
     leaf = module.rpartition(".")[2]
-    return leaf == "cli" or leaf.startswith("cli_") or module == "controller.qp"
+    optional = any(target == m or target.startswith(m + ".") for m in OPTIONAL_MODULES)
+    return leaf == "cli" or leaf.startswith("cli_") or optional
 
 
 def function_local_project_imports() -> list[tuple[str, int, str]]:
@@ -181,9 +186,9 @@ def function_local_project_imports() -> list[tuple[str, int, str]]:
 
 
 def test_project_modules_are_imported_lazily_only_by_command_line_entry_points():
-    """A function-local import hides a dependency: only the CLI (start-up time) and the
-    optional qpsolvers adapter may defer one; everywhere else it is at the module's top."""
+    """A function-local import hides a dependency: only the CLI (start-up time) and the users
+    of an optional extra's module may defer one; everywhere else it is at the module's top."""
     found = function_local_project_imports()
     assert found, "the scan finds the CLI's lazy imports (it is looking)"
-    bad = [f"{m}:{line} imports {t}" for m, line, t in found if not _lazy_allowed(m)]
+    bad = [f"{m}:{line} imports {t}" for m, line, t in found if not _lazy_allowed(m, t)]
     assert not bad, "move to the module's top: " + "; ".join(bad)

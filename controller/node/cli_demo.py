@@ -29,6 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ros2", action="store_true",
                         help="the loop on the ROS 2 wire: /joint_states, the Float64MultiArray "
                         "command and the targets over rmw_zenoh (docs/ros2.md)")
+    parser.add_argument("--view", nargs="?", type=int, const=8080, default=None, metavar="PORT",
+                        help="also serve the browser view (redctl view) on PORT (8080)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -59,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
                    if v is not None}
         circle = replace(circle, **changes)
     summary = run_demo(args.config, duration=args.duration, out_dir=args.out, rate=args.rate,
-                       circle=circle, task=args.task, live=not args.quiet, ros2=args.ros2)
+                       circle=circle, task=args.task, live=not args.quiet, ros2=args.ros2,
+                       view_port=args.view)
     print(format_summary(summary))
     return 0 if summary["node_rc"] == 0 else 1
 
