@@ -110,6 +110,11 @@ class Robot:
         self.q = np.zeros(self.n)
         #: number of :meth:`update` calls (caches of per-configuration values key on it)
         self.stamp = 0
+        #: the URDF file and locked joints the model came from (None / () otherwise), and the
+        #: collision scene (:class:`controller.collision.CollisionScene`) attached, if any
+        self.urdf: str | None = None
+        self.locked_joints: Sequence[str] | Mapping[str, float] = ()
+        self.collision: Any = None
         self.update(np.clip(pin.neutral(model), self.lower_position_limits,
                             self.upper_position_limits))
 
@@ -192,9 +197,11 @@ class Robot:
         except (ValueError, RuntimeError) as exc:
             raise ModelError(f"{path}: URDF does not parse: {exc}", source=path) from exc
         model = _lock(full, locked_joints) if len(locked_joints) else full
-        return cls(model, name=name, ee_frame=ee_frame, velocity_limits=velocity_limits,
-                   position_limits=position_limits, acceleration_limits=acceleration_limits,
-                   source=path)
+        robot = cls(model, name=name, ee_frame=ee_frame, velocity_limits=velocity_limits,
+                    position_limits=position_limits, acceleration_limits=acceleration_limits,
+                    source=path)
+        robot.urdf, robot.locked_joints = path, locked_joints
+        return robot
 
     @classmethod
     def from_example_robot_data(cls, name: str, *, locked_joints: Sequence[str] | None = None,
@@ -312,6 +319,16 @@ class Robot:
 
 def _lock(model: pin.Model, locked: Sequence[str] | Mapping[str, float]) -> pin.Model:
     """A reduced model with the ``locked`` joints fixed (neutral clipped into limits, or given)."""
+    return pin.buildReducedModel(model, *lock_plan(model, locked))
+
+
+def lock_plan(model: pin.Model, locked: Sequence[str] | Mapping[str, float]
+              ) -> tuple[list[int], np.ndarray]:
+    """(joint ids to lock, reference q) for ``pin.buildReducedModel`` (also of a geometry model).
+
+    Raises:
+        UnknownNameError: a locked joint is not in the model.
+    """
     known = [str(n) for n in model.names[1:]]
     q_ref = np.clip(pin.neutral(model), model.lowerPositionLimit, model.upperPositionLimit)
     ids = []
@@ -323,4 +340,4 @@ def _lock(model: pin.Model, locked: Sequence[str] | Mapping[str, float]) -> pin.
             idx, nq = model.idx_qs[jid], model.nqs[jid]
             q_ref[idx:idx + nq] = float(locked[jname])
         ids.append(jid)
-    return pin.buildReducedModel(model, ids, q_ref)
+    return ids, q_ref

@@ -204,6 +204,9 @@ class Stack:
         self._lower_all, self._upper_all = self._bounds_all[0], self._bounds_all[1]
         self._ones_A, self._ones_rows = self._ones_all[:size_A], self._ones_all[:total]
         self._any_equality = False
+        #: a task may leave rows inactive (bounds -inf..+inf, e.g. collision): quiet NaN sums
+        self._inactive_rows = any(getattr(t, "inactive_rows", False) for _n, ts in self.levels
+                                  for t in ts)
         start = 0
         for (name, tasks), dims in zip(self.levels, sizes):
             stop = start + sum(dims)
@@ -270,7 +273,12 @@ class Stack:
         # some level is an equality one). All tasks are filled before the check, so a task
         # error of a later level is raised before a NaN of an earlier one.
         # (sums as BLAS dot products with ones: NaN / inf propagate alike, half the call cost)
-        if not math.isfinite(self._buffer.dot(self._ones_all)):
+        if self._inactive_rows:  # -inf and +inf bounds in one sum: NaN, quietly
+            with np.errstate(invalid="ignore"):
+                total = self._buffer.dot(self._ones_all)
+        else:
+            total = self._buffer.dot(self._ones_all)
+        if not math.isfinite(total):
             a_sum = float(self._A_flat.dot(self._ones_A))
             l_sum, u_sum = self._bounds_all.dot(self._ones_rows).tolist()
             if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (

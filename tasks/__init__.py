@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from controller.errors import UnknownNameError
 from tasks.base import Objective, Task
+from tasks.collision import CollisionTask
 from tasks.frame import FrameTask
 from tasks.implicit import ImplicitTask
 from tasks.joint_centering import JointCenteringTask
@@ -29,6 +30,7 @@ TASK_TYPES: dict[str, type[Task]] = {
     "joint_centering": JointCenteringTask,
     "plane_side": PlaneSideTask,
     "joint_range": JointRangeTask,
+    "collision": CollisionTask,
 }
 
 OBJECTIVE_TYPES: dict[str, type[Objective]] = {
@@ -58,6 +60,7 @@ def objective_type(name: str) -> type[Objective]:
 __all__ = [
     "OBJECTIVE_TYPES",
     "TASK_TYPES",
+    "CollisionTask",
     "FrameTask",
     "ImplicitTask",
     "JointCenteringTask",

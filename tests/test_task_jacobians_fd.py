@@ -49,7 +49,17 @@ ROBOTS = {
     "planar3": lambda: Robot.from_dh([{"alpha": 0.0, "a": 1.0, "d": 0.0}] * 3,
                                      position_limits=LIMITS3),
     "rpr": _spatial_rpr,
+    "panda_ball": lambda: _panda_ball(),
 }
+
+
+def _panda_ball() -> Robot:
+    """The Panda with a collision scene holding one far sphere (never touched: smooth)."""
+    from controller.collision import CollisionScene, ObstacleSpec
+    robot = Robot.from_example_robot_data("panda")
+    robot.collision = CollisionScene(robot, [ObstacleSpec(name="ball", shape="sphere",
+                                                          radius=0.1, position=[2.0, 0.5, 0.3])])
+    return robot
 
 TASK_CASES = [
     ("frame", "panda", {"gain": 2.0, "target_position": [0.4, 0.1, 0.5],
@@ -81,6 +91,8 @@ TASK_CASES = [
     ("joint_range", "panda", {"joints": [1, 2, 7], "lower": [-1.0, -0.5, -2.0],
                                   "upper": [1.0, 0.5, 2.0], "gain": 4.0}),
     ("joint_range", "rpr", {"lower": -1.0, "upper": 1.0}),
+    ("collision", "panda_ball", {"self": False, "links": ["panda_hand"], "max_rows": 2,
+                                 "influence_distance": 10.0, "damping_speed": 2.0}),
 ]
 
 OBJECTIVE_CASES = [

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from controller.config.collision import build_collision
 from controller.config.control import DEFAULT_GUARD_TOLERANCE, build_control
 from controller.config.limits import build_limits
 from controller.config.method import build_method_choice, check_chain
@@ -41,7 +42,7 @@ from controller.robot import Robot
 from controller.stack import Stack
 
 TOP_KEYS = ("name", "description", "robot", "control", "limits", "stack", "objectives", "method",
-            "q0", "targets", "node")
+            "q0", "targets", "node", "obstacles", "collision")
 
 
 @dataclass
@@ -151,6 +152,7 @@ def build_config(data: Any, base: Path, file: str, problems: Problems) -> Redctl
     control = build_control(raw.get("control"), p)
     limits = build_limits(raw.get("limits"), robot, p)
     choice = build_method_choice(raw.get("method"), n, p)
+    build_collision(raw.get("obstacles"), raw.get("collision"), robot, base, p)  # robot.collision
     levels = build_levels(raw.get("stack"), robot, p)
     objectives = build_objectives(raw.get("objectives"), robot, p)
     q0 = check_vector(raw.get("q0"), "q0", p, n=n)

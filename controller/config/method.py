@@ -195,5 +195,8 @@ def check_chain(choice: MethodChoice, stack: Stack, robot: Robot, q0: np.ndarray
         except OptionError as exc:
             p.add(f"{path}.options.{exc.option}", str(exc))
         except (MethodError, InputError) as exc:
+            unequal = [lev.name for lev in ev.levels if not lev.is_equality]
+            hint = f" (inequality levels {unequal}, e.g. collision, need method hqp)" \
+                if unequal and "use hqp" not in str(exc) else ""
             p.add(f"{path}.name" if path == "method" else path,
-                  f"method {name} cannot solve this stack: {exc}")
+                  f"method {name} cannot solve this stack: {exc}{hint}")

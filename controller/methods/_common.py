@@ -43,7 +43,7 @@ def equality_rows(levels: Sequence[Level], method: str) -> list[tuple[np.ndarray
             raise MethodError(
                 method,
                 f"level {k} {lev.name!r} is an inequality level; {method} handles equality levels "
-                "only (use sns or hqp)",
+                "only (use hqp: it takes inequality levels)",
                 level=lev.name or str(k),
             )
         rows.append((lev.A, lev.lower))
