@@ -8,7 +8,9 @@ Tournassoud (as in Kanoun et al. and mink):
 with ``d`` the distance [m] (the robot's padding taken off), ``p_a``, ``p_b`` the witness points,
 ``n`` the unit normal from a to b, ``J(p)`` the world-aligned linear Jacobian of the point
 fixed on the body (zero for an obstacle), ``d_s`` the safety distance. A pair inside ``d_s``
-gets a positive lower bound: it is pushed apart.
+gets a positive lower bound: it is pushed apart. A moving obstacle (its velocity ``v_b`` set
+on the scene, e.g. estimated from a streamed pose) adds ``n^T v_b`` to ``d_dot``: the bound
+becomes ``-damping_speed (d - d_s) / (d_i - d_s) - n^T v_b``.
 
 The level has a fixed number of rows, ``max_rows``: the closest active pairs, nearest first;
 the rows left over are inactive (A = 0, bounds -inf..+inf), so the level's shape never changes.
@@ -131,8 +133,12 @@ class CollisionTask(Task):
                     jac[joint] = J
                 rows = np.flatnonzero(owners == joint)
                 A[rows] += sign * (mix[rows] @ J)
-        gain, d_s = self.gain, self.safety_distance
-        lower[:k] = [gain * (d_s - res.distance) for res in active]
+        gain, d_s, nb, vel = self.gain, self.safety_distance, self.scene.n_bodies, \
+            self.scene.velocities
+        # a moving obstacle b: d_dot = n.(v_b - J_a qdot), so its n.v_b moves the bound
+        lower[:k] = [gain * (d_s - res.distance) - (
+            float(res.normal @ vel[pairs[res.pair][1] - nb]) if pairs[res.pair][1] >= nb
+            else 0.0) for res in active]
 
     def jacobian(self, robot: Any) -> np.ndarray:
         """(max_rows, n): ``n^T (J_b - J_a)`` of the active pairs, zero rows after them."""

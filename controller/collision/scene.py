@@ -82,6 +82,8 @@ class CollisionScene:
             gm.addGeometryObject(pin.GeometryObject(spec.name, 0, spec.placement(),
                                                     spec.geometry()))
         self._index = {name: self.n_bodies + k for k, name in enumerate(self.obstacle_names)}
+        #: (number of obstacles, 3) linear velocities [m/s, world], geometry ``n_bodies + k``
+        self.velocities = np.zeros((len(self.obstacle_names), 3))
         pairs = [(a, self._index[o]) for o in self.obstacle_names for a in range(self.n_bodies)]
         n_obstacle_pairs = len(pairs)
         pairs += list(self.bodies.self_pairs)
@@ -172,12 +174,16 @@ class CollisionScene:
 
     # ------------------------------------------------------------------ obstacles
     def set_pose(self, name: str, position: Sequence[float],
-                 quaternion: Sequence[float] = (0.0, 0.0, 0.0, 1.0)) -> None:
+                 quaternion: Sequence[float] = (0.0, 0.0, 0.0, 1.0), *,
+                 velocity: Sequence[float] | None = None) -> None:
         """Move obstacle ``name`` to ``position`` [m, world], ``quaternion`` ``[x, y, z, w]``.
 
+        ``velocity`` [m/s, world] is the obstacle's linear velocity from now on (the collision
+        task's rows anticipate it); None keeps the current one (0 unless set).
+
         Raises:
-            UnknownNameError: no such obstacle. InputError: a non-finite position / a
-            quaternion of norm 0.
+            UnknownNameError: no such obstacle. InputError: a non-finite position / velocity,
+            a quaternion of norm 0.
         """
         idx = self._index.get(name)
         if idx is None:
@@ -186,9 +192,21 @@ class CollisionScene:
         if p.shape != (3,) or not np.isfinite(p).all():
             raise InputError(f"obstacle {name!r} position", "3 finite numbers [m]", position)
         R = quaternion_rotation(quaternion, f"obstacle {name!r} quaternion")
+        if velocity is not None:
+            self.set_velocity(name, velocity)
         self.geometry_model.geometryObjects[idx].placement = pin.SE3(R, p)
         self._place(name)
         self._version += 1
+
+    def set_velocity(self, name: str, velocity: Sequence[float]) -> None:
+        """Set obstacle ``name``'s linear velocity [m/s, world] (InputError if not 3 finite)."""
+        idx = self._index.get(name)
+        if idx is None:
+            raise UnknownNameError("obstacle", name, self.obstacle_names)
+        v = np.asarray(velocity, dtype=float).reshape(-1)
+        if v.shape != (3,) or not np.isfinite(v).all():
+            raise InputError(f"obstacle {name!r} velocity", "3 finite numbers [m/s]", velocity)
+        self.velocities[idx - self.n_bodies] = v
 
     def pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(R (3, 3), p (3,) [m]) of obstacle ``name`` in the world."""

@@ -35,6 +35,12 @@ class Keys:
     config = _Key("config", "Key of the queryable that answers the JSON configuration")
     alive = _Key("alive", "Key of the liveliness token, present while the node runs")
 
+    obstacle_prefix = _Key("obstacle/", "Prefix of the obstacle pose keys")
+
+    def obstacle(self, name: str) -> str:
+        """Key of the incoming poses (ObstaclePose) of obstacle ``name``: ``<ns>/obstacle/<name>``."""
+        return f"{self.obstacle_prefix}{name}"
+
     def target(self, task: str) -> str:
         """Key of the incoming targets (Target) of the task ``task``: ``<ns>/target/<task>``."""
         return f"{self.target_prefix}{task}"

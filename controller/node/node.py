@@ -63,6 +63,7 @@ from controller.errors import InputError, NonFiniteRowsError, RedctlError, Unkno
 from controller.guard import CycleResult
 from controller.node.clock import RateClock
 from controller.node.keys import Keys
+from controller.node.obstacles import ObstacleInput
 from controller.node.options import NodeOptions
 from controller.node.plausibility import Plausibility
 from controller.node.safety import (
@@ -170,6 +171,14 @@ class ControlNode:
         self._target_sub = session.declare_subscriber(
             self.keys.target_prefix + "**", zenoh.handlers.FifoChannel(INPUT_QUEUE))
         self._subs = [self._state_sub, self._target_sub]
+        # -- obstacles (controller/node/obstacles.py): <ns>/obstacle/<name> poses, when the
+        # robot's collision scene has obstacles; polled once per cycle, before the solve
+        self.obstacles = ObstacleInput.for_node(session, self.keys, stack.robot,
+                                                wire=options.wire, counters=self.counters,
+                                                dt=self.dt)
+        if self.obstacles is not None:
+            self._subs.append(self.obstacles.subscriber)
+        # -- end obstacles
         #: inputs taken from zenoh, not validated yet: (STATE or TARGET, arrival, sample,
         #: the last accepted stamp before it); its states are superseded (only counted)
         self._backlog: deque[tuple[int, float, zenoh.Sample, int]] = deque()
@@ -298,6 +307,8 @@ class ControlNode:
         t0 = time.perf_counter()
         self.counters.inc("cycles")
         self._take_inputs(t0 + self._input_budget, t0)
+        if self.obstacles is not None:  # obstacles: the newest pose of each, this cycle
+            self.obstacles.poll()
         self._apply_targets(t0)
         latest = self._state
         result, sol, status, state_stamp, age = None, None, STALE_STATE, 0, -1.0

@@ -57,6 +57,7 @@ __all__ = [
     "Command",
     "JointState",
     "Message",
+    "ObstaclePose",
     "PayloadError",
     "Status",
     "Target",
@@ -110,6 +111,35 @@ class Target(Message):
         if not self.fields:
             raise PayloadError(WRONG_LENGTH, "no target field")
         self.check_sizes(target_fields=target_fields)
+        return self
+
+
+@message
+@dataclass(eq=False)
+class ObstaclePose(Message):
+    """Pose of one configured obstacle, ``<ns>/obstacle/<obstacle name>``.
+
+    Attributes:
+        stamp_ns: sender clock [ns since the UNIX epoch], ``i64`` (> 0).
+        position: (3,) obstacle position [m, world], ``f64[]``.
+        quaternion: (4,) orientation ``[x, y, z, w]`` in the world (norm > 0, normalised on
+            arrival), or empty to keep the current one (a JSON sender may leave it out),
+            ``f64[]``.
+    """
+
+    stamp_ns: int = field(metadata=wire("i64"))
+    position: np.ndarray = field(metadata=wire("f64[]", size="xyz"))
+    quaternion: np.ndarray = field(metadata=wire("f64[]", size="xyzw", or_empty=True,
+                                                 optional=True),
+                                   default_factory=lambda: np.zeros(0))
+
+    def validate(self) -> ObstaclePose:
+        """Check the lengths, finiteness, the stamp (> 0) and the quaternion's norm; self."""
+        self.check_sizes(xyz=3, xyzw=4)
+        if self.stamp_ns <= 0:
+            raise PayloadError(BAD_STAMP, f"stamp_ns {self.stamp_ns} <= 0")
+        if self.quaternion.size and not float(self.quaternion @ self.quaternion) > 1e-18:
+            raise PayloadError(REJECTED, "quaternion of norm 0")
         return self
 
 
