@@ -135,3 +135,27 @@ def test_no_obstacles_no_subscriber():
             assert node.obstacles is None
         finally:
             node.close()
+
+
+def test_demo_obstacle_plots_the_distance_against_the_safety_distance(tmp_path, capsys):
+    """``redctl demo --obstacle``: the summary has the distance, distance.png is written.
+
+    The run is short (3 s: the hand reaches the sphere on its circle at ~2.7 s) and timed by
+    the machine, so only what holds however slow it is: no penetration of the sphere, the
+    summary's figures and the plot.
+    """
+    import json
+
+    from controller.cli import main as redctl
+
+    out = tmp_path / "demo"
+    rc = redctl(["demo", "--obstacle", "--duration", "3", "--out", str(out), "--quiet"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert "obstacles ball: smallest distance" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["safety_distance_mm"] == pytest.approx(30.0)
+    assert 0.0 < summary["min_distance_mm"] < 400.0
+    png = (out / "distance.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert str(out / "distance.png") in summary["files"]

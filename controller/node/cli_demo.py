@@ -26,6 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--radius", type=float, default=None, metavar="M", help="circle radius [m]")
     parser.add_argument("--period", type=float, default=None, metavar="S", help="one lap [s]")
     parser.add_argument("--quiet", action="store_true", help="no live status line")
+    parser.add_argument("--obstacle", action="store_true",
+                        help="a sphere on the circle and a collision level (default config "
+                        "config/demo_panda_obstacle.yaml); plots the distance against d_s")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
 
     from controller.node.demo import (
         DEFAULT_CONFIG,
+        OBSTACLE_CONFIG,
         default_circle,
         format_summary,
         run_demo,
@@ -46,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
         from controller.node.cli_common import load_node_config
         from controller.node.sim import initial_configuration
 
-        cfg = load_node_config(args.config or str(DEFAULT_CONFIG), rate_hz=args.rate)
+        default = OBSTACLE_CONFIG if args.obstacle else DEFAULT_CONFIG
+        cfg = load_node_config(args.config or str(default), rate_hz=args.rate)
         task = tracking_task(cfg.stack, args.task)
         cfg.robot.update(initial_configuration(cfg))
         start = cfg.robot.point_position(task.frame)
@@ -56,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
                    if v is not None}
         circle = replace(circle, **changes)
     summary = run_demo(args.config, duration=args.duration, out_dir=args.out, rate=args.rate,
-                       circle=circle, task=args.task, live=not args.quiet)
+                       circle=circle, task=args.task, live=not args.quiet,
+                       obstacle=args.obstacle)
     print(format_summary(summary))
     return 0 if summary["node_rc"] == 0 else 1
 

@@ -9,6 +9,7 @@ summary is printed and written (``summary.json``) with a plot (``demo.png``) in 
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -22,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from controller.errors import InputError, RedctlError
+from controller.node.demo_obstacle import OBSTACLE_CONFIG, DistanceRecorder, format_distance
 
 #: the default configuration: Panda hand on a circle near its joint limits
 DEFAULT_CONFIG = Path(__file__).resolve().parents[2] / "config" / "demo_panda_circle.yaml"
@@ -101,8 +103,11 @@ def _serve_command(config: str, *, endpoint: str, namespace: str, rate: float | 
 def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
              out_dir: str | os.PathLike = "out/demo", rate: float | None = None,
              circle: Circle | None = None, task: str | None = None, live: bool = True,
-             stream: Any = None) -> dict[str, Any]:
+             stream: Any = None, obstacle: bool = False) -> dict[str, Any]:
     """Run node + simulator + circle targets for ``duration`` [s]; returns the summary.
+
+    ``obstacle``: also record the distance to the obstacles (``redctl demo --obstacle``,
+    default config ``config/demo_panda_obstacle.yaml``; :mod:`controller.node.demo_obstacle`).
 
     Raises:
         RedctlError: the node process failed to start or died.
@@ -114,8 +119,9 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
     from controller.node.sim import initial_configuration, simulator_for
 
     stream = stream if stream is not None else sys.stdout
-    path = str(config or DEFAULT_CONFIG)
+    path = str(config or (OBSTACLE_CONFIG if obstacle else DEFAULT_CONFIG))
     cfg = load_node_config(path, rate_hz=rate)
+    distances = DistanceRecorder(cfg) if obstacle else None  # --obstacle
     ns = namespace_of(cfg)
     wire = cfg.node.get("wire", "zenoh-ext")
     port = free_tcp_port()
@@ -123,7 +129,7 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
     robot.update(initial_configuration(cfg))
     start = robot.point_position(the_task.frame)
     circle = circle or default_circle(cfg, start, default_config=config is None
-                                      or Path(path).resolve() == DEFAULT_CONFIG)
+                                      or Path(path).resolve() in (DEFAULT_CONFIG, OBSTACLE_CONFIG))
     node_proc = subprocess.Popen(_serve_command(path, endpoint=loopback_endpoint(port),
                                                 namespace=ns, rate=rate),
                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -144,6 +150,8 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
                     p, v = circle.reference(t)
                     client.send_target(the_task.name, **target_fields(the_task, p, v))
                     rec.sample(t, p, sim.q)
+                    if distances is not None:
+                        distances.sample(t, sim.q)
                     if live and t >= next_line:
                         print(live_line(t, rec, client), file=stream, flush=True)
                         next_line += 0.5
@@ -164,7 +172,13 @@ def run_demo(config: str | os.PathLike | None = None, *, duration: float = 10.0,
     summary = summarize(cfg, rec, cmds, statuses, duration=duration, circle=circle,
                         task=the_task.name, namespace=ns, node_exit=exit_time, node_rc=node_proc.returncode,
                         sim_counters=sim.counters.snapshot())
+    if distances is not None:
+        summary.update(distances.summary())
+        extra = distances.write(Path(out_dir))
     summary["files"] = write_outputs(summary, rec, cmds, statuses, cfg, Path(out_dir))
+    if distances is not None:  # the plot listed too, in summary.json
+        summary["files"] += extra
+        Path(summary["files"][0]).write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
 
@@ -201,6 +215,8 @@ def format_summary(summary: dict[str, Any]) -> str:
         "  statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(s["statuses"].items())),
         f"  node exit: rc {s['node_rc']} after SIGTERM in {s['node_exit_s']:.2f} s",
     ]
+    if "min_distance_mm" in s:
+        lines.append(format_distance(s))
     if s.get("files"):
         lines.append("  wrote: " + ", ".join(s["files"]))
     return "\n".join(lines)
