@@ -282,7 +282,8 @@ class Stack:
             a_sum = float(self._A_flat.dot(self._ones_A))
             l_sum, u_sum = self._bounds_all.dot(self._ones_rows).tolist()
             if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (
-                    self._any_equality and not math.isfinite(l_sum)):
+                    self._any_equality and not math.isfinite(l_sum) and not (
+                        self._inactive_rows and self._equality_bounds_finite())):
                 for level, plan in self._plan:
                     self._check_rows(level, plan)
         box = self.bounds._box_at(robot.q, qdot_prev)  # q checked by robot.update
@@ -301,6 +302,11 @@ class Stack:
         ev.levels, ev.box, ev.gradient, ev.weights, ev.q = (self._levels, box, gradient,
                                                             self.weights_spec, robot.q)
         return ev
+
+    def _equality_bounds_finite(self) -> bool:
+        """Every equality level's bound is finite (an inequality level's -inf lower is fine)."""
+        return all(math.isfinite(float(lev.lower.sum())) for lev in self._levels
+                   if lev.is_equality)
 
     def _check_rows(self, level: Level, plan: list) -> None:
         """Raise NonFiniteRowsError naming the level and its tasks whose rows are not usable."""

@@ -115,30 +115,37 @@ class CollisionTask(Task):
         k = len(active)
         if not k:
             return
-        pairs, joints = self.scene.pairs, self._joints
-        normals = np.array([res.normal for res in active])
-        ends = ((np.array([res.point_a for res in active]), -1.0, 0),
-                (np.array([res.point_b for res in active]), 1.0, 1))
-        jac: dict[int, np.ndarray] = {}
+        pairs, joints, nb = self.scene.pairs, self._joints, self.scene.n_bodies
+        ends = [pairs[res.pair] for res in active]
+        # the Jacobians of the joints involved (slot 0: the universe, J = 0), one read each
+        slots = {0: 0}
+        owners = np.array([[slots.setdefault(joints[g], len(slots)) for g in pair]
+                           for pair in ends])
+        jac = np.zeros((len(slots), 6, robot.n))
         model, data = robot.model, robot.data
-        for points, sign, side in ends:
-            mix = np.hstack((normals, np.cross(points, normals)))
-            owners = np.array([joints[pairs[res.pair][side]] for res in active])
-            for joint in set(owners.tolist()):
-                if joint == 0:
-                    continue  # the universe (an obstacle, a fixed base link): J = 0
-                J = jac.get(joint)
-                if J is None:
-                    J = pin.getJointJacobian(model, data, joint, _WORLD).reshape(6, -1)
-                    jac[joint] = J
-                rows = np.flatnonzero(owners == joint)
-                A[rows] += sign * (mix[rows] @ J)
-        gain, d_s, nb, vel = self.gain, self.safety_distance, self.scene.n_bodies, \
-            self.scene.velocities
-        # a moving obstacle b: d_dot = n.(v_b - J_a qdot), so its n.v_b moves the bound
-        lower[:k] = [gain * (d_s - res.distance) - (
-            float(res.normal @ vel[pairs[res.pair][1] - nb]) if pairs[res.pair][1] >= nb
-            else 0.0) for res in active]
+        for joint, slot in slots.items():
+            if joint:
+                jac[slot] = pin.getJointJacobian(model, data, joint, _WORLD).reshape(6, -1)
+        normals = np.array([res.normal for res in active])
+        mix = np.empty((2, k, 6))  # [n, p x n] at p_a and p_b
+        mix[:, :, :3] = normals
+        nx, ny, nz = normals[:, 0], normals[:, 1], normals[:, 2]
+        for side, points in enumerate((np.array([res.point_a for res in active]),
+                                       np.array([res.point_b for res in active]))):
+            px, py, pz = points[:, 0], points[:, 1], points[:, 2]
+            mix[side, :, 3] = py * nz - pz * ny
+            mix[side, :, 4] = pz * nx - px * nz
+            mix[side, :, 5] = px * ny - py * nx
+        A[:k] = np.einsum("kc,kcn->kn", mix[1], jac[owners[:, 1]]) \
+            - np.einsum("kc,kcn->kn", mix[0], jac[owners[:, 0]])
+        bound = self.gain * (self.safety_distance - np.array([res.distance for res in active]))
+        moving = [(row, b - nb) for row, (_a, b) in enumerate(ends) if b >= nb]
+        if moving and self.scene.velocities.any():  # d_dot = n.(v_b - J_a qdot)
+            rows, obs = zip(*moving)
+            rows_a = np.array(rows)
+            bound[rows_a] -= np.einsum("kc,kc->k", normals[rows_a],
+                                       self.scene.velocities[np.array(obs)])
+        lower[:k] = bound
 
     def jacobian(self, robot: Any) -> np.ndarray:
         """(max_rows, n): ``n^T (J_b - J_a)`` of the active pairs, zero rows after them."""

@@ -1,6 +1,7 @@
 """Run the benches: build each case, check the method can take it, time it, collect rows.
 
-Benches (:data:`BENCHES`): the redctl ones of :mod:`controller.bench.cases` and
+Benches (:data:`BENCHES`): the redctl ones of :mod:`controller.bench.cases`, ``collision``
+(:mod:`controller.bench.collision_cases`) and
 ``peer_pink`` (pink with each of :data:`~controller.bench.peer_pink.PINK_SOLVERS` on the Panda
 1-level problem, daqp on the 3-task one). The peer's rows are compared with the redctl Panda
 rows of the same run (:func:`attach_pink_ratios`); when neither Panda bench is selected, the
@@ -12,12 +13,13 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Sequence
 
 from controller.bench.cases import REDCTL_BENCHES, Case, bench_cases, not_applicable, panda_problem
+from controller.bench.collision_cases import COLLISION, collision_cases
 from controller.bench.harness import BenchRow, time_loop
 from controller.errors import InputError, MethodError, UnknownNameError
 
 PEER = "peer_pink"
 #: every bench, in the order they run
-BENCHES = (*REDCTL_BENCHES, PEER)
+BENCHES = (*REDCTL_BENCHES, COLLISION, PEER)
 #: the Panda benches the peer is compared with
 PANDA_BENCHES = ("panda_pose", "panda_3level")
 #: pink variants measured: (QP solver, levels)
@@ -117,7 +119,7 @@ def run_benches(names: Iterable[str], *, cycles: int, warmup: int, min_cycles: i
                 rows.append(run_pink(solver, levels, cycles=cycles, warmup=warmup,
                                      min_cycles=min_cycles))
             continue
-        for case in bench_cases(bench):
+        for case in collision_cases(bench) if bench == COLLISION else bench_cases(bench):
             label = f"[{case.backend}]" if case.backend else ""
             say(f"{bench}: {case.name} {case.method}{label}")
             rows.append(run_case(case, cycles=cycles, warmup=warmup, min_cycles=min_cycles))

@@ -27,6 +27,12 @@ from controller.collision.shapes import ObstacleSpec, quaternion_rotation
 from controller.errors import InputError, UnknownNameError
 from controller.robot import Robot
 
+_compute_distance = pin.computeDistance
+
+
+def _first(item: tuple) -> float:
+    return item[0]
+
 
 class PairDistance(NamedTuple):
     """One pair's distance at the robot's last update.
@@ -105,6 +111,7 @@ class CollisionScene:
         self._stamp = -1
         self._version = 0
         self._seen_version = -1
+        self._selection: tuple | None = None
 
     def _build_groups(self) -> None:
         """Bounding spheres for culling: one per geometry, its centre in the parent joint."""
@@ -240,31 +247,38 @@ class CollisionScene:
         self.refresh()
         if pairs.size == 0:
             return []
-        a, b, world, radius = self._pa[pairs], self._pb[pairs], self._world, self._radius
-        diff = world[a] - world[b]
-        with np.errstate(invalid="ignore"):  # inf - inf of two unbounded bodies: kept below
-            gap = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - radius[a] - radius[b] \
-                - self._pad[pairs]
-        near = pairs[~(gap >= threshold)]  # NaN (unbounded) kept
+        sel = self._selection
+        if sel is None or sel[0] is not pairs:  # per-selection index arrays, built once
+            sel = self._selection = (pairs, self._pa[pairs], self._pb[pairs], self._pad[pairs],
+                                     self._radius[self._pa[pairs]] + self._radius[self._pb[pairs]])
+        _, a, b, pad_sel, reach = sel
+        diff = self._world[a] - self._world[b]
+        # (an unbounded body, a halfspace, has radius inf: gap -inf, never culled; no pair
+        # has two unbounded bodies, so no inf - inf)
+        gap = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - reach - pad_sel
+        near = pairs[gap < threshold]
         gm, gd, pad = self.geometry_model, self.geometry_data, self._pad
         found = []
         for k in near.tolist():
-            res = pin.computeDistance(gm, gd, k)
+            res = _compute_distance(gm, gd, k)
             d = res.min_distance - pad[k]
             if d < threshold:
                 found.append((d, k, res))
-        found.sort(key=lambda item: item[0])
+        found.sort(key=_first)
         if limit is not None:
-            found = found[:limit]
+            del found[limit:]
         out = []
         for d, k, res in found:
             pa, pb = res.getNearestPoint1(), res.getNearestPoint2()
             n = res.normal
-            norm = math.sqrt(n.dot(n))
-            if norm < 1e-12:  # touching at one point: the normal from the witness points
-                n = pb - pa
-                norm = max(math.sqrt(n.dot(n)), 1e-12)
-            out.append(PairDistance(k, d, pa, pb, n / norm))
+            nx, ny, nz = n.tolist()
+            norm2 = nx * nx + ny * ny + nz * nz
+            if abs(norm2 - 1.0) > 1e-12:  # coal's normal is a unit vector, except at contact
+                if norm2 < 1e-24:  # touching at one point: the normal from the witness points
+                    n = pb - pa
+                    norm2 = max(float(n.dot(n)), 1e-24)
+                n = n / math.sqrt(norm2)
+            out.append(PairDistance(k, d, pa, pb, n))
         return out
 
     def min_distance(self, pairs: np.ndarray | None = None) -> float:
