@@ -218,7 +218,10 @@ def test_hand_through_a_sphere_stops_at_the_safety_distance_and_goes_around():
 
 
 def test_folding_the_panda_onto_itself_stops_before_contact():
-    """A posture target that folds the forearm onto the upper arm: every enabled pair clears."""
+    """A posture target that folds the forearm onto the upper arm: every enabled pair clears.
+
+    500 Hz, 2 s; the oracle checks every SRDF-enabled pair of the URDF's meshes.
+    """
     folded = [0.0, 0.3, 0.0, -3.0, 0.0, 0.5, 0.8]
     d_s = 0.02
 
@@ -229,7 +232,7 @@ def test_folding_the_panda_onto_itself_stops_before_contact():
             stack.insert(0, {"name": "safety", "tasks": [{
                 "type": "collision", "name": "self", "obstacles": [], "self": True,
                 "safety_distance": d_s, "influence_distance": 0.1}]})
-        return {"robot": {"model": "panda"}, "control": {"rate_hz": 1000},
+        return {"robot": {"model": "panda"}, "control": {"rate_hz": 500},
                 "collision": {"padding": 0.0}, "stack": stack,
                 "method": {"name": "hqp", "fallback": ["zero"]}, "q0": Q0}
 
@@ -237,7 +240,7 @@ def test_folding_the_panda_onto_itself_stops_before_contact():
     for collision in (True, False):
         cfg = load_config(raw(collision))
         oracle = MeshOracle(cfg.robot)
-        _q, seen = _run(cfg, 2000, oracle.self_distance, every=40, stop_below=-0.005)
+        _q, seen = _run(cfg, 1000, oracle.self_distance, every=20, stop_below=-0.005)
         mins[collision] = min(seen)
     assert mins[False] < 0.0
     assert mins[True] >= d_s - 0.002

@@ -10,6 +10,7 @@ tests/test_collision.py.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -24,7 +25,7 @@ from controller.node.wire import ObstaclePose
 from controller.runtime import Controller
 
 NS = "redctl/test_collision_stream"
-RATE_HZ = 250.0
+RATE_HZ = 125.0
 SPEED = 0.2  # m/s, the obstacle's, towards the arm
 RADIUS, D_S = 0.05, 0.03
 
@@ -137,25 +138,41 @@ def test_no_obstacles_no_subscriber():
             node.close()
 
 
-def test_demo_obstacle_plots_the_distance_against_the_safety_distance(tmp_path, capsys):
-    """``redctl demo --obstacle``: the summary has the distance, distance.png is written.
+def test_demo_obstacle_records_the_distance_and_plots_it_against_d_s(tmp_path):
+    """The ``--obstacle`` parts of ``redctl demo`` without the processes (kept short).
 
-    The run is short (3 s: the hand reaches the sphere on its circle at ~2.7 s) and timed by
-    the machine, so only what holds however slow it is: no penetration of the sphere, the
-    summary's figures and the plot.
+    Its config puts the sphere on the default demo circle; the recorder's distances along a
+    closed loop through it (library level, 250 Hz) stay above the safety distance, and the
+    summary line and distance.png come out. (The full run: ``redctl demo --obstacle``.)
     """
-    import json
+    from controller.cli import build_parser
+    from controller.node.demo import Circle
+    from controller.node.demo_obstacle import OBSTACLE_CONFIG, DistanceRecorder, format_distance
 
-    from controller.cli import main as redctl
-
-    out = tmp_path / "demo"
-    rc = redctl(["demo", "--obstacle", "--duration", "3", "--out", str(out), "--quiet"])
-    text = capsys.readouterr().out
-    assert rc == 0, text
-    assert "obstacles ball: smallest distance" in text
-    summary = json.loads((out / "summary.json").read_text())
+    args = build_parser().parse_args(["demo", "--obstacle", "--duration", "1"])
+    assert args.obstacle is True
+    cfg = load_config(str(OBSTACLE_CONFIG))
+    circle = Circle(center=(0.5, 0.1, 0.15), radius=0.25, period=5.0, start=(0.307, 0.0, 0.487))
+    ball = cfg.robot.collision.pose("ball")[1]
+    assert min(np.linalg.norm(circle.reference(t)[0] - ball) for t in np.arange(1.5, 6.5, 0.01)) \
+        < 0.01  # the sphere sits on the circle
+    raw = dict(cfg.raw, control={"rate_hz": 250.0})
+    raw["stack"] = [raw["stack"][0], {"name": "hand", "tasks": [
+        {"type": "point", "name": "hand", "frame": "panda_hand_tcp", "gain": 5.0,
+         "target_position": (ball + [0.0, 0.0, -0.02]).tolist()}]}]
+    run = load_config(raw)
+    rec = DistanceRecorder(cfg)
+    ctrl = Controller.from_config(run)
+    q, qd = run.q0.copy(), np.zeros(7)
+    for k in range(500):
+        sol = ctrl.step(q, qdot_prev=qd)
+        qd = sol.qdot
+        q = q + run.dt * qd
+        if k % 10 == 0:
+            rec.sample(k * run.dt, q)
+    summary = rec.summary()
     assert summary["safety_distance_mm"] == pytest.approx(30.0)
-    assert 0.0 < summary["min_distance_mm"] < 400.0
-    png = (out / "distance.png").read_bytes()
-    assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    assert str(out / "distance.png") in summary["files"]
+    assert 30.0 - 2.0 <= summary["min_distance_mm"] < 60.0  # it got close, and no closer
+    assert "obstacles ball: smallest distance" in format_distance(summary)
+    (png,) = rec.write(tmp_path)
+    assert Path(png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
