@@ -2,10 +2,10 @@
 
 Rows (hqp, its default backend): ``panda_3level`` as it is (the reference), then the same
 problem with a first level ``collision`` (:class:`tasks.collision.CollisionTask`: self
-collision on, ``d_s`` 2 cm, ``d_i`` 15 cm, 12 rows) and 1, 5 or 20 spheres (radius 4 cm)
+collision on, ``d_s`` 2 cm, ``d_i`` 15 cm, 12 rows) and 0, 1, 5 or 20 spheres (radius 4 cm)
 around the hand, 6 to 30 cm from the robot at q0 (fixed seed; the first 6 to 12 cm away), so
 the nearest ones are inside the influence distance along the way. The difference to the reference row is the cost
-of the collision level per cycle; the rows 1 / 5 / 20 show how it grows with the obstacles.
+of the collision level per cycle; the rows 0 / 1 / 5 / 20 show how it grows with the obstacles.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from controller.bench.cases import PANDA_Q0, Case, Problem, panda_problem
 #: the bench's name
 COLLISION = "collision"
 #: numbers of spheres of the collision rows
-SPHERES = (1, 5, 20)
+SPHERES = (0, 1, 5, 20)
 SPHERE_RADIUS = 0.04  # m
 SAFETY, INFLUENCE = 0.02, 0.15  # m
 
@@ -77,5 +77,6 @@ def collision_cases(bench: str = COLLISION) -> list[Case]:
     for count in SPHERES:
         rows.append(Case(bench, f"panda_collision_{count}", "hqp", backend, 7, 4,
                          lambda count=count: collision_problem(count),
-                         note=f"{count} sphere(s) + self collision"))
+                         note=f"{count} sphere(s) + self collision" if count
+                         else "self collision only"))
     return rows
