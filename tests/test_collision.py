@@ -311,3 +311,26 @@ def test_hqp_with_a_fallback_that_cannot_take_it_is_refused():
     """The fallback chain is checked too (panda.yaml's [sns, zero] with a collision level)."""
     found = _problems(_panda(method={"name": "hqp", "fallback": ["sns", "zero"]}))
     assert "hqp" in found["method.fallback[0]"]
+
+
+def test_the_obstacle_table_scenario_keeps_clear_and_crosses_the_table():
+    """config/scenarios/panda_obstacle_table.yaml, hqp: d >= d_s - 2 mm on the meshes of the
+    URDF (the oracle, against the sphere), the TCP reaches the end's x, y above the table."""
+    from controller.compare import runner
+    from controller.compare.scenario import load_scenario, select_methods
+
+    root = Path(__file__).resolve().parents[1]
+    sc = select_methods(load_scenario(root / "config" / "scenarios" / "panda_obstacle_table.yaml"),
+                        ["hqp"])
+    out = runner.run_all([sc], jobs=1, progress=False)
+    assert not out.failures
+    (res,) = out.results
+    cfg = load_config(sc.config)
+    oracle = MeshOracle(cfg.robot)
+    ball = cfg.raw["obstacles"][0]
+    d = [oracle.to_sphere(q, np.array(ball["position"]), ball["radius"])
+         for q in res.series["q"][::2]]
+    assert min(d) >= 0.02 - 0.002
+    cfg.robot.update(res.series["q"][-1])
+    tcp = cfg.robot.point_position(HAND)
+    assert np.linalg.norm(tcp[:2] - [0.55, 0.25]) < 0.02 and tcp[2] > 0.2 + 0.02
