@@ -101,7 +101,9 @@ def test_rows_match_finite_differences_of_the_distance(planar_arm, panda):
                          {"alpha": np.pi / 2, "a": 0.0, "d": 0.0},
                          {"alpha": 0.0, "a": 0.0, "d": 0.25}])
     cases = [
-        (arm, [ObstacleSpec(name="ball", shape="sphere", radius=0.1, position=[0.3, 0.2, 0.4])],
+        (arm, [ObstacleSpec(name="ball", shape="sphere", radius=0.1, position=[0.3, 0.2, 0.4]),
+               ObstacleSpec(name="floor", shape="halfspace", normal=[0.2, 0.1, 1.0],
+                            offset=-0.6)],
          robot_bodies(arm, radius=0.04)),
         (panda, [ObstacleSpec(name="ball", shape="sphere", radius=0.08,
                               position=[0.45, 0.1, 0.4])], None),
@@ -121,7 +123,8 @@ def test_rows_match_finite_differences_of_the_distance(planar_arm, panda):
                     continue
                 a, b = scene.pairs[res.pair]
                 if not isinstance(scene.geometry_model.geometryObjects[b].geometry,
-                                  (coal.Sphere, coal.Capsule)) and b >= scene.n_bodies:
+                                  (coal.Sphere, coal.Capsule, coal.Halfspace)) \
+                        and b >= scene.n_bodies:
                     continue
                 if b < scene.n_bodies and not isinstance(
                         scene.geometry_model.geometryObjects[a].geometry,
@@ -157,6 +160,53 @@ def test_witness_points_and_normal_conventions(panda):
     assert moved.distance != pytest.approx(res.distance)
     with pytest.raises(InputError, match="quaternion"):
         scene.set_pose("ball", [0, 0, 0], [0, 0, 0, 0])
+
+
+def _segment_point_distance(p0: np.ndarray, p1: np.ndarray, c: np.ndarray) -> float:
+    t = np.clip((c - p0) @ (p1 - p0) / max((p1 - p0) @ (p1 - p0), 1e-18), 0.0, 1.0)
+    return float(np.linalg.norm(p0 + t * (p1 - p0) - c))
+
+
+def test_a_planar_dh_arm_with_capsules_keeps_clear_of_a_sphere():
+    """Seed-style planar 3R (DH, links 0.5 m, capsules of radius 3 cm from ``collision:``).
+
+    Its tip is driven through a sphere on the plane; the distance of each link segment to the
+    centre (computed here from the link frames, minus the radii) stays >= d_s - 2 mm, and
+    without the level the same run goes through.
+    """
+    ball, radius, d_s = np.array([0.62, 1.12, 0.0]), 0.06, 0.02
+
+    def raw(collision: bool) -> dict:
+        stack = [{"name": "tip", "tasks": [{"type": "point", "name": "tip", "frame": "ee",
+                                            "axes": ["x", "y"], "gain": 2.0,
+                                            "target_position": [0.3, 1.2, 0.0]}]}]
+        if collision:
+            stack.insert(0, {"name": "safety", "tasks": [{
+                "type": "collision", "name": "avoid", "safety_distance": d_s,
+                "influence_distance": 0.1, "damping_speed": 0.3}]})
+        return {"robot": {"dh": [{"alpha": 0, "a": 0.5, "d": 0}] * 3},
+                "control": {"rate_hz": 500}, "limits": {"velocity": 2.0},
+                "collision": {"radius": 0.03},
+                "obstacles": [{"name": "ball", "shape": "sphere", "radius": radius,
+                               "position": ball.tolist()}],
+                "stack": stack, "method": {"name": "hqp", "fallback": ["zero"]},
+                "q0": [0.2, 0.6, 0.6]}
+
+    mins = {}
+    for collision in (True, False):
+        cfg = load_config(raw(collision))
+        robot = cfg.robot
+
+        def probe(q, robot=robot):
+            robot.update(q)
+            ends = [robot.point_position(f) for f in ("base", "link1", "link2", "link3")]
+            return min(_segment_point_distance(ends[i], ends[i + 1], ball)
+                       for i in range(3)) - radius - 0.03
+
+        _q, seen = _run(cfg, 800, probe, every=10, stop_below=-0.01)
+        mins[collision] = min(seen)
+    assert mins[False] < 0.0
+    assert mins[True] >= d_s - 0.002
 
 
 # ---------------------------------------------------------------------- closed loops
