@@ -4,7 +4,7 @@
 # Level 1: collision avoidance (the sphere and the table, plus self collision), velocity dampers
 # with d_s = 2 cm; level 2: the TCP position (line feedforward + feedback); level 3: a posture
 # toward q0. The hand goes around the sphere, then slides across the table top d_s above it
-# (docs/tasks.md, `collision`); only hqp takes the inequality level (daqp and proxqp compared).
+# (docs/tasks.md, `collision`); only hqp takes the inequality level (daqp and quadprog compared).
 # 2 s at 100 Hz (201 cycles; the damper's gain x period is 0.05).
 kind: trajectory
 description: Panda hand driven through a sphere and into a table; collision level first
@@ -53,5 +53,5 @@ path:
 methods:
   - hqp
   - name: hqp
-    label: hqp_proxqp
-    options: {backend: proxqp}
+    label: hqp_quadprog
+    options: {backend: quadprog}
