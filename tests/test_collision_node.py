@@ -81,6 +81,9 @@ def test_a_streamed_obstacle_moving_at_0_2_m_s_is_avoided(wire):
         pub = s_client.declare_publisher(keys.obstacle("ball"))
         try:
             assert _until(lambda: client.node_alive(timeout=0.2))
+            described = client.query_config()
+            assert described["obstacles"] == ["ball"]
+            assert described["keys"]["obstacle"] == f"{NS}/obstacle/<name>"
             q, seen, worst_speed = cfg.q0.copy(), [], 0.0
             for k in range(cycles):
                 centre = start + SPEED * k * dt * direction

@@ -276,6 +276,10 @@ class ControlNode:
                      "cmd": self.keys.cmd, "status": self.keys.status,
                      "config": self.keys.config, "alive": self.keys.alive},
         }
+        scene = getattr(stack.robot, "collision", None)  # obstacles: names, key
+        if scene is not None and scene.obstacle_names:
+            doc["obstacles"] = list(scene.obstacle_names)
+            doc["keys"]["obstacle"] = self.keys.obstacle("<name>")
         if extra:
             doc.update(extra)
         return json.dumps(doc, default=str).encode()
