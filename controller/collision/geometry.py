@@ -6,7 +6,9 @@ kinematic model, so each body hangs on a joint of :attr:`Robot.model`. A mesh is
 its convex hull (coal's ``buildConvexHull``): GJK distances with witness points on a convex
 body are fast and smooth, and the hull contains the mesh, so a distance to the hull never
 exceeds the distance to the mesh (conservative). Primitive geometries (boxes, spheres,
-cylinders) are kept as given. Every body is grown by ``padding`` [m]: the distances reported
+cylinders) are kept as given, except that the several boxes / hulls of one link (the Panda's
+fingers: 4 boxes each) become one convex hull of them all (conservative too, and a quarter of
+the pairs). Every body is grown by ``padding`` [m]: the distances reported
 are coal's minus the padding of each robot body involved.
 
 Self collision: every pair of bodies on different links, except the pairs the SRDF disables
@@ -107,6 +109,7 @@ def _urdf_bodies(robot: Robot, padding: float, srdf: str | None) -> RobotBodies:
             obj.geometry = g.convex
         objects.append(obj)
         links.append(str(full.frames[obj.parentFrame].name))
+    objects, links = _merge_links(objects, links)
     disabled = srdf_disabled_pairs(srdf) if srdf is not None else set()
     parents = [int(full.parents[j]) for j in range(full.njoints)]
     pairs = []
@@ -119,6 +122,50 @@ def _urdf_bodies(robot: Robot, padding: float, srdf: str | None) -> RobotBodies:
                 continue
             pairs.append((i, j))
     return RobotBodies(objects, links, pairs, padding, srdf)
+
+
+def _points(obj: Any) -> np.ndarray | None:
+    """The vertices of a box or convex body in its parent joint's frame, else None."""
+    g = obj.geometry
+    if isinstance(g, coal.Box):
+        h = np.array(g.halfSide)
+        local = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1)
+                          for sz in (-1, 1)]) * h
+    elif isinstance(g, coal.ConvexBase):
+        local = np.array(g.points())
+    else:
+        return None
+    m = obj.placement
+    return local @ m.rotation.T + m.translation
+
+
+def _merge_links(objects: list[Any], links: list[str]) -> tuple[list[Any], list[str]]:
+    """One convex hull per link whose several geometries are all boxes or convex bodies.
+
+    The Panda's fingers are 4 boxes each: one hull each instead (it contains the boxes, so
+    the distance is conservative), which divides their pairs by 4.
+    """
+    out, out_links, done = [], [], set()
+    for i, link in enumerate(links):
+        if link in done:
+            continue
+        group = [j for j, other in enumerate(links) if other == link]
+        points = [_points(objects[j]) for j in group]
+        if len(group) == 1 or any(p is None for p in points) \
+                or len({objects[j].parentJoint for j in group}) != 1:
+            out += [objects[j] for j in group]
+            out_links += [link] * len(group)
+        else:
+            vertices = coal.StdVec_Vec3s()
+            for p in np.vstack(points):
+                vertices.append(p)
+            hull = coal.Convex.convexHull(vertices, False, "Qt")
+            first = objects[i]
+            out.append(pin.GeometryObject(f"{link}_hull", first.parentJoint, first.parentFrame,
+                                          pin.SE3.Identity(), hull))
+            out_links.append(link)
+        done.add(link)
+    return out, out_links
 
 
 def _capsule(p0: np.ndarray, p1: np.ndarray, radius: float) -> tuple[Any, pin.SE3]:
