@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "command and the targets over rmw_zenoh (docs/ros2.md)")
     parser.add_argument("--view", nargs="?", type=int, const=8080, default=None, metavar="PORT",
                         help="also serve the browser view (redctl view) on PORT (8080)")
+    parser.add_argument("--obstacle", action="store_true",
+                        help="a sphere on the circle and a collision level (default config "
+                        "config/demo_panda_obstacle.yaml); plots the distance against d_s")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
 
     from controller.node.demo import (
         DEFAULT_CONFIG,
+        OBSTACLE_CONFIG,
         default_circle,
         format_summary,
         run_demo,
@@ -51,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
         from controller.node.cli_common import load_node_config
         from controller.node.sim import initial_configuration
 
-        cfg = load_node_config(args.config or str(DEFAULT_CONFIG), rate_hz=args.rate)
+        default = OBSTACLE_CONFIG if args.obstacle else DEFAULT_CONFIG
+        cfg = load_node_config(args.config or str(default), rate_hz=args.rate)
         task = tracking_task(cfg.stack, args.task)
         cfg.robot.update(initial_configuration(cfg))
         start = cfg.robot.point_position(task.frame)
@@ -62,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         circle = replace(circle, **changes)
     summary = run_demo(args.config, duration=args.duration, out_dir=args.out, rate=args.rate,
                        circle=circle, task=args.task, live=not args.quiet, ros2=args.ros2,
-                       view_port=args.view)
+                       view_port=args.view, obstacle=args.obstacle)
     print(format_summary(summary))
     return 0 if summary["node_rc"] == 0 else 1
 

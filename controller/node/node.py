@@ -63,6 +63,7 @@ from controller.errors import InputError, NonFiniteRowsError, RedctlError, Unkno
 from controller.guard import CycleResult
 from controller.node.clock import RateClock
 from controller.node.keys import Keys
+from controller.node.obstacles import ObstacleInput
 from controller.node.options import NodeOptions
 from controller.node.plausibility import Plausibility
 from controller.node.safety import (
@@ -190,6 +191,14 @@ class ControlNode:
                 self.counters.inc(f"target_{reason}", 0)
             self._description = self._describe({**(description or {}),
                                                 "ros2": self.ros2.describe()})
+        # -- obstacles (controller/node/obstacles.py): <ns>/obstacle/<name> poses, when the
+        # robot's collision scene has obstacles; polled once per cycle, before the solve
+        self.obstacles = ObstacleInput.for_node(session, self.keys, stack.robot,
+                                                wire=options.wire, counters=self.counters,
+                                                dt=self.dt)
+        if self.obstacles is not None:
+            self._subs.append(self.obstacles.subscriber)
+        # -- end obstacles
         #: inputs taken from zenoh, not validated yet: (STATE or TARGET, arrival, sample,
         #: the last accepted stamp before it, task, decoder); its states are superseded
         self._backlog: deque[tuple[int, float, zenoh.Sample, int, Any, Any]] = deque()
@@ -290,6 +299,10 @@ class ControlNode:
                      "cmd": self.keys.cmd, "status": self.keys.status,
                      "config": self.keys.config, "alive": self.keys.alive},
         }
+        scene = getattr(stack.robot, "collision", None)  # obstacles: names, key
+        if scene is not None and scene.obstacle_names:
+            doc["obstacles"] = list(scene.obstacle_names)
+            doc["keys"]["obstacle"] = self.keys.obstacle("<name>")
         if extra:
             doc.update(extra)
         return json.dumps(doc, default=str).encode()
@@ -321,6 +334,8 @@ class ControlNode:
         t0 = time.perf_counter()
         self.counters.inc("cycles")
         self._take_inputs(t0 + self._input_budget, t0)
+        if self.obstacles is not None:  # obstacles: the newest pose of each, this cycle
+            self.obstacles.poll()
         self._apply_targets(t0)
         latest = self._state
         result, sol, status, state_stamp, age = None, None, STALE_STATE, 0, -1.0
