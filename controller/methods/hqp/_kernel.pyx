@@ -36,7 +36,9 @@ from controller.methods.hqp.state import Resume
 
 include "_ckernel_common.pxi"
 from scipy.linalg.cython_blas cimport dgemm, dgemv
-from scipy.linalg.cython_lapack cimport dgels, dgeqp3, dorgqr, dtrtrs
+from scipy.linalg.cython_lapack cimport dgels, dgeqp3, dgeqrf, dormqr, dorgqr, dtrtrs
+
+import numpy as np
 
 cnp.import_array()
 
@@ -511,3 +513,7 @@ def interval_qp(double h, double f, object g_obj, object lo_obj, object hi_obj,
     if not (z - z == 0.0):  # not finite
         return 0.0, 2
     return z, 0
+
+
+include "_active_set.pxi"
+include "_active_cascade.pxi"
