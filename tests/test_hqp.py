@@ -191,7 +191,7 @@ def test_backend_failure_is_reported_as_solver_failed_with_its_data():
     be = get_backend("daqp", iter_limit=1)  # a real backend, starved of iterations
     rng = np.random.default_rng(1)
     levels = [Level(rng.standard_normal((3, 6)), 10.0 * rng.standard_normal(3))]
-    sol = hqp(levels, Box.symmetric(np.full(6, 0.1)), backend=be)
+    sol = hqp(levels, Box.symmetric(np.full(6, 0.1)), backend=be, kernel=False)  # (the kernel would solve it)
     assert sol.status == SOLVER_FAILED
     assert sol.info["backend"] == "daqp" and sol.info["failed_level"] == 0
     assert sol.info["solver_status"] == "iteration_limit" and "daqp" in sol.info["error"]

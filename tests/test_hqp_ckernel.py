@@ -141,14 +141,16 @@ def test_a_rank_deficient_level_and_unusual_arrays_are_declined():
 @given(st.integers(0, 2**32 - 1))
 def test_hqp_gives_the_same_solution_with_and_without_the_compiled_kernel(seed):
     levels, box, gradient = _random_stack(seed)
-    # a fresh backend each: no warm start carried from one run to the other
-    with_c = hqp(levels, box, gradient=gradient, backend=DaqpBackend())
-    saved = hqp_module._compiled_cascade
-    hqp_module._compiled_cascade = None
+    # the closed form alone (the active-set cascade has its own tests: the same backend's
+    # QPs on both sides here); a fresh backend each: no warm start carried over
+    saved = hqp_module._compiled_cascade, hqp_module._compiled_active
+    hqp_module._compiled_active = lambda *args: "off"
     try:
+        with_c = hqp(levels, box, gradient=gradient, backend=DaqpBackend())
+        hqp_module._compiled_cascade = None
         without = hqp(levels, box, gradient=gradient, backend=DaqpBackend())
     finally:
-        hqp_module._compiled_cascade = saved
+        hqp_module._compiled_cascade, hqp_module._compiled_active = saved
     assert with_c.status == without.status and with_c.saturated == without.saturated
     np.testing.assert_allclose(with_c.qdot, without.qdot, rtol=0.0, atol=_rounding(without.qdot))
     np.testing.assert_allclose(with_c.residuals, without.residuals, rtol=0.0,

@@ -55,8 +55,9 @@ from controller.qp import QPBackend, get_backend
 try:  # the compiled closed-form kernel (setup.py builds it where a C compiler is found)
     from controller.methods.hqp._kernel import equality_cascade as _compiled_cascade
     from controller.methods.hqp._kernel import point_report as _compiled_report
+    from controller.methods.hqp._kernel import active_cascade as _compiled_active
 except ImportError:  # not built: the reference path computes it (cascade.run, _solution)
-    _compiled_cascade = _compiled_report = None
+    _compiled_cascade = _compiled_report = _compiled_active = None
 
 #: True when the compiled closed-form kernel is in use (else the cascade's optimistic run)
 COMPILED_KERNEL = _compiled_cascade is not None
@@ -129,6 +130,10 @@ class HqpOptions(MethodOptions):
         rank_tol: rank threshold of the QRs, times ``max(1, largest row norm of A Z)``.
         box_tol: relaxation of the box inside the cascade [rad/s]; the output is clipped.
         ineq_tol: slack under which an inequality row counts as met; relaxation of fixed rows.
+        kernel: use the compiled kernel where it is built and covers the stack (``fast``, no
+            scaled level): the closed form, else the active-set cascade, whose own QP solver
+            then replaces the backend (the backend solves what the kernel declines); False:
+            the reference cascade and the backend only.
     """
 
     method: ClassVar[str] = "hqp"
@@ -141,6 +146,7 @@ class HqpOptions(MethodOptions):
     rank_tol: float = option(1e-10, _nonneg)
     box_tol: float = option(1e-10, _nonneg)
     ineq_tol: float = option(1e-9, _nonneg)
+    kernel: bool = option(True, boolean)
 
 
 _DEFAULTS = HqpOptions()
@@ -167,27 +173,43 @@ def hqp(levels: Sequence[Level], box: Box, *, gradient: Any = None, **options: A
     t0 = time.perf_counter()
     opts = HqpOptions.of(options) if options else _DEFAULTS
     be = opts.backend if isinstance(opts.backend, QPBackend) else get_backend(opts.backend)
-    return _hqp(levels, box, gradient, opts, be, t0)
+    return _hqp(levels, box, gradient, opts, be, t0, None)
 
 
 def _hqp(levels: Sequence[Level], box: Box, gradient: Any, opts: HqpOptions, be: QPBackend,
-         t0: float) -> Solution:
-    """The HQP solution with validated options and the backend ``be``."""
+         t0: float, warm: dict | None) -> Solution:
+    """The HQP solution with validated options and the backend ``be``.
+
+    ``warm``: the compiled active-set kernel's active sets of the previous cycle (updated),
+    or None (cold starts).
+    """
     g = check_stack(levels, box, gradient, method="hqp")
     flags = _scaling_flags(opts.scaling, levels)
     fast, step, tol, rank_tol, box_tol = opts.fast, opts.step, opts.tol, opts.rank_tol, opts.box_tol
     lower, upper = box.lower, box.upper
     target = None if g is None else step * g
     resume = None
-    if (_compiled_cascade is not None and fast and not any(flags)
-            and all(lev.is_equality for lev in levels)):
-        # equality-only stack: the compiled closed-form cascade (the optimistic run of
-        # cascade.run, exact when its point is in the box)
-        compiled = _compiled_cascade(levels, lower, upper, target, rank_tol, box_tol)
-        if type(compiled) is Resume:  # its point leaves the box: the general cascade resumes
-            resume = compiled
-        elif compiled is not None:  # (None: a case it declines; the cascade takes it)
-            return _closed_solution(compiled, levels, be, tol, t0)
+    declined = None
+    if _compiled_cascade is not None and opts.kernel and fast and not any(flags):
+        if all(lev.is_equality for lev in levels):
+            # equality-only stack: the compiled closed-form cascade (the optimistic run of
+            # cascade.run, exact when its point is in the box)
+            compiled = _compiled_cascade(levels, lower, upper, target, rank_tol, box_tol)
+            if type(compiled) is Resume:  # its point leaves the box: QPs are needed
+                resume = compiled
+            elif compiled is not None:  # (None: a case it declines)
+                return _closed_solution(compiled, levels, be, tol, t0)
+        # the box active, inequality levels, a declined level: the compiled active-set
+        # cascade; when it declines (a QP it cannot solve), the reference cascade below
+        active = _compiled_active(levels, lower, upper, target, opts.regularization, rank_tol,
+                                  box_tol, opts.ineq_tol, warm)
+        if type(active) is tuple:
+            x, free_dims, qp_levels, iterations = active
+            sol = _solution(x, qp_levels, iterations, free_dims, levels, box, be,
+                            [1.0] * len(levels), [], tol, t0)
+            sol.info["kernel"] = "active_set"
+            return sol
+        declined = active
     x0 = np.minimum(np.maximum(lower, 0.0), upper)
     cas = Cascade(lower, upper, x0, be, fast=fast, reg=opts.regularization, rank_tol=rank_tol,
                   box_tol=box_tol, ineq_tol=opts.ineq_tol)
@@ -199,9 +221,13 @@ def _hqp(levels: Sequence[Level], box: Box, gradient: Any, opts: HqpOptions, be:
         scales, fallback = run(cas, levels, flags, target, tol, start=start,
                                resumed=resume is not None)
     except SolverError as err:
-        return _failed(cas, levels, box, be, err, t0)
-    return _solution(cas.x, cas.qp_levels, cas.iterations, cas.dim, levels, box, be, scales,
-                     fallback, tol, t0)
+        sol = _failed(cas, levels, box, be, err, t0)
+    else:
+        sol = _solution(cas.x, cas.qp_levels, cas.iterations, cas.dim, levels, box, be, scales,
+                        fallback, tol, t0)
+    if declined is not None:  # why the compiled kernel left this cycle to the reference
+        sol.info["kernel_declined"] = declined
+    return sol
 
 
 @register
@@ -216,10 +242,18 @@ class Hqp(Method):
         be = self.options.backend
         #: the QP backend instance used by every solve
         self.backend = be if isinstance(be, QPBackend) else get_backend(be)
+        #: the compiled kernel's active sets of the last cycle, by QP (its warm start: they
+        #: change the iteration counts, not the solution)
+        self.warm: dict = {}
 
     def solve(self, levels: Sequence[Level], box: Box, gradient: Any = None) -> Solution:
         """The :func:`hqp` solution with this object's options and backend."""
-        return _hqp(levels, box, gradient, self.options, self.backend, time.perf_counter())
+        return _hqp(levels, box, gradient, self.options, self.backend, time.perf_counter(),
+                    self.warm)
+
+    def reset(self) -> None:
+        """Forget the compiled kernel's warm-start active sets (cold starts next cycle)."""
+        self.warm.clear()
 
     def check(self, levels: Sequence[Level], box: Box) -> None:
         """Any level; ``scaling`` must fit the levels (one bool each, False for inequality)."""
