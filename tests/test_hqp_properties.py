@@ -1,6 +1,8 @@
 """hqp properties on random stacks: lexicographic optimality against an independent cascade,
 LP-optimal scaling, fast path == plain path, every backend agrees."""
 
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -117,11 +119,16 @@ RAW_BOX = {"daqp": 1e-9, "quadprog": 1e-9, "osqp": 1e-6, "proxqp": 5e-9,
            "qpsolvers:clarabel": 5e-9, "qpsolvers:piqp": 5e-9}
 
 
-def check_lexicographic(backend: str, seed: int, n: int, n_levels: int) -> None:
-    """hqp on ``random_stack(seed, n, n_levels)`` meets the oracle's slacks level by level."""
+def check_lexicographic(backend: str, seed: int, n: int, n_levels: int, *,
+                        kernel: bool = False) -> Any:
+    """hqp on ``random_stack(seed, n, n_levels)`` meets the oracle's slacks level by level.
+
+    ``kernel``: hqp's compiled kernel may answer (else the reference cascade and ``backend``
+    solve every QP). Returns the Solution.
+    """
     levels, box = random_stack(seed, n, n_levels)
     # a fresh instance: no warm start carried over from other tests (deterministic)
-    sol = hqp(levels, box, backend=backend_class(backend)())
+    sol = hqp(levels, box, backend=backend_class(backend)(), kernel=kernel)
     assert sol.status in ("ok", "partial", "infeasible"), sol.info
     assert sol.info["box_violation_raw"] <= RAW_BOX[backend] and box.contains(sol.qdot, tol=0.0)
     ref = oracle_cascade(levels, box, [sol.qdot] * n_levels)
@@ -131,6 +138,7 @@ def check_lexicographic(backend: str, seed: int, n: int, n_levels: int) -> None:
         assert mine >= theirs - 1e-5 * (1.0 + theirs), (k, mine, theirs)
         if abs(mine - theirs) > 1e-7 * (1.0 + theirs):
             break  # a tiny difference up the hierarchy changes what the next levels can do
+    return sol
 
 
 @pytest.mark.parametrize("backend", verified_backends())
@@ -218,7 +226,8 @@ TOLERANCE = {"daqp": 1e-9, "quadprog": 1e-5, "osqp": 1e-5, "proxqp": 1e-5,
 def test_every_backend_gives_the_same_solution(seed, n, n_levels):
     levels, box = random_stack(seed, n, n_levels)
     # fresh instances: no warm start carried over from other examples (deterministic)
-    sols = {b: hqp(levels, box, backend=backend_class(b)()) for b in verified_backends()}
+    sols = {b: hqp(levels, box, backend=backend_class(b)(), kernel=False)
+            for b in verified_backends()}
     ref = sols["daqp"]
     for name, sol in sols.items():
         tol = TOLERANCE[name]

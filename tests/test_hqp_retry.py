@@ -30,8 +30,9 @@ def _recorded():
 
 def test_the_recorded_demo_cycle_is_solved_not_failed():
     levels, box, g = _recorded()
-    sol = hqp(levels, box, gradient=g, backend=DaqpBackend())
-    ref = hqp(levels, box, gradient=g, backend="quadprog")
+    # the backends themselves (the compiled kernel would solve both QPs)
+    sol = hqp(levels, box, gradient=g, backend=DaqpBackend(), kernel=False)
+    ref = hqp(levels, box, gradient=g, backend="quadprog", kernel=False)
     assert sol.status == ref.status == "infeasible"  # the position level cannot be met
     assert box.violation(sol.qdot) == 0.0
     np.testing.assert_allclose(sol.qdot, ref.qdot, rtol=0.0, atol=1e-5)

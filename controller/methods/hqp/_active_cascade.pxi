@@ -312,7 +312,7 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
     dgemv(&trans_t, &n, &m, &minus_one_c, <double*>A, &n, c.x, &one, &one_d, b.rhs, &one)
     p = _factor(c, m, A, b)
     if p < 0 or _lstsq(c, m, p, b.rhs, b, b.zls):
-        return 1
+        return _decline(2)
     _lift_add(c, c.x, c.Z, c.have_Z, r, b.zls, b.xt)
     if _feasible(c, b.xt, b.y):
         memcpy(c.x, b.xt, n * sizeof(double))
@@ -334,7 +334,7 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
                     b.E[m + i + j * pE] = sqrt(rho) if i == j else 0.0
         else:
             if p < r or m < r:
-                return 1  # no regularisation and a singular Hessian
+                return _decline(1)
             pE = m
             memcpy(b.E, b.Mc, m * r * sizeof(double))
         memcpy(b.e, b.rhs, m * sizeof(double))
@@ -491,7 +491,7 @@ cdef int _inequality(_Cas* c, int k, int m0, const double* A0, const double* lo0
     if mp:
         p = _factor(c, mp, b.G, b)
         if p < 0:
-            return 1
+            return _decline(2)
         if p > 0:
             _commit_null(c, p, b)
     for i in range(m):

@@ -53,9 +53,9 @@ from controller.problem import (
 from controller.qp import QPBackend, get_backend
 
 try:  # the compiled closed-form kernel (setup.py builds it where a C compiler is found)
+    from controller.methods.hqp._kernel import active_cascade as _compiled_active
     from controller.methods.hqp._kernel import equality_cascade as _compiled_cascade
     from controller.methods.hqp._kernel import point_report as _compiled_report
-    from controller.methods.hqp._kernel import active_cascade as _compiled_active
 except ImportError:  # not built: the reference path computes it (cascade.run, _solution)
     _compiled_cascade = _compiled_report = _compiled_active = None
 
@@ -63,6 +63,8 @@ except ImportError:  # not built: the reference path computes it (cascade.run, _
 COMPILED_KERNEL = _compiled_cascade is not None
 
 _INF = float("inf")
+#: key of the ``warm`` dict (beside the kernel's active sets): the last cycle needed QPs
+_ACTIVE = "last_cycle_active"
 _min_reduce = np.minimum.reduce
 _any = np.logical_or.reduce
 
@@ -191,7 +193,10 @@ def _hqp(levels: Sequence[Level], box: Box, gradient: Any, opts: HqpOptions, be:
     resume = None
     declined = None
     if _compiled_cascade is not None and opts.kernel and fast and not any(flags):
-        if all(lev.is_equality for lev in levels):
+        # (the closed form is skipped while the last cycle needed the active-set QPs: the
+        # box stays active for many cycles in a row, and the active-set cascade gives the
+        # closed form's point too when nothing is active)
+        if not (warm and warm.get(_ACTIVE)) and all(lev.is_equality for lev in levels):
             # equality-only stack: the compiled closed-form cascade (the optimistic run of
             # cascade.run, exact when its point is in the box)
             compiled = _compiled_cascade(levels, lower, upper, target, rank_tol, box_tol)
@@ -205,6 +210,8 @@ def _hqp(levels: Sequence[Level], box: Box, gradient: Any, opts: HqpOptions, be:
                                   box_tol, opts.ineq_tol, warm)
         if type(active) is tuple:
             x, free_dims, qp_levels, iterations = active
+            if warm is not None:
+                warm[_ACTIVE] = bool(qp_levels)
             sol = _solution(x, qp_levels, iterations, free_dims, levels, box, be,
                             [1.0] * len(levels), [], tol, t0)
             sol.info["kernel"] = "active_set"
