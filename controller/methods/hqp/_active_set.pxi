@@ -26,6 +26,10 @@ cdef double QP_FEAS_TOL = 1e-9
 #: |r|^2 = 1 / (1 + |u|^2) below this: the rows are inconsistent (|u| > 1e8 times the
 #: largest violation at the unconstrained minimiser)
 cdef double QP_INFEAS_R2 = 1e-16
+#: rounds of NNLS + polish: a row the polished point violates joins the next round's guess
+cdef int QP_ROUNDS = 4
+#: a row violated by more than this (times 1 + |bound|) joins the guess of the next round
+cdef double QP_ADD_TOL = 1e-12
 #: NNLS: a column enters when its gradient exceeds this (columns have unit norm, |r| <= 1)
 cdef double NNLS_TOL = 1e-12
 #: NNLS: a passive set whose least-squares factor has a pivot below this (relative) is
@@ -190,8 +194,8 @@ cdef int _nnls(int rows, int q, const double* F, const double* f, double* y, int
 
 
 cdef int _check_rows(int nv, int mc, const double* G, const double* glo, const double* ghi,
-                     const double* v) noexcept:
-    """0 when ``v`` meets every row within QP_FEAS_TOL (relative), else 1 (lower) / 2."""
+                     const double* v, double tol=QP_FEAS_TOL) noexcept:
+    """0 when ``v`` meets every row within ``tol`` (relative), else 1 (lower) / 2."""
     cdef int i, k
     cdef double d, nd, scale
     for i in range(mc):
@@ -206,14 +210,35 @@ cdef int _check_rows(int nv, int mc, const double* G, const double* glo, const d
         if glo[i] > -INFINITY:
             if fabs(glo[i]) > scale:
                 scale = fabs(glo[i])
-            if glo[i] - d > QP_FEAS_TOL * scale:
+            if glo[i] - d > tol * scale:
                 return 1
         if ghi[i] < INFINITY:
             if fabs(ghi[i]) > scale:
                 scale = fabs(ghi[i])
-            if d - ghi[i] > QP_FEAS_TOL * scale:
+            if d - ghi[i] > tol * scale:
                 return 2
     return 0
+
+
+cdef int _add_violated(int nv, const double* G, const double* glo, const double* ghi,
+                       const double* v, int q, const int* col_row, const int* col_side,
+                       int* passive) noexcept:
+    """Put the NNLS columns of the rows ``v`` violates (by > QP_ADD_TOL) in ``passive``;
+    returns how many."""
+    cdef int i, j, k, added = 0
+    cdef double d, bound
+    for j in range(q):
+        if passive[j]:
+            continue
+        i = col_row[j]
+        d = 0.0
+        for k in range(nv):
+            d += G[k + i * nv] * v[k]
+        bound = glo[i] if col_side[j] == 1 else ghi[i]
+        if (bound - d if col_side[j] == 1 else d - bound) > QP_ADD_TOL * (1.0 + fabs(bound)):
+            passive[j] = 1
+            added += 1
+    return added
 
 
 cdef int _polish(int nv, int p, const double* R, const double* ehat, const double* G,
@@ -304,7 +329,8 @@ cdef int _ls_qp(int nv, int p, double* E, double* e, int mc, const double* G,
     row-major. ``warm`` (mc,) or NULL: in, a guess of the active rows (1 lower, 2 upper,
     0 inactive); out, the active rows found. Returns QP_OK, QP_INFEASIBLE or QP_FAILED.
     """
-    cdef int i, j, k, info = 0, one = 1, q = 0, rows = nv + 1, lwork
+    cdef int i, j, k, info = 0, one = 1, q = 0, rows = nv + 1, lwork, rnd, it = 0
+    cdef bint polished
     cdef char uplo = b'U'
     cdef char trans_t = b'T'
     cdef char trans_n = b'N'
@@ -414,41 +440,52 @@ cdef int _ls_qp(int nv, int p, double* E, double* e, int mc, const double* G,
             passive[j] = 1 if (warm != NULL and warm[i] == col_side[j]) else 0
         for k in range(rows):  # f = e_nv
             fvec[k] = 0.0 if k < nv else 1.0
-        status = _nnls(rows, q, F, fvec, y, passive, nmem, passive + q, 20 * (q + nv) + 20,
-                       iters)
-        if status != QP_OK:
-            return status
-        # r = F y - f; u = -r[:nv] / r[nv] (times alpha: the scaling of s)
-        for k in range(rows):
-            work[k] = -1.0 if k == nv else 0.0
-        for j in range(q):
-            if y[j] != 0.0:
-                for k in range(rows):
-                    work[k] += y[j] * F[k + j * rows]
-        den = 0.0
-        for k in range(rows):
-            den += work[k] * work[k]
-        if den < QP_INFEAS_R2:
-            return QP_INFEASIBLE
-        den = -work[nv]
-        if not den > 0.0:
-            return _fail(309)
-        for k in range(nv):
-            u[k] = alpha * work[k] / den  # -r / r[nv] = r / den
-        # v = v0 + R^-1 u  (u = R v - Q1'e)
-        dtrtrs(&uplo, &trans_n, &diag_n, &nv, &one, E, &p, u, &nv, &info)
-        if info != 0:
-            return _fail(315)
-        for k in range(nv):
-            v[k] = v0[k] + u[k]
-        # the exact point of the active set found (the LDP's point carries the conditioning
-        # of R in its weakly curved directions), else the LDP's point, if either holds
-        if _polish(nv, p, E, e, G, glo, ghi, q, col_row, col_side, passive, u, nmem) == 0 \
-                and _check_rows(nv, mc, G, glo, ghi, u) == 0:
-            memcpy(v, u, nv * sizeof(double))
-        else:
-            j = _check_rows(nv, mc, G, glo, ghi, v)
-            if j:
+        for rnd in range(QP_ROUNDS):
+            status = _nnls(rows, q, F, fvec, y, passive, nmem, passive + q,
+                           20 * (q + nv) + 20, &it)
+            iters[0] += it
+            if status != QP_OK:
+                return status
+            # r = F y - f; u = -r[:nv] / r[nv] (times alpha: the scaling of s)
+            for k in range(rows):
+                work[k] = -1.0 if k == nv else 0.0
+            for j in range(q):
+                if y[j] != 0.0:
+                    for k in range(rows):
+                        work[k] += y[j] * F[k + j * rows]
+            den = 0.0
+            for k in range(rows):
+                den += work[k] * work[k]
+            if den < QP_INFEAS_R2:
+                return QP_INFEASIBLE
+            den = -work[nv]
+            if not den > 0.0:
+                return _fail(309)
+            for k in range(nv):
+                u[k] = alpha * work[k] / den  # -r / r[nv] = r / den
+            # v = v0 + R^-1 u  (u = R v - Q1'e)
+            dtrtrs(&uplo, &trans_n, &diag_n, &nv, &one, E, &p, u, &nv, &info)
+            if info != 0:
+                return _fail(315)
+            for k in range(nv):
+                v[k] = v0[k] + u[k]
+            # the exact point of the active set found (the LDP's point carries the
+            # conditioning of R in its weakly curved directions), else the LDP's point
+            polished = _polish(nv, p, E, e, G, glo, ghi, q, col_row, col_side, passive, u,
+                               nmem) == 0
+            if polished and _check_rows(nv, mc, G, glo, ghi, u, QP_ADD_TOL) == 0:
+                memcpy(v, u, nv * sizeof(double))
+                break
+            # rows the rounding left out of the active set: into the guess, and again; after
+            # the last round, the polished point or the LDP's, within QP_FEAS_TOL
+            if rnd == QP_ROUNDS - 1 or not _add_violated(nv, G, glo, ghi, u if polished else v,
+                                                        q, col_row, col_side, passive):
+                if polished and _check_rows(nv, mc, G, glo, ghi, u) == 0:
+                    memcpy(v, u, nv * sizeof(double))
+                    break
+                j = _check_rows(nv, mc, G, glo, ghi, v)
+                if j == 0:
+                    break
                 return _fail(332 if j == 1 else 337)
         if warm != NULL:
             for i in range(mc):
