@@ -26,6 +26,8 @@ def test_the_files_a_fresh_clone_needs_are_tracked():
     for name in ("README.md", "pyproject.toml", "setup.py", "Makefile", ".ci/run",
                  "controller/methods/hqp/_kernel.pyx", "controller/methods/sns/_kernel.pyx",
                  "controller/methods/_ckernel_common.pxi", "MANIFEST.in",
+                 "controller/methods/hqp/_active_set.pxi",
+                 "controller/methods/hqp/_active_cascade.pxi",
                  "controller/py.typed",
                  "tasks/py.typed", "config/seed/ex3_4r.yaml", "config/seed/ex4_3r.yaml",
                  "config/seed/ex1_elbow_3r.yaml", "config/panda.yaml", "config/ur5.yaml"):
@@ -82,8 +84,8 @@ def test_the_install_goes_on_when_the_kernels_cannot_be_compiled(tmp_path):
     pytest.importorskip("Cython")
     shutil.copy(ROOT / "setup.py", tmp_path)
     methods = ROOT / "controller" / "methods"
-    sources = [*methods.glob("*.pxi"), *methods.glob("*/*.pyx")]
-    assert len(sources) == 3  # the shared include and the two kernels
+    sources = [*methods.glob("*.pxi"), *methods.glob("*/*.pyx"), *methods.glob("*/*.pxi")]
+    assert len(sources) == 5  # the shared include, the two kernels and hqp's two includes
     for source in sources:
         dest = tmp_path / source.relative_to(ROOT)
         dest.parent.mkdir(parents=True, exist_ok=True)

@@ -233,7 +233,10 @@ def test_a_failing_qp_backend_under_hqp_falls_back_to_the_next_method():
             raise SolverError("daqp", "injected failure", level=level, status="iter_limit")
 
     broken = BrokenDaqp()
-    ctrl = Controller(ex3_stack(), "hqp", options={"backend": broken}, fallback=["sns", "zero"])
+    # (kernel False: the reference cascade, whose QPs go to the backend; the compiled kernel
+    # would solve them itself)
+    ctrl = Controller(ex3_stack(), "hqp", options={"backend": broken, "kernel": False},
+                      fallback=["sns", "zero"])
     sol = ctrl.step(np.zeros(4))  # Ex. 3 saturates joints 2 and 3: hqp must call its QP
     assert sol.info["fallback"] == "sns" and sol.method == "sns"
     assert any("injected failure" in e for e in sol.info["errors"]), sol.info["errors"]
