@@ -12,6 +12,8 @@
 # dgels). A QP the method cannot solve (iteration cap, a degenerate active set, an answer
 # that fails its check) makes the kernel decline: the caller runs the reference cascade.
 
+#: the largest level QP the kernel solves (variables); larger ones go to the reference
+MAX_QP_VARS = 64
 cdef double _EXACT_GATE = 1e-4
 cdef double _PIN_FACTOR = 100.0
 cdef double _SLACK_PROX = 1e-4
@@ -144,7 +146,16 @@ cdef int _assemble(_Cas* c, const double* xb, const double* D, bint have_D, int 
 
 cdef int _solve(int nv, int p, int mc, _Buf* b, double* v, dict warm, object key,
                 int* iters) except -2:
-    """``_ls_qp`` on the buffers, warm-started from ``warm[key]`` (updated)."""
+    """``_ls_qp`` on the buffers, warm-started from ``warm[key]`` (updated).
+
+    A QP of more than MAX_QP_VARS variables is not attempted (QP_FAILED): its passive sets'
+    least squares are refactored from scratch at every step, which costs more than the
+    reference's backend beyond that size (planar chain, n = 100: 2x).
+    """
+    global _why
+    if nv > MAX_QP_VARS:
+        _why = 3
+        return QP_FAILED
     cdef cnp.ndarray guess = warm.get(key) if warm is not None else None
     cdef int* wp = b.warm
     cdef int status

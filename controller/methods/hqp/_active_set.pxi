@@ -40,7 +40,7 @@ cdef double NNLS_DEP = 1e-11
 #: why the last QP failed (for diagnostics: the kernel's decline reason)
 cdef int _why = 0
 
-cdef dict _WHY = {1: 'no regularization and a singular level Hessian', 2: 'a factorization failed', 136: 'iteration cap', 138: 'dependent active set', 149: 'entering column rejected', 203: 'memory', 221: 'QR', 228: 'E rank deficient', 231: 'QR', 248: 'triangular solve', 309: 'multiplier sign', 315: 'triangular solve', 332: 'check: lower row violated', 337: 'check: upper row violated'}
+cdef dict _WHY = {1: 'no regularization and a singular level Hessian', 2: 'a factorization failed', 3: 'more than MAX_QP_VARS variables', 136: 'iteration cap', 138: 'dependent active set', 149: 'entering column rejected', 203: 'memory', 221: 'QR', 228: 'E rank deficient', 231: 'QR', 248: 'triangular solve', 309: 'multiplier sign', 315: 'triangular solve', 332: 'check: lower row violated', 337: 'check: upper row violated'}
 
 
 cdef inline int _decline(int why) noexcept:
