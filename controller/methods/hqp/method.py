@@ -22,6 +22,11 @@ constrained optimum (``fast=True``).
 ``scaling``: a scaled equality level that cannot be met first maximises ``s in [0, 1]`` with
 ``A_k qdot = s b_k`` (higher levels fixed, box) so the task keeps its direction (SNS-like);
 then the lower levels and the min-norm level act at that scale. ``Solution.scales[k]`` is s.
+
+Compiled: the closed form (box free, equality levels) and the active-set cascade (box active,
+inequality levels; its own dual active-set QP solver, warm-started by :class:`Hqp` across
+cycles) of :mod:`controller.methods.hqp._kernel`; they decline what they do not cover, and
+the reference cascade (:mod:`controller.methods.hqp.cascade` and the backend) answers.
 """
 
 from __future__ import annotations
@@ -164,13 +169,15 @@ def hqp(levels: Sequence[Level], box: Box, *, gradient: Any = None, **options: A
             qdot closest to ``step * gradient`` (else the minimum-norm qdot).
         **options: the fields of :class:`HqpOptions` (``backend``, ``scaling``,
             ``regularization``, ``step``, ``fast``, ``tol``, ``rank_tol``, ``box_tol``,
-            ``ineq_tol``).
+            ``ineq_tol``, ``kernel``).
 
     Returns:
         A :class:`Solution`; ``info`` holds ``backend``, ``slacks`` (per level, against the
         scaled target), ``qp_levels`` (levels that needed a QP; ``("exact", k)``: the
         refinement of level k), ``iterations``,
-        ``box_violation_raw`` (before clipping), ``free_dims`` (freedom left at the end).
+        ``box_violation_raw`` (before clipping), ``free_dims`` (freedom left at the end);
+        ``kernel`` (``"active_set"``) when the compiled active-set cascade answered, or
+        ``kernel_declined`` (why it left the cycle to the reference cascade).
     """
     t0 = time.perf_counter()
     opts = HqpOptions.of(options) if options else _DEFAULTS
