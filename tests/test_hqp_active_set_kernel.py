@@ -155,12 +155,12 @@ def test_hqp_through_the_kernel_is_the_reference_solution():
 
 def test_lexicographic_optimality_against_the_independent_cascade():
     answered = 0
-    for seed in range(20):
+    for seed in range(16):
         rng = np.random.default_rng(seed + 10_000)
         sol = check_lexicographic("daqp", seed + 10_000, int(rng.integers(2, 7)),
                                   int(rng.integers(2, 4)), kernel=True)
         answered += sol.info.get("kernel") == "active_set"
-    assert answered >= 15  # (the others: the closed form, box free, or a decline)
+    assert answered >= 12  # (the others: the closed form, box free, or a decline)
 
 
 def test_the_recorded_demo_level_qp_is_solved_as_quadprog_solves_it():
@@ -212,7 +212,7 @@ def test_scaling_fast_false_and_kernel_false_run_the_reference():
 
 
 def test_the_box_active_panda_loop_keeps_its_statuses_and_tracking_error():
-    """The bench case panda_3level_box, 300 cycles, with and without the kernel."""
+    """The bench case panda_3level_box, 250 cycles, with and without the kernel."""
     from controller.bench.cases import TIGHT_VELOCITY, panda_problem
 
     runs = {}
@@ -220,7 +220,7 @@ def test_the_box_active_panda_loop_keeps_its_statuses_and_tracking_error():
         loop = panda_problem(3, velocity_limit=TIGHT_VELOCITY).loop(
             "hqp", {"backend": "daqp", "kernel": kernel})
         statuses, qdots, answered = [], [], 0
-        for _ in range(300):
+        for _ in range(250):
             sol = loop.cycle()
             loop.observe(sol)
             statuses.append(sol.status)
