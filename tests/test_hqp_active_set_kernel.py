@@ -212,7 +212,8 @@ def test_scaling_fast_false_and_kernel_false_run_the_reference():
 
 
 def test_the_box_active_panda_loop_keeps_its_statuses_and_tracking_error():
-    """The bench case panda_3level_box, 250 cycles, with and without the kernel."""
+    """The bench case panda_3level_box, 300 cycles (the box active from cycle ~190 on), with and
+    without the kernel."""
     from controller.bench.cases import TIGHT_VELOCITY, panda_problem
 
     runs = {}
@@ -220,7 +221,7 @@ def test_the_box_active_panda_loop_keeps_its_statuses_and_tracking_error():
         loop = panda_problem(3, velocity_limit=TIGHT_VELOCITY).loop(
             "hqp", {"backend": "daqp", "kernel": kernel})
         statuses, qdots, answered = [], [], 0
-        for _ in range(250):
+        for _ in range(300):
             sol = loop.cycle()
             loop.observe(sol)
             statuses.append(sol.status)
