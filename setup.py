@@ -1,10 +1,11 @@
-"""Build of redctl's compiled kernels (optional): the hot paths of hqp and sns.
+"""Build of redctl's compiled kernels (optional): the hot paths of hqp, sns and the cycle.
 
 Everything else is in pyproject.toml. Each kernel is a Cython extension calling LAPACK and
 BLAS through scipy.linalg.cython_lapack / cython_blas; when it cannot be compiled (no C
 compiler, a failing compiler), the install goes on without it and redctl runs the same
 computation in Python (the reference paths: controller.methods.hqp.cascade and
-controller.methods.sns.level). ``redctl bench`` prints which kernels are compiled.
+controller.methods.sns.level; for controller._cycle_kernel the task fills, the box and the
+guard as written in tasks/ and controller/). ``redctl bench`` prints which kernels are compiled.
 """
 
 from __future__ import annotations
@@ -16,9 +17,13 @@ from Cython.Build import cythonize
 from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
-#: (module, source): the closed-form HQP cascade and unsaturated SNS
+#: (module, source): the closed-form HQP cascade, unsaturated SNS, the cycle's fixed cost
 KERNELS = [("controller.methods.hqp._kernel", "controller/methods/hqp/_kernel.pyx"),
-           ("controller.methods.sns._kernel", "controller/methods/sns/_kernel.pyx")]
+           ("controller.methods.sns._kernel", "controller/methods/sns/_kernel.pyx"),
+           ("controller._cycle_kernel", "controller/_cycle_kernel.pyx")]
+#: extra compiler flags per kernel: the cycle kernel repeats the references' arithmetic bit
+#: for bit, so no fused multiply-add contraction
+EXTRA_ARGS = {"controller._cycle_kernel": ["-ffp-contract=off"]}
 #: where the kernels' shared Cython include (``_ckernel_common.pxi``) is found
 INCLUDE_PATH = ["controller/methods"]
 
@@ -48,7 +53,7 @@ setup(
     ext_modules=cythonize(
         [Extension(name, [source], include_dirs=[numpy.get_include()],
                    define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
-                   extra_compile_args=["-O2"], optional=True)
+                   extra_compile_args=["-O2", *EXTRA_ARGS.get(name, [])], optional=True)
          for name, source in KERNELS],
         language_level=3, quiet=True, include_path=INCLUDE_PATH),
     cmdclass={"build_ext": OptionalBuildExt},

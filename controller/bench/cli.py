@@ -66,9 +66,11 @@ def machine() -> dict[str, Any]:
 
 def compiled_kernels() -> str:
     """Which hot paths run compiled (setup.py builds them where a C compiler is found)."""
+    from controller import cycle_kernel
     from controller.methods import hqp, sns
 
     names = [name for name, module in (("hqp", hqp), ("sns", sns)) if module.COMPILED_KERNEL]
+    names += ["cycle"] if cycle_kernel.COMPILED else []
     return "compiled kernels: " + (", ".join(names) if names else "none (Python references)")
 
 
