@@ -45,9 +45,13 @@ from typing import Any
 
 import numpy as np
 
+from controller.cycle_kernel import KERNEL
 from controller.errors import InputError
 from controller.guard import fast_clip as _clip
 from controller.problem import Box
+
+#: the compiled box of rules 1 and 2 (None: not compiled, the ufuncs below run)
+_position_box = None if KERNEL is None else KERNEL.position_box
 
 #: a rule that misses the acceleration box by less than this is not a conflict: rounding
 #: [rad/s or m/s]
@@ -246,6 +250,10 @@ class CycleBounds:
         elif not self._use_braking:  # 2. position clipped into 1. velocity: the whole box
             if not self._use_position:
                 bounds[...] = self._velocity_box
+                return self._box
+            if self._use_velocity and _position_box is not None and _position_box(
+                    self._limits, q, self._inv_dt, self._velocity_box_lower,
+                    self._velocity_box_upper, bounds):  # the same numbers, in one call
                 return self._box
             pair[...] = q
             self._position_rule()

@@ -16,8 +16,9 @@ are built on it too.
 
 Fast path: a float array exactly inside the box (and exactly within ``max_step``) passes with
 one clip ufunc into a caller's work array and a bytes comparison plus a float sum (~0.5 us for
-7 joints), no allocation; everything else takes the general path, which decides as the
-definitions above and says why a command fails.
+7 joints), no allocation, or, where :mod:`controller._cycle_kernel` is compiled, one call that
+tests every entry (finite, ``lower <= qdot <= upper``); everything else takes the general
+path, which decides as the definitions above and says why a command fails.
 
 :class:`CycleResult` is what one guarded control cycle hands back
 (:meth:`controller.runtime.Controller.cycle`).
@@ -29,6 +30,8 @@ import math
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+
+from controller.cycle_kernel import KERNEL
 
 if TYPE_CHECKING:
     from controller.problem import Box, Level, Solution, SolutionStatus
@@ -45,6 +48,8 @@ except ImportError:  # pragma: no cover - numpy without numpy._core
 
 #: the runtime's default box tolerance and the node's tolerance [rad/s or m/s]
 DEFAULT_TOLERANCE = 1e-9
+#: the compiled fast test "float64, finite, lower <= qdot <= upper" (None: not compiled)
+_inside_box = None if KERNEL is None else KERNEL.inside_box
 
 _FLOAT = np.dtype(float)
 _TRUE = b"\x01"
@@ -178,9 +183,10 @@ def check_command(qdot: Any, lower: np.ndarray, upper: np.ndarray, *,
         :data:`PASSED` (the same object) when ``qdot`` is a float array exactly inside and
         within; else a :class:`Verdict` with its excess and, when it fails, the reason.
     """
-    if (work is not None and type(qdot) is np.ndarray and qdot.dtype is _FLOAT
-            and qdot.shape == lower.shape and exactly_inside(qdot, lower, upper, work)
-            and finite(qdot)):
+    if work is not None and type(qdot) is np.ndarray and (
+            _inside_box(qdot, lower, upper) if _inside_box is not None
+            else (qdot.dtype is _FLOAT and qdot.shape == lower.shape
+                  and exactly_inside(qdot, lower, upper, work) and finite(qdot))):
         if previous is None or max_step is None:
             return PASSED
         np.subtract(qdot, previous, out=work)

@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from controller import models
+from controller.cycle_kernel import KERNEL
 from controller.dh import DHJoint, as_dh_joints, build_dh_model
 from controller.errors import InputError, ModelError, UnknownNameError
 
@@ -26,6 +27,8 @@ _joint_jacobians, _frame_placements = pin.computeJointJacobians, pin.updateFrame
 _REVOLUTE = {"JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned"}
 _PRISMATIC = {"JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned"}
 _BIG = 1e300  # pinocchio writes DBL_MAX for "no limit"
+#: the compiled check-and-copy of a float64 q (None: not compiled)
+_copy_finite = None if KERNEL is None else KERNEL.copy_finite
 
 
 _ORIGIN = (0.0, 0.0, 0.0)  # default point; identity-checked for a fast path
@@ -220,17 +223,20 @@ class Robot:
         Raises:
             InputError: wrong length or non-finite entries.
         """
-        q = np.asarray(q, dtype=float)
-        if q.shape != self._shape:
-            raise InputError("q", f"length {self.n}", f"shape {q.shape}")
-        # NaN / inf make the (Python float) sum non-finite; the exact check only then (a finite
-        # q whose sum overflows passes it)
-        if not math.isfinite(sum(q.tolist())):
-            bad = np.flatnonzero(~np.isfinite(q))
-            if bad.size:
-                raise InputError("q", "finite values", f"{q[bad[0]]} at index {int(bad[0])}")
         own, model, data = self.q, self.model, self.data
-        own[...] = q  # (``[...]`` copies ~0.05 us faster than ``[:]``; the same numbers)
+        # compiled: a finite float64 q of length n is checked and copied in one call;
+        # anything else is converted and checked here
+        if _copy_finite is None or not _copy_finite(q, own):
+            q = np.asarray(q, dtype=float)
+            if q.shape != self._shape:
+                raise InputError("q", f"length {self.n}", f"shape {q.shape}")
+            # NaN / inf make the (Python float) sum non-finite; the exact check only then (a
+            # finite q whose sum overflows passes it)
+            if not math.isfinite(sum(q.tolist())):
+                bad = np.flatnonzero(~np.isfinite(q))
+                if bad.size:
+                    raise InputError("q", "finite values", f"{q[bad[0]]} at index {int(bad[0])}")
+            own[...] = q  # (``[...]`` copies ~0.05 us faster than ``[:]``; the same numbers)
         _joint_jacobians(model, data, own)  # includes forward kinematics
         _frame_placements(model, data)
         self.stamp += 1

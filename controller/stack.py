@@ -31,12 +31,15 @@ from typing import Any
 import numpy as np
 
 from controller.bounds import CycleBounds
+from controller.cycle_kernel import KERNEL
 from controller.errors import InputError, NonFiniteRowsError, UnknownNameError
 from controller.problem import Box, Level
 from tasks.base import Task
 
 #: ``weights`` value meaning W = B(q), the joint-space inertia, evaluated each cycle
 INERTIA = "inertia"
+#: the compiled "every entry finite" (None: not compiled, a BLAS dot with ones decides)
+_all_finite = None if KERNEL is None else KERNEL.all_finite
 
 
 @dataclass
@@ -269,8 +272,10 @@ class Stack:
         # +inf and -inf bounds of an inequality level in one sum; an infinite lower sum while
         # some level is an equality one). All tasks are filled before the check, so a task
         # error of a later level is raised before a NaN of an earlier one.
-        # (sums as BLAS dot products with ones: NaN / inf propagate alike, half the call cost)
-        if not math.isfinite(self._buffer.dot(self._ones_all)):
+        # (sums as BLAS dot products with ones: NaN / inf propagate alike, half the call cost;
+        # compiled, an exact test of every entry decides the common case instead)
+        if not (_all_finite(self._buffer) if _all_finite is not None
+                else math.isfinite(self._buffer.dot(self._ones_all))):
             a_sum = float(self._A_flat.dot(self._ones_A))
             l_sum, u_sum = self._bounds_all.dot(self._ones_rows).tolist()
             if not math.isfinite(a_sum) or math.isnan(l_sum) or math.isnan(u_sum) or (

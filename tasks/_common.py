@@ -206,11 +206,17 @@ class PlacementViews:
     memory stays valid) and are read-only for the caller. When ``oMf[fid]`` turns out to give
     copies (two reads at different addresses), the placement is read afresh every call.
 
+    With the views it also keeps, for the compiled rows (:mod:`controller._cycle_kernel`),
+    ``jacobians``: a view of the data's joint Jacobians ``data.J`` (6, n), or None when the
+    data gives copies, and ``support``: (n,) intp, 1 on the columns of the joints that move
+    the frame (``model.supports`` of its parent joint), the columns pinocchio's frame
+    Jacobian fills.
+
     Args:
         fid: pinocchio id of the frame.
     """
 
-    __slots__ = ("data", "fid", "views")
+    __slots__ = ("data", "fid", "jacobians", "support", "views")
 
     def __init__(self, fid: int) -> None:
         self.fid = fid
@@ -218,6 +224,8 @@ class PlacementViews:
         #: ``robot.data is obj.data`` and read ``obj.views`` themselves
         self.data: Any = None
         self.views: tuple[np.ndarray, np.ndarray, np.ndarray] = (_EMPTY3, _EMPTY3, _EMPTY3)
+        self.jacobians: np.ndarray | None = None
+        self.support = np.zeros(0, dtype=np.intp)
 
     def __call__(self, robot: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         data = robot.data
@@ -227,8 +235,25 @@ class PlacementViews:
         p, R = first.translation, first.rotation
         views = (p, R, R.T)
         if _address(p) == _address(second.translation) and _address(R) == _address(second.rotation):
+            self.jacobians, self.support = _joint_jacobians(robot, self.fid)
             self.data, self.views = data, views  # both reads alias the data: cacheable
         return views
+
+
+def _joint_jacobians(robot: Any, fid: int) -> tuple[np.ndarray | None, np.ndarray]:
+    """(a view of ``robot.data.J``, or None when it is not one; the frame's support columns)."""
+    model, data = robot.model, robot.data
+    J, again = getattr(data, "J", None), getattr(data, "J", None)
+    support = np.zeros(model.nv, dtype=np.intp)
+    if not (isinstance(J, np.ndarray) and isinstance(again, np.ndarray)
+            and J.shape == (6, model.nv) and J.dtype == np.float64
+            and _address(J) == _address(again)):
+        return None, support
+    for joint in model.supports[model.frames[fid].parentJoint]:
+        if joint > 0:
+            start = model.idx_vs[joint]
+            support[start:start + model.nvs[joint]] = 1
+    return J, support
 
 
 def _address(arr: np.ndarray) -> int:

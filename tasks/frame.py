@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from controller.cycle_kernel import KERNEL
 from tasks import _common as c
 from tasks.base import PoseTask
 
@@ -31,6 +32,8 @@ from tasks.base import PoseTask
 _frame_jacobian, _log3 = pin.getFrameJacobian, pin.log3
 _subtract, _multiply = np.subtract, np.multiply
 _WORLD_ALIGNED = c.WORLD_ALIGNED
+#: the compiled rows (None: not compiled, the Python fill below runs)
+_frame_rows = None if KERNEL is None else KERNEL.frame_rows
 
 
 class FrameTask(PoseTask):
@@ -116,8 +119,22 @@ class FrameTask(PoseTask):
         """Write the rows in place (the stack's hot path).
 
         ``A`` = :meth:`jacobian`, both bounds ``b`` (``gain * error + twist``, the numbers of
-        :meth:`bounds`).
+        :meth:`bounds`). With the compiled kernel, the Jacobian comes from the joint
+        Jacobians the views alias and the rows are written in one call
+        (:func:`controller._cycle_kernel.frame_rows`, the same numbers); the orientation
+        error is ``pinocchio.log3`` of the same product either way.
         """
+        views = self._views
+        if _frame_rows is not None and views.jacobians is not None and robot.data is views.data:
+            p, R, R_T = views.views
+            if self._latch:
+                self._latch_pose(p, R)
+            R_target = self._R_target
+            angular = None if R_target is None or not self._has_ang else _log3(R_target.dot(R_T))
+            if _frame_rows(views.jacobians, views.support, p,
+                           self._p_target if self._has_lin else None, angular, self._rows,
+                           self._gain, True, self._velocity, A, lower, upper):
+                return
         jac = _frame_jacobian(robot.model, robot.data, self._fid, _WORLD_ALIGNED)
         if jac.ndim == 1:  # pinocchio gives (6,) for a one-joint model
             jac = jac.reshape(6, 1)

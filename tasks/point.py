@@ -14,12 +14,15 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from controller.cycle_kernel import KERNEL
 from tasks import _common as c
 from tasks.base import PoseTask
 
 # hot-path callables bound once (a module attribute lookup each is ~0.05 us per cycle)
 _frame_jacobian, _subtract = pin.getFrameJacobian, np.subtract
 _WORLD_ALIGNED = c.WORLD_ALIGNED
+#: the compiled rows of a point at the frame origin (None: not compiled)
+_frame_rows = None if KERNEL is None else KERNEL.frame_rows
 
 
 class PointTask(PoseTask):
@@ -85,10 +88,20 @@ class PointTask(PoseTask):
         """Write the rows in place (the stack's hot path).
 
         ``A`` = :meth:`jacobian`, both bounds ``b`` (``gain * (p_target - p) + velocity``, the
-        numbers of :meth:`bounds`).
+        numbers of :meth:`bounds`). A point at the frame origin with the compiled kernel: the
+        frame's rows in one call (:func:`controller._cycle_kernel.frame_rows`, the same
+        numbers).
         """
         if self._latch:
             self._latch_pose(self._kin(robot)[0], None)
+        views = self._views
+        if (_frame_rows is not None and self._offset is None and views.jacobians is not None
+                and robot.data is views.data):
+            target = self._p_target
+            if _frame_rows(views.jacobians, views.support, views.views[0], target, None,
+                           self._rows, self._gain, target is not None, self._velocity, A,
+                           lower, upper):
+                return
         if self._offset is None:  # the frame origin: read pinocchio directly, no cache
             data = robot.data
             jac = _frame_jacobian(robot.model, data, self._fid, _WORLD_ALIGNED)

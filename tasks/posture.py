@@ -10,10 +10,13 @@ from typing import Any
 
 import numpy as np
 
+from controller.cycle_kernel import KERNEL
 from tasks import _common as c
 from tasks.base import FeedforwardTask, JointTask
 
 _subtract = np.subtract  # bound once for the hot path
+#: the compiled rows (None: not compiled, the Python fill below runs)
+_posture_rows = None if KERNEL is None else KERNEL.posture_rows
 
 
 class PostureTask(FeedforwardTask, JointTask):
@@ -71,12 +74,17 @@ class PostureTask(FeedforwardTask, JointTask):
         numbers of :meth:`bounds`).
 
         ``A`` is rewritten every call (~0.1 us): the rows are public arrays a caller may have
-        overwritten since the last cycle.
+        overwritten since the last cycle. With the compiled kernel the rows are written in
+        one call (:func:`controller._cycle_kernel.posture_rows`, the same numbers).
         """
+        if self._target is None:  # latched at the first evaluation
+            self._target = (robot.q if self._every else robot.q[self.joints]).copy()
+        if _posture_rows is not None and _posture_rows(self._S, robot.q, self.joints,
+                                                       self._target, self._gain,
+                                                       self._velocity, A, lower, upper):
+            return
         A[...] = self._S
         q = robot.q if self._every else robot.q[self.joints]
-        if self._target is None:
-            self._target = q.copy()
         _subtract(self._target, q, out=lower)
         if self._gain != 1.0:  # x * 1.0 == x exactly: the product is skipped, not changed
             lower *= self._gain_array
