@@ -49,6 +49,9 @@ from controller.methods.sns.level import (
 from controller.methods.sns.optimal import optimal_level
 from controller.problem import (
     BOX_VIOLATED,
+    INFEASIBLE,
+    OK,
+    PARTIAL,
     Box,
     Level,
     Solution,
@@ -209,7 +212,7 @@ def _finish(levels: Sequence[Level], records: list[_Record], qd: np.ndarray,
 
 
 def _compiled_solution(compiled: tuple[Any, ...], levels: Sequence[Level], res_tol: float,
-                       tol: float, optimal: bool, t0: float) -> Solution:
+                       optimal: bool, t0: float) -> Solution:
     """The Solution of the compiled unsaturated path's output.
 
     It is what the reference path makes of such a cycle (every scale 1, nothing saturated,
@@ -232,14 +235,18 @@ def _compiled_solution(compiled: tuple[Any, ...], levels: Sequence[Level], res_t
             "saturated_sets": [lev["saturated"] for lev in per_level],
             "gradient_scale": 1.0 if gradient_step else None, "box_correction": 0.0,
             "optimal": bool(optimal)}
+    # _status(unmet, scales, 0.0, tol) with every scale 1 and no clip, written out
+    status = OK if not unmet else INFEASIBLE if unmet[0] == 0 else PARTIAL
     return Solution(qdot=qd, scales=scales, residuals=residuals, saturated=_at_bound(margin),
-                    status=_status(unmet, scales, 0.0, tol), solve_time=time.perf_counter() - t0,
-                    method="sns", info=info)
+                    status=status, solve_time=time.perf_counter() - t0, method="sns", info=info)
 
 
 def _at_bound(margin: np.ndarray) -> tuple[int, ...]:
-    """Joints within 1e-9 of a bound (the rule of ``Box.saturated``, from the margins)."""
-    return tuple((margin <= 1e-9).nonzero()[0].tolist())
+    """Joints within 1e-9 of a bound (the rule of ``Box.saturated``, from the margins).
+
+    (A comprehension over the floats: half the cost of ``nonzero`` for a few joints.)
+    """
+    return tuple([i for i, m in enumerate(margin.tolist()) if m <= 1e-9])
 
 
 def _status(off: list[int], scales: list[float], correction: float, tol: float) -> str:
@@ -326,7 +333,7 @@ def _sns(levels: Sequence[Level], box: Box, gradient: Any, opts: SnsOptions, t0:
         grad = None if not want_grad else g if step == 1.0 else step * g  # (read only)
         compiled = _compiled_unsaturated(levels, lo, hi, grad, rcond, atol)
         if compiled is not None:  # (None: a case it declines; the reference path takes it)
-            return _compiled_solution(compiled, levels, res_tol, tol, optimal, t0)
+            return _compiled_solution(compiled, levels, res_tol, optimal, t0)
     qd, Z = np.zeros(n), None
     scales: list[float] = []
     records: list[_Record] = []
