@@ -21,6 +21,7 @@ import controller.bounds as bounds_mod
 import controller.guard as guard_mod
 import controller.robot as robot_mod
 import controller.stack as stack_mod
+import tasks.base as base_mod
 import tasks.frame as frame_mod
 import tasks.point as point_mod
 import tasks.posture as posture_mod
@@ -37,7 +38,8 @@ Q0 = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8])
 #: (module, name) of every compiled step's binding
 BINDINGS = [(frame_mod, "_frame_rows"), (point_mod, "_frame_rows"),
             (posture_mod, "_posture_rows"), (bounds_mod, "_position_box"),
-            (stack_mod, "_all_finite"), (robot_mod, "_copy_finite"), (guard_mod, "_inside_box")]
+            (stack_mod, "_all_finite"), (robot_mod, "_copy_finite"), (guard_mod, "_inside_box"),
+            (base_mod, "_all_finite")]
 SETTINGS = settings(derandomize=True, deadline=None, max_examples=40)
 
 
@@ -196,6 +198,21 @@ def test_the_kernel_declines_arrays_it_does_not_expect(panda):
     rows = np.array([0, 6], dtype=np.intp)  # row 6 does not exist
     assert not KERNEL.frame_rows(J, support, p, None, None, rows, 1.0, True, np.zeros(2),
                                  np.zeros((2, 7)), np.zeros(2), np.zeros(2))
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_set_target_checks_finiteness_the_same_either_way(panda, compiled, monkeypatch):
+    if not compiled:
+        monkeypatch.setattr(base_mod, "_all_finite", None)
+    task = FrameTask("f", panda)
+    task.set_target(position=np.full(3, 1e308), twist=np.zeros(6))  # a sum overflows: finite
+    unaligned = np.frombuffer(b"\0" + np.zeros(3).tobytes(), dtype=float, offset=1)
+    assert not unaligned.flags.aligned
+    task.set_target(position=unaligned)  # declined by the kernel: the exact check decides
+    for bad in (math.nan, math.inf):
+        with pytest.raises(Exception, match="finite"):
+            task.set_target(position=np.array([0.0, bad, 0.0]))
+    assert task.target_position.tolist() == [0.0, 0.0, 0.0]
 
 
 def _loop_commands(method: str, cycles: int) -> bytes:

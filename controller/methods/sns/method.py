@@ -237,8 +237,9 @@ def _compiled_solution(compiled: tuple[Any, ...], levels: Sequence[Level], res_t
             "optimal": bool(optimal)}
     # _status(unmet, scales, 0.0, tol) with every scale 1 and no clip, written out
     status = OK if not unmet else INFEASIBLE if unmet[0] == 0 else PARTIAL
-    return Solution(qdot=qd, scales=scales, residuals=residuals, saturated=_at_bound(margin),
-                    status=status, solve_time=time.perf_counter() - t0, method="sns", info=info)
+    # positional (the field order of Solution): ~0.4 us less than keywords
+    return Solution(qd, scales, residuals, _at_bound(margin), status,
+                    time.perf_counter() - t0, "sns", None, None, info)
 
 
 def _at_bound(margin: np.ndarray) -> tuple[int, ...]:
