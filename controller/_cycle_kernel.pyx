@@ -12,7 +12,9 @@ stays where it was (and runs where this module is not compiled):
   (``v - p x w`` on the columns of the frame's supporting joints, 0 elsewhere);
 * :func:`posture_rows` - :meth:`tasks.posture.PostureTask.fill`;
 * :func:`position_box` - the box of :class:`controller.bounds.CycleBounds` when only the
-  velocity and position rules apply (``clip((limits - q) / dt, -V, V)``);
+  velocity and position rules apply (``clip((limits - q) / dt, -V, V)``), and
+  :func:`acceleration_box` - its acceleration rule clipped into the velocity rule, with the
+  test that every joint is too far from its limits for rules 2-3 to bind;
 * :func:`all_finite`, :func:`inside_box`, :func:`copy_finite` - the finiteness checks of the
   stack's rows and of the guard, and ``Robot.update``'s copy of ``q``.
 
@@ -287,3 +289,49 @@ def copy_finite(object q, cnp.ndarray out):
     for i in range(n):
         _at1(out, i)[0] = _get1(a, i)
     return True
+
+
+def acceleration_box(object qdot_prev_in, cnp.ndarray q, cnp.ndarray a_dt,
+                     cnp.ndarray v_lower, cnp.ndarray v_upper, cnp.ndarray far_lo,
+                     cnp.ndarray far_hi, bint check_far, cnp.ndarray bounds):
+    """Rule 4 clipped into rule 1, ``bounds = clip(qdot_prev + a_dt, v_lower, v_upper)``.
+
+    With ``check_far``, also whether every joint is far from its limits
+    (``far_lo < q < far_hi``), so that rules 2 and 3 cannot bind.
+
+    Args:
+        qdot_prev_in: (n,) the previous command [rad/s or m/s] (anything else: declined).
+        q: (n,) configuration [rad or m].
+        a_dt: (2, n) the acceleration rule's offsets (row 0 ``-A dt``, row 1 ``A dt``).
+        v_lower, v_upper: (2, n) the velocity box as clip limits.
+        far_lo, far_hi: (n,) the positions between which rules 2 and 3 cannot bind.
+        check_far: whether to test them.
+        bounds: (2, n) output box.
+
+    Returns:
+        -1: declined (nothing written; also for a non-finite ``qdot_prev``, which the caller
+        refuses); 1: written and every joint far from its limits (``check_far``); 0: written.
+    """
+    cdef Py_ssize_t n, i, j
+    cdef cnp.ndarray qd
+    if not (_f64(a_dt, 2) and cnp.PyArray_DIM(a_dt, 0) == 2 and cnp.PyArray_Check(qdot_prev_in)):
+        return -1
+    n = cnp.PyArray_DIM(a_dt, 1)
+    qd = <cnp.ndarray>qdot_prev_in
+    if not (_vec(qd, n) and _vec(q, n) and _mat(v_lower, 2, n) and _mat(v_upper, 2, n)
+            and _vec(far_lo, n) and _vec(far_hi, n) and _mat(bounds, 2, n)
+            and _writable(bounds)):
+        return -1
+    for j in range(n):
+        if not isfinite(_get1(qd, j)):
+            return -1
+    for i in range(2):
+        for j in range(n):
+            _at2(bounds, i, j)[0] = _clip(_get1(qd, j) + _get2(a_dt, i, j),
+                                          _get2(v_lower, i, j), _get2(v_upper, i, j))
+    if not check_far:
+        return 0
+    for j in range(n):
+        if not (_get1(q, j) > _get1(far_lo, j) and _get1(q, j) < _get1(far_hi, j)):
+            return 0
+    return 1

@@ -50,8 +50,10 @@ from controller.errors import InputError
 from controller.guard import fast_clip as _clip
 from controller.problem import Box
 
-#: the compiled box of rules 1 and 2 (None: not compiled, the ufuncs below run)
+#: the compiled box of rules 1 and 2, and of rules 1 and 4 (None: not compiled, the ufuncs
+#: below run)
 _position_box = None if KERNEL is None else KERNEL.position_box
+_acceleration_box = None if KERNEL is None else KERNEL.acceleration_box
 
 #: a rule that misses the acceleration box by less than this is not a conflict: rounding
 #: [rad/s or m/s]
@@ -241,12 +243,22 @@ class CycleBounds:
         if self.conflicts:
             self.conflicts = ()
         if accelerated:  # 4. acceleration, clipped into 1. velocity
-            pair[...] = self._check(qdot_prev, "qdot_prev")
-            np.add(pair, self._a_dt, out=rule)
-            if self._use_velocity:
-                _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
-            else:
-                bounds[...] = rule
+            # compiled: rules 4 and 1, and whether every joint is far from its limits, in one
+            # call, the same numbers (1: far, the box is done; 0: written; -1: declined, e.g.
+            # a qdot_prev to refuse: the ufuncs below run)
+            compiled = -1 if _acceleration_box is None or not self._use_velocity else \
+                _acceleration_box(qdot_prev, q, self._a_dt, self._velocity_box_lower,
+                                  self._velocity_box_upper, self._far_lo, self._far_hi,
+                                  self._use_braking, bounds)
+            if compiled == 1:  # rules 2-3 cannot bind
+                return self._box
+            if compiled < 0:
+                pair[...] = self._check(qdot_prev, "qdot_prev")
+                np.add(pair, self._a_dt, out=rule)
+                if self._use_velocity:
+                    _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
+                else:
+                    bounds[...] = rule
         elif not self._use_braking:  # 2. position clipped into 1. velocity: the whole box
             if not self._use_position:
                 bounds[...] = self._velocity_box

@@ -2,7 +2,7 @@
 
 Each compiled step is switched off (its module's binding set to None, so the Python reference
 in that module runs) and on, on the same inputs, and the outputs are compared bit for bit:
-the rows of the frame, point and posture tasks, the box of rules 1 and 2 (ties at zero
+the rows of the frame, point and posture tasks, the box (rules 1-2 and 1-4, ties at zero
 included), the stack's finiteness check, ``Robot.update``'s copy of q and the guard's verdict;
 then whole closed loops (hqp, sns) give the same commands with and without the kernel. The
 kernel declines (returns False, writes nothing) arrays that are not as it expects.
@@ -38,6 +38,7 @@ Q0 = np.array([0.0, -0.4, 0.0, -2.2, 0.0, 1.9, 0.8])
 #: (module, name) of every compiled step's binding
 BINDINGS = [(frame_mod, "_frame_rows"), (point_mod, "_frame_rows"),
             (posture_mod, "_posture_rows"), (bounds_mod, "_position_box"),
+            (bounds_mod, "_acceleration_box"),
             (stack_mod, "_all_finite"), (robot_mod, "_copy_finite"), (guard_mod, "_inside_box"),
             (base_mod, "_all_finite")]
 SETTINGS = settings(derandomize=True, deadline=None, max_examples=40)
@@ -137,22 +138,32 @@ def position_boxes(draw):
             q[i] = lo[i]
         elif where == "hi":
             q[i] = hi[i]
-    return lo, hi, v, q, draw(st.sampled_from([1e-3, 2e-3, 0.1]))
+    a = None  # rules 1-2 only, or with acceleration (and braking where A is finite)
+    if draw(st.booleans()):
+        a = np.array(draw(st.lists(st.floats(0.1, 50.0), min_size=n, max_size=n)))
+        a[0] = np.inf if draw(st.booleans()) else a[0]
+    qdot_prev = np.array(draw(st.lists(st.sampled_from([0.0, -0.0, 0.3, -2.0, 6.0]),
+                                       min_size=n, max_size=n)))
+    return lo, hi, v, q, draw(st.sampled_from([1e-3, 2e-3, 0.1])), a, qdot_prev
 
 
-@settings(derandomize=True, deadline=None, max_examples=120)
+@settings(derandomize=True, deadline=None, max_examples=150)
 @given(position_boxes())
-def test_position_box_equals_the_ufuncs(case):
-    lo, hi, v, q, dt = case
-    bounds = CycleBounds(lo, hi, v, dt=dt)
-    got = bounds.box(q)
-    got = (_bits(got.lower), _bits(got.upper))
-    saved, bounds_mod._position_box = bounds_mod._position_box, None
-    try:
-        want = bounds.box(q)
-    finally:
-        bounds_mod._position_box = saved
-    assert got == (_bits(want.lower), _bits(want.upper))
+def test_the_box_equals_the_ufuncs(case):
+    lo, hi, v, q, dt, a, qdot_prev = case
+    bounds = CycleBounds(lo, hi, v, dt=dt, a_max=a)
+    results = []
+    for compiled in (True, False):
+        saved = bounds_mod._position_box, bounds_mod._acceleration_box
+        if not compiled:
+            bounds_mod._position_box = bounds_mod._acceleration_box = None
+        try:
+            for prev in (None, qdot_prev):
+                box = bounds.box(q, prev)
+                results.append((compiled, _bits(box.lower), _bits(box.upper), bounds.conflicts))
+        finally:
+            bounds_mod._position_box, bounds_mod._acceleration_box = saved
+    assert [r[1:] for r in results[:2]] == [r[1:] for r in results[2:]]
 
 
 def test_the_finiteness_checks_equal_their_references(panda):
@@ -184,6 +195,11 @@ def test_the_kernel_declines_arrays_it_does_not_expect(panda):
     assert not KERNEL.copy_finite(np.zeros(6), out) and not out.any()
     assert not KERNEL.all_finite(np.zeros((2, 3)))
     assert not KERNEL.inside_box(np.zeros(3), -np.ones(2), np.ones(2))
+    bounds = np.full((2, 2), 5.0)
+    assert KERNEL.acceleration_box(np.array([0.0, math.nan]), np.zeros(2), np.ones((2, 2)),
+                                   -np.ones((2, 2)), np.ones((2, 2)), -np.ones(2), np.ones(2),
+                                   True, bounds) == -1  # refused by CycleBounds._check
+    assert np.all(bounds == 5.0)
     S, A, lo, up = np.eye(7), np.full((7, 7), 5.0), np.zeros(7), np.zeros(7)
     joints = np.arange(7, dtype=np.intp)
     assert not KERNEL.posture_rows(S, [0.0] * 7, joints, np.zeros(7), 1.0, np.zeros(7), A, lo, up)
