@@ -219,20 +219,22 @@ def _compiled_solution(compiled: tuple[Any, ...], levels: Sequence[Level], res_t
     no clip), with the residuals computed in C.
     """
     qd, margin, ranks, residuals, b_norms, iterations, gradient_step = compiled
-    per_level, unmet = [], []
-    for k, lev in enumerate(levels):
-        rank = ranks[k]
-        r = residuals[k]
-        ok = r <= res_tol or r <= res_tol * b_norms[k]  # res_tol * max(1, |b|), as _finish
-        per_level.append({"name": lev.name, "scale": 1.0, "saturated": [], "sides": [],
+    per_level, unmet, saturated_sets = [], [], []
+    reachable: bool | None = True  # the first level's b is in range; None below it
+    for k, (lev, rank, r, b_norm) in enumerate(zip(levels, ranks, residuals, b_norms)):
+        ok = r <= res_tol or r <= res_tol * b_norm  # res_tol * max(1, |b|), as _finish
+        sat: list[int] = []  # the same list in the level's entry and in saturated_sets
+        saturated_sets.append(sat)
+        per_level.append({"name": lev.name, "scale": 1.0, "saturated": sat, "sides": [],
                           "iterations": 1 if rank >= 0 else 0, "rank": max(rank, 0),
-                          "feasible": True, "partial": 0.0, "reachable": True if k == 0 else None,
+                          "feasible": True, "partial": 0.0, "reachable": reachable,
                           "residual": r, "met_residual": ok, "met": ok})
+        reachable = None
         if not ok:
             unmet.append(k)
     scales = [1.0] * len(levels)
     info = {"iterations": iterations, "levels": per_level, "unmet_levels": unmet,
-            "saturated_sets": [lev["saturated"] for lev in per_level],
+            "saturated_sets": saturated_sets,
             "gradient_scale": 1.0 if gradient_step else None, "box_correction": 0.0,
             "optimal": bool(optimal)}
     # _status(unmet, scales, 0.0, tol) with every scale 1 and no clip, written out
