@@ -9,7 +9,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from controller.bench.breakdown import breakdown, format_breakdown, problem_named, sequence_split
+from controller.bench.breakdown import (
+    breakdown,
+    evaluate_split,
+    format_breakdown,
+    problem_named,
+    sequence_split,
+)
 from controller.blas import limit_blas_threads
 
 
@@ -28,6 +34,9 @@ def main(argv: list[str] | None = None) -> int:
     print()
     split = sequence_split(problem_named(args.case), args.method, options, cycles=args.repeat)
     print(format_breakdown(f"{args.case}, {label}: stages inside closed-loop cycles", split))
+    print()
+    split = evaluate_split(problem_named(args.case), args.method, options, cycles=args.repeat)
+    print(format_breakdown(f"{args.case}, {label}: Stack.evaluate opened, inside cycles", split))
     return 0
 
 

@@ -242,6 +242,7 @@ def test_markdown_output(capfd: pytest.CaptureFixture[str]) -> None:
 def test_cycle_breakdown_stages() -> None:
     from controller.bench.breakdown import (
         breakdown,
+        evaluate_split,
         format_breakdown,
         problem_named,
         sequence_split,
@@ -255,5 +256,11 @@ def test_cycle_breakdown_stages() -> None:
     assert [lab for lab, _ in split][-1] == "sum (one cycle)"
     assert split[-1][1].max_us >= max(t.max_us for _, t in split[:-1]) - 1e-9
     assert "Stack.evaluate" in format_breakdown("t", split)
+    opened = evaluate_split(problem_named("panda_3level"), "hqp", settle=2, cycles=4)
+    labels = [lab for lab, _ in opened]
+    assert labels[1:6] == ["Robot.update", "  hand.fill", "  elbow.fill", "  posture.fill",
+                           "  rows finite"]
+    assert all(t.cycles == 4 for _, t in opened)
+    assert opened[-1][1].max_us >= max(t.max_us for _, t in opened[:-1]) - 1e-9
     with pytest.raises(InputError):
         problem_named("planar_nX_L3")

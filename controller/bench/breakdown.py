@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 from controller import guard
+from controller import stack as stack_module
 from controller.bench.cases import TIGHT_VELOCITY, Problem, panda_problem, planar_problem
 from controller.bench.harness import Timing, time_call
 from controller.errors import InputError
@@ -143,6 +144,75 @@ def sequence_split(problem: Problem, method: str, options: dict[str, Any] | None
         gc.enable()
     labels = ("task.set_target", "Stack.evaluate", f"{method} (method call)",
               "guard (+ result info)", "integration q += qdot dt")
+    out = [(lab, Timing.from_ns(marks[:, j], warmup=settle)) for j, lab in enumerate(labels)]
+    out.append(("sum (one cycle)", Timing.from_ns(marks.sum(axis=1), warmup=settle)))
+    return out
+
+
+def evaluate_split(problem: Problem, method: str, options: dict[str, Any] | None = None, *,
+                   settle: int = 300, cycles: int = 3000) -> list[tuple[str, Timing]]:
+    """``Stack.evaluate``'s own stages measured inside running closed-loop cycles.
+
+    Each cycle runs :func:`sequence_split`'s stages with the evaluation opened up, in the
+    order ``Stack.evaluate`` runs them: ``Robot.update``, each task's ``fill``, the
+    finiteness check of the rows (the stack's one test; the exact per-level check is not
+    exercised), the cycle box; then the method, the guard (``Controller`` glue included: the
+    whole rest of ``Controller.step`` is not opened) and the integration. The fallback chain
+    and the objectives' gradients are not exercised (the Panda stacks have none at 3 levels).
+    """
+    import gc
+    import math
+    import time
+
+    import numpy as np
+
+    loop = problem.loop(method, options)
+    for _ in range(settle):
+        loop.cycle()
+    controller, stack = loop.controller, problem.stack
+    robot, rows, bounds = stack.robot, stack._rows, stack.bounds
+    runner, task, targets, dt = controller._solve, loop.task, loop._targets, loop.dt
+    check, passed, tol, work = guard.check_command, guard.PASSED, controller.guard_tolerance, \
+        controller._work
+    compiled_finite = stack_module._all_finite
+    labels = ["task.set_target", "Robot.update", *[f"  {t.name}.fill" for t, *_ in rows],
+              "  rows finite", "  CycleBounds box", f"{method} (method call)", "guard",
+              "integration q += qdot dt"]
+    clock = time.perf_counter_ns
+    marks = np.zeros((cycles, len(labels)), dtype=np.int64)
+    q, qdot, k = loop.q, loop.qdot, loop._k
+    ev = stack.evaluate(q, qdot_prev=qdot)
+    gc.collect()
+    gc.disable()
+    try:
+        for i in range(cycles):
+            stamps = [clock()]
+            task.set_target(**targets[k])
+            k = (k + 1) % len(targets)
+            stamps.append(clock())
+            robot.update(q)
+            stamps.append(clock())
+            for _task, fill, A_rows, lower_rows, upper_rows in rows:
+                fill(robot, A_rows, lower_rows, upper_rows)
+                stamps.append(clock())
+            if compiled_finite is not None:
+                compiled_finite(stack._buffer)
+            else:
+                math.isfinite(stack._buffer.dot(stack._ones_all))
+            stamps.append(clock())
+            box = bounds._box_at(robot.q, qdot)
+            stamps.append(clock())
+            sol = runner(ev)
+            stamps.append(clock())
+            verdict = check(sol.qdot, box.lower, box.upper, tol=tol, work=work)
+            good = sol if verdict is passed else controller._guarded(sol, box, verdict)[0]
+            stamps.append(clock())
+            qdot = good.qdot
+            q += qdot * dt
+            stamps.append(clock())
+            marks[i] = np.diff(stamps)
+    finally:
+        gc.enable()
     out = [(lab, Timing.from_ns(marks[:, j], warmup=settle)) for j, lab in enumerate(labels)]
     out.append(("sum (one cycle)", Timing.from_ns(marks.sum(axis=1), warmup=settle)))
     return out
