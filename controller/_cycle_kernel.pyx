@@ -335,3 +335,22 @@ def acceleration_box(object qdot_prev_in, cnp.ndarray q, cnp.ndarray a_dt,
         if not (_get1(q, j) > _get1(far_lo, j) and _get1(q, j) < _get1(far_hi, j)):
             return 0
     return 1
+
+
+def finite_vector(object x, Py_ssize_t size):
+    """True when ``x`` is a float64 ndarray of shape ``(size,)`` whose entries are all finite.
+
+    (``Task.set_target``'s checks of a run-time target in one call; False for anything else,
+    which the caller converts and checks itself.)
+    """
+    cdef Py_ssize_t i
+    cdef cnp.ndarray a
+    if type(x) is not cnp.ndarray:
+        return False
+    a = <cnp.ndarray>x
+    if not _vec(a, size):
+        return False
+    for i in range(size):
+        if not isfinite(_get1(a, i)):
+            return False
+    return True

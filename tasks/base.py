@@ -29,8 +29,8 @@ from tasks import _common as c
 _ROW_METHODS = ("jacobian", "bounds", "error", "feedforward", "gain")
 #: the dtype a run-time target array must already have to skip ``np.asarray``
 _FLOAT = np.dtype(float)
-#: the compiled exact "every entry finite" of a float64 vector (None: not compiled)
-_all_finite = None if KERNEL is None else KERNEL.all_finite
+#: compiled: "a finite float64 vector of this length" in one call (None: not compiled)
+_finite_vector = None if KERNEL is None else KERNEL.finite_vector
 
 
 class Task:
@@ -143,6 +143,9 @@ class Task:
             if size is None:
                 raise InputError(f"task {self.name!r} target field {key!r}",
                                  f"one of {sorted(sizes)}", key)
+            if _finite_vector is not None and _finite_vector(value, size):
+                self._apply_target(key, value)  # the hot path, compiled: checked in one call
+                continue
             if type(value) is np.ndarray and value.dtype is _FLOAT and value.ndim == 1:
                 arr = value  # the hot path: a row of a float array
             else:
@@ -153,11 +156,8 @@ class Task:
                 raise InputError(f"task {self.name!r} target {key!r}", f"{size} floats",
                                  f"{arr.size} values")
             # a NaN / inf makes the (Python float) sum non-finite; only then the exact check
-            # (a finite sum that overflows passes it). ~0.1 us less than np.isfinite, no
-            # warning; compiled, one exact test of every entry (False also for an array it
-            # declines, e.g. unaligned: then the exact check decides)
-            if not (_all_finite(arr) if _all_finite is not None
-                    else math.isfinite(sum(arr.tolist()))) and not _all_true(np.isfinite(arr)):
+            # (a finite sum that overflows passes it). ~0.1 us less than np.isfinite, no warning
+            if not math.isfinite(sum(arr.tolist())) and not _all_true(np.isfinite(arr)):
                 raise InputError(f"task {self.name!r} target {key!r}", "finite values", "NaN or inf")
             self._apply_target(key, arr)
 

@@ -40,7 +40,7 @@ BINDINGS = [(frame_mod, "_frame_rows"), (point_mod, "_frame_rows"),
             (posture_mod, "_posture_rows"), (bounds_mod, "_position_box"),
             (bounds_mod, "_acceleration_box"),
             (stack_mod, "_all_finite"), (robot_mod, "_copy_finite"), (guard_mod, "_inside_box"),
-            (base_mod, "_all_finite")]
+            (base_mod, "_finite_vector")]
 SETTINGS = settings(derandomize=True, deadline=None, max_examples=40)
 
 
@@ -194,6 +194,8 @@ def test_the_kernel_declines_arrays_it_does_not_expect(panda):
     assert not KERNEL.copy_finite(np.zeros(7, dtype=np.float32), out)
     assert not KERNEL.copy_finite(np.zeros(6), out) and not out.any()
     assert not KERNEL.all_finite(np.zeros((2, 3)))
+    assert KERNEL.finite_vector(np.zeros(3), 3) and not KERNEL.finite_vector(np.zeros(3), 4)
+    assert not KERNEL.finite_vector([0.0] * 3, 3) and not KERNEL.finite_vector(np.zeros((3, 1)), 3)
     assert not KERNEL.inside_box(np.zeros(3), -np.ones(2), np.ones(2))
     bounds = np.full((2, 2), 5.0)
     assert KERNEL.acceleration_box(np.array([0.0, math.nan]), np.zeros(2), np.ones((2, 2)),
@@ -219,16 +221,19 @@ def test_the_kernel_declines_arrays_it_does_not_expect(panda):
 @pytest.mark.parametrize("compiled", [True, False])
 def test_set_target_checks_finiteness_the_same_either_way(panda, compiled, monkeypatch):
     if not compiled:
-        monkeypatch.setattr(base_mod, "_all_finite", None)
+        monkeypatch.setattr(base_mod, "_finite_vector", None)
     task = FrameTask("f", panda)
     task.set_target(position=np.full(3, 1e308), twist=np.zeros(6))  # a sum overflows: finite
     unaligned = np.frombuffer(b"\0" + np.zeros(3).tobytes(), dtype=float, offset=1)
     assert not unaligned.flags.aligned
-    task.set_target(position=unaligned)  # declined by the kernel: the exact check decides
+    task.set_target(position=unaligned)  # declined by the kernel: the Python checks decide
+    task.set_target(position=[0.1, 0.2, 0.3])  # a list: converted, then checked
+    with pytest.raises(Exception, match="3 floats"):
+        task.set_target(position=np.zeros(4))
     for bad in (math.nan, math.inf):
         with pytest.raises(Exception, match="finite"):
             task.set_target(position=np.array([0.0, bad, 0.0]))
-    assert task.target_position.tolist() == [0.0, 0.0, 0.0]
+    assert task.target_position.tolist() == [0.1, 0.2, 0.3]  # the refused ones left it
 
 
 def _loop_commands(method: str, cycles: int) -> bytes:
