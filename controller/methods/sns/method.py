@@ -326,17 +326,17 @@ def _sns(levels: Sequence[Level], box: Box, gradient: Any, opts: SnsOptions, t0:
          ) -> Solution:
     """The SNS solution with validated options."""
     g = _valid(levels, box, gradient)
-    n = box.n
     lo, hi = box.lower, box.upper
-    tol, rcond, atol, res_tol = opts.tol, opts.rcond, opts.atol, opts.res_tol
-    optimal = opts.optimal
+    rcond, atol = opts.rcond, opts.atol
     want_grad = g is not None and opts.step != 0.0
     if _compiled_unsaturated is not None:  # the common case (no joint saturates), compiled
         step = opts.step
         grad = None if not want_grad else g if step == 1.0 else step * g  # (read only)
         compiled = _compiled_unsaturated(levels, lo, hi, grad, rcond, atol)
         if compiled is not None:  # (None: a case it declines; the reference path takes it)
-            return _compiled_solution(compiled, levels, res_tol, optimal, t0)
+            return _compiled_solution(compiled, levels, opts.res_tol, opts.optimal, t0)
+    n = box.n
+    tol, res_tol, optimal = opts.tol, opts.res_tol, opts.optimal
     qd, Z = np.zeros(n), None
     scales: list[float] = []
     records: list[_Record] = []
