@@ -19,6 +19,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from controller.cycle_kernel import KERNEL
 from controller.errors import InputError
 from controller.problem import _all_true
 from tasks import _common as c
@@ -28,6 +29,8 @@ from tasks import _common as c
 _ROW_METHODS = ("jacobian", "bounds", "error", "feedforward", "gain")
 #: the dtype a run-time target array must already have to skip ``np.asarray``
 _FLOAT = np.dtype(float)
+#: compiled: "a finite float64 vector of this length" in one call (None: not compiled)
+_finite_vector = None if KERNEL is None else KERNEL.finite_vector
 
 
 class Task:
@@ -140,6 +143,9 @@ class Task:
             if size is None:
                 raise InputError(f"task {self.name!r} target field {key!r}",
                                  f"one of {sorted(sizes)}", key)
+            if _finite_vector is not None and _finite_vector(value, size):
+                self._apply_target(key, value)  # the hot path, compiled: checked in one call
+                continue
             if type(value) is np.ndarray and value.dtype is _FLOAT and value.ndim == 1:
                 arr = value  # the hot path: a row of a float array
             else:

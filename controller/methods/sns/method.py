@@ -49,6 +49,9 @@ from controller.methods.sns.level import (
 from controller.methods.sns.optimal import optimal_level
 from controller.problem import (
     BOX_VIOLATED,
+    INFEASIBLE,
+    OK,
+    PARTIAL,
     Box,
     Level,
     Solution,
@@ -209,37 +212,44 @@ def _finish(levels: Sequence[Level], records: list[_Record], qd: np.ndarray,
 
 
 def _compiled_solution(compiled: tuple[Any, ...], levels: Sequence[Level], res_tol: float,
-                       tol: float, optimal: bool, t0: float) -> Solution:
+                       optimal: bool, t0: float) -> Solution:
     """The Solution of the compiled unsaturated path's output.
 
     It is what the reference path makes of such a cycle (every scale 1, nothing saturated,
     no clip), with the residuals computed in C.
     """
     qd, margin, ranks, residuals, b_norms, iterations, gradient_step = compiled
-    per_level, unmet = [], []
-    for k, lev in enumerate(levels):
-        rank = ranks[k]
-        r = residuals[k]
-        ok = r <= res_tol or r <= res_tol * b_norms[k]  # res_tol * max(1, |b|), as _finish
-        per_level.append({"name": lev.name, "scale": 1.0, "saturated": [], "sides": [],
+    per_level, unmet, saturated_sets = [], [], []
+    reachable: bool | None = True  # the first level's b is in range; None below it
+    for k, (lev, rank, r, b_norm) in enumerate(zip(levels, ranks, residuals, b_norms)):
+        ok = r <= res_tol or r <= res_tol * b_norm  # res_tol * max(1, |b|), as _finish
+        sat: list[int] = []  # the same list in the level's entry and in saturated_sets
+        saturated_sets.append(sat)
+        per_level.append({"name": lev.name, "scale": 1.0, "saturated": sat, "sides": [],
                           "iterations": 1 if rank >= 0 else 0, "rank": max(rank, 0),
-                          "feasible": True, "partial": 0.0, "reachable": True if k == 0 else None,
+                          "feasible": True, "partial": 0.0, "reachable": reachable,
                           "residual": r, "met_residual": ok, "met": ok})
+        reachable = None
         if not ok:
             unmet.append(k)
     scales = [1.0] * len(levels)
     info = {"iterations": iterations, "levels": per_level, "unmet_levels": unmet,
-            "saturated_sets": [lev["saturated"] for lev in per_level],
+            "saturated_sets": saturated_sets,
             "gradient_scale": 1.0 if gradient_step else None, "box_correction": 0.0,
             "optimal": bool(optimal)}
-    return Solution(qdot=qd, scales=scales, residuals=residuals, saturated=_at_bound(margin),
-                    status=_status(unmet, scales, 0.0, tol), solve_time=time.perf_counter() - t0,
-                    method="sns", info=info)
+    # _status(unmet, scales, 0.0, tol) with every scale 1 and no clip, written out
+    status = OK if not unmet else INFEASIBLE if unmet[0] == 0 else PARTIAL
+    # positional (the field order of Solution): ~0.4 us less than keywords
+    return Solution(qd, scales, residuals, _at_bound(margin), status,
+                    time.perf_counter() - t0, "sns", None, None, info)
 
 
 def _at_bound(margin: np.ndarray) -> tuple[int, ...]:
-    """Joints within 1e-9 of a bound (the rule of ``Box.saturated``, from the margins)."""
-    return tuple((margin <= 1e-9).nonzero()[0].tolist())
+    """Joints within 1e-9 of a bound (the rule of ``Box.saturated``, from the margins).
+
+    (A comprehension over the floats: half the cost of ``nonzero`` for a few joints.)
+    """
+    return tuple([i for i, m in enumerate(margin.tolist()) if m <= 1e-9])
 
 
 def _status(off: list[int], scales: list[float], correction: float, tol: float) -> str:
@@ -316,17 +326,17 @@ def _sns(levels: Sequence[Level], box: Box, gradient: Any, opts: SnsOptions, t0:
          ) -> Solution:
     """The SNS solution with validated options."""
     g = _valid(levels, box, gradient)
-    n = box.n
     lo, hi = box.lower, box.upper
-    tol, rcond, atol, res_tol = opts.tol, opts.rcond, opts.atol, opts.res_tol
-    optimal = opts.optimal
+    rcond, atol = opts.rcond, opts.atol
     want_grad = g is not None and opts.step != 0.0
     if _compiled_unsaturated is not None:  # the common case (no joint saturates), compiled
         step = opts.step
         grad = None if not want_grad else g if step == 1.0 else step * g  # (read only)
         compiled = _compiled_unsaturated(levels, lo, hi, grad, rcond, atol)
         if compiled is not None:  # (None: a case it declines; the reference path takes it)
-            return _compiled_solution(compiled, levels, res_tol, tol, optimal, t0)
+            return _compiled_solution(compiled, levels, opts.res_tol, opts.optimal, t0)
+    n = box.n
+    tol, res_tol, optimal = opts.tol, opts.res_tol, opts.optimal
     qd, Z = np.zeros(n), None
     scales: list[float] = []
     records: list[_Record] = []
