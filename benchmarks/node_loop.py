@@ -13,8 +13,12 @@ status over zenoh (loopback, peer mode). Printed at the end:
 * the share of each command status (``ok``; ``infeasible`` when the first level cannot be met
   inside the box, e.g. once the arm has run into its joint limits: hqp then solves level QPs).
 
+With ``--trigger clock,state`` the node runs once per trigger (``redctl serve --trigger``:
+a cycle every period, or one per new joint state) in the same invocation, alternating
+``--repeat`` times, and a last table sets the figures side by side (state / clock ratios).
+
 Usage: ``python benchmarks/node_loop.py [--duration 60] [--rate 1000] [--config FILE]
-[--circle R]``; ``make bench`` runs it twice: with the config's one-shot hand twist (which
+[--circle R] [--trigger clock,state] [--repeat N]``; ``make bench`` runs it twice: with the config's one-shot hand twist (which
 drives the arm into its joint limits after ~6 s: then most cycles solve level QPs) and with
 ``--circle 0.05`` (a 5 cm circle streamed as hand targets: the closed form nearly always).
 """
@@ -48,19 +52,38 @@ def main(argv: list[str] | None = None) -> int:
                         help="stream a hand target on a horizontal circle of radius R [m] "
                              "(period 4 s, ~200 Hz, as redctl demo) instead of the config's "
                              "one-shot target (0: none)")
+    parser.add_argument("--trigger", default=None, metavar="T[,T]",
+                        help="node trigger(s), comma-separated: clock, state (default: the "
+                             "config's)")
+    parser.add_argument("--repeat", type=int, default=1, help="runs of each trigger, alternating")
     args = parser.parse_args(argv)
 
-    from controller.node.cli_common import load_node_config, namespace_of
+    from controller.node import TRIGGERS
+    from controller.node.cli_common import load_node_config
+
+    cfg = load_node_config(args.config, rate_hz=args.rate)
+    triggers = (args.trigger or cfg.node.trigger).split(",")
+    bad = [t for t in triggers if t not in TRIGGERS]
+    if bad:
+        parser.error(f"--trigger {bad}: expected one of {', '.join(TRIGGERS)}")
+    runs = [(t, run_once(args, cfg, t)) for _ in range(max(args.repeat, 1)) for t in triggers]
+    if len(runs) > 1:
+        _compare(runs)
+    return 0 if all(r["rc"] == 0 for _, r in runs) else 1
+
+
+def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, float]:
+    """One node process with ``trigger`` and its closed loop; prints the report, returns it."""
+    from controller.node.cli_common import namespace_of
     from controller.node.client import Background, NodeClient
     from controller.node.session import client_settings, free_tcp_port, loopback_endpoint
     from controller.node.sim import simulator_for
 
-    cfg = load_node_config(args.config, rate_hz=args.rate)
     ns = namespace_of(cfg)
     port = free_tcp_port()
     serve = [sys.executable, "-m", "controller.node.cli_serve", args.config, "--rate",
              str(args.rate), "--listen", loopback_endpoint(port), "--namespace", ns, "--quiet",
-             "--status-every", str(args.status_every)]
+             "--status-every", str(args.status_every), "--trigger", trigger]
     if args.spin is not None:
         serve += ["--spin", str(args.spin)]
     node = subprocess.Popen(serve, stderr=subprocess.PIPE)
@@ -81,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
                 time.sleep(1.0)  # warm-up: not measured
                 cmds0 = len(client.snapshot()[0])
                 lat0 = sim.latencies().size
+                states0 = sim.counters["states"]
                 status0 = client.last_status()
                 load0 = os.getloadavg()
                 t0 = time.perf_counter()
@@ -91,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
                     streamer.join()
                 cmds, statuses = client.snapshot()
                 lat = sim.latencies()[lat0:]
+                sim_states = sim.counters["states"] - states0
             client.close()
             sim.close()
     finally:
@@ -106,14 +131,15 @@ def main(argv: list[str] | None = None) -> int:
     fallbacks = last.counters["fallbacks"] - status0.counters["fallbacks"]
     ms = 1e3
     target = f"circle r = {args.circle} m" if args.circle > 0.0 else "config target"
-    print(f"node loop: {cfg.file} ({cfg.method}, {target}), {args.rate:.0f} Hz nominal, "
+    print(f"node loop: {cfg.file} ({cfg.method}, {target}, trigger {trigger}), "
+          f"{args.rate:.0f} Hz nominal, "
           f"{elapsed:.1f} s, "
           f"load average {load0[0]:.2f} / {os.cpu_count()} cores at start")
     print(f"  achieved rate      {len(cmds) / elapsed:8.1f} Hz ({len(cmds)} commands)")
     print(f"  deadline misses    {misses:8d} ({100 * misses / max(len(cmds), 1):.2f} % of cycles), "
           f"{skipped} slots skipped, {stale} stale cycles, {fallbacks} fallbacks")
     print(f"  state->command     p50 {np.percentile(lat, 50) * ms:6.3f} ms   "
-          f"p99 {np.percentile(lat, 99) * ms:6.3f} ms   ({lat.size} states answered)")
+          f"p99 {np.percentile(lat, 99) * ms:6.3f} ms   ({lat.size} of {sim_states} states answered)")
     print(f"  cycle compute      p50 {np.percentile(cycle, 50) * ms:6.3f} ms   "
           f"p99 {np.percentile(cycle, 99) * ms:6.3f} ms")
     print(f"  solve ({last.method:>4})       p50 {np.percentile(solve, 50) * ms:6.3f} ms   "
@@ -122,7 +148,29 @@ def main(argv: list[str] | None = None) -> int:
     print("  command statuses   " + ", ".join(f"{kind} {100 * count / len(statuses):.1f} %"
                                              for kind, count in kinds.most_common()))
     print(f"  node exit rc {node.returncode}")
-    return 0 if node.returncode == 0 else 1
+    return {"rc": node.returncode, "rate_hz": len(cmds) / elapsed, "misses": misses,
+            "miss_pct": 100 * misses / max(len(cmds), 1), "skipped": skipped, "stale": stale,
+            "lat_p50_ms": np.percentile(lat, 50) * ms, "lat_p99_ms": np.percentile(lat, 99) * ms,
+            "answered_pct": 100 * lat.size / max(sim_states, 1),
+            "cycle_p50_ms": np.percentile(cycle, 50) * ms, "load": load0[0]}
+
+
+def _compare(runs: list[tuple[str, dict[str, float]]]) -> None:
+    """The runs side by side, and each trigger's median over its runs against the first's."""
+    print("\ntrigger  load  rate [Hz]  misses  state->command p50 / p99 [ms]  answered  cycle p50")
+    for trigger, r in runs:
+        print(f"{trigger:<7} {r['load']:5.2f}  {r['rate_hz']:8.1f}  {r['misses']:6d}  "
+              f"{r['lat_p50_ms']:10.3f} / {r['lat_p99_ms']:6.3f}        {r['answered_pct']:5.1f} %"
+              f"  {r['cycle_p50_ms']:6.3f} ms")
+    names = list(dict.fromkeys(t for t, _ in runs))
+    med = {t: {k: float(np.median([r[k] for u, r in runs if u == t]))
+               for k in ("lat_p50_ms", "lat_p99_ms", "rate_hz")} for t in names}
+    base = names[0]
+    for t in names[1:]:
+        print(f"{t} / {base} (medians): state->command p50 "
+              f"{med[t]['lat_p50_ms'] / med[base]['lat_p50_ms']:.2f}x, p99 "
+              f"{med[t]['lat_p99_ms'] / med[base]['lat_p99_ms']:.2f}x, command rate "
+              f"{med[t]['rate_hz'] / med[base]['rate_hz']:.3f}x")
 
 
 def _stream_circle(client: Any, cfg: Any, radius: float, stop: threading.Event) -> None:

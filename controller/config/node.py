@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from controller.config.schema import Problems, check_list, check_mapping, check_number, check_str
-from controller.node import WIRE_FORMATS
+from controller.node import TRIGGERS, WIRE_FORMATS
 from controller.node.keys import NAMESPACE_RULE, default_namespace, is_namespace
 from controller.node.options import NodeOptions
 from controller.node.plausibility import RANGE_MINIMA, Ranges
@@ -51,6 +51,7 @@ class NodeSettings(Mapping[str, Any]):
         wire: payload format, one of :data:`controller.node.WIRE_FORMATS`.
         mode: zenoh mode, one of :data:`NODE_MODES`.
         ranges: the plausibility ranges of the node's inputs.
+        trigger: what starts a cycle, one of :data:`controller.node.TRIGGERS`.
     """
 
     namespace: str = "redctl"
@@ -62,6 +63,7 @@ class NodeSettings(Mapping[str, Any]):
     wire: str = _OPTION_DEFAULTS["wire"]
     mode: str = "peer"
     ranges: Ranges = field(default_factory=Ranges)
+    trigger: str = _OPTION_DEFAULTS["trigger"]
 
     def __getitem__(self, key: str) -> Any:
         if key in NODE_RANGE_KEYS:
@@ -115,8 +117,10 @@ def build_node(value: Any, robot_name: str | None, base: Path, problems: Problem
                      kind="wire format")
     mode = check_str(sec.get("mode"), "node.mode", p, default=d.mode, choices=NODE_MODES,
                      kind="zenoh mode")
+    trigger = check_str(sec.get("trigger"), "node.trigger", p, default=d.trigger,
+                        choices=TRIGGERS, kind="node trigger")
     return NodeSettings(namespace=ns, **timeouts, **endpoints, zenoh_config=zenoh_config,
-                        wire=wire, mode=mode, ranges=Ranges(**ranges))
+                        wire=wire, mode=mode, ranges=Ranges(**ranges), trigger=trigger)
 
 
 def _endpoints(value: Any, path: str, p: Problems) -> list[str]:

@@ -94,6 +94,7 @@ def node_options(cfg: RedctlConfig, args: argparse.Namespace) -> Any:
         target_timeout=_first(getattr(args, "target_timeout", None), node.target_timeout),
         status_every=_first(getattr(args, "status_every", None), 1),
         spin_s=_first(getattr(args, "spin", None), 2e-4),
+        trigger=_first(getattr(args, "trigger", None), node.trigger),
     )
 
 

@@ -7,6 +7,7 @@ import sys
 from typing import Any
 
 from controller.blas import limit_blas_threads
+from controller.node import TRIGGERS
 from controller.node.cli_common import (
     add_session_arguments,
     load_node_config,
@@ -32,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--spin", type=float, default=None, metavar="S",
                         help="busy-wait the last S seconds before each deadline instead of "
                         "sleeping (default 0.0002; 0 on a loaded machine)")
+    parser.add_argument("--trigger", choices=TRIGGERS, default=None,
+                        help="what starts a cycle: 'clock' (every 1/rate) or 'state' (each new "
+                        "joint state, at most one command per period) (default YAML, clock)")
     parser.add_argument("--method", default=None, help="override the configured method")
     parser.add_argument("--solver", default=None, help="QP backend, e.g. daqp")
     parser.add_argument("--quiet", action="store_true", help="no start/stop lines on stderr")
@@ -57,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
             node, args, stop,
             started=f"redctl serve: {options.namespace} at {node.rate_hz:g} Hz, method "
             f"{controller.method} (fallback {', '.join(controller.fallback)}), wire "
-            f"{options.wire}, {endpoints_line(zenoh_cfg, settings)}",
+            f"{options.wire}, trigger {options.trigger}, {endpoints_line(zenoh_cfg, settings)}",
             stopped=lambda c: f"redctl serve: stopped after {c['cycles']} cycles, "
             f"{node.clock.deadline_misses} deadline misses, {c['stale_cycles']} stale, "
             f"{c['state_dropped'] + c['target_dropped']} inputs dropped, "

@@ -42,6 +42,8 @@ class RateClock:
         self.deadline_misses = 0
         self.skipped_cycles = 0
         self.cycles = 0
+        #: how long the last :meth:`send_time_ns` waited [s] (always 0 here)
+        self.held_s = 0.0
         self._t0 = time.perf_counter()
         self._k = 0
         self._wakes: deque[float] = deque(maxlen=int(min(max(rate_hz, 2.0), 10_000)) + 1)
@@ -59,13 +61,17 @@ class RateClock:
         """The deadline :meth:`wait` will wait for [s, perf_counter]."""
         return self._t0 + (self._k + 1) * self.period
 
-    def wait(self, idle: Callable[[float], None] | None = None) -> float:
+    def wait(self, idle: Callable[[float], None] | None = None, *,
+             stop: Callable[[], bool] | None = None) -> float:
         """Block until the next deadline; returns that deadline [s, perf_counter].
 
         Args:
             idle: called first, when the deadline is still ahead, with the time by which it
                 must return (the deadline less ``spin_s`` and a margin of a tenth of the
                 period) [s, perf_counter]: work that may use the slack of the period.
+            stop: not needed here (the wait ends within a period anyway); accepted so that
+                the node's loop calls every trigger alike
+                (:class:`controller.node.trigger.StateTrigger` checks it).
         """
         if idle is not None:
             limit = self._t0 + (self._k + 1) * self.period - self.spin_s - 0.1 * self.period
@@ -90,6 +96,20 @@ class RateClock:
         self.cycles += 1
         self._wakes.append(time.perf_counter())
         return deadline
+
+    def step_fraction(self) -> float:
+        """The acceleration step of the coming command over ``a_max / rate``: 1.
+
+        (The deadlines are a period apart.)
+        """
+        return 1.0
+
+    def send_time_ns(self) -> int:
+        """The stamp of a command about to be sent [ns, time.time_ns].
+
+        No wait: the deadlines pace the loop.
+        """
+        return time.time_ns()
 
     def achieved_rate(self) -> float:
         """Cycles per second over the last second or so [Hz] (0.0 before two cycles)."""

@@ -61,7 +61,6 @@ import zenoh
 from controller import guard
 from controller.errors import InputError, NonFiniteRowsError, RedctlError, UnknownNameError
 from controller.guard import CycleResult
-from controller.node.clock import RateClock
 from controller.node.keys import Keys
 from controller.node.options import NodeOptions
 from controller.node.plausibility import Plausibility
@@ -72,6 +71,7 @@ from controller.node.safety import (
     Watchdog,
     drop_counter_names,
 )
+from controller.node.trigger import FRESH, NEW, STALE, limit_step, make_clock, state_input
 from controller.node.wire import ENCODINGS, Command, Status, finite_or
 from tasks import TASK_TYPES
 
@@ -140,7 +140,9 @@ class ControlNode:
         self.checker = InputChecker(self.n, fields, wire=options.wire, counters=self.counters,
                                     plausibility=self.plausibility,
                                     order_window=options.state_timeout)
-        self.clock = RateClock(self.rate_hz, spin_s=options.spin_s)
+        # node.trigger: the fixed clock, or each new state (controller/node/trigger.py)
+        self.clock = make_clock(options.trigger, self.rate_hz, spin_s=options.spin_s,
+                                state_is=self._state_is, capacity=INPUT_QUEUE)
         self._pub_lock = threading.Lock()  # publishing vs close()
         self._state: tuple[Any, float] | None = None  # (JointState, arrival [perf_counter s])
         self._pending: dict[str, dict[str, np.ndarray]] = {}
@@ -165,8 +167,8 @@ class ControlNode:
                                                   congestion_control=drop, express=False)
         self._pub_status = session.declare_publisher(self.keys.status, encoding=encoding,
                                                      congestion_control=drop, express=False)
-        self._state_sub = session.declare_subscriber(
-            self.keys.state, zenoh.handlers.FifoChannel(INPUT_QUEUE))
+        self._state_sub, self._state_rx = state_input(session, self.keys.state, self.clock,
+                                                      INPUT_QUEUE)
         self._target_sub = session.declare_subscriber(
             self.keys.target_prefix + "**", zenoh.handlers.FifoChannel(INPUT_QUEUE))
         self._subs = [self._state_sub, self._target_sub]
@@ -202,7 +204,7 @@ class ControlNode:
         now = time.perf_counter() if now is None else now
         try:
             states = []
-            receive = self._state_sub.try_recv
+            receive = self._state_rx.try_recv
             while len(states) + len(self._backlog) < INPUT_QUEUE \
                     and (sample := receive()) is not None:
                 states.append(sample)
@@ -329,20 +331,29 @@ class ControlNode:
             self.counters.inc("bound_conflicts")
             self._note(f"joints {list(conflicts)}: the position limit and the "
                                "acceleration limit conflict; the acceleration limit wins")
+        # the acceleration rule over the real time since the last command, at most the period
+        # (< 1 only with trigger: state, a command sooner than a period after the last)
+        max_step, fraction = self._max_step, self.clock.step_fraction()
+        if fraction < 1.0 and max_step is not None:
+            max_step = max_step * fraction
+            qdot = limit_step(qdot, self._last_qdot, max_step)
         if not guard.check_command(qdot, lo, hi, previous=self._last_qdot,
-                                   max_step=self._max_step, work=self._guard_work).passed:
+                                   max_step=max_step, work=self._guard_work).passed:
             # the ramp from the last (safe) command stays between it and 0: inside the limits
             self.counters.inc("guard_rejected")
             qdot, status = self.ramp.next(self._last_qdot), GUARD_REJECTED
+            if max_step is not self._max_step:
+                qdot = limit_step(qdot, self._last_qdot, max_step)
         self._seq += 1
         scales = np.asarray(sol.scales, dtype=float) if sol is not None else np.zeros(0)
-        cmd = Command(seq=self._seq, stamp_ns=time.time_ns(), qdot=qdot, status=status,
+        # (the state trigger holds the send to one period after the last command)
+        cmd = Command(seq=self._seq, stamp_ns=self.clock.send_time_ns(), qdot=qdot, status=status,
                       scales=scales, state_stamp_ns=state_stamp)
         self._put(self._pub_cmd, cmd)
         self.counters.inc("commands")
         self._last_qdot = qdot
         t1 = time.perf_counter()
-        elapsed = t1 - t0
+        elapsed = t1 - t0 - self.clock.held_s  # (not the state trigger's wait for the period)
         if self._n_times < self._times.size:
             self._times[self._n_times] = elapsed
             self._n_times += 1
@@ -355,6 +366,13 @@ class ControlNode:
             self._put(self._pub_status, self._status(cmd, result, age, elapsed))
             self._notes.clear()
         return cmd, sol
+
+    def _state_is(self, now: float) -> str:
+        """The latest joint state at ``now`` [s, perf_counter] for the trigger: new, fresh, stale."""
+        latest = self._state
+        if latest is None or self.state_watchdog.stale(latest[1], now):
+            return STALE
+        return NEW if latest[0].stamp_ns != self._used_stamp else FRESH
 
     def _note(self, text: str) -> None:
         """Keep ``text`` for the detail of the next status (a few at most)."""
@@ -433,13 +451,18 @@ class ControlNode:
         wanted = self.options.switch_interval_s
         if wanted is not None and wanted < interval:
             sys.setswitchinterval(wanted)
+        t_start = self.clock.start()
+
+        def done() -> bool:
+            return stop.is_set() or (duration is not None
+                                     and time.perf_counter() - t_start >= duration)
+
         try:
-            t_start = self.clock.start()
             while not stop.is_set():
                 self.cycle()
-                if duration is not None and time.perf_counter() - t_start >= duration:
+                if done():
                     break
-                self.clock.wait(self._take_inputs)
+                self.clock.wait(self._take_inputs, stop=done)
         finally:
             if wanted is not None and wanted < interval:
                 sys.setswitchinterval(interval)

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass, field
 
 from controller.errors import InputError, UnknownNameError
-from controller.node import WIRE_FORMATS
+from controller.node import TRIGGERS, WIRE_FORMATS
 from controller.node.keys import NAMESPACE_RULE, is_namespace
 from controller.node.plausibility import Ranges
 
@@ -30,6 +30,8 @@ class NodeOptions:
             (:class:`~controller.node.plausibility.Ranges`).
         switch_interval_s: the interpreter's thread switch interval while the loop runs [s]
             (``sys.setswitchinterval``; it is only ever lowered), or None: left alone.
+        trigger: what starts a cycle: ``"clock"`` (every ``1 / rate``) or ``"state"`` (each
+            new joint state, at most one command per period; :mod:`controller.node.trigger`).
     """
 
     namespace: str
@@ -40,6 +42,7 @@ class NodeOptions:
     spin_s: float = 2e-4
     ranges: Ranges = field(default_factory=Ranges)
     switch_interval_s: float | None = 1e-4
+    trigger: str = "clock"
 
     def __post_init__(self) -> None:
         if not is_namespace(self.namespace):
@@ -53,6 +56,8 @@ class NodeOptions:
         if isinstance(self.status_every, bool) or not isinstance(self.status_every, int) \
                 or self.status_every < 1:
             raise InputError("status_every", "an integer >= 1", self.status_every)
+        if self.trigger not in TRIGGERS:
+            raise UnknownNameError("node trigger", self.trigger, TRIGGERS)
         if not isinstance(self.ranges, Ranges):
             raise InputError("ranges", "a controller.node.plausibility.Ranges", self.ranges)
         si = self.switch_interval_s

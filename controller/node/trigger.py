@@ -1,0 +1,222 @@
+"""What starts a node cycle: the fixed clock, or each new joint state (``node.trigger``).
+
+``clock`` (:class:`~controller.node.clock.RateClock`): a cycle at every deadline
+``t0 + k / rate``; a state waits for the next one (half a period on average).
+
+``state`` (:class:`StateTrigger`): a new joint state starts a cycle at once. The zenoh
+callback of the state key only queues the sample and rings a bell (:class:`threading.Event`);
+the loop sleeps on the bell or the next clock tick, whichever comes first:
+
+- a new, valid, fresh state since the last cycle: the cycle runs now. At most one cycle is in
+  flight (the loop is one thread). Its command waits, just before the publish, for a token of
+  a bucket filled at one per period (:meth:`StateTrigger.send_time_ns`; at most
+  :data:`BURST` in store): a flood of states cannot raise the command rate above ``rate``
+  (over any window, plus :data:`BURST` commands), yet states that come once a period never
+  queue behind a late cycle (the burst catches up);
+- a tick (``t0 + k / rate``) with a stale or missing state: a cycle runs, the node's stop
+  ramp (the watchdog runs on the clock, as with ``clock``); with a fresh state a tick runs
+  nothing.
+
+The acceleration rule uses the real time since the last command, bounded by the period: the
+box of the controller allows ``a_max * period``; when the command comes sooner than a period
+after the last (a catch-up), the node limits the step to ``a_max * elapsed``
+(:meth:`StateTrigger.step_fraction`, :func:`limit_step`) and its final guard checks that
+step. A long gap between states never licenses a larger step than ``a_max * period``.
+
+Counters (``deadline_misses``, ``skipped_cycles`` of the status): a *deadline miss* is a
+command sent more than one period after its cycle became due (the arrival of its state in the
+process, or its tick); while ticks pace the loop (the stop ramp), ticks more than a period
+late skip the slots already gone (counted).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import zenoh
+
+from controller.errors import UnknownNameError
+from controller.node import TRIGGERS
+from controller.node.clock import RateClock
+
+#: the most commands the state trigger sends back to back (its token bucket's size): enough
+#: for the answers to catch up after a cycle up to two periods late
+BURST = 3
+#: answers of the node's state predicate (``state_is(now)``)
+NEW, FRESH, STALE = "new", "fresh", "stale"
+
+
+class StateTrigger(RateClock):
+    """Cycles on each new joint state, at most one per period; the clock runs the watchdog.
+
+    Args:
+        rate_hz: the node's rate [Hz]: the minimum period between commands is ``1 / rate_hz``.
+        state_is: ``state_is(now)`` [s, perf_counter] -> :data:`NEW` (a valid, fresh state no
+            cycle used yet), :data:`FRESH` or :data:`STALE` (stale or none): the node's view.
+        capacity: the most joint-state samples queued unread (beyond: dropped uncounted, as
+            zenoh's FIFO channel of the clock trigger drops them).
+        spin_s: how long before a tick or a send time sleeping gives way to spinning [s].
+        budget_s: the longest each look at the inputs may validate (the ``idle`` callable of
+            :meth:`wait`) [s] (default: a fifth of the period).
+    """
+
+    def __init__(self, rate_hz: float, *, state_is: Callable[[float], str], capacity: int,
+                 spin_s: float = 2e-4, budget_s: float | None = None) -> None:
+        super().__init__(rate_hz, spin_s=spin_s)
+        self._state_is = state_is
+        self._capacity = int(capacity)
+        self._budget = 0.2 * self.period if budget_s is None else float(budget_s)
+        self._period_ns = math.ceil(self.period * 1e9)
+        self._queue: deque[zenoh.Sample] = deque()
+        self._bell = threading.Event()
+        self._rang = 0.0  # arrival of the newest state sample [s, perf_counter]
+        self._due: float | None = None  # when the coming cycle became due [s, perf_counter]
+        self._sent = -math.inf  # the last send [s, perf_counter]
+        self._tat_ns = 0  # the token bucket's theoretical arrival time [ns, time.time_ns]
+        self.state_cycles = 0  # cycles started by a state
+        self.tick_cycles = 0  # cycles started by a tick (stale state: the stop ramp)
+        self.held_s = 0.0  # how long the last send waited for the rate limit [s]
+        self._ticking = False  # the last cycle was a tick's
+
+    # -------------------------------------------------------------- zenoh's side
+    def on_sample(self, sample: zenoh.Sample) -> None:
+        """The state key's zenoh callback: queue the sample, ring the bell (no decoding)."""
+        if len(self._queue) < self._capacity:
+            self._queue.append(sample)
+            self._rang = time.perf_counter()
+            self._bell.set()
+
+    def try_recv(self) -> zenoh.Sample | None:
+        """The oldest queued state sample, or None (as a zenoh channel's ``try_recv``)."""
+        try:
+            return self._queue.popleft()
+        except IndexError:
+            return None
+
+    # -------------------------------------------------------------- the loop's side
+    def wait(self, idle: Callable[[float], None] | None = None, *,
+             stop: Callable[[], bool] | None = None) -> float:
+        """Block until a cycle is due; returns when it became due [s, perf_counter].
+
+        Args:
+            idle: takes and validates the queued inputs until the time it is given [s,
+                perf_counter] (the node's ``_take_inputs``); called at each wake.
+            stop: returns True when the loop should end: checked at each tick, so a stopped
+                loop returns within a period even while no cycle is due.
+        """
+        while True:
+            self._bell.clear()  # before the look: a sample after it rings again
+            if idle is not None:
+                idle(time.perf_counter() + self._budget)
+            now = time.perf_counter()
+            if self._state_is(now) == NEW:
+                self._due = min(self._rang, now)
+                self.state_cycles += 1
+                self._ticking = False
+                break
+            deadline = self.next_deadline
+            if now >= deadline:  # a tick: the watchdog's turn
+                late = int((now - deadline) / self.period)
+                self._k += 1 + late
+                deadline += late * self.period
+                if self._state_is(now) == STALE or (stop is not None and stop()):
+                    if self._ticking:  # ticks pace the loop (the stop ramp): slots were lost
+                        self.skipped_cycles += late
+                    self._ticking = True
+                    self._due = deadline
+                    self.tick_cycles += 1
+                    break
+                self._ticking = False
+                continue
+            rest = deadline - now - self.spin_s
+            if rest > 0.0:
+                self._bell.wait(rest)
+                continue
+            while time.perf_counter() < deadline and not self._bell.is_set():
+                os.sched_yield()  # releases the GIL
+        self.cycles += 1
+        self._wakes.append(time.perf_counter())
+        return self._due
+
+    def step_fraction(self) -> float:
+        """The real time since the last command over the period, at most 1.
+
+        The acceleration rule of this cycle's command is ``a_max * period * step_fraction()``
+        (measured before the send, so the real gap is longer still).
+        """
+        return min((time.perf_counter() - self._sent) / self.period, 1.0)
+
+    def send_time_ns(self) -> int:
+        """Wait until the command may be sent; its stamp [ns, time.time_ns].
+
+        The rate limit is a token bucket on the stamp clock (the GCRA form, in integer ns):
+        one token per period ``T``, at most :data:`BURST` kept, one per command. So ``k + 1``
+        consecutive commands span at least ``(k + 1 - BURST) T``: over any window the rate is
+        at most ``1 / T`` plus ``BURST`` commands. The burst lets the answers catch up after
+        a late cycle; with no burst, states that come exactly once a period would wait ever
+        after once a cycle ran late (the lateness is never given back). The wait is bounded
+        by a period on ``time.perf_counter`` should the wall clock be set back.
+        """
+        begin = time.perf_counter()
+        stamp = time.time_ns()
+        allowed = self._tat_ns - (BURST - 1) * self._period_ns
+        if stamp < allowed:
+            cap = begin + self.period
+            rest = (allowed - stamp) * 1e-9 - self.spin_s
+            if rest > 0.0:
+                time.sleep(rest)
+            while (stamp := time.time_ns()) < allowed and time.perf_counter() < cap:
+                os.sched_yield()  # releases the GIL
+            if stamp < allowed:  # the wall clock went back: start the bucket again
+                self._tat_ns = stamp
+        self._tat_ns = max(self._tat_ns, stamp) + self._period_ns
+        now = time.perf_counter()
+        if self._due is not None and now - self._due > self.period:
+            self.deadline_misses += 1
+        self._due = None
+        self._sent = now
+        self.held_s = now - begin
+        return stamp
+
+
+def limit_step(qdot: np.ndarray, previous: np.ndarray, max_step: np.ndarray) -> np.ndarray:
+    """``qdot`` clipped to within ``max_step`` of ``previous``, per joint [rad/s or m/s].
+
+    Inside any box that holds ``qdot`` and meets ``previous +- max_step`` (an interval clipped
+    into another it meets stays in the first); a stop ramp's step stays between ``previous``
+    and 0.
+    """
+    return np.clip(qdot, previous - max_step, previous + max_step)
+
+
+def make_clock(trigger: str, rate_hz: float, *, spin_s: float, state_is: Callable[[float], str],
+               capacity: int) -> RateClock:
+    """The node's clock for ``trigger`` (one of :data:`controller.node.TRIGGERS`)."""
+    if trigger == "clock":
+        return RateClock(rate_hz, spin_s=spin_s)
+    if trigger == "state":
+        return StateTrigger(rate_hz, state_is=state_is, capacity=capacity, spin_s=spin_s)
+    raise UnknownNameError("node trigger", trigger, TRIGGERS)
+
+
+def state_input(session: zenoh.Session, key: str, clock: RateClock,
+                capacity: int) -> tuple[zenoh.Subscriber, Any]:
+    """Declare the joint-state subscriber; returns it and what ``try_recv`` reads from.
+
+    With a :class:`StateTrigger` the samples go through its callback (it rings the loop's
+    bell; it runs in zenoh's thread and only queues); else zenoh's own FIFO channel keeps
+    them and no Python runs in zenoh's threads.
+    """
+    if isinstance(clock, StateTrigger):
+        sub = session.declare_subscriber(
+            key, zenoh.handlers.Callback(clock.on_sample, indirect=False))
+        return sub, clock
+    sub = session.declare_subscriber(key, zenoh.handlers.FifoChannel(capacity))
+    return sub, sub
