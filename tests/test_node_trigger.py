@@ -1,0 +1,197 @@
+"""``node.trigger: state`` over real zenoh on 127.0.0.1: one command per new joint state, the
+rate limit under a flood, the watchdog's stop ramp when the states stop.
+
+Counts only, never wall-clock speed: every time compared is one of the node's own clocks (the
+``stamp_ns`` of its commands, its counters). The independent checks: the stamps a client
+sent against the ``state_stamp_ns`` the commands carry, and the rate and acceleration bounds
+recomputed from the commands' own send stamps (docs/node.md, "Trigger").
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from contextlib import contextmanager
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from controller.config import load_config
+from controller.node.cli_common import load_node_config
+from controller.node.client import Background, NodeClient
+from controller.node.node import STALE_STATE, ControlNode, NodeOptions
+from controller.node.session import client_settings, free_tcp_port, node_settings
+from controller.node.sim import initial_configuration
+from controller.node.trigger import BURST
+from controller.runtime import Controller
+
+ROOT = Path(__file__).resolve().parents[1]
+PANDA = str(ROOT / "config" / "panda.yaml")
+
+
+@contextmanager
+def state_node(rate_hz: float, namespace: str, **option_kwargs):
+    """A Panda node at ``rate_hz`` with ``trigger="state"`` in a thread, and a client."""
+    cfg = load_node_config(PANDA, rate_hz=rate_hz)
+    port = free_tcp_port()
+    with node_settings(port).open() as s_node, client_settings(port).open() as s_client:
+        node = ControlNode(Controller.from_config(cfg), s_node,
+                           NodeOptions(namespace=namespace, trigger="state", **option_kwargs))
+        client = NodeClient(s_client, namespace, block=True)
+        loop = Background(node).start()
+        try:
+            assert client.wait_for(lambda: client.last_command() is not None, 10.0)
+            yield SimpleNamespace(node=node, client=client, cfg=cfg,
+                                  q0=initial_configuration(cfg))
+        finally:
+            loop.stop()
+            node.close()
+            client.close()
+
+
+def commands(client):
+    return [c for _, c in client.snapshot()[0]]
+
+
+def answered(client, stamp: int) -> bool:
+    return any(c.state_stamp_ns == stamp for c in commands(client))
+
+
+def assert_rate_and_steps(cmds, node) -> None:
+    """The rate limit and the acceleration rule, from the commands' own send stamps.
+
+    Any ``k + 1`` consecutive commands span at least ``(k + 1 - BURST)`` periods (a token
+    bucket of ``BURST`` at one per period); each step is within ``a_max * min(gap, period)``
+    of the previous command (the real elapsed time, bounded by the period).
+    """
+    period_ns = node.dt * 1e9
+    stamps = np.array([c.stamp_ns for c in cmds], dtype=np.int64)
+    seqs = np.array([c.seq for c in cmds])
+    assert (np.diff(seqs) == 1).all(), "a command was lost: the counts below would not hold"
+    for k in range(1, min(len(stamps), 4 * BURST)):
+        spans = stamps[k:] - stamps[:-k]
+        assert spans.min() >= (k + 1 - BURST) * period_ns, (k, spans.min(), period_ns)
+    gaps = np.minimum(np.diff(stamps) * 1e-9, node.dt)
+    qd = np.array([c.qdot for c in cmds])
+    a = node.ramp.acceleration_limits
+    steps = np.abs(np.diff(qd, axis=0))
+    assert (steps <= gaps[:, None] * a * (1 + 1e-6) + 1e-9).all()
+    assert np.isfinite(qd).all() and (np.abs(qd) <= node._v_hi + 1e-9).all()
+
+
+def test_states_at_irregular_intervals_get_one_command_each_carrying_their_stamp():
+    """40 states, each sent 0 to 3 periods after the previous one was answered (0: before the
+    period is over, so the rate limit and the shortened acceleration step are exercised)."""
+    rng = np.random.default_rng(14)
+    with state_node(200.0, "redctl/test-trigger-irregular") as r:
+        node, client = r.node, r.client
+        cycles0, n0 = node.clock.state_cycles, len(commands(client))
+        sent = []
+        for k in range(40):
+            q = r.q0 + rng.uniform(-1e-3, 1e-3, r.q0.size)
+            stamp = client.send_state(q)
+            sent.append(stamp)
+            assert client.wait_for(lambda s=stamp: answered(client, s), 10.0), k
+            time.sleep(float(rng.choice([0.0, rng.uniform(0.0, 3.0)])) * node.dt)
+        # the states stop: stale commands follow, so every answer has been published
+        assert client.wait_for(lambda: commands(client)[-1].status == STALE_STATE, 10.0)
+        cmds = commands(client)[n0:]
+        state_cycles = node.clock.state_cycles - cycles0
+    per_stamp = Counter(c.state_stamp_ns for c in cmds)
+    assert [per_stamp[s] for s in sent] == [1] * len(sent)
+    assert set(per_stamp) == {*sent, 0}  # nothing else: the others are the stop ramp's
+    assert all(c.status == STALE_STATE for c in cmds if c.state_stamp_ns == 0)
+    assert state_cycles == len(sent)  # each state started exactly one cycle
+    assert [c.state_stamp_ns for c in cmds if c.state_stamp_ns] == sent  # in order
+    assert_rate_and_steps(cmds, node)
+
+
+def test_a_state_flood_at_ten_times_the_rate_does_not_raise_the_command_rate():
+    """States at ~10x the node's 100 Hz: the commands stay within the token bucket's bound,
+    from their own stamps, and every command answers the newest state it could."""
+    with state_node(100.0, "redctl/test-trigger-flood") as r:
+        node, client = r.node, r.client
+        received0 = node.counters["state_received"]
+        n0 = len(commands(client))
+        stamps = []
+        end = time.perf_counter() + 1.5
+        while time.perf_counter() < end:
+            stamps.append(client.send_state(r.q0))
+            time.sleep(node.dt / 10)
+        last = stamps[-1]
+        assert client.wait_for(lambda: answered(client, last), 10.0)
+        cmds = [c for c in commands(client)[n0:] if c.state_stamp_ns]
+        received = node.counters["state_received"] - received0
+    sent = set(stamps)
+    assert all(c.state_stamp_ns in sent and c.status != STALE_STATE for c in cmds)
+    # it was a flood: the node took at least 3 states per command (10 when the client keeps up)
+    assert received >= 3 * len(cmds), (received, len(cmds))
+    assert cmds[-1].state_stamp_ns == last  # the newest state is answered
+    span = cmds[-1].stamp_ns - cmds[0].stamp_ns
+    assert len(cmds) <= span / (node.dt * 1e9) + BURST
+    assert_rate_and_steps(cmds, node)
+
+
+def test_the_watchdog_ramps_to_zero_when_the_states_stop():
+    """The node moves (the YAML's hand twist), then the states stop: the clock's ticks run the
+    stop ramp to exactly zero, each step within ``a_max * min(gap, period)``, in at least the
+    ramp's cycle count and at most twice it (a tick step is shortened only by the time the
+    previous command took)."""
+    with state_node(200.0, "redctl/test-trigger-watchdog") as r:
+        node, client = r.node, r.client
+        q = r.q0.copy()
+        n0 = len(commands(client))
+        # a kinematic loop in the test: each answer integrated for one period
+        for _ in range(60):
+            stamp = client.send_state(q)
+            assert client.wait_for(lambda s=stamp: answered(client, s), 10.0)
+            cmd = next(c for c in reversed(commands(client)) if c.state_stamp_ns == stamp)
+            q = q + cmd.qdot * node.dt
+        moving = cmd.qdot
+        assert np.abs(moving).max() > 0.02  # it moves: the ramp has steps to take
+        assert client.wait_for(lambda: (c := commands(client)[-1]).status == STALE_STATE
+                               and not c.qdot.any(), 10.0)
+        cmds = commands(client)[n0:]
+        stale_cycles = node.counters["stale_cycles"]
+    onset = next(k for k, c in enumerate(cmds) if c.state_stamp_ns == stamp) + 1
+    ramp = cmds[onset:]
+    assert all(c.status == STALE_STATE and c.state_stamp_ns == 0 for c in ramp)
+    zero = next(k for k, c in enumerate(ramp) if not c.qdot.any())
+    qd = np.array([moving] + [c.qdot for c in ramp[:zero + 1]])
+    assert (np.diff(np.abs(qd), axis=0) <= 0).all()  # |qdot| never grows
+    assert (np.sign(qd) * np.sign(moving) >= 0).all()  # never through zero
+    n_stop = node.ramp.cycles_to_stop(moving)
+    assert n_stop <= zero + 1 <= 2 * n_stop, (zero + 1, n_stop)
+    assert stale_cycles >= zero + 1
+    assert_rate_and_steps(cmds, node)
+
+
+@pytest.mark.parametrize("value, ok", [("state", True), ("clock", True), ("tick", False)])
+def test_trigger_option_yaml_and_cli(tmp_path, value, ok):
+    """``node.trigger`` in the YAML (its path in the error) and ``--trigger`` on ``serve``."""
+    from controller.errors import ConfigError, UnknownNameError
+
+    text = Path(PANDA).read_text().replace("node:\n", f"node:\n  trigger: {value}\n", 1)
+    path = tmp_path / "panda.yaml"
+    path.write_text(text)
+    if not ok:
+        with pytest.raises(ConfigError, match=r"node\.trigger"):
+            load_config(str(path))
+        with pytest.raises(UnknownNameError, match="tick"):
+            NodeOptions(namespace="redctl/x", trigger=value)
+        return
+    assert load_config(str(path)).node.trigger == value
+    assert load_config(PANDA).node.trigger == NodeOptions(namespace="redctl/x").trigger == "clock"
+    import argparse
+
+    from controller.node import cli_serve
+    from controller.node.cli_common import node_options
+
+    parser = argparse.ArgumentParser()
+    cli_serve.add_arguments(parser)
+    other = "clock" if value == "state" else "state"
+    cfg = load_node_config(str(path))
+    assert node_options(cfg, parser.parse_args([str(path)])).trigger == value
+    assert node_options(cfg, parser.parse_args([str(path), "--trigger", other])).trigger == other
