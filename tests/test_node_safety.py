@@ -136,8 +136,9 @@ def test_input_checker_counts_by_reason():
 
 
 # ---------------------------------------------------------------- watchdogs
-def test_no_state_ever_gives_stale_zero_commands():
-    with rig() as r:
+@pytest.mark.parametrize("trigger", ["clock", "state"])
+def test_no_state_ever_gives_stale_zero_commands(trigger):
+    with rig(trigger=trigger) as r:
         # (each cycle publishes its command, then its status: wait for the status too)
         assert r.client.wait_for(lambda: len(commands(r.client)) >= 20
                                  and (s := r.client.last_status()) is not None
@@ -400,13 +401,15 @@ def bad_json_target():
     )
 
 
-@pytest.mark.parametrize("wire", ["zenoh-ext", "json"])
-@pytest.mark.parametrize("key", ["state", "target"])
-def test_bad_input_is_dropped_counted_and_never_reaches_the_command(wire, key):
+@pytest.mark.parametrize("wire, key, trigger", [
+    *[(wire, key, "clock") for key in ("state", "target") for wire in ("zenoh-ext", "json")],
+    ("zenoh-ext", "state", "state")])
+def test_bad_input_is_dropped_counted_and_never_reaches_the_command(wire, key, trigger):
     """1000 malformed payloads on each input key (joint state; the targets: the "hand" task's
-    key, an unknown task's and a nested one), in each wire format."""
+    key, an unknown task's and a nested one), in each wire format; the states also with
+    ``trigger: state`` (there each one rings the loop's bell)."""
     examples = 1000
-    with rig(sim=True, wire=wire) as r:
+    with rig(sim=True, wire=wire, trigger=trigger) as r:
         node, client = r.node, r.client
         assert client.wait_for(lambda: (c := client.last_command()) is not None
                                and c.status != STALE_STATE, 10.0)
@@ -541,11 +544,13 @@ class Misbehaving:
         return result
 
 
-@pytest.mark.parametrize("mode, status", [("nan", GUARD_REJECTED), ("outside", GUARD_REJECTED),
-                                          ("raise", STEP_ERROR)])
-def test_final_guard_never_publishes_a_bad_command(mode, status):
+@pytest.mark.parametrize("mode, status, trigger", [
+    ("nan", GUARD_REJECTED, "clock"), ("outside", GUARD_REJECTED, "clock"),
+    ("raise", STEP_ERROR, "clock"), ("outside", GUARD_REJECTED, "state"),
+    ("raise", STEP_ERROR, "state")])
+def test_final_guard_never_publishes_a_bad_command(mode, status, trigger):
     bad = Misbehaving(Controller.from_config(load_config(PANDA)), mode)
-    with rig(controller=bad, sim=True) as r:
+    with rig(controller=bad, sim=True, trigger=trigger) as r:
         assert r.client.wait_for(lambda: (c := r.client.last_command()) is not None
                                  and c.status == status and not c.qdot.any(), 10.0)
         counters = r.node.counters.snapshot()
