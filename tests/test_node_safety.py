@@ -159,7 +159,8 @@ def first_status_from(statuses, seq):
     return next((s for s in statuses if s.seq >= seq), None)
 
 
-def test_stale_state_ramps_to_zero_within_bound_then_control_resumes():
+@pytest.mark.parametrize("trigger", ["clock", "state"])
+def test_stale_state_ramps_to_zero_within_bound_then_control_resumes(trigger):
     """The joint states stop: the node ramps the command to zero, exactly as the ramp counts;
     they resume: control resumes at the next cycle.
 
@@ -171,7 +172,7 @@ def test_stale_state_ramps_to_zero_within_bound_then_control_resumes():
     publication time is not that clock (the delivery lies in between). Margins are whole
     periods from the node's own counters (deadline misses, skipped cycles), never seconds.
     """
-    with rig(sim=True) as r:
+    with rig(sim=True, trigger=trigger) as r:
         node, client = r.node, r.client
         period, timeout = node.dt, node.options.state_timeout
         a_dt = node.ramp.acceleration_limits * period
@@ -488,7 +489,9 @@ def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
     ref = Controller.from_config(load_config(PANDA), method=backup)
     rng = np.random.default_rng(3)
     states = {}
-    with rig(controller=ctrl) as r:
+    # the clock trigger: the replay below steps by whole periods (with trigger: state, a command
+    # sooner than a period after the last is clipped to a_max * elapsed: test_node_trigger.py)
+    with rig(controller=ctrl, trigger="clock") as r:
         client = r.client
         assert client.wait_for(lambda: client.last_command() is not None, 10.0)
         for _ in range(10):

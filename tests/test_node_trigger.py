@@ -108,6 +108,39 @@ def test_states_at_irregular_intervals_get_one_command_each_carrying_their_stamp
     assert_rate_and_steps(cmds, node)
 
 
+def test_answers_equal_controller_step_replayed_on_the_same_history():
+    """Each command answering a state equals ``Controller.step`` of that state from the
+    command before it, on an independent controller of the same YAML. The states come two
+    periods after each answer, so the real gap exceeds the period and no step is shortened;
+    the first answer follows the stop ramp's ticks by less than a period (shortened: only
+    checked against the acceleration rule, by assert_rate_and_steps)."""
+    cfg = load_node_config(PANDA, rate_hz=200.0)
+    ref = Controller.from_config(cfg)
+    rng = np.random.default_rng(5)
+    with state_node(200.0, "redctl/test-trigger-replay") as r:
+        node, client = r.node, r.client
+        states = {}
+        for _ in range(12):
+            q = r.q0 + rng.normal(0.0, 0.05, r.q0.size)
+            stamp = client.send_state(q)
+            states[stamp] = q
+            assert client.wait_for(lambda s=stamp: answered(client, s), 10.0)
+            time.sleep(2 * node.dt)
+        cmds = commands(client)
+    first = next(k for k, c in enumerate(cmds) if c.state_stamp_ns)
+    replayed = 0
+    for prev, cmd in zip(cmds[first - 1:], cmds[first:]):
+        # every answer is replayed (the controller keeps state from step to step), the first is
+        # not compared
+        expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot)
+        if cmd is not cmds[first]:
+            np.testing.assert_allclose(cmd.qdot, expected.qdot, rtol=0, atol=1e-9)
+            assert cmd.status == expected.status
+            replayed += 1
+    assert replayed == len(states) - 1
+    assert_rate_and_steps(cmds, node)
+
+
 def test_a_state_flood_at_ten_times_the_rate_does_not_raise_the_command_rate():
     """States at ~10x the node's 100 Hz: the commands stay within the token bucket's bound,
     from their own stamps, and every command answers the newest state it could."""
@@ -183,7 +216,8 @@ def test_trigger_option_yaml_and_cli(tmp_path, value, ok):
             NodeOptions(namespace="redctl/x", trigger=value)
         return
     assert load_config(str(path)).node.trigger == value
-    assert load_config(PANDA).node.trigger == NodeOptions(namespace="redctl/x").trigger == "clock"
+    # the default, chosen by benchmarks/node_loop.py (docs/node.md, "Trigger")
+    assert load_config(PANDA).node.trigger == NodeOptions(namespace="redctl/x").trigger == "state"
     import argparse
 
     from controller.node import cli_serve

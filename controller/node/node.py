@@ -71,7 +71,7 @@ from controller.node.safety import (
     Watchdog,
     drop_counter_names,
 )
-from controller.node.trigger import FRESH, NEW, STALE, limit_step, make_clock, state_input
+from controller.node.trigger import FRESH, NEW, STALE, limit_step, make_clock
 from controller.node.wire import ENCODINGS, Command, Status, finite_or
 from tasks import TASK_TYPES
 
@@ -142,7 +142,7 @@ class ControlNode:
                                     order_window=options.state_timeout)
         # node.trigger: the fixed clock, or each new state (controller/node/trigger.py)
         self.clock = make_clock(options.trigger, self.rate_hz, spin_s=options.spin_s,
-                                state_is=self._state_is, capacity=INPUT_QUEUE)
+                                state_is=self._state_is)
         self._pub_lock = threading.Lock()  # publishing vs close()
         self._state: tuple[Any, float] | None = None  # (JointState, arrival [perf_counter s])
         self._pending: dict[str, dict[str, np.ndarray]] = {}
@@ -167,8 +167,8 @@ class ControlNode:
                                                   congestion_control=drop, express=False)
         self._pub_status = session.declare_publisher(self.keys.status, encoding=encoding,
                                                      congestion_control=drop, express=False)
-        self._state_sub, self._state_rx = state_input(session, self.keys.state, self.clock,
-                                                      INPUT_QUEUE)
+        self._state_sub = session.declare_subscriber(
+            self.keys.state, zenoh.handlers.FifoChannel(INPUT_QUEUE))
         self._target_sub = session.declare_subscriber(
             self.keys.target_prefix + "**", zenoh.handlers.FifoChannel(INPUT_QUEUE))
         self._subs = [self._state_sub, self._target_sub]
@@ -204,7 +204,7 @@ class ControlNode:
         now = time.perf_counter() if now is None else now
         try:
             states = []
-            receive = self._state_rx.try_recv
+            receive = self._state_sub.try_recv
             while len(states) + len(self._backlog) < INPUT_QUEUE \
                     and (sample := receive()) is not None:
                 states.append(sample)

@@ -3,9 +3,12 @@
 ``clock`` (:class:`~controller.node.clock.RateClock`): a cycle at every deadline
 ``t0 + k / rate``; a state waits for the next one (half a period on average).
 
-``state`` (:class:`StateTrigger`): a new joint state starts a cycle at once. The zenoh
-callback of the state key only queues the sample and rings a bell (:class:`threading.Event`);
-the loop sleeps on the bell or the next clock tick, whichever comes first:
+``state`` (:class:`StateTrigger`): a new joint state starts a cycle at once. The states
+still wait in zenoh's own FIFO channel (no Python runs in zenoh's threads: a Python callback
+per sample costs the loop an interpreter-lock handover per sample, and a flood of 5,000 bad
+states/s then took the rate from 972 to 440 Hz in tests/test_node_flood.py); between cycles
+the loop looks at that queue every ``poll_s`` (~0.1 ms with the sleep's overshoot) until the
+next clock tick:
 
 - a new, valid, fresh state since the last cycle: the cycle runs now. At most one cycle is in
   flight (the loop is one thread). Its command waits, just before the publish, for a token of
@@ -14,8 +17,8 @@ the loop sleeps on the bell or the next clock tick, whichever comes first:
   (over any window, plus :data:`BURST` commands), yet states that come once a period never
   queue behind a late cycle (the burst catches up);
 - a tick (``t0 + k / rate``) with a stale or missing state: a cycle runs, the node's stop
-  ramp (the watchdog runs on the clock, as with ``clock``); with a fresh state a tick runs
-  nothing.
+  ramp (the watchdog runs on the clock, as with ``clock``), its command sent no sooner than a
+  whole period after the last one; with a fresh state a tick runs nothing.
 
 The acceleration rule uses the real time since the last command, bounded by the period: the
 box of the controller allows ``a_max * period``; when the command comes sooner than a period
@@ -24,23 +27,19 @@ after the last (a catch-up), the node limits the step to ``a_max * elapsed``
 step. A long gap between states never licenses a larger step than ``a_max * period``.
 
 Counters (``deadline_misses``, ``skipped_cycles`` of the status): a *deadline miss* is a
-command sent more than one period after its cycle became due (the arrival of its state in the
-process, or its tick); while ticks pace the loop (the stop ramp), ticks more than a period
-late skip the slots already gone (counted).
+command sent more than one period after its cycle became due (its state taken from zenoh's
+queue, or its tick); a tick cycle more than a period late skips the ticks already gone
+(counted).
 """
 
 from __future__ import annotations
 
 import math
 import os
-import threading
 import time
-from collections import deque
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
-import zenoh
 
 from controller.errors import UnknownNameError
 from controller.node import TRIGGERS
@@ -49,6 +48,9 @@ from controller.node.clock import RateClock
 #: the most commands the state trigger sends back to back (its token bucket's size): enough
 #: for the answers to catch up after a cycle up to two periods late
 BURST = 3
+#: how long the state trigger's loop sleeps between two looks at zenoh's queue [s] (the
+#: sleep overshoots by ~50 us: a look every ~0.1 ms, a few % of a core)
+POLL_S = 5e-5
 #: answers of the node's state predicate (``state_is(now)``)
 NEW, FRESH, STALE = "new", "fresh", "stale"
 
@@ -60,45 +62,27 @@ class StateTrigger(RateClock):
         rate_hz: the node's rate [Hz]: the minimum period between commands is ``1 / rate_hz``.
         state_is: ``state_is(now)`` [s, perf_counter] -> :data:`NEW` (a valid, fresh state no
             cycle used yet), :data:`FRESH` or :data:`STALE` (stale or none): the node's view.
-        capacity: the most joint-state samples queued unread (beyond: dropped uncounted, as
-            zenoh's FIFO channel of the clock trigger drops them).
         spin_s: how long before a tick or a send time sleeping gives way to spinning [s].
+        poll_s: how long the loop sleeps between two looks at zenoh's queue [s].
         budget_s: the longest each look at the inputs may validate (the ``idle`` callable of
             :meth:`wait`) [s] (default: a fifth of the period).
     """
 
-    def __init__(self, rate_hz: float, *, state_is: Callable[[float], str], capacity: int,
-                 spin_s: float = 2e-4, budget_s: float | None = None) -> None:
+    def __init__(self, rate_hz: float, *, state_is: Callable[[float], str],
+                 spin_s: float = 2e-4, poll_s: float = POLL_S,
+                 budget_s: float | None = None) -> None:
         super().__init__(rate_hz, spin_s=spin_s)
         self._state_is = state_is
-        self._capacity = int(capacity)
         self._budget = 0.2 * self.period if budget_s is None else float(budget_s)
         self._period_ns = math.ceil(self.period * 1e9)
-        self._queue: deque[zenoh.Sample] = deque()
-        self._bell = threading.Event()
-        self._rang = 0.0  # arrival of the newest state sample [s, perf_counter]
+        self.poll_s = float(poll_s)
         self._due: float | None = None  # when the coming cycle became due [s, perf_counter]
         self._sent = -math.inf  # the last send [s, perf_counter]
         self._tat_ns = 0  # the token bucket's theoretical arrival time [ns, time.time_ns]
         self.state_cycles = 0  # cycles started by a state
         self.tick_cycles = 0  # cycles started by a tick (stale state: the stop ramp)
         self.held_s = 0.0  # how long the last send waited for the rate limit [s]
-        self._ticking = False  # the last cycle was a tick's
-
-    # -------------------------------------------------------------- zenoh's side
-    def on_sample(self, sample: zenoh.Sample) -> None:
-        """The state key's zenoh callback: queue the sample, ring the bell (no decoding)."""
-        if len(self._queue) < self._capacity:
-            self._queue.append(sample)
-            self._rang = time.perf_counter()
-            self._bell.set()
-
-    def try_recv(self) -> zenoh.Sample | None:
-        """The oldest queued state sample, or None (as a zenoh channel's ``try_recv``)."""
-        try:
-            return self._queue.popleft()
-        except IndexError:
-            return None
+        self._tick = False  # the coming (or last) cycle is a tick's
 
     # -------------------------------------------------------------- the loop's side
     def wait(self, idle: Callable[[float], None] | None = None, *,
@@ -107,19 +91,19 @@ class StateTrigger(RateClock):
 
         Args:
             idle: takes and validates the queued inputs until the time it is given [s,
-                perf_counter] (the node's ``_take_inputs``); called at each wake.
+                perf_counter] (the node's ``_take_inputs``); called at each look, every
+                ``poll_s``.
             stop: returns True when the loop should end: checked at each tick, so a stopped
                 loop returns within a period even while no cycle is due.
         """
         while True:
-            self._bell.clear()  # before the look: a sample after it rings again
-            if idle is not None:
+            if idle is not None:  # take zenoh's queue (a poll: no Python in zenoh's threads)
                 idle(time.perf_counter() + self._budget)
             now = time.perf_counter()
             if self._state_is(now) == NEW:
-                self._due = min(self._rang, now)
+                self._due = now
                 self.state_cycles += 1
-                self._ticking = False
+                self._tick = False
                 break
             deadline = self.next_deadline
             if now >= deadline:  # a tick: the watchdog's turn
@@ -127,19 +111,16 @@ class StateTrigger(RateClock):
                 self._k += 1 + late
                 deadline += late * self.period
                 if self._state_is(now) == STALE or (stop is not None and stop()):
-                    if self._ticking:  # ticks pace the loop (the stop ramp): slots were lost
-                        self.skipped_cycles += late
-                    self._ticking = True
+                    self.skipped_cycles += late  # ticks gone by while the loop was late
+                    self._tick = True
                     self._due = deadline
                     self.tick_cycles += 1
                     break
-                self._ticking = False
+                self._tick = False
                 continue
-            rest = deadline - now - self.spin_s
-            if rest > 0.0:
-                self._bell.wait(rest)
-                continue
-            while time.perf_counter() < deadline and not self._bell.is_set():
+            if deadline - now > self.spin_s:
+                time.sleep(self.poll_s)
+            else:
                 os.sched_yield()  # releases the GIL
         self.cycles += 1
         self._wakes.append(time.perf_counter())
@@ -151,6 +132,8 @@ class StateTrigger(RateClock):
         The acceleration rule of this cycle's command is ``a_max * period * step_fraction()``
         (measured before the send, so the real gap is longer still).
         """
+        if self._tick:  # its send is held a whole period after the last (send_time_ns)
+            return 1.0
         return min((time.perf_counter() - self._sent) / self.period, 1.0)
 
     def send_time_ns(self) -> int:
@@ -165,6 +148,12 @@ class StateTrigger(RateClock):
         by a period on ``time.perf_counter`` should the wall clock be set back.
         """
         begin = time.perf_counter()
+        if self._tick:  # the stop ramp's steps are whole periods apart
+            rest = self._sent + self.period - begin - self.spin_s
+            if rest > 0.0:
+                time.sleep(rest)
+            while time.perf_counter() < self._sent + self.period:
+                os.sched_yield()
         stamp = time.time_ns()
         allowed = self._tat_ns - (BURST - 1) * self._period_ns
         if stamp < allowed:
@@ -196,27 +185,11 @@ def limit_step(qdot: np.ndarray, previous: np.ndarray, max_step: np.ndarray) -> 
     return np.clip(qdot, previous - max_step, previous + max_step)
 
 
-def make_clock(trigger: str, rate_hz: float, *, spin_s: float, state_is: Callable[[float], str],
-               capacity: int) -> RateClock:
+def make_clock(trigger: str, rate_hz: float, *, spin_s: float,
+               state_is: Callable[[float], str]) -> RateClock:
     """The node's clock for ``trigger`` (one of :data:`controller.node.TRIGGERS`)."""
     if trigger == "clock":
         return RateClock(rate_hz, spin_s=spin_s)
     if trigger == "state":
-        return StateTrigger(rate_hz, state_is=state_is, capacity=capacity, spin_s=spin_s)
+        return StateTrigger(rate_hz, state_is=state_is, spin_s=spin_s)
     raise UnknownNameError("node trigger", trigger, TRIGGERS)
-
-
-def state_input(session: zenoh.Session, key: str, clock: RateClock,
-                capacity: int) -> tuple[zenoh.Subscriber, Any]:
-    """Declare the joint-state subscriber; returns it and what ``try_recv`` reads from.
-
-    With a :class:`StateTrigger` the samples go through its callback (it rings the loop's
-    bell; it runs in zenoh's thread and only queues); else zenoh's own FIFO channel keeps
-    them and no Python runs in zenoh's threads.
-    """
-    if isinstance(clock, StateTrigger):
-        sub = session.declare_subscriber(
-            key, zenoh.handlers.Callback(clock.on_sample, indirect=False))
-        return sub, clock
-    sub = session.declare_subscriber(key, zenoh.handlers.FifoChannel(capacity))
-    return sub, sub
