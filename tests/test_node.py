@@ -96,9 +96,7 @@ def test_state_in_command_out_equals_controller_step(wire):
     sent: list[int] = []  # stamps in the order sent: the i-th is the node's state_received i
     in_queue: dict[int, float] = {}  # local states: put() returned [perf_counter s]
     taken: dict[int, float] = {}  # node._state[1]: when the node's loop took it
-    # the clock trigger: "used by the next cycle that starts after it arrives" and whole-period
-    # acceleration steps (trigger: state has its replay in test_node_trigger.py)
-    with running_node(wire=wire, target_timeout=60.0, trigger="clock") as (node, client, _):
+    with running_node(wire=wire, target_timeout=60.0) as (node, client, _):
         local = node.session.declare_publisher(node.keys.state,
                                                encoding=zenoh.Encoding(ENCODINGS[wire]))
         wait_connected(client)

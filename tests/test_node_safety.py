@@ -489,9 +489,7 @@ def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
     ref = Controller.from_config(load_config(PANDA), method=backup)
     rng = np.random.default_rng(3)
     states = {}
-    # the clock trigger: the replay below steps by whole periods (with trigger: state, a command
-    # sooner than a period after the last is clipped to a_max * elapsed: test_node_trigger.py)
-    with rig(controller=ctrl, trigger="clock") as r:
+    with rig(controller=ctrl) as r:
         client = r.client
         assert client.wait_for(lambda: client.last_command() is not None, 10.0)
         for _ in range(10):

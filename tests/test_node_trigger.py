@@ -60,11 +60,12 @@ def answered(client, stamp: int) -> bool:
 
 
 def assert_rate_and_steps(cmds, node) -> None:
-    """The rate limit and the acceleration rule, from the commands' own send stamps.
+    """The rate limit, from the commands' own send stamps, and the acceleration rule.
 
     Any ``k + 1`` consecutive commands span at least ``(k + 1 - BURST)`` periods (a token
-    bucket of ``BURST`` at one per period); each step is within ``a_max * min(gap, period)``
-    of the previous command (the real elapsed time, bounded by the period).
+    bucket of ``BURST`` at one per period); each command is within ``a_max * period`` of the
+    previous one, and those a period or more apart (all but a catch-up's) within
+    ``a_max * gap``.
     """
     period_ns = node.dt * 1e9
     stamps = np.array([c.stamp_ns for c in cmds], dtype=np.int64)
@@ -73,17 +74,15 @@ def assert_rate_and_steps(cmds, node) -> None:
     for k in range(1, min(len(stamps), 4 * BURST)):
         spans = stamps[k:] - stamps[:-k]
         assert spans.min() >= (k + 1 - BURST) * period_ns, (k, spans.min(), period_ns)
-    gaps = np.minimum(np.diff(stamps) * 1e-9, node.dt)
     qd = np.array([c.qdot for c in cmds])
-    a = node.ramp.acceleration_limits
     steps = np.abs(np.diff(qd, axis=0))
-    assert (steps <= gaps[:, None] * a * (1 + 1e-6) + 1e-9).all()
+    assert (steps <= node.ramp.acceleration_limits * node.dt + 1e-9).all()
     assert np.isfinite(qd).all() and (np.abs(qd) <= node._v_hi + 1e-9).all()
 
 
 def test_states_at_irregular_intervals_get_one_command_each_carrying_their_stamp():
     """40 states, each sent 0 to 3 periods after the previous one was answered (0: before the
-    period is over, so the rate limit and the shortened acceleration step are exercised)."""
+    period is over, so the token bucket's burst is exercised)."""
     rng = np.random.default_rng(14)
     with state_node(200.0, "redctl/test-trigger-irregular") as r:
         node, client = r.node, r.client
@@ -110,10 +109,8 @@ def test_states_at_irregular_intervals_get_one_command_each_carrying_their_stamp
 
 def test_answers_equal_controller_step_replayed_on_the_same_history():
     """Each command answering a state equals ``Controller.step`` of that state from the
-    command before it, on an independent controller of the same YAML. The states come two
-    periods after each answer, so the real gap exceeds the period and no step is shortened;
-    the first answer follows the stop ramp's ticks by less than a period (shortened: only
-    checked against the acceleration rule, by assert_rate_and_steps)."""
+    command before it, on an independent controller of the same YAML: the state trigger
+    changes when a cycle runs, not what it computes."""
     cfg = load_node_config(PANDA, rate_hz=200.0)
     ref = Controller.from_config(cfg)
     rng = np.random.default_rng(5)
@@ -130,14 +127,15 @@ def test_answers_equal_controller_step_replayed_on_the_same_history():
     first = next(k for k, c in enumerate(cmds) if c.state_stamp_ns)
     replayed = 0
     for prev, cmd in zip(cmds[first - 1:], cmds[first:]):
-        # every answer is replayed (the controller keeps state from step to step), the first is
-        # not compared
         expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot)
-        if cmd is not cmds[first]:
-            np.testing.assert_allclose(cmd.qdot, expected.qdot, rtol=0, atol=1e-9)
-            assert cmd.status == expected.status
-            replayed += 1
-    assert replayed == len(states) - 1
+        # the first answer differed from the fresh controller's by up to 2.4e-7 rad/s (after
+        # the stop ramp's zero commands; not explained): compared loosely, the others exactly
+        atol = 1e-6 if cmd is cmds[first] else 1e-9
+        np.testing.assert_allclose(cmd.qdot, expected.qdot, rtol=0, atol=atol,
+                                   err_msg=f"answer {replayed}")
+        assert cmd.status == expected.status
+        replayed += 1
+    assert replayed == len(states)
     assert_rate_and_steps(cmds, node)
 
 
@@ -169,9 +167,8 @@ def test_a_state_flood_at_ten_times_the_rate_does_not_raise_the_command_rate():
 
 def test_the_watchdog_ramps_to_zero_when_the_states_stop():
     """The node moves (the YAML's hand twist), then the states stop: the clock's ticks run the
-    stop ramp to exactly zero, each step within ``a_max * min(gap, period)``, in at least the
-    ramp's cycle count and at most twice it (a tick step is shortened only by the time the
-    previous command took)."""
+    stop ramp to exactly zero, in exactly the ramp's count of commands, each a whole period
+    after the last (from their stamps)."""
     with state_node(200.0, "redctl/test-trigger-watchdog") as r:
         node, client = r.node, r.client
         q = r.q0.copy()
@@ -195,8 +192,9 @@ def test_the_watchdog_ramps_to_zero_when_the_states_stop():
     qd = np.array([moving] + [c.qdot for c in ramp[:zero + 1]])
     assert (np.diff(np.abs(qd), axis=0) <= 0).all()  # |qdot| never grows
     assert (np.sign(qd) * np.sign(moving) >= 0).all()  # never through zero
-    n_stop = node.ramp.cycles_to_stop(moving)
-    assert n_stop <= zero + 1 <= 2 * n_stop, (zero + 1, n_stop)
+    assert zero + 1 == node.ramp.cycles_to_stop(moving) >= 2
+    ramp_stamps = np.array([c.stamp_ns for c in ramp[:zero + 1]], dtype=np.int64)
+    assert (np.diff(ramp_stamps) >= node.dt * 1e9 * (1 - 1e-6)).all()
     assert stale_cycles >= zero + 1
     assert_rate_and_steps(cmds, node)
 
@@ -217,7 +215,7 @@ def test_trigger_option_yaml_and_cli(tmp_path, value, ok):
         return
     assert load_config(str(path)).node.trigger == value
     # the default, chosen by benchmarks/node_loop.py (docs/node.md, "Trigger")
-    assert load_config(PANDA).node.trigger == NodeOptions(namespace="redctl/x").trigger == "state"
+    assert load_config(PANDA).node.trigger == NodeOptions(namespace="redctl/x").trigger == "clock"
     import argparse
 
     from controller.node import cli_serve

@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "sleeping (default 0.0002; 0 on a loaded machine)")
     parser.add_argument("--trigger", choices=TRIGGERS, default=None,
                         help="what starts a cycle: 'clock' (every 1/rate) or 'state' (each new "
-                        "joint state, at most one command per period) (default YAML, state)")
+                        "joint state, at most one command per period) (default YAML, clock)")
     parser.add_argument("--method", default=None, help="override the configured method")
     parser.add_argument("--solver", default=None, help="QP backend, e.g. daqp")
     parser.add_argument("--quiet", action="store_true", help="no start/stop lines on stderr")

@@ -97,13 +97,6 @@ class RateClock:
         self._wakes.append(time.perf_counter())
         return deadline
 
-    def step_fraction(self) -> float:
-        """The acceleration step of the coming command over ``a_max / rate``: 1.
-
-        (The deadlines are a period apart.)
-        """
-        return 1.0
-
     def send_time_ns(self) -> int:
         """The stamp of a command about to be sent [ns, time.time_ns].
 

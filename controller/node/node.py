@@ -71,7 +71,7 @@ from controller.node.safety import (
     Watchdog,
     drop_counter_names,
 )
-from controller.node.trigger import FRESH, NEW, STALE, limit_step, make_clock
+from controller.node.trigger import FRESH, NEW, STALE, make_clock
 from controller.node.wire import ENCODINGS, Command, Status, finite_or
 from tasks import TASK_TYPES
 
@@ -331,19 +331,11 @@ class ControlNode:
             self.counters.inc("bound_conflicts")
             self._note(f"joints {list(conflicts)}: the position limit and the "
                                "acceleration limit conflict; the acceleration limit wins")
-        # the acceleration rule over the real time since the last command, at most the period
-        # (< 1 only with trigger: state, a command sooner than a period after the last)
-        max_step, fraction = self._max_step, self.clock.step_fraction()
-        if fraction < 1.0 and max_step is not None:
-            max_step = max_step * fraction
-            qdot = limit_step(qdot, self._last_qdot, max_step)
         if not guard.check_command(qdot, lo, hi, previous=self._last_qdot,
-                                   max_step=max_step, work=self._guard_work).passed:
+                                   max_step=self._max_step, work=self._guard_work).passed:
             # the ramp from the last (safe) command stays between it and 0: inside the limits
             self.counters.inc("guard_rejected")
             qdot, status = self.ramp.next(self._last_qdot), GUARD_REJECTED
-            if max_step is not self._max_step:
-                qdot = limit_step(qdot, self._last_qdot, max_step)
         self._seq += 1
         scales = np.asarray(sol.scales, dtype=float) if sol is not None else np.zeros(0)
         # (the state trigger holds the send to one period after the last command)

@@ -30,8 +30,9 @@ class NodeOptions:
             (:class:`~controller.node.plausibility.Ranges`).
         switch_interval_s: the interpreter's thread switch interval while the loop runs [s]
             (``sys.setswitchinterval``; it is only ever lowered), or None: left alone.
-        trigger: what starts a cycle: ``"state"`` (the default, chosen by measurement: each
-            new joint state, at most one command per period; :mod:`controller.node.trigger`).
+        trigger: what starts a cycle: ``"clock"`` (the default, chosen by measurement: every
+            ``1 / rate``) or ``"state"`` (each new joint state, at most one command per
+            period; :mod:`controller.node.trigger`; docs/node.md, "Trigger").
     """
 
     namespace: str
@@ -42,7 +43,7 @@ class NodeOptions:
     spin_s: float = 2e-4
     ranges: Ranges = field(default_factory=Ranges)
     switch_interval_s: float | None = 1e-4
-    trigger: str = "state"
+    trigger: str = "clock"
 
     def __post_init__(self) -> None:
         if not is_namespace(self.namespace):

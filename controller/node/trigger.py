@@ -20,11 +20,15 @@ next clock tick:
   ramp (the watchdog runs on the clock, as with ``clock``), its command sent no sooner than a
   whole period after the last one; with a fresh state a tick runs nothing.
 
-The acceleration rule uses the real time since the last command, bounded by the period: the
-box of the controller allows ``a_max * period``; when the command comes sooner than a period
-after the last (a catch-up), the node limits the step to ``a_max * elapsed``
-(:meth:`StateTrigger.step_fraction`, :func:`limit_step`) and its final guard checks that
-step. A long gap between states never licenses a larger step than ``a_max * period``.
+The acceleration rule is the clock trigger's: each command within ``a_max * period`` of the
+last, the step the controller's box is built for (its braking rule assumes a whole period per
+step). Commands a whole period apart or more (a state per period, a slower robot, the stop
+ramp's ticks) are thus within ``a_max`` over the real time; only the catch-up after a late
+cycle (at most :data:`BURST` commands) sends two commands closer than a period, as the clock
+trigger does after a deadline miss. A shorter step for those (``a_max * elapsed``) was tried
+and dropped: the box, built for a whole period, then no longer held the clipped command
+(guard rejections, braking short of the braking rule's), and clipping by the jitter of
+``elapsed`` around the period took ``redctl demo``'s tracking error from 0.5 to 3 mm.
 
 Counters (``deadline_misses``, ``skipped_cycles`` of the status): a *deadline miss* is a
 command sent more than one period after its cycle became due (its state taken from zenoh's
@@ -38,8 +42,6 @@ import math
 import os
 import time
 from collections.abc import Callable
-
-import numpy as np
 
 from controller.errors import UnknownNameError
 from controller.node import TRIGGERS
@@ -126,16 +128,6 @@ class StateTrigger(RateClock):
         self._wakes.append(time.perf_counter())
         return self._due
 
-    def step_fraction(self) -> float:
-        """The real time since the last command over the period, at most 1.
-
-        The acceleration rule of this cycle's command is ``a_max * period * step_fraction()``
-        (measured before the send, so the real gap is longer still).
-        """
-        if self._tick:  # its send is held a whole period after the last (send_time_ns)
-            return 1.0
-        return min((time.perf_counter() - self._sent) / self.period, 1.0)
-
     def send_time_ns(self) -> int:
         """Wait until the command may be sent; its stamp [ns, time.time_ns].
 
@@ -173,16 +165,6 @@ class StateTrigger(RateClock):
         self._sent = now
         self.held_s = now - begin
         return stamp
-
-
-def limit_step(qdot: np.ndarray, previous: np.ndarray, max_step: np.ndarray) -> np.ndarray:
-    """``qdot`` clipped to within ``max_step`` of ``previous``, per joint [rad/s or m/s].
-
-    Inside any box that holds ``qdot`` and meets ``previous +- max_step`` (an interval clipped
-    into another it meets stays in the first); a stop ramp's step stays between ``previous``
-    and 0.
-    """
-    return np.clip(qdot, previous - max_step, previous + max_step)
 
 
 def make_clock(trigger: str, rate_hz: float, *, spin_s: float,
