@@ -56,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="node trigger(s), comma-separated: clock, state (default: the "
                              "config's)")
     parser.add_argument("--repeat", type=int, default=1, help="runs of each trigger, alternating")
+    parser.add_argument("--ros2", action="store_true",
+                        help="the loop on the ROS 2 wire (serve --ros2, the simulator on "
+                        "/joint_states and the Float64MultiArray command; docs/ros2.md)")
     args = parser.parse_args(argv)
 
     from controller.node import TRIGGERS
@@ -86,13 +89,15 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
              "--status-every", str(args.status_every), "--trigger", trigger]
     if args.spin is not None:
         serve += ["--spin", str(args.spin)]
+    if args.ros2:
+        serve += ["--ros2"]
     node = subprocess.Popen(serve, stderr=subprocess.PIPE)
     try:
         with client_settings(port).open() as session:
             client = NodeClient(session, ns)
             expected = int(args.duration * args.rate * 1.2) + 1000
             sim = simulator_for(cfg, session, namespace=ns, wire=cfg.node.get("wire", "zenoh-ext"),
-                                record=expected)
+                                record=expected, ros2=_ros2_options(cfg) if args.ros2 else None)
             if not client.wait_for(lambda: client.last_command() is not None, 60.0):
                 raise SystemExit(f"node did not start: {node.stderr.read().decode()}")
             with Background(sim):
@@ -131,15 +136,19 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
     fallbacks = last.counters["fallbacks"] - status0.counters["fallbacks"]
     ms = 1e3
     target = f"circle r = {args.circle} m" if args.circle > 0.0 else "config target"
-    print(f"node loop: {cfg.file} ({cfg.method}, {target}, trigger {trigger}), "
-          f"{args.rate:.0f} Hz nominal, "
+    print(f"node loop{' (ROS 2 wire)' if args.ros2 else ''}: {cfg.file} ({cfg.method}, "
+          f"{target}, trigger {trigger}), {args.rate:.0f} Hz nominal, "
           f"{elapsed:.1f} s, "
           f"load average {load0[0]:.2f} / {os.cpu_count()} cores at start")
     print(f"  achieved rate      {len(cmds) / elapsed:8.1f} Hz ({len(cmds)} commands)")
     print(f"  deadline misses    {misses:8d} ({100 * misses / max(len(cmds), 1):.2f} % of cycles), "
           f"{skipped} slots skipped, {stale} stale cycles, {fallbacks} fallbacks")
-    print(f"  state->command     p50 {np.percentile(lat, 50) * ms:6.3f} ms   "
-          f"p99 {np.percentile(lat, 99) * ms:6.3f} ms   ({lat.size} of {sim_states} states answered)")
+    if lat.size:
+        print(f"  state->command     p50 {np.percentile(lat, 50) * ms:6.3f} ms   "
+              f"p99 {np.percentile(lat, 99) * ms:6.3f} ms   "
+              f"({lat.size} of {sim_states} states answered)")
+    else:  # a Float64MultiArray command does not say which state it was computed from
+        print("  state->command     not measured (ROS 2: the command carries no state stamp)")
     print(f"  cycle compute      p50 {np.percentile(cycle, 50) * ms:6.3f} ms   "
           f"p99 {np.percentile(cycle, 99) * ms:6.3f} ms")
     print(f"  solve ({last.method:>4})       p50 {np.percentile(solve, 50) * ms:6.3f} ms   "
@@ -150,7 +159,8 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
     print(f"  node exit rc {node.returncode}")
     return {"rc": node.returncode, "rate_hz": len(cmds) / elapsed, "misses": misses,
             "miss_pct": 100 * misses / max(len(cmds), 1), "skipped": skipped, "stale": stale,
-            "lat_p50_ms": np.percentile(lat, 50) * ms, "lat_p99_ms": np.percentile(lat, 99) * ms,
+            "lat_p50_ms": np.percentile(lat, 50) * ms if lat.size else float("nan"),
+            "lat_p99_ms": np.percentile(lat, 99) * ms if lat.size else float("nan"),
             "answered_pct": 100 * lat.size / max(sim_states, 1),
             "cycle_p50_ms": np.percentile(cycle, 50) * ms, "load": load0[0]}
 
@@ -171,6 +181,12 @@ def _compare(runs: list[tuple[str, dict[str, float]]]) -> None:
               f"{med[t]['lat_p50_ms'] / med[base]['lat_p50_ms']:.2f}x, p99 "
               f"{med[t]['lat_p99_ms'] / med[base]['lat_p99_ms']:.2f}x, command rate "
               f"{med[t]['rate_hz'] / med[base]['rate_hz']:.3f}x")
+
+
+def _ros2_options(cfg: Any) -> Any:
+    from controller.ros2.options import ros2_options
+
+    return ros2_options(cfg.node.ros2, enabled=True)
 
 
 def _stream_circle(client: Any, cfg: Any, radius: float, stop: threading.Event) -> None:
