@@ -7,8 +7,8 @@
 still wait in zenoh's own FIFO channel (no Python runs in zenoh's threads: a Python callback
 per sample costs the loop an interpreter-lock handover per sample, and a flood of 5,000 bad
 states/s then took the rate from 972 to 440 Hz in tests/test_node_flood.py); between cycles
-the loop looks at that queue every ``poll_s`` (~0.1 ms with the sleep's overshoot) until the
-next clock tick:
+the loop looks at that queue every ``poll_s`` (plus the sleep's overshoot) until the next
+clock tick:
 
 - a new, valid, fresh state since the last cycle: the cycle runs now. At most one cycle is in
   flight (the loop is one thread). Its command waits, just before the publish, for a token of
@@ -50,8 +50,8 @@ from controller.node.clock import RateClock
 #: the most commands the state trigger sends back to back (its token bucket's size): enough
 #: for the answers to catch up after a cycle up to two periods late
 BURST = 3
-#: how long the state trigger's loop sleeps between two looks at zenoh's queue [s] (the
-#: sleep overshoots by ~50 us: a look every ~0.1 ms, a few % of a core)
+#: how long the state trigger's loop sleeps between two looks at zenoh's queue [s] (plus the
+#: sleep's overshoot, tens of us)
 POLL_S = 5e-5
 #: answers of the node's state predicate (``state_is(now)``)
 NEW, FRESH, STALE = "new", "fresh", "stale"
