@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from controller.config.schema import Problems, check_list, check_mapping, check_number, check_str
-from controller.node import WIRE_FORMATS
+from controller.node import TRIGGERS, WIRE_FORMATS
 from controller.node.keys import NAMESPACE_RULE, default_namespace, is_namespace
 from controller.node.options import NodeOptions
 from controller.node.plausibility import RANGE_MINIMA, Ranges
@@ -52,6 +52,7 @@ class NodeSettings(Mapping[str, Any]):
         wire: payload format, one of :data:`controller.node.WIRE_FORMATS`.
         mode: zenoh mode, one of :data:`NODE_MODES`.
         ranges: the plausibility ranges of the node's inputs.
+        trigger: what starts a cycle, one of :data:`controller.node.TRIGGERS`.
         ros2: the ROS 2 interface (``node.ros2``, :class:`~controller.ros2.options.Ros2Options`),
             None when the YAML has none.
     """
@@ -65,6 +66,7 @@ class NodeSettings(Mapping[str, Any]):
     wire: str = _OPTION_DEFAULTS["wire"]
     mode: str = "peer"
     ranges: Ranges = field(default_factory=Ranges)
+    trigger: str = _OPTION_DEFAULTS["trigger"]
     ros2: Ros2Options | None = None
 
     def __getitem__(self, key: str) -> Any:
@@ -119,9 +121,12 @@ def build_node(value: Any, robot_name: str | None, base: Path, problems: Problem
                      kind="wire format")
     mode = check_str(sec.get("mode"), "node.mode", p, default=d.mode, choices=NODE_MODES,
                      kind="zenoh mode")
+    trigger = check_str(sec.get("trigger"), "node.trigger", p, default=d.trigger,
+                        choices=TRIGGERS, kind="node trigger")
     ros2 = build_ros2(sec.get("ros2"), p, "node.ros2")
     return NodeSettings(namespace=ns, **timeouts, **endpoints, zenoh_config=zenoh_config,
-                        wire=wire, mode=mode, ranges=Ranges(**ranges), ros2=ros2)
+                        wire=wire, mode=mode, ranges=Ranges(**ranges), trigger=trigger,
+                        ros2=ros2)
 
 
 def _endpoints(value: Any, path: str, p: Problems) -> list[str]:

@@ -61,7 +61,6 @@ import zenoh
 from controller import guard
 from controller.errors import InputError, NonFiniteRowsError, RedctlError, UnknownNameError
 from controller.guard import CycleResult
-from controller.node.clock import RateClock
 from controller.node.keys import Keys
 from controller.node.obstacles import ObstacleInput
 from controller.node.options import NodeOptions
@@ -73,6 +72,7 @@ from controller.node.safety import (
     Watchdog,
     drop_counter_names,
 )
+from controller.node.trigger import FRESH, NEW, STALE, make_clock
 from controller.node.wire import ENCODINGS, Command, Status, finite_or
 from controller.ros2.bridge import Ros2Bridge
 from controller.ros2.messages import ROS2_DROP_REASONS
@@ -146,7 +146,9 @@ class ControlNode:
         self.checker = InputChecker(self.n, fields, wire=options.wire, counters=self.counters,
                                     plausibility=self.plausibility,
                                     order_window=options.state_timeout)
-        self.clock = RateClock(self.rate_hz, spin_s=options.spin_s)
+        # node.trigger: the fixed clock, or each new state (controller/node/trigger.py)
+        self.clock = make_clock(options.trigger, self.rate_hz, spin_s=options.spin_s,
+                                state_is=self._state_is)
         self._pub_lock = threading.Lock()  # publishing vs close()
         self._state: tuple[Any, float] | None = None  # (JointState, arrival [perf_counter s])
         self._pending: dict[str, dict[str, np.ndarray]] = {}
@@ -374,7 +376,8 @@ class ControlNode:
             qdot, status = self.ramp.next(self._last_qdot), GUARD_REJECTED
         self._seq += 1
         scales = np.asarray(sol.scales, dtype=float) if sol is not None else np.zeros(0)
-        cmd = Command(seq=self._seq, stamp_ns=time.time_ns(), qdot=qdot, status=status,
+        # (the state trigger holds the send to one period after the last command)
+        cmd = Command(seq=self._seq, stamp_ns=self.clock.send_time_ns(), qdot=qdot, status=status,
                       scales=scales, state_stamp_ns=state_stamp)
         self._put(self._pub_cmd, cmd)
         if self.ros2 is not None:
@@ -382,7 +385,7 @@ class ControlNode:
         self.counters.inc("commands")
         self._last_qdot = qdot
         t1 = time.perf_counter()
-        elapsed = t1 - t0
+        elapsed = t1 - t0 - self.clock.held_s  # (not the state trigger's wait for the period)
         if self._n_times < self._times.size:
             self._times[self._n_times] = elapsed
             self._n_times += 1
@@ -398,6 +401,13 @@ class ControlNode:
                 self._put_ros2(self.ros2.publish_status, status_msg)
             self._notes.clear()
         return cmd, sol
+
+    def _state_is(self, now: float) -> str:
+        """The latest joint state at ``now`` [s, perf_counter] for the trigger: new, fresh, stale."""
+        latest = self._state
+        if latest is None or self.state_watchdog.stale(latest[1], now):
+            return STALE
+        return NEW if latest[0].stamp_ns != self._used_stamp else FRESH
 
     def _note(self, text: str) -> None:
         """Keep ``text`` for the detail of the next status (a few at most)."""
@@ -486,13 +496,18 @@ class ControlNode:
         wanted = self.options.switch_interval_s
         if wanted is not None and wanted < interval:
             sys.setswitchinterval(wanted)
+        t_start = self.clock.start()
+
+        def done() -> bool:
+            return stop.is_set() or (duration is not None
+                                     and time.perf_counter() - t_start >= duration)
+
         try:
-            t_start = self.clock.start()
             while not stop.is_set():
                 self.cycle()
-                if duration is not None and time.perf_counter() - t_start >= duration:
+                if done():
                     break
-                self.clock.wait(self._take_inputs)
+                self.clock.wait(self._take_inputs, stop=done)
         finally:
             if wanted is not None and wanted < interval:
                 sys.setswitchinterval(interval)
