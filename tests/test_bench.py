@@ -71,8 +71,17 @@ def test_every_method_on_both_panda_cases(smoke_rows: list[dict]) -> None:
 
 def test_every_installed_backend_for_hqp(smoke_rows: list[dict]) -> None:
     rows = [r for r in smoke_rows if r["bench"] == "hqp_backends"]
-    assert sorted(r["backend"] for r in rows) == sorted(installed_backends())
+    for name in ("panda_3level_box", "panda_3level_box_ref"):  # the kernel, the reference
+        named = [r for r in rows if r["name"] == name]
+        assert sorted(r["backend"] for r in named) == sorted(installed_backends())
+    assert len(rows) == 2 * len(installed_backends())
     assert all(r["method"] == "hqp" and r["levels"] == 3 for r in rows)
+
+
+def test_the_box_active_planar_rows(smoke_rows: list[dict]) -> None:
+    rows = {r["n"]: r for r in smoke_rows if r["bench"] == "scaling_n_box"}
+    assert sorted(rows) == sorted(SCALING_N)
+    assert all(r["name"].endswith("_box") and r["method"] == "hqp" for r in rows.values())
 
 
 def test_scaling_rows(smoke_rows: list[dict]) -> None:

@@ -14,7 +14,7 @@ Problems (each built fresh per case: tasks keep state):
 
 Benches (tables): ``panda_pose``, ``panda_3level`` (every method), ``hqp_backends`` (hqp on
 the 3-level Panda with a tight box, |qdot| <= 0.3 rad/s, every installed QP backend), ``scaling_n`` (planar n = 7, 20, 50, 100, 3
-levels), ``scaling_levels`` (planar n = 20, 1 to 5 levels); ``peer_pink`` lives in
+levels), ``scaling_n_box`` (the same chains with |qdot| <= 0.05 rad/s, hqp), ``scaling_levels`` (planar n = 20, 1 to 5 levels); ``peer_pink`` lives in
 :mod:`controller.bench.peer_pink`.
 """
 
@@ -48,6 +48,9 @@ RADIUS, PLANAR_RADIUS, PERIOD = 0.05, 0.02, 2.0
 POSE_GAIN, POINT_GAIN, POSTURE_GAIN, MID_RANGE_WEIGHT = 50.0, 10.0, 1.0, 0.1
 #: Panda joint velocity limit of the box-active case [rad/s]
 TIGHT_VELOCITY = 0.3
+#: the planar chains' tight joint velocity bound [rad/s] (case ``scaling_n_box``): the box is
+#: active while the tip follows its circle
+PLANAR_TIGHT_VELOCITY = 0.05
 #: planar chains: joint velocity limit [rad/s], position limit [rad]
 PLANAR_VMAX, PLANAR_QMAX = 2.0, 2.8
 #: planar stacks by number of levels: what each level holds, after the tip
@@ -172,8 +175,12 @@ def planar_q0(n: int) -> np.ndarray:
     return np.full(n, 0.8 * math.pi / n)
 
 
-def planar_problem(n: int, levels: int) -> Problem:
-    """The planar tracking problem with ``n`` joints and 1 to 5 levels (:data:`PLANAR_LEVELS`)."""
+def planar_problem(n: int, levels: int, *, velocity_limit: float | None = None) -> Problem:
+    """The planar tracking problem with ``n`` joints and 1 to 5 levels (:data:`PLANAR_LEVELS`).
+
+    ``velocity_limit`` [rad/s] replaces the chain's 2 rad/s (:data:`PLANAR_TIGHT_VELOCITY`:
+    the box is active, case ``planar_n<n>_L<levels>_box``).
+    """
     if levels not in PLANAR_LEVELS:
         raise InputError("planar_problem levels", f"one of {sorted(PLANAR_LEVELS)}", levels)
     robot = planar_robot(n)
@@ -189,9 +196,10 @@ def planar_problem(n: int, levels: int) -> Problem:
         else:
             task = _hold_point(robot, what, f"link{links[what]}", ("x", "y"))
         stack_levels.append((what, [task]))
-    stack = Stack(robot, stack_levels, dt=DT)
+    stack = Stack(robot, stack_levels, dt=DT, velocity_limits=velocity_limit)
     pos, ff = _circle(robot, "ee", np.array([0, 1]), PLANAR_RADIUS)
-    return Problem(f"planar_n{n}_L{levels}", stack, q0, "tip", pos, ff, levels)
+    name = f"planar_n{n}_L{levels}" + ("_box" if velocity_limit is not None else "")
+    return Problem(name, stack, q0, "tip", pos, ff, levels)
 
 
 @dataclass
@@ -244,11 +252,18 @@ def bench_cases(bench: str) -> list[Case]:
     if bench == "panda_3level":
         return _method_cases(bench, tuple(method_names()), lambda: panda_problem(3),
                              name="panda_3level", n=7, levels=3)
-    if bench == "hqp_backends":
-        return [Case(bench, "panda_3level_box", "hqp", b, 7, 3,
-                     lambda: panda_problem(3, velocity_limit=TIGHT_VELOCITY),
-                     options={"backend": b}, note=f"|qdot| <= {TIGHT_VELOCITY} rad/s")
-                for b in installed_backends()]
+    if bench == "hqp_backends":  # the compiled cascade, then the reference with each backend
+        box = lambda: panda_problem(3, velocity_limit=TIGHT_VELOCITY)
+        note = f"|qdot| <= {TIGHT_VELOCITY} rad/s"
+        return [Case(bench, "panda_3level_box", "hqp", b, 7, 3, box, options={"backend": b},
+                     note=note) for b in installed_backends()] + [
+            Case(bench, "panda_3level_box_ref", "hqp", b, 7, 3, box,
+                 options={"backend": b, "kernel": False}, note=note + ", kernel=False")
+            for b in installed_backends()]
+    if bench == "scaling_n_box":
+        return [Case(bench, f"planar_n{n}_L3_box", "hqp", _default_backend(), n, 3,
+                     lambda n=n: planar_problem(n, 3, velocity_limit=PLANAR_TIGHT_VELOCITY),
+                     note=f"|qdot| <= {PLANAR_TIGHT_VELOCITY} rad/s") for n in SCALING_N]
     if bench == "scaling_n":
         return [c for n in SCALING_N for c in _method_cases(
             bench, SCALING_METHODS, lambda n=n: planar_problem(n, 3), name=f"planar_n{n}_L3",
@@ -262,4 +277,5 @@ def bench_cases(bench: str) -> list[Case]:
 
 
 #: the redctl benches, in the order ``redctl bench`` runs them
-REDCTL_BENCHES = ("panda_pose", "panda_3level", "hqp_backends", "scaling_n", "scaling_levels")
+REDCTL_BENCHES = ("panda_pose", "panda_3level", "hqp_backends", "scaling_n", "scaling_n_box",
+                  "scaling_levels")

@@ -18,8 +18,10 @@ from controller.bench.harness import BenchRow
 TITLES = {
     "panda_pose": "Panda 7 DoF, 1 level (6-D pose) + mid-range objective + box, 1 kHz closed loop",
     "panda_3level": "Panda 7 DoF, 3 levels (pose, elbow position, posture) + box, 1 kHz closed loop",
-    "hqp_backends": "hqp on the 3-level Panda, box active (|qdot| <= 0.3 rad/s), every installed QP backend",
+    "hqp_backends": "hqp on the 3-level Panda, box active (|qdot| <= 0.3 rad/s): the compiled "
+                    "cascade, then the reference cascade (kernel=False) with every installed QP backend",
     "scaling_n": "planar nR chains, 3 levels (tip x/y, link n/2 x/y, posture)",
+    "scaling_n_box": "planar nR chains, 3 levels, box active (|qdot| <= 0.05 rad/s), hqp",
     "scaling_levels": "planar 20R chain, 1 to 5 levels",
     "peer_pink": "peer: pink (weighted QP) on the same Panda closed loop",
 }
