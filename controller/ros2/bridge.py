@@ -65,10 +65,10 @@ class Ros2Bridge:
         self.world_frame = options.world_frame or root_frame(stack.robot)
         fifo = zenoh.handlers.FifoChannel
         matcher = m.JointMatcher(self.joint_names)
-        msgs = self.msgs
+        msgs, reader = self.msgs, self.msgs.joint_state_reader()
         self.state_inputs: list[tuple[Any, Callable[[zenoh.Sample], Any]]] = [
             (self.graph.subscribe(options.joint_states, m.JOINT_STATE, fifo(queue)),
-             self._checked(lambda p: m.joint_state(msgs, p, matcher)))]
+             self._checked(lambda p: m.joint_state(msgs, p, matcher, reader)))]
         self.target_inputs: list[tuple[Any, str, Callable[[zenoh.Sample], Any]]] = []
         for name, task in stack.tasks.items():
             for suffix, msgtype, decode in self._target_decoders(task):
@@ -100,8 +100,9 @@ class Ros2Bridge:
             return [point]
         if isinstance(task, PostureTask):
             matcher = m.JointMatcher([self.joint_names[int(i)] for i in task.joints])
+            reader = msgs.joint_state_reader()
             return [("joints", m.JOINT_STATE,
-                     self._checked(lambda p: m.posture_target(msgs, p, matcher)))]
+                     self._checked(lambda p: m.posture_target(msgs, p, matcher, reader)))]
         return []
 
     def _checked(self, decode: Callable[[bytes], Any]) -> Callable[[zenoh.Sample], Any]:

@@ -7,6 +7,10 @@ ROS has is checked here: joints matched by name (``missing_joint``), one name pe
 (``wrong_length``), the ``header.frame_id`` of stamped targets (``wrong_frame``), CDR that does
 not parse (``malformed``). Outputs encode the native :class:`~controller.node.wire.Command`
 and :class:`~controller.node.wire.Status`.
+
+rosbags is the reference codec; the two messages of every cycle (the JointState in, the
+Float64MultiArray out) go through the accelerated copies of :mod:`controller.ros2.fastcdr`
+unless ``Ros2Messages(fast=False)``; what the fast reader declines goes to rosbags.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ from controller.node.wire import (
     Status,
     Target,
 )
+from controller.ros2.fastcdr import Float64ArrayWriter, JointStateReader
 
 #: drop reasons of ROS inputs beside the node's own (counted ``state_<reason>``, ...)
 MISSING_JOINT = "missing_joint"
@@ -56,10 +61,14 @@ class Ros2Messages:
 
     Args:
         distro: ``jazzy``, ``kilted`` or ``rolling`` (rosbags' type stores).
+        fast: use :mod:`controller.ros2.fastcdr` for the JointState in and the command out
+            (False: rosbags alone, the reference).
     """
 
-    def __init__(self, distro: str = "jazzy") -> None:
+    def __init__(self, distro: str = "jazzy", *, fast: bool = True) -> None:
         self.store = get_typestore(_STORES[distro])
+        self.fast = bool(fast)
+        self._f64_writer = Float64ArrayWriter() if self.fast else None
         self.hashes = {t: self.store.hash_rihs01(t) for t in MESSAGE_TYPES}
         t = self.store.types
         self._time, self._header = t["builtin_interfaces/msg/Time"], t["std_msgs/msg/Header"]
@@ -83,6 +92,10 @@ class Ros2Messages:
                 struct.error) as exc:  # what rosbags' generated readers raise on bad bytes
             raise PayloadError(MALFORMED, f"not a {msgtype} in CDR: {exc}"[:200]) from None
 
+    def joint_state_reader(self) -> JointStateReader | None:
+        """A fast JointState reader (one per subscription: it keeps the last names), or None."""
+        return JointStateReader(self.store, max_bytes=MAX_PAYLOAD_BYTES) if self.fast else None
+
     def header(self, stamp_ns: int, frame_id: str = "") -> Any:
         """A ``std_msgs/msg/Header`` at ``stamp_ns`` [ns since the UNIX epoch]."""
         sec, nsec = divmod(int(stamp_ns), 10**9)
@@ -91,8 +104,10 @@ class Ros2Messages:
     # ---------------------------------------------------------------- outputs
     def command(self, cmd: Command) -> bytes:
         """``std_msgs/msg/Float64MultiArray`` of the command's joint velocities (model order)."""
-        return self.serialize(self._f64(self._layout, np.asarray(cmd.qdot, dtype=float)),
-                              FLOAT64_ARRAY)
+        qdot = np.asarray(cmd.qdot, dtype=float)
+        if self._f64_writer is not None and qdot.ndim == 1 and qdot.size:
+            return self._f64_writer.encode(qdot)
+        return self.serialize(self._f64(self._layout, qdot), FLOAT64_ARRAY)
 
     def command_joint_state(self, cmd: Command, names: Sequence[str]) -> bytes:
         """``sensor_msgs/msg/JointState`` with names and velocities of the command."""
@@ -180,11 +195,30 @@ def joint_values(msg: Any, matcher: JointMatcher) -> tuple[np.ndarray, np.ndarra
     return position, velocity
 
 
-def joint_state(msgs: Ros2Messages, payload: bytes, matcher: JointMatcher) -> JointState:
-    """The node's JointState from a CDR ``sensor_msgs/msg/JointState`` (not validated yet)."""
+def read_joint_state(msgs: Ros2Messages, payload: bytes,
+                     reader: JointStateReader | None = None) -> tuple[Any, int]:
+    """(message, its stamp [ns]) of a CDR JointState: ``reader`` first, else rosbags.
+
+    The message is a rosbags JointState or a :class:`~controller.ros2.fastcdr.CdrJointState`
+    (the same ``name``, ``position``, ``velocity``, ``effort``).
+    """
+    fast = reader.read(payload) if reader is not None else None
+    if fast is not None:
+        return fast, fast.stamp_ns
     msg = msgs.deserialize(payload, JOINT_STATE)
+    return msg, stamp_ns(msg.header)
+
+
+def joint_state(msgs: Ros2Messages, payload: bytes, matcher: JointMatcher,
+                reader: JointStateReader | None = None) -> JointState:
+    """The node's JointState from a CDR ``sensor_msgs/msg/JointState`` (not validated yet).
+
+    ``reader`` (:meth:`Ros2Messages.joint_state_reader`): the fast path, rosbags when None or
+    when it declines.
+    """
+    msg, stamp = read_joint_state(msgs, payload, reader)
     position, velocity = joint_values(msg, matcher)
-    return JointState(stamp_ns=stamp_ns(msg.header), position=position, velocity=velocity)
+    return JointState(stamp_ns=stamp, position=position, velocity=velocity)
 
 
 def check_frame(header: Any, world_frame: str) -> None:
@@ -222,11 +256,12 @@ def point_target(msgs: Ros2Messages, payload: bytes, world_frame: str) -> Target
     return Target(stamp_ns=stamp_ns(msg.header), fields={"position": np.array([p.x, p.y, p.z])})
 
 
-def posture_target(msgs: Ros2Messages, payload: bytes, matcher: JointMatcher) -> Target:
+def posture_target(msgs: Ros2Messages, payload: bytes, matcher: JointMatcher,
+                   reader: JointStateReader | None = None) -> Target:
     """``position`` (and ``velocity`` when given) of a posture task's joints, by name."""
-    msg = msgs.deserialize(payload, JOINT_STATE)
+    msg, stamp = read_joint_state(msgs, payload, reader)
     position, velocity = joint_values(msg, matcher)
     fields = {"position": position}
     if velocity.size:
         fields["velocity"] = velocity
-    return Target(stamp_ns=stamp_ns(msg.header), fields=fields)
+    return Target(stamp_ns=stamp, fields=fields)
