@@ -1,11 +1,14 @@
 """The node's whole cycle in native mode vs ``--ros2`` mode, in one process, interleaved.
 
-Two :class:`~controller.node.node.ControlNode` s of config/panda.yaml share one zenoh session
-(no peer): before each pair of cycles a joint state is put on each node's input key (native
-zenoh-ext on ``<ns>/state/joints``; ROS 2 CDR with 9 joints, fingers included, plus the
-attachment on ``/joint_states``), then one cycle of each is timed (``ControlNode.cycle``:
-inputs, solve, guard, encode, publish; the ROS 2 node also publishes its native keys and
-``/diagnostics`` at 10 Hz). Prints the median cycle of each and the difference.
+Three :class:`~controller.node.node.ControlNode` s of config/panda.yaml share one zenoh
+session (no peer): native, ``--ros2`` (controller.ros2.fastcdr for the JointState in and the
+command out, the default) and ``--ros2`` with rosbags alone (the reference codec,
+``Ros2Messages(fast=False)``). Before each round a joint state is put on each node's input
+key (native zenoh-ext on ``<ns>/state/joints``; ROS 2 CDR with 9 joints, fingers included,
+plus the attachment on ``/joint_states``), then one cycle of each is timed
+(``ControlNode.cycle``: inputs, solve, guard, encode, publish; the ROS 2 nodes also publish
+their native keys and ``/diagnostics`` at 10 Hz). Prints the median cycle of each and the
+differences.
 
 Usage: ``python benchmarks/ros2_cycle.py [--cycles 3000]``.
 """
@@ -13,9 +16,11 @@ Usage: ``python benchmarks/ros2_cycle.py [--cycles 3000]``.
 from __future__ import annotations
 
 import argparse
+import functools
 import struct
 import time
 from pathlib import Path
+from unittest import mock
 
 import numpy as np
 import zenoh
@@ -24,6 +29,7 @@ from controller.blas import limit_blas_threads
 from controller.config import load_config
 from controller.node.node import ControlNode, NodeOptions
 from controller.node.wire import JointState
+from controller.ros2 import graph as ros2_graph
 from controller.ros2 import messages as m
 from controller.ros2.options import Ros2Options
 from controller.runtime import Controller
@@ -47,10 +53,19 @@ def main(argv: list[str] | None = None) -> int:
         ros = ControlNode(Controller.from_config(cfg), session,
                           NodeOptions(namespace="bench/ros2", state_timeout=10.0),
                           ros2=Ros2Options(domain_id=99))
+        # the reference: the same node whose graph builds Ros2Messages(fast=False)
+        with mock.patch.object(ros2_graph, "Ros2Messages",
+                               functools.partial(m.Ros2Messages, fast=False)):
+            ref = ControlNode(Controller.from_config(cfg), session,
+                              NodeOptions(namespace="bench/ros2ref", state_timeout=10.0),
+                              ros2=Ros2Options(domain_id=98))
+        assert ros.ros2.msgs.fast and not ref.ros2.msgs.fast
+        nodes = (native, ros, ref)
         put_native = session.declare_publisher(native.keys.state)
-        put_ros = session.declare_publisher(next(k for k in ros.ros2.tokens
-                                                 if "/joint_states/" in k))
-        times = np.zeros((args.cycles, 2))
+        put_ros = [session.declare_publisher(next(k for k in node.ros2.tokens
+                                                  if "/joint_states/" in k))
+                   for node in (ros, ref)]
+        times = np.zeros((args.cycles, 3))
         for i in range(args.cycles):
             q = cfg.q0 + 0.01 * np.sin(0.01 * i)
             now = time.time_ns()
@@ -58,22 +73,28 @@ def main(argv: list[str] | None = None) -> int:
             js = msgs.store.types[m.JOINT_STATE](msgs.header(now), names,
                                                  np.concatenate([q, [0.02, 0.02]]),
                                                  np.zeros(0), np.zeros(0))
-            put_ros.put(msgs.serialize(js, m.JOINT_STATE),
-                        attachment=struct.pack("<qqB16s", i + 1, now, 16, b"\1" * 16))
-            t0 = time.perf_counter()
-            native.cycle()
-            t1 = time.perf_counter()
-            ros.cycle()
-            times[i] = t1 - t0, time.perf_counter() - t1
-        used = native.counters["state_received"], ros.counters["state_received"]
-        native.close()
-        ros.close()
+            payload = msgs.serialize(js, m.JOINT_STATE)
+            for pub in put_ros:
+                pub.put(payload, attachment=struct.pack("<qqB16s", i + 1, now, 16, b"\1" * 16))
+            for j in np.roll(np.arange(3), i):  # rotate the order: no node always goes first
+                t0 = time.perf_counter()
+                nodes[j].cycle()
+                times[i, j] = time.perf_counter() - t0
+        used = [node.counters["state_received"] for node in nodes]
+        for node in nodes:
+            node.close()
     t = times[min(200, args.cycles // 10):] * 1e6
     p50, p99 = np.median(t, axis=0), np.percentile(t, 99, axis=0)
-    print(f"native cycle   p50 {p50[0]:7.1f} us   p99 {p99[0]:7.1f} us")
-    print(f"--ros2 cycle   p50 {p50[1]:7.1f} us   p99 {p99[1]:7.1f} us")
-    print(f"added by --ros2: {p50[1] - p50[0]:.1f} us at p50 (ratio {p50[1] / p50[0]:.2f}); "
-          f"states taken {used[0]} / {used[1]} of {args.cycles}")
+    labels = ("native", "--ros2 (fastcdr)", "--ros2 (rosbags)")
+    for k, label in enumerate(labels):
+        print(f"{label:18s} cycle p50 {p50[k]:7.1f} us   p99 {p99[k]:7.1f} us")
+    for k in (1, 2):
+        print(f"added by {labels[k]}: {p50[k] - p50[0]:.1f} us at p50 "
+              f"(ratio {p50[k] / p50[0]:.2f})")
+    # per-round differences: the same state, the same moment of load
+    d = np.median(t[:, 1:] - t[:, :1], axis=0)
+    print(f"median of per-round differences vs native: fastcdr {d[0]:.1f} us, "
+          f"rosbags {d[1]:.1f} us; states taken {used} of {args.cycles}")
     return 0
 
 

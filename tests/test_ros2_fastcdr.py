@@ -8,11 +8,14 @@ raises rosbags' own error, and the Float64MultiArray writer writes rosbags' byte
 
 from __future__ import annotations
 
+from dataclasses import astuple
+
 import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from controller.node.wire import MAX_PAYLOAD_BYTES, Command, PayloadError
+from controller.ros2 import attachment as att
 from controller.ros2 import messages as m
 from controller.ros2.fastcdr import JointStateReader
 
@@ -174,3 +177,29 @@ def test_command_bytes_equal_rosbags():
         assert FAST.command(cmd) == want
         assert REF.deserialize(want, m.FLOAT64_ARRAY).data.tobytes() == \
             np.asarray(qdot, dtype=np.float64).tobytes()
+
+
+@pytest.mark.parametrize("layout", ["positional", "keyed"])
+def test_attachment_check_and_pack_equal_decode_and_encode(layout):
+    rng = np.random.default_rng(19)
+    for i in range(500):
+        a = att.Attachment(int(rng.integers(-2**63, 2**63)), int(rng.integers(0, 2**63)),
+                           bytes(rng.integers(0, 256, size=16, dtype=np.uint8)))
+        good = att.encode(a, layout)
+        if layout == "positional":
+            assert att.encode_positional(*astuple(a)) == good
+        b = bytearray(good)
+        b[int(rng.integers(0, len(b)))] = int(rng.integers(0, 256))
+        cut = good[:int(rng.integers(0, len(good)))]
+        for data in (good, bytes(b), cut, good + b"\1", None if i % 50 == 0 else good):
+            want = outcome_of(lambda d=data: att.decode(d, layout))
+            got = outcome_of(lambda d=data: att.check(d, layout))
+            assert got == (None if not isinstance(want, tuple) else want)
+
+
+def outcome_of(fn):
+    """``fn()``'s value, or the text of the AttachmentError it raised."""
+    try:
+        return fn()
+    except att.AttachmentError as exc:
+        return ("raised", str(exc))

@@ -107,7 +107,7 @@ class Ros2Bridge:
 
     def _checked(self, decode: Callable[[bytes], Any]) -> Callable[[zenoh.Sample], Any]:
         """``decode`` of the payload, after the attachment check (``malformed`` without one)."""
-        check = self.graph.check_attachment
+        check = self.graph.require_attachment
 
         def run(sample: zenoh.Sample) -> Any:
             try:

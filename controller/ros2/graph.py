@@ -48,11 +48,19 @@ class RosPublisher:
     layout: str
     seq: int = 1
 
+    def __post_init__(self) -> None:
+        if len(self.gid) != att.GID_SIZE:
+            raise att.AttachmentError(f"gid of {len(self.gid)} bytes, expected {att.GID_SIZE}")
+
     def put(self, payload: bytes) -> None:
         """Publish ``payload`` with the attachment (this sequence number, time now)."""
-        a = att.Attachment(self.seq, time.time_ns(), self.gid)
+        if self.layout == "positional":
+            attachment = att.encode_positional(self.seq, time.time_ns(), self.gid)
+        else:
+            attachment = att.encode(att.Attachment(self.seq, time.time_ns(), self.gid),
+                                    self.layout)
         self.seq += 1
-        self.publisher.put(payload, attachment=att.encode(a, self.layout))
+        self.publisher.put(payload, attachment=attachment)
 
     def undeclare(self) -> None:
         """Undeclare the zenoh publisher."""
@@ -117,6 +125,11 @@ class Ros2Graph:
         """The sample's attachment; :class:`~controller.ros2.attachment.AttachmentError`."""
         raw = sample.attachment
         return att.decode(raw.to_bytes() if raw is not None else None, self.options.attachment)
+
+    def require_attachment(self, sample: zenoh.Sample) -> None:
+        """:meth:`check_attachment` without its value (faster, the same errors)."""
+        raw = sample.attachment
+        att.check(raw.to_bytes() if raw is not None else None, self.options.attachment)
 
     def close(self) -> None:
         """Undeclare every token, subscriber and publisher (idempotent)."""
