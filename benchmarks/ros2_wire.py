@@ -10,6 +10,10 @@ run, interleaved (median of ``--reps`` blocks of ``--n`` calls each):
   10 Hz) spread over the cycles of a 1 kHz loop. In ``--ros2`` mode the node also keeps the
   native command (and status) keys: the added cost is ROS 2 state in instead of native, plus
   the ROS 2 outputs.
+* each ROS 2 case twice: ``fastcdr`` (what the node runs: controller.ros2.fastcdr, the
+  attachment packed and checked by ``attachment.encode_positional`` / ``check``) and
+  ``rosbags`` (the reference: ``Ros2Messages(fast=False)``, ``attachment.encode`` /
+  ``decode``).
 
 Usage: ``python benchmarks/ros2_wire.py [--n 2000] [--reps 7]``. Prints us per cycle and the
 ratio; a figure for docs/ros2.md, not a test.
@@ -28,6 +32,7 @@ import zenoh
 
 from controller.config import load_config
 from controller.node.wire import Command, JointState, Status
+from controller.ros2 import attachment as att
 from controller.ros2 import messages as m
 from controller.ros2.graph import Ros2Graph
 from controller.ros2.options import Ros2Options
@@ -59,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         ros_pub = graph.advertise("/forward_velocity_controller/commands", m.FLOAT64_ARRAY)
         native_pub = session.declare_publisher("redctl/bench/cmd/joint_velocity")
         msgs, matcher = graph.msgs, m.JointMatcher(names)
+        ref, reader = m.Ros2Messages(fast=False), msgs.joint_state_reader()
         rng = np.random.default_rng(0)
         order = rng.permutation(n + 2)
         all_names = [*names, "panda_finger_joint1", "panda_finger_joint2"]
@@ -67,7 +73,6 @@ def main(argv: list[str] | None = None) -> int:
                                             [all_names[i] for i in order], all_q[order],
                                             np.zeros(n + 2)[order], np.zeros(0))
         ros_payload = msgs.serialize(js, m.JOINT_STATE)
-        from controller.ros2 import attachment as att
         ros_attachment = zenoh.ZBytes(att.encode(att.Attachment(1, time.time_ns(), b"\1" * 16)))
         sample = SimpleNamespace(payload=zenoh.ZBytes(ros_payload), attachment=ros_attachment)
         native_payload = JointState(time.time_ns(), q, np.zeros(n)).encode("zenoh-ext")
@@ -85,18 +90,29 @@ def main(argv: list[str] | None = None) -> int:
             native_pub.put(cmd.encode("zenoh-ext"))
 
         def ros_state():
+            graph.require_attachment(sample)
+            m.joint_state(msgs, sample.payload.to_bytes(), matcher, reader).validate(n)
+
+        def ros_state_ref():
             graph.check_attachment(sample)
-            m.joint_state(msgs, sample.payload.to_bytes(), matcher).validate(n)
+            m.joint_state(ref, sample.payload.to_bytes(), matcher).validate(n)
 
         def ros_cmd():
             ros_pub.put(msgs.command(cmd))
+
+        def ros_cmd_ref():
+            a = att.Attachment(ros_pub.seq, time.time_ns(), ros_pub.gid)
+            ros_pub.seq += 1
+            ros_pub.publisher.put(ref.command(cmd), attachment=att.encode(a))
 
         def ros_diag():
             msgs.diagnostics(status, name="redctl: controller", hardware_id="panda",
                              joint_names=names)
 
         cases = {"native state in": native_state, "native command out": native_cmd,
-                 "ROS 2 state in": ros_state, "ROS 2 command out": ros_cmd,
+                 "ROS 2 state in, fastcdr": ros_state, "ROS 2 state in, rosbags": ros_state_ref,
+                 "ROS 2 command out, fastcdr": ros_cmd,
+                 "ROS 2 command out, rosbags": ros_cmd_ref,
                  "ROS 2 diagnostics (one)": ros_diag}
         blocks: dict[str, list[float]] = {k: [] for k in cases}
         for _ in range(args.reps):  # interleaved: load changes hit every case alike
@@ -106,12 +122,15 @@ def main(argv: list[str] | None = None) -> int:
         graph.close()
         native_pub.undeclare()
     for k, v in us.items():
-        print(f"{k:28s} {v:8.2f} us")
+        print(f"{k:30s} {v:8.2f} us")
     native = us["native state in"] + us["native command out"]
-    ros = us["ROS 2 state in"] + us["ROS 2 command out"] + us["ROS 2 diagnostics (one)"] / 100
-    added = ros - us["native state in"]  # --ros2: ROS state instead of native, both commands
-    print(f"per 1 kHz cycle: native {native:.2f} us; ROS 2 wire {ros:.2f} us "
-          f"(ratio {ros / native:.2f}); added by --ros2 {added:.2f} us")
+    diag = us["ROS 2 diagnostics (one)"] / 100  # 10 Hz over a 1 kHz loop
+    print(f"per 1 kHz cycle: native {native:.2f} us; /diagnostics {diag:.2f} us amortised")
+    for codec in ("fastcdr", "rosbags"):
+        ros = us[f"ROS 2 state in, {codec}"] + us[f"ROS 2 command out, {codec}"] + diag
+        added = ros - us["native state in"]  # --ros2: ROS state instead of native, both commands
+        print(f"  ROS 2 wire, {codec}: {ros:.2f} us (x{ros / native:.2f} native); "
+              f"added by --ros2 {added:.2f} us")
     return 0
 
 
