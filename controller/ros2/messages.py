@@ -189,8 +189,8 @@ def joint_values(msg: Any, matcher: JointMatcher) -> tuple[np.ndarray, np.ndarra
     if len(msg.velocity) not in (0, k):
         raise PayloadError(WRONG_LENGTH, f"{k} names but {len(msg.velocity)} velocities")
     take = matcher.take(msg.name)
-    position = np.asarray(msg.position, dtype=float)[take]
-    velocity = np.asarray(msg.velocity, dtype=float)[take] if len(msg.velocity) else \
+    position = np.asarray(msg.position, float)[take]
+    velocity = np.asarray(msg.velocity, float)[take] if len(msg.velocity) else \
         np.zeros(0)
     return position, velocity
 
