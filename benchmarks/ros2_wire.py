@@ -13,7 +13,7 @@ run, interleaved (median of ``--reps`` blocks of ``--n`` calls each):
 * each ROS 2 case twice: ``fastcdr`` (what the node runs: controller.ros2.fastcdr, the
   attachment packed and checked by ``attachment.encode_positional`` / ``check``) and
   ``rosbags`` (the reference: ``Ros2Messages(fast=False)``, ``attachment.encode`` /
-  ``decode``).
+  ``decode``); ``/diagnostics`` through fastcdr's writer or rosbags' message objects.
 
 Usage: ``python benchmarks/ros2_wire.py [--n 2000] [--reps 7]``. Prints us per cycle and the
 ratio; a figure for docs/ros2.md, not a test.
@@ -109,11 +109,16 @@ def main(argv: list[str] | None = None) -> int:
             msgs.diagnostics(status, name="redctl: controller", hardware_id="panda",
                              joint_names=names)
 
+        def ros_diag_ref():
+            ref.diagnostics(status, name="redctl: controller", hardware_id="panda",
+                            joint_names=names)
+
         cases = {"native state in": native_state, "native command out": native_cmd,
                  "ROS 2 state in, fastcdr": ros_state, "ROS 2 state in, rosbags": ros_state_ref,
                  "ROS 2 command out, fastcdr": ros_cmd,
                  "ROS 2 command out, rosbags": ros_cmd_ref,
-                 "ROS 2 diagnostics (one)": ros_diag}
+                 "ROS 2 diagnostics (one), fastcdr": ros_diag,
+                 "ROS 2 diagnostics (one), rosbags": ros_diag_ref}
         blocks: dict[str, list[float]] = {k: [] for k in cases}
         for _ in range(args.reps):  # interleaved: load changes hit every case alike
             for name, fn in cases.items():
@@ -124,13 +129,13 @@ def main(argv: list[str] | None = None) -> int:
     for k, v in us.items():
         print(f"{k:30s} {v:8.2f} us")
     native = us["native state in"] + us["native command out"]
-    diag = us["ROS 2 diagnostics (one)"] / 100  # 10 Hz over a 1 kHz loop
-    print(f"per 1 kHz cycle: native {native:.2f} us; /diagnostics {diag:.2f} us amortised")
+    print(f"per 1 kHz cycle: native {native:.2f} us")
     for codec in ("fastcdr", "rosbags"):
+        diag = us[f"ROS 2 diagnostics (one), {codec}"] / 100  # 10 Hz over a 1 kHz loop
         ros = us[f"ROS 2 state in, {codec}"] + us[f"ROS 2 command out, {codec}"] + diag
         added = ros - us["native state in"]  # --ros2: ROS state instead of native, both commands
-        print(f"  ROS 2 wire, {codec}: {ros:.2f} us (x{ros / native:.2f} native); "
-              f"added by --ros2 {added:.2f} us")
+        print(f"  ROS 2 wire, {codec}: {ros:.2f} us (x{ros / native:.2f} native, "
+              f"/diagnostics {diag:.2f} us of it); added by --ros2 {added:.2f} us")
     return 0
 
 

@@ -8,16 +8,17 @@ raises rosbags' own error, and the Float64MultiArray writer writes rosbags' byte
 
 from __future__ import annotations
 
+import struct
 from dataclasses import astuple
 
 import numpy as np
 import pytest
 from rosbags.typesys import Stores, get_typestore
 
-from controller.node.wire import MAX_PAYLOAD_BYTES, Command, PayloadError
+from controller.node.wire import MAX_PAYLOAD_BYTES, Command, PayloadError, Status
 from controller.ros2 import attachment as att
 from controller.ros2 import messages as m
-from controller.ros2.fastcdr import JointStateReader
+from controller.ros2.fastcdr import DiagnosticsWriter, JointStateReader
 
 ALPHABET = list("abcdefghijklmnopqrstuvwxyz_0123456789/") + ["é", "中", "🦾", "\x00"]
 REF = m.Ros2Messages("jazzy", fast=False)
@@ -203,3 +204,46 @@ def outcome_of(fn):
         return fn()
     except att.AttachmentError as exc:
         return ("raised", str(exc))
+
+
+def test_diagnostics_bytes_equal_rosbags():
+    rng = np.random.default_rng(20)
+    t = REF.store.types
+    writer = DiagnosticsWriter(REF.store)
+    assert writer.enabled and not DiagnosticsWriter(get_typestore(Stores.ROS1_NOETIC)).enabled
+    for _ in range(500):
+        sec, nsec = int(rng.integers(-2**31, 2**31)), int(rng.integers(0, 2**32))
+        frame = random_text(rng, 5)
+        statuses = [(int(rng.integers(0, 4)), random_text(rng, 20), random_text(rng, 30),
+                     random_text(rng, 7),
+                     [(random_text(rng, 12), random_text(rng, 15))
+                      for _ in range(int(rng.integers(0, 12)))])
+                    for _ in range(int(rng.integers(0, 3)))]
+        msg = t[m.DIAGNOSTIC_ARRAY](
+            t["std_msgs/msg/Header"](t["builtin_interfaces/msg/Time"](sec, nsec), frame),
+            [t["diagnostic_msgs/msg/DiagnosticStatus"](
+                level, name, text, hw, [t["diagnostic_msgs/msg/KeyValue"](k, v) for k, v in kv])
+             for level, name, text, hw, kv in statuses])
+        assert writer.encode(sec, nsec, frame, statuses) == REF.serialize(msg, m.DIAGNOSTIC_ARRAY)
+
+
+def test_node_diagnostics_equal_rosbags():
+    rng = np.random.default_rng(21)
+    names = [f"joint{i}" for i in range(7)]
+    for i in range(60):
+        status = Status(
+            seq=i, stamp_ns=int(rng.integers(1, 2**31 * 10**9)),
+            status=str(rng.choice(["ok", "scaled", "stale_state", "guard_rejected"])),
+            method="hqp", fallback=str(rng.choice(["", "dls"])), solve_time_s=1e-4,
+            cycle_time_s=float(rng.random()), state_age_s=float(rng.random()), rate_hz=999.0,
+            scales=rng.random(int(rng.integers(0, 4))), residuals=np.zeros(1),
+            saturated=sorted(set(rng.integers(0, 9, size=int(rng.integers(0, 4))).tolist())),
+            timed_out_targets=["hand"] * int(rng.integers(0, 2)),
+            counters={f"c{k}": int(rng.integers(0, 10**6)) for k in range(36)},
+            detail=random_text(rng, 500) if i % 3 else "")
+        kw = {"name": "redctl: controller", "hardware_id": "panda", "joint_names": names}
+        assert FAST.diagnostics(status, **kw) == REF.diagnostics(status, **kw)
+    status.stamp_ns = 2**31 * 10**9  # past 2038: header.stamp.sec overflows int32, in both
+    for msgs in (FAST, REF):
+        with pytest.raises(struct.error):
+            msgs.diagnostics(status, **kw)

@@ -1,9 +1,9 @@
-"""Accelerated copies of rosbags' CDR for the two messages of every cycle.
+"""Accelerated copies of rosbags' CDR for the messages of every cycle (and /diagnostics).
 
 rosbags (the reference, :class:`~controller.ros2.messages.Ros2Messages`) decodes a 9-joint
 ``sensor_msgs/msg/JointState`` in ~20 us of pure Python (a generated reader, every name
 checked and decoded) and encodes a ``std_msgs/msg/Float64MultiArray`` in ~3.5 us: most of what
-``--ros2`` added to a 1 kHz cycle (docs/ros2.md, "Cost per cycle"). These are the only two
+``--ros2`` added to a 1 kHz cycle (docs/ros2.md, "Cost per cycle"). These are the only
 hand-written CDR paths, each tested equal to rosbags on random messages
 (tests/test_ros2_fastcdr.py):
 
@@ -18,6 +18,8 @@ hand-written CDR paths, each tested equal to rosbags on random messages
 - :class:`Float64ArrayWriter` writes the CDR of ``Float64MultiArray`` with an empty layout: a
   fixed prefix per length (encapsulation header, no dims, data_offset 0, the count, padding
   to 8) followed by the float64 bytes.
+- :class:`DiagnosticsWriter` writes ``/diagnostics`` (10 Hz, ~45 strings: 0.1-0.2 ms through
+  rosbags' message objects, one late cycle in a hundred).
 
 CDR here is XCDR1 as ROS 2 writes it: every primitive aligned to its size, relative to the end
 of the 4-byte encapsulation header; a string is a uint32 length (terminator included), the
@@ -39,6 +41,7 @@ _F64 = np.dtype("<f8")
 _EMPTY = np.zeros(0, dtype=_F64)
 _EMPTY.flags.writeable = False  # shared by every message with an empty sequence
 _frombuffer = np.frombuffer
+_PADS = (b"", b"\0", b"\0\0", b"\0\0\0")
 _new = tuple.__new__  # a NamedTuple without its Python-level __new__ (0.1 us against 0.8 us)
 
 
@@ -69,29 +72,58 @@ class CdrJointState(NamedTuple):
         return self.sec * 1_000_000_000 + self.nanosec
 
 
-def joint_state_layout_matches(store: Any) -> bool:
-    """Whether ``store`` (a rosbags Typestore) defines JointState as the reader reads it."""
+def _plain(desc: Any) -> Any:
+    """A rosbags field description with its enums as names, all the way down."""
+    if isinstance(desc, tuple):
+        return tuple(_plain(d) for d in desc)
+    return getattr(desc, "name", desc)
+
+
+def _layout_matches(store: Any, expected: dict[str, list[tuple[str, Any]]]) -> bool:
+    """Whether ``store`` (a rosbags Typestore) defines each type's fields as ``expected``."""
     try:
-        js = store.get_msgdef("sensor_msgs/msg/JointState").fields
-        header = store.get_msgdef("std_msgs/msg/Header").fields
-        time = store.get_msgdef("builtin_interfaces/msg/Time").fields
+        return all([(name, _plain(desc)) for name, desc in store.get_msgdef(t).fields] == fields
+                   for t, fields in expected.items())
     except KeyError:
         return False
-    base = ("BASE", ("float64", 0))
-    expected_js = [("header", ("NAME", "std_msgs/msg/Header")),
-                   ("name", ("SEQUENCE", (("BASE", ("string", 0)), 0))),
-                   *((f, ("SEQUENCE", (base, 0))) for f in ("position", "velocity", "effort"))]
 
-    def plain(desc: Any) -> Any:  # enums to names, all the way down
-        if isinstance(desc, tuple):
-            return tuple(plain(d) for d in desc)
-        return getattr(desc, "name", desc)
-    return ([(name, plain(desc)) for name, desc in js] == expected_js
-            and [(name, plain(desc)) for name, desc in header] == [
-                ("stamp", ("NAME", "builtin_interfaces/msg/Time")),
-                ("frame_id", ("BASE", ("string", 0)))]
-            and [(name, plain(desc)) for name, desc in time] == [
-                ("sec", ("BASE", ("int32", 0))), ("nanosec", ("BASE", ("uint32", 0)))])
+
+_STRING = ("BASE", ("string", 0))
+_F64_SEQ = ("SEQUENCE", (("BASE", ("float64", 0)), 0))
+_HEADER_LAYOUT = {
+    "std_msgs/msg/Header": [("stamp", ("NAME", "builtin_interfaces/msg/Time")),
+                            ("frame_id", _STRING)],
+    "builtin_interfaces/msg/Time": [("sec", ("BASE", ("int32", 0))),
+                                    ("nanosec", ("BASE", ("uint32", 0)))],
+}
+_JOINT_STATE_LAYOUT = {
+    "sensor_msgs/msg/JointState": [("header", ("NAME", "std_msgs/msg/Header")),
+                                   ("name", ("SEQUENCE", (_STRING, 0))),
+                                   ("position", _F64_SEQ), ("velocity", _F64_SEQ),
+                                   ("effort", _F64_SEQ)],
+    **_HEADER_LAYOUT,
+}
+_DIAGNOSTICS_LAYOUT = {
+    "diagnostic_msgs/msg/DiagnosticArray": [
+        ("header", ("NAME", "std_msgs/msg/Header")),
+        ("status", ("SEQUENCE", (("NAME", "diagnostic_msgs/msg/DiagnosticStatus"), 0)))],
+    "diagnostic_msgs/msg/DiagnosticStatus": [
+        ("level", ("BASE", ("byte", 0))), ("name", _STRING), ("message", _STRING),
+        ("hardware_id", _STRING),
+        ("values", ("SEQUENCE", (("NAME", "diagnostic_msgs/msg/KeyValue"), 0)))],
+    "diagnostic_msgs/msg/KeyValue": [("key", _STRING), ("value", _STRING)],
+    **_HEADER_LAYOUT,
+}
+
+
+def joint_state_layout_matches(store: Any) -> bool:
+    """Whether ``store`` (a rosbags Typestore) defines JointState as the reader reads it."""
+    return _layout_matches(store, _JOINT_STATE_LAYOUT)
+
+
+def diagnostics_layout_matches(store: Any) -> bool:
+    """Whether ``store`` defines DiagnosticArray as :class:`DiagnosticsWriter` writes it."""
+    return _layout_matches(store, _DIAGNOSTICS_LAYOUT)
 
 
 class JointStateReader:
@@ -187,3 +219,50 @@ class Float64ArrayWriter:
                 b"\0" * 4 if count else b"")
             self._prefix[count] = prefix
         return prefix + np.ascontiguousarray(data, dtype=_F64).tobytes()
+
+
+class DiagnosticsWriter:
+    """CDR of ``diagnostic_msgs/msg/DiagnosticArray`` (~4x faster than rosbags' objects).
+
+    Args:
+        store: the rosbags Typestore (a different DiagnosticArray layout disables the writer:
+            :attr:`enabled` False, the caller uses rosbags).
+    """
+
+    def __init__(self, store: Any) -> None:
+        self.enabled = diagnostics_layout_matches(store)
+
+    def encode(self, sec: int, nanosec: int, frame_id: str,
+               statuses: list[tuple[int, str, str, str, list[tuple[str, str]]]]) -> bytes:
+        """The message's bytes; ``statuses``: (level, name, message, hardware_id, key-values).
+
+        ``sec`` [s] and ``nanosec`` [ns]: the header stamp; level: 0..255 (OK, WARN, ERROR,
+        STALE).
+        """
+        out = [CDR_LE + b"\0\0" + _STAMP.pack(sec, nanosec)]
+        pos = 8  # the CDR offset (after the encapsulation header)
+        pack, pads = _U32.pack, _PADS
+
+        def strings(texts: Any) -> None:  # each aligned to 4: length + 1, bytes, a zero
+            nonlocal pos
+            for text in texts:
+                raw = text.encode()
+                pad = -pos & 3
+                out.append(pads[pad] + pack(len(raw) + 1) + raw + b"\0")
+                pos += pad + 5 + len(raw)
+
+        def count(k: int) -> None:  # a sequence's uint32 count, aligned to 4
+            nonlocal pos
+            pad = -pos & 3
+            out.append(pads[pad] + pack(k))
+            pos += pad + 4
+
+        strings((frame_id,))
+        count(len(statuses))
+        for level, name, message, hardware_id, values in statuses:
+            out.append(bytes((level,)))
+            pos += 1
+            strings((name, message, hardware_id))
+            count(len(values))
+            strings(text for kv in values for text in kv)
+        return b"".join(out)

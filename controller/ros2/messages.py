@@ -34,7 +34,7 @@ from controller.node.wire import (
     Status,
     Target,
 )
-from controller.ros2.fastcdr import Float64ArrayWriter, JointStateReader
+from controller.ros2.fastcdr import DiagnosticsWriter, Float64ArrayWriter, JointStateReader
 
 #: drop reasons of ROS inputs beside the node's own (counted ``state_<reason>``, ...)
 MISSING_JOINT = "missing_joint"
@@ -61,14 +61,15 @@ class Ros2Messages:
 
     Args:
         distro: ``jazzy``, ``kilted`` or ``rolling`` (rosbags' type stores).
-        fast: use :mod:`controller.ros2.fastcdr` for the JointState in and the command out
-            (False: rosbags alone, the reference).
+        fast: use :mod:`controller.ros2.fastcdr` for the JointState in, the command out and
+            ``/diagnostics`` (False: rosbags alone, the reference).
     """
 
     def __init__(self, distro: str = "jazzy", *, fast: bool = True) -> None:
         self.store = get_typestore(_STORES[distro])
         self.fast = bool(fast)
         self._f64_writer = Float64ArrayWriter() if self.fast else None
+        self._diag_writer = DiagnosticsWriter(self.store) if self.fast else None
         self.hashes = {t: self.store.hash_rihs01(t) for t in MESSAGE_TYPES}
         t = self.store.types
         self._time, self._header = t["builtin_interfaces/msg/Time"], t["std_msgs/msg/Header"]
@@ -134,8 +135,13 @@ class Ros2Messages:
             "timed_out_targets": " ".join(status.timed_out_targets),
             **{k: str(v) for k, v in status.counters.items()},
         }
-        message = status.status + (f" ({status.detail})" if status.detail else "")
-        diag = self._status(level, name, message[:400], hardware_id,
+        message = (status.status + (f" ({status.detail})" if status.detail else ""))[:400]
+        writer = self._diag_writer
+        if writer is not None and writer.enabled:
+            sec, nsec = divmod(int(status.stamp_ns), 10**9)
+            return writer.encode(sec, nsec, "", [(level, name, message, hardware_id,
+                                                  list(values.items()))])
+        diag = self._status(level, name, message, hardware_id,
                             [self._kv(k, v) for k, v in values.items()])
         return self.serialize(self._diag(self.header(status.stamp_ns), [diag]),
                               DIAGNOSTIC_ARRAY)
