@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
             native_pub.put(cmd.encode("zenoh-ext"))
 
         def ros_state():
-            graph.require_attachment(sample)
+            att.check(sample.attachment.to_bytes())
             m.joint_state(msgs, sample.payload.to_bytes(), matcher, reader).validate(n)
 
         def ros_state_ref():

@@ -107,11 +107,12 @@ class Ros2Bridge:
 
     def _checked(self, decode: Callable[[bytes], Any]) -> Callable[[zenoh.Sample], Any]:
         """``decode`` of the payload, after the attachment check (``malformed`` without one)."""
-        check = self.graph.require_attachment
+        check, layout = att.check, self.options.attachment
 
         def run(sample: zenoh.Sample) -> Any:
+            raw = sample.attachment
             try:
-                check(sample)
+                check(raw.to_bytes() if raw is not None else None, layout)
             except att.AttachmentError as exc:
                 raise PayloadError(MALFORMED, f"attachment: {exc}") from None
             return decode(sample.payload.to_bytes())

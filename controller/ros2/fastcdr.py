@@ -222,7 +222,7 @@ class Float64ArrayWriter:
 
 
 class DiagnosticsWriter:
-    """CDR of ``diagnostic_msgs/msg/DiagnosticArray`` (~4x faster than rosbags' objects).
+    """CDR of ``diagnostic_msgs/msg/DiagnosticArray`` (about 2x faster than rosbags' objects).
 
     Args:
         store: the rosbags Typestore (a different DiagnosticArray layout disables the writer:

@@ -126,11 +126,6 @@ class Ros2Graph:
         raw = sample.attachment
         return att.decode(raw.to_bytes() if raw is not None else None, self.options.attachment)
 
-    def require_attachment(self, sample: zenoh.Sample) -> None:
-        """:meth:`check_attachment` without its value (faster, the same errors)."""
-        raw = sample.attachment
-        att.check(raw.to_bytes() if raw is not None else None, self.options.attachment)
-
     def close(self) -> None:
         """Undeclare every token, subscriber and publisher (idempotent)."""
         entities, self._entities = self._entities, []

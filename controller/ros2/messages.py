@@ -222,9 +222,14 @@ def joint_state(msgs: Ros2Messages, payload: bytes, matcher: JointMatcher,
     ``reader`` (:meth:`Ros2Messages.joint_state_reader`): the fast path, rosbags when None or
     when it declines.
     """
-    msg, stamp = read_joint_state(msgs, payload, reader)
+    msg = reader.read(payload) if reader is not None else None  # read_joint_state, inlined
+    if msg is not None:
+        stamp = msg.sec * 1_000_000_000 + msg.nanosec
+    else:
+        msg = msgs.deserialize(payload, JOINT_STATE)
+        stamp = stamp_ns(msg.header)
     position, velocity = joint_values(msg, matcher)
-    return JointState(stamp_ns=stamp, position=position, velocity=velocity)
+    return JointState(stamp, position, velocity)
 
 
 def check_frame(header: Any, world_frame: str) -> None:
