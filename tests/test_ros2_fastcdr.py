@@ -158,6 +158,7 @@ def test_declines_big_endian_oversized_and_other_layouts():
         assert_same_message(m.read_joint_state(FAST, payload, reader)[0],
                             m.read_joint_state(FAST, big, reader)[0])
     assert reader.read(b"\x00\x01\x00\x00" + bytes(MAX_PAYLOAD_BYTES)) is None
+    assert reader.read(memoryview(payload)) is None and reader.read(payload) is not None
     with pytest.raises(PayloadError) as exc:
         m.joint_state(FAST, b"\x00\x01\x00\x00" + bytes(MAX_PAYLOAD_BYTES),
                       m.JointMatcher(["a"]), reader)

@@ -145,9 +145,10 @@ class JointStateReader:
         self._names: list[str] = []
 
     def read(self, payload: bytes) -> CdrJointState | None:
-        """The message in ``payload``, or None when rosbags must decide (see the module)."""
+        """The message in ``payload`` (bytes), or None when rosbags must decide (the module)."""
         n = len(payload)
-        if not self.enabled or n > self._max_bytes or payload[:2] != CDR_LE:
+        if (not self.enabled or n > self._max_bytes or type(payload) is not bytes
+                or payload[:2] != CDR_LE):
             return None
         try:
             return self._read(payload, n)
