@@ -47,6 +47,7 @@ alone) and restores it after.
 from __future__ import annotations
 
 import json
+import struct
 import sys
 import threading
 import time
@@ -442,13 +443,17 @@ class ControlNode:
                 self.counters.inc("publish_errors")
 
     def _put_ros2(self, publish: Any, message: Any) -> None:
-        """``publish(message)`` on the ROS 2 side, unless closed (publish errors counted)."""
+        """``publish(message)`` on the ROS 2 side, unless closed (publish errors counted).
+
+        An encoding error (a value CDR cannot hold, e.g. a stamp past 2038 in a 32-bit
+        ``sec``) is counted too: the ROS side never stops the native command stream.
+        """
         with self._pub_lock:
             if self._closed:
                 return
             try:
                 publish(message)
-            except zenoh.ZError:
+            except (zenoh.ZError, ValueError, OverflowError, struct.error):
                 self.counters.inc("publish_errors")
 
     def _status(self, cmd: Command, result: CycleResult | None, age: float,
