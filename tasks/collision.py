@@ -24,14 +24,16 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
-from controller.collision.scene import CollisionScene
+from controller.collision.scene import NO_PAIRS, CollisionScene, NearPairs, PairDistance
 from controller.errors import InputError
 from tasks import _common as c
 from tasks.base import Task
 
-_WORLD = pin.ReferenceFrame.WORLD
+#: eps[i, j, k]: (p x n)_i = eps[i, j, k] p_j n_k
+_LEVI_CIVITA = np.zeros((3, 3, 3))
+for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _LEVI_CIVITA[_i, _j, _k], _LEVI_CIVITA[_i, _k, _j] = 1.0, -1.0
 
 
 def _names(value: Any, what: str) -> str | list[str]:
@@ -91,9 +93,25 @@ class CollisionTask(Task):
                                              self_collision=self,
                                              links=_names(links, "links"))
         task.self_collision = self
-        task._joints = [int(o.parentJoint) for o in task.scene.geometry_model.geometryObjects]
-        #: the pairs of the last fill, nearest first (:class:`PairDistance`)
-        task.active: list = []
+        # per pair of the scene: (2, n) the columns of the joint Jacobians that move its
+        # bodies, signed (-1 for body a, +1 for body b; none for an obstacle or a body on the
+        # universe), and its obstacle (or -1)
+        model, gm, scene = robot.model, task.scene.geometry_model, task.scene
+        support = np.zeros((gm.ngeoms, robot.n))
+        for g, obj in enumerate(gm.geometryObjects):
+            for joint in list(model.supports[int(obj.parentJoint)])[1:]:
+                j = model.joints[joint]
+                support[g, j.idx_v:j.idx_v + j.nv] = 1.0
+        ends = scene.pairs_array
+        task._signed_support = np.stack([-support[ends[:, 0]], support[ends[:, 1]]], axis=1)
+        task._obstacle = np.where(ends[:, 1] >= scene.n_bodies, ends[:, 1] - scene.n_bodies, -1)
+        #: the pairs of the last fill, nearest first (arrays; :attr:`active` as a list)
+        task.nearest: NearPairs = NO_PAIRS
+
+    @property
+    def active(self) -> list[PairDistance]:
+        """The pairs of the last fill, nearest first (:class:`PairDistance`, one per row)."""
+        return self.nearest.as_list()
 
     @property
     def dim(self) -> int:
@@ -103,49 +121,34 @@ class CollisionTask(Task):
     def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
         """The rows of the nearest active pairs (see the module doc); the rest inactive.
 
-        Row ``n^T (J_b(p_b) - J_a(p_a))`` from the world-frame spatial joint Jacobians
-        (pinocchio ``WORLD``: ``v(p) = v_o + w x p``, so ``n . v(p) = [n, p x n] . J``), one
-        Jacobian read per joint.
+        Row ``n^T (J_b(p_b) - J_a(p_a))`` from the world-frame spatial Jacobian of every joint
+        that ``Robot.update`` left in ``robot.data.J`` (pinocchio ``WORLD``: ``v(p) = v_o + w x
+        p``, so ``n . v(p) = [n, p x n] . J``), one product for all pairs, then the columns of
+        each body's joint support kept. (One pair at a time, the same numbers:
+        :func:`controller.collision.reference.reference_rows`.)
         """
-        active = self.scene.distances(self.pairs, self.influence_distance, limit=self.max_rows)
-        self.active = active
-        A[...] = 0.0
-        lower[...] = -np.inf
+        near = self.scene.nearest(self.pairs, self.influence_distance, limit=self.max_rows)
+        self.nearest = near
+        k = near.pair.size
+        A[k:] = 0.0
+        lower[k:] = -np.inf
         upper[...] = np.inf
-        k = len(active)
         if not k:
             return
-        pairs, joints, nb = self.scene.pairs, self._joints, self.scene.n_bodies
-        ends = [pairs[res.pair] for res in active]
-        # the Jacobians of the joints involved (slot 0: the universe, J = 0), one read each
-        slots = {0: 0}
-        owners = np.array([[slots.setdefault(joints[g], len(slots)) for g in pair]
-                           for pair in ends])
-        jac = np.zeros((len(slots), 6, robot.n))
-        model, data = robot.model, robot.data
-        for joint, slot in slots.items():
-            if joint:
-                jac[slot] = pin.getJointJacobian(model, data, joint, _WORLD).reshape(6, -1)
-        normals = np.array([res.normal for res in active])
-        mix = np.empty((2, k, 6))  # [n, p x n] at p_a and p_b
-        mix[:, :, :3] = normals
-        nx, ny, nz = normals[:, 0], normals[:, 1], normals[:, 2]
-        for side, points in enumerate((np.array([res.point_a for res in active]),
-                                       np.array([res.point_b for res in active]))):
-            px, py, pz = points[:, 0], points[:, 1], points[:, 2]
-            mix[side, :, 3] = py * nz - pz * ny
-            mix[side, :, 4] = pz * nx - px * nz
-            mix[side, :, 5] = px * ny - py * nx
-        A[:k] = np.einsum("kc,kcn->kn", mix[1], jac[owners[:, 1]]) \
-            - np.einsum("kc,kcn->kn", mix[0], jac[owners[:, 0]])
-        bound = self.gain * (self.safety_distance - np.array([res.distance for res in active]))
-        moving = [(row, b - nb) for row, (_a, b) in enumerate(ends) if b >= nb]
-        if moving and self.scene.velocities.any():  # d_dot = n.(v_b - J_a qdot)
-            rows, obs = zip(*moving)
-            rows_a = np.array(rows)
-            bound[rows_a] -= np.einsum("kc,kc->k", normals[rows_a],
-                                       self.scene.velocities[np.array(obs)])
-        lower[:k] = bound
+        mix = np.empty((k, 2, 6))  # [n, p x n] at p_a and p_b
+        mix[:, :, :3] = near.normal[:, None]
+        np.einsum("ijk,bsj,bk->bsi", _LEVI_CIVITA, near.points, near.normal, out=mix[:, :, 3:])
+        # (k, 2, n) rows at both ends, each kept on its body's columns, a's subtracted
+        np.einsum("ksn,ksn->kn", mix @ robot.data.J.reshape(6, -1),
+                  self._signed_support[near.pair], out=A[:k])
+        bound = lower[:k]
+        np.subtract(self.safety_distance, near.distance, out=bound)
+        bound *= self.gain
+        velocities = self.scene.velocities
+        if velocities.any():  # a moving obstacle: d_dot = n.(v_b - J_a qdot)
+            obs = self._obstacle[near.pair]
+            moving = obs >= 0
+            bound[moving] -= np.einsum("kc,kc->k", near.normal[moving], velocities[obs[moving]])
 
     def jacobian(self, robot: Any) -> np.ndarray:
         """(max_rows, n): ``n^T (J_b - J_a)`` of the active pairs, zero rows after them."""
@@ -163,6 +166,5 @@ class CollisionTask(Task):
         """``d_s - d`` [m] of the active rows (positive inside the safety distance), 0 after."""
         self.fill(robot, np.zeros((self.dim, robot.n)), np.zeros(self.dim), np.zeros(self.dim))
         out = np.zeros(self.dim)
-        for row, res in enumerate(self.active):
-            out[row] = self.safety_distance - res.distance
+        out[:self.nearest.pair.size] = self.safety_distance - self.nearest.distance
         return out

@@ -162,6 +162,55 @@ def test_witness_points_and_normal_conventions(panda):
         scene.set_pose("ball", [0, 0, 0], [0, 0, 0, 0])
 
 
+def test_vectorised_rows_equal_the_per_pair_reference(panda):
+    """fill (culling, one product for all rows) = the per-pair reference, to 1e-12.
+
+    Panda (URDF hulls, self pairs, spheres, a box, a floor, a moving sphere; 12 rows, often
+    more pairs in range, so the truncation to the nearest is exercised) and a DH arm
+    (capsules). coal warm-starts each pair from its last query, so both start cold
+    (``reset_queries``): then the same pairs give the same numbers.
+    """
+    from controller.collision.reference import reference_rows
+    arm = Robot.from_dh([{"alpha": np.pi / 2, "a": 0.0, "d": 0.3},
+                         {"alpha": 0.0, "a": 0.4, "d": 0.0},
+                         {"alpha": 0.0, "a": 0.35, "d": 0.0}])
+    ball = {"shape": "sphere", "radius": 0.06}
+    cases = [
+        (panda, [ObstacleSpec(name="b1", position=[0.45, 0.1, 0.4], **ball),
+                 ObstacleSpec(name="b2", position=[0.2, -0.3, 0.6], **ball),
+                 ObstacleSpec(name="crate", shape="box", size=[0.2, 0.3, 0.1],
+                              position=[0.5, 0.0, 0.15]),
+                 ObstacleSpec(name="floor", shape="halfspace", normal=[0.0, 0.0, 1.0],
+                              offset=-0.05)], None),
+        (arm, [ObstacleSpec(name="b1", position=[0.3, 0.2, 0.4], **ball)],
+         robot_bodies(arm, radius=0.04)),
+    ]
+    rng = np.random.default_rng(16)
+    filled = truncated = 0
+    for robot, obstacles, bodies in cases:
+        scene = CollisionScene(robot, obstacles, bodies=bodies)
+        scene.set_velocity("b1", [0.1, -0.2, 0.3])
+        robot.collision = scene
+        task = CollisionTask("avoid", robot, influence_distance=0.3, max_rows=12)
+        A, lo, up = np.full((12, robot.n), 7.0), np.full(12, 7.0), np.full(12, 7.0)
+        for _ in range(25):
+            robot.update(robot.random_configuration(rng))
+            scene.reset_queries()
+            task.fill(robot, A, lo, up)
+            scene.reset_queries()
+            A_ref, lo_ref, up_ref = reference_rows(task, robot)
+            k = task.nearest.pair.size
+            assert np.all(np.diff(task.nearest.distance) >= 0.0)  # nearest first
+            np.testing.assert_allclose(A, A_ref, rtol=0.0, atol=1e-12)
+            np.testing.assert_allclose(lo, lo_ref, rtol=0.0, atol=1e-12)
+            assert (up == np.inf).all() and (up_ref == np.inf).all()
+            assert (lo[k:] == -np.inf).all() and (A[k:] == 0.0).all()
+            filled += k
+            truncated += len(scene.distances(task.pairs, 0.3)) > 12
+        assert filled > 12 * 25 // 3
+    assert truncated >= 5
+
+
 def _segment_point_distance(p0: np.ndarray, p1: np.ndarray, c: np.ndarray) -> float:
     t = np.clip((c - p0) @ (p1 - p0) / max((p1 - p0) @ (p1 - p0), 1e-18), 0.0, 1.0)
     return float(np.linalg.norm(p0 + t * (p1 - p0) - c))

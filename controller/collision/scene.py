@@ -27,11 +27,12 @@ from controller.collision.shapes import ObstacleSpec, quaternion_rotation
 from controller.errors import InputError, UnknownNameError
 from controller.robot import Robot
 
-_compute_distance = pin.computeDistance
-
 
 def _first(item: tuple) -> float:
     return item[0]
+
+
+_compute_distance = pin.computeDistance
 
 
 class PairDistance(NamedTuple):
@@ -49,6 +50,49 @@ class PairDistance(NamedTuple):
     point_a: np.ndarray
     point_b: np.ndarray
     normal: np.ndarray
+
+
+class NearPairs(NamedTuple):
+    """The pairs closer than a threshold at the robot's last update, nearest first (arrays).
+
+    Attributes:
+        pair: (k,) indices in :attr:`CollisionScene.pairs`.
+        distance: (k,) signed distances [m], paddings taken off (< 0: overlapping).
+        points: (k, 2, 3) witness points [m, world]: ``points[:, 0]`` on body a,
+            ``points[:, 1]`` on body b.
+        normal: (k, 3) unit vectors from body a towards body b [world].
+    """
+
+    pair: np.ndarray
+    distance: np.ndarray
+    points: np.ndarray
+    normal: np.ndarray
+
+    @property
+    def point_a(self) -> np.ndarray:
+        """(k, 3) witness points on body a [m, world]."""
+        return self.points[:, 0]
+
+    @property
+    def point_b(self) -> np.ndarray:
+        """(k, 3) witness points on body b [m, world]."""
+        return self.points[:, 1]
+
+    def as_list(self) -> list[PairDistance]:
+        """One :class:`PairDistance` per pair (copies of the rows)."""
+        return [PairDistance(k, d, pa.copy(), pb.copy(), n.copy())
+                for k, d, pa, pb, n in zip(self.pair.tolist(), self.distance.tolist(),
+                                           self.point_a, self.point_b, self.normal)]
+
+
+def _frozen(shape: tuple, dtype: type = float) -> np.ndarray:
+    out = np.zeros(shape, dtype=dtype)
+    out.flags.writeable = False
+    return out
+
+
+#: no pair (read-only arrays)
+NO_PAIRS = NearPairs(_frozen((0,), int), _frozen((0,)), _frozen((0, 2, 3)), _frozen((0, 3)))
 
 
 class CollisionScene:
@@ -96,15 +140,16 @@ class CollisionScene:
         for a, b in pairs:
             gm.addCollisionPair(pin.CollisionPair(a, b))
         self.pairs = pairs
+        #: (number of pairs, 2) the pairs as an array
+        self.pairs_array = np.array(pairs, dtype=int).reshape(-1, 2)
         self.self_pair = np.arange(len(pairs)) >= n_obstacle_pairs
         self.geometry_model = gm
-        self.geometry_data = pin.GeometryData(gm)
-        for req in self.geometry_data.distanceRequests:
-            req.enable_signed_distance = True
+        self.reset_queries()
         pad = np.zeros(gm.ngeoms)
         pad[:self.n_bodies] = self.bodies.padding
         self._pad = pad[np.array([a for a, _ in pairs], dtype=int)] \
             + pad[np.array([b for _, b in pairs], dtype=int)] if pairs else np.zeros(0)
+        self._pad_list = self._pad.tolist()
         self._pa = np.array([a for a, _ in pairs], dtype=int)
         self._pb = np.array([b for _, b in pairs], dtype=int)
         self._build_groups()
@@ -112,6 +157,18 @@ class CollisionScene:
         self._version = 0
         self._seen_version = -1
         self._selection: tuple | None = None
+
+    def reset_queries(self) -> None:
+        """A new :attr:`geometry_data`: coal's per-pair warm starts forgotten.
+
+        coal starts each pair's GJK from that pair's last query, so a distance depends a
+        little (to GJK's tolerance, ~1e-7 m; witness points on flat faces more) on which
+        queries ran before; after this call, the next queries depend on the placements only.
+        """
+        self.geometry_data = pin.GeometryData(self.geometry_model)
+        for req in self.geometry_data.distanceRequests:
+            req.enable_signed_distance = True
+        self._stamp = -1
 
     def _build_groups(self) -> None:
         """Bounding spheres for culling: one per geometry, its centre in the parent joint."""
@@ -136,7 +193,8 @@ class CollisionScene:
         self._moving_bodies = np.array([i for i, j in enumerate(joints) if j > 0], dtype=int)
         slot = {j: k for k, j in enumerate(self._moving_joints)}
         self._body_slot = np.array([slot[joints[i]] for i in self._moving_bodies], dtype=int)
-        self._moving_local = self._local[self._moving_bodies]
+        self._moving_local_h = np.hstack([self._local[self._moving_bodies],
+                                          np.ones((len(self._moving_bodies), 1))])
         for name in self.obstacle_names:
             self._place(name)
 
@@ -233,53 +291,78 @@ class CollisionScene:
                                      self.geometry_data)
         if self._moving_joints:
             oMi = robot.data.oMi
-            H = np.array([oMi[j].homogeneous for j in self._moving_joints])[self._body_slot]
-            self._world[self._moving_bodies] = np.einsum(
-                "bij,bj->bi", H[:, :3, :3], self._moving_local) + H[:, :3, 3]
+            H = np.array([oMi[j].homogeneous for j in self._moving_joints])
+            self._world[self._moving_bodies] = np.einsum(  # [R p] (c, 1) per body
+                "bij,bj->bi", H[self._body_slot, :3], self._moving_local_h)
         self._stamp, self._seen_version = robot.stamp, self._version
 
-    def distances(self, pairs: np.ndarray, threshold: float, *, limit: int | None = None
-                  ) -> list[PairDistance]:
+    def nearest(self, pairs: np.ndarray, threshold: float, *, limit: int | None = None
+                ) -> NearPairs:
         """The pairs of ``pairs`` with ``distance < threshold`` [m], nearest first (``limit``).
 
-        Call after ``robot.update(q)``; :meth:`refresh` runs here when needed.
+        Call after ``robot.update(q)``; :meth:`refresh` runs here when needed. The bounding
+        spheres cull in one vectorised pass, coal runs on the rest (one
+        ``pinocchio.computeDistance`` each), the witness points are read for the kept ones only.
+        The arrays are new each call. (One pair at a time, the same numbers:
+        :func:`controller.collision.reference.reference_distances`.)
         """
         self.refresh()
         if pairs.size == 0:
-            return []
+            return NO_PAIRS
         sel = self._selection
-        if sel is None or sel[0] is not pairs:  # per-selection index arrays, built once
-            sel = self._selection = (pairs, self._pa[pairs], self._pb[pairs], self._pad[pairs],
-                                     self._radius[self._pa[pairs]] + self._radius[self._pb[pairs]])
-        _, a, b, pad_sel, reach = sel
+        if sel is None or sel[0] is not pairs or sel[1] != threshold:
+            sel = self._selection = self._select(pairs, threshold)
+        _, _, a, b, limit2 = sel
         diff = self._world[a] - self._world[b]
-        # (an unbounded body, a halfspace, has radius inf: gap -inf, never culled; no pair
-        # has two unbounded bodies, so no inf - inf)
-        gap = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - reach - pad_sel
-        near = pairs[gap < threshold]
-        gm, gd, pad = self.geometry_model, self.geometry_data, self._pad
+        near = pairs[np.einsum("ij,ij->i", diff, diff) < limit2].tolist()
+        gm, gd, compute, pad = self.geometry_model, self.geometry_data, _compute_distance, \
+            self._pad_list
         found = []
-        for k in near.tolist():
-            res = _compute_distance(gm, gd, k)
+        for k in near:  # coal, through pinocchio (its per-pair request and warm start)
+            res = compute(gm, gd, k)
             d = res.min_distance - pad[k]
             if d < threshold:
                 found.append((d, k, res))
-        found.sort(key=_first)
+        if not found:
+            return NO_PAIRS
+        found.sort(key=_first)  # stable: ties keep the order of ``pairs``
         if limit is not None:
             del found[limit:]
-        out = []
-        for d, k, res in found:
-            pa, pb = res.getNearestPoint1(), res.getNearestPoint2()
-            n = res.normal
-            nx, ny, nz = n.tolist()
-            norm2 = nx * nx + ny * ny + nz * nz
-            if abs(norm2 - 1.0) > 1e-12:  # coal's normal is a unit vector, except at contact
-                if norm2 < 1e-24:  # touching at one point: the normal from the witness points
-                    n = pb - pa
-                    norm2 = max(float(n.dot(n)), 1e-24)
-                n = n / math.sqrt(norm2)
-            out.append(PairDistance(k, d, pa, pb, n))
-        return out
+        # (k, 3, 3): p_a, p_b, n of each pair
+        witness = np.array([(r.getNearestPoint1(), r.getNearestPoint2(), r.normal)
+                            for _d, _k, r in found])
+        normal = witness[:, 2]
+        norm2 = np.einsum("ij,ij->i", normal, normal)
+        if np.abs(norm2 - 1.0).max() > 1e-12:  # coal's normal is a unit vector, except at contact
+            for i, n2 in enumerate(norm2.tolist()):
+                if abs(n2 - 1.0) > 1e-12:
+                    n = normal[i]
+                    if n2 < 1e-24:  # touching at one point: the normal from the witness points
+                        n = witness[i, 1] - witness[i, 0]
+                        n2 = max(float(n.dot(n)), 1e-24)
+                    normal[i] = n / math.sqrt(n2)
+        return NearPairs(np.array([k for _d, k, _r in found]),
+                         np.array([d for d, _k, _r in found]), witness[:, :2], normal)
+
+    def _select(self, pairs: np.ndarray, threshold: float) -> tuple:
+        """Per-selection culling arrays: the geometries and the squared centre distance limit.
+
+        A pair is kept when its bounding spheres are closer than ``threshold`` (paddings off):
+        ``|c_a - c_b| - r_a - r_b - pad < threshold``, i.e. ``|c_a - c_b|^2 < limit2`` with
+        ``limit2 = (threshold + r_a + r_b + pad)^2`` (a hair larger: never culls a kept pair;
+        -1 when the sum is negative; inf for an unbounded body, a halfspace).
+        """
+        a, b = self._pa[pairs], self._pb[pairs]
+        reach = threshold + self._radius[a] + self._radius[b] + self._pad[pairs]
+        with np.errstate(invalid="ignore"):
+            limit2 = np.where(reach > 0.0, (reach * (1.0 + 1e-9)) ** 2, -1.0)
+        return pairs, threshold, a, b, limit2
+
+    def distances(self, pairs: np.ndarray, threshold: float, *, limit: int | None = None
+                  ) -> list[PairDistance]:
+        """:meth:`nearest` as one :class:`PairDistance` per pair, nearest first."""
+        found = self.nearest(pairs, threshold, limit=limit)
+        return found.as_list()
 
     def min_distance(self, pairs: np.ndarray | None = None) -> float:
         """The smallest distance [m] over ``pairs`` (default all) at the robot's last update."""
