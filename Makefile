@@ -5,19 +5,19 @@ PY := $(VENV)/bin/python
 
 .PHONY: demo test bench lint clean
 
-$(VENV)/.stamp-base: pyproject.toml setup.py $(wildcard controller/methods/*/*.pyx controller/methods/*.pxi)
+$(VENV)/.stamp-base: pyproject.toml setup.py $(wildcard controller/methods/*/*.pyx controller/methods/*.pxi controller/collision/*.pyx)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e .
 	touch $@
 
-$(VENV)/.stamp-test: pyproject.toml setup.py $(wildcard controller/methods/*/*.pyx controller/methods/*.pxi)
+$(VENV)/.stamp-test: pyproject.toml setup.py $(wildcard controller/methods/*/*.pyx controller/methods/*.pxi controller/collision/*.pyx)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test]'
 	touch $@
 
-$(VENV)/.stamp-dev: pyproject.toml setup.py $(wildcard controller/methods/*/*.pyx controller/methods/*.pxi)
+$(VENV)/.stamp-dev: pyproject.toml setup.py $(wildcard controller/methods/*/*.pyx controller/methods/*.pxi controller/collision/*.pyx)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev]'

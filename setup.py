@@ -1,10 +1,10 @@
-"""Build of redctl's compiled kernels (optional): the hot paths of hqp and sns.
+"""Build of redctl's compiled kernels (optional): the hot paths of hqp, sns and collision.
 
 Everything else is in pyproject.toml. Each kernel is a Cython extension calling LAPACK and
 BLAS through scipy.linalg.cython_lapack / cython_blas; when it cannot be compiled (no C
 compiler, a failing compiler), the install goes on without it and redctl runs the same
 computation in Python (the reference paths: controller.methods.hqp.cascade and
-controller.methods.sns.level). ``redctl bench`` prints which kernels are compiled.
+controller.methods.sns.level, controller.collision.reference). ``redctl bench`` prints which kernels are compiled.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ from setuptools.command.build_ext import build_ext
 
 #: (module, source): the closed-form HQP cascade and unsaturated SNS
 KERNELS = [("controller.methods.hqp._kernel", "controller/methods/hqp/_kernel.pyx"),
-           ("controller.methods.sns._kernel", "controller/methods/sns/_kernel.pyx")]
+           ("controller.methods.sns._kernel", "controller/methods/sns/_kernel.pyx"),
+           ("controller.collision._kernel", "controller/collision/_kernel.pyx")]
 #: where the kernels' shared Cython include (``_ckernel_common.pxi``) is found
 INCLUDE_PATH = ["controller/methods"]
 

@@ -25,15 +25,18 @@ from typing import Any
 
 import numpy as np
 
-from controller.collision.scene import NO_PAIRS, CollisionScene, NearPairs, PairDistance
+from controller.collision.pairs import NO_PAIRS, NearPairs, PairDistance
+from controller.collision.reference import reference_distances, reference_rows
+from controller.collision.scene import CollisionScene
 from controller.errors import InputError
 from tasks import _common as c
 from tasks.base import Task
 
-#: eps[i, j, k]: (p x n)_i = eps[i, j, k] p_j n_k
-_LEVI_CIVITA = np.zeros((3, 3, 3))
-for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-    _LEVI_CIVITA[_i, _j, _k], _LEVI_CIVITA[_i, _k, _j] = 1.0, -1.0
+try:  # the compiled rows (setup.py); without it, the per-pair reference runs
+    from controller.collision._kernel import damper_rows as _damper_rows
+except ImportError:  # pragma: no cover - exercised where no C compiler is found
+    _damper_rows = None
+COMPILED_KERNEL = _damper_rows is not None
 
 
 def _names(value: Any, what: str) -> str | list[str]:
@@ -103,8 +106,10 @@ class CollisionTask(Task):
                 j = model.joints[joint]
                 support[g, j.idx_v:j.idx_v + j.nv] = 1.0
         ends = scene.pairs_array
-        task._signed_support = np.stack([-support[ends[:, 0]], support[ends[:, 1]]], axis=1)
-        task._obstacle = np.where(ends[:, 1] >= scene.n_bodies, ends[:, 1] - scene.n_bodies, -1)
+        task._signed_support = np.ascontiguousarray(
+            np.stack([-support[ends[:, 0]], support[ends[:, 1]]], axis=1))
+        task._obstacle = np.where(ends[:, 1] >= scene.n_bodies, ends[:, 1] - scene.n_bodies,
+                                  -1).astype(np.int64)
         #: the pairs of the last fill, nearest first (arrays; :attr:`active` as a list)
         task.nearest: NearPairs = NO_PAIRS
 
@@ -123,32 +128,22 @@ class CollisionTask(Task):
 
         Row ``n^T (J_b(p_b) - J_a(p_a))`` from the world-frame spatial Jacobian of every joint
         that ``Robot.update`` left in ``robot.data.J`` (pinocchio ``WORLD``: ``v(p) = v_o + w x
-        p``, so ``n . v(p) = [n, p x n] . J``), one product for all pairs, then the columns of
-        each body's joint support kept. (One pair at a time, the same numbers:
-        :func:`controller.collision.reference.reference_rows`.)
+        p``, so ``n . v(p) = [n, p x n] . J``) on the columns of each body's joint support, in
+        one compiled call (``controller/collision/_kernel.pyx``). Without the compiled kernel,
+        the same numbers one pair at a time: :func:`controller.collision.reference.reference_rows`.
         """
+        if not COMPILED_KERNEL:
+            active = reference_distances(self.scene, self.pairs, self.influence_distance,
+                                         limit=self.max_rows)
+            self.nearest = NearPairs.from_list(active)
+            A[...], lower[...], upper[...] = reference_rows(self, robot, active)
+            return
         near = self.scene.nearest(self.pairs, self.influence_distance, limit=self.max_rows)
         self.nearest = near
-        k = near.pair.size
-        A[k:] = 0.0
-        lower[k:] = -np.inf
-        upper[...] = np.inf
-        if not k:
-            return
-        mix = np.empty((k, 2, 6))  # [n, p x n] at p_a and p_b
-        mix[:, :, :3] = near.normal[:, None]
-        np.einsum("ijk,bsj,bk->bsi", _LEVI_CIVITA, near.points, near.normal, out=mix[:, :, 3:])
-        # (k, 2, n) rows at both ends, each kept on its body's columns, a's subtracted
-        np.einsum("ksn,ksn->kn", mix @ robot.data.J.reshape(6, -1),
-                  self._signed_support[near.pair], out=A[:k])
-        bound = lower[:k]
-        np.subtract(self.safety_distance, near.distance, out=bound)
-        bound *= self.gain
         velocities = self.scene.velocities
-        if velocities.any():  # a moving obstacle: d_dot = n.(v_b - J_a qdot)
-            obs = self._obstacle[near.pair]
-            moving = obs >= 0
-            bound[moving] -= np.einsum("kc,kc->k", near.normal[moving], velocities[obs[moving]])
+        _damper_rows(near.points, near.normal, near.distance, near.pair, self._signed_support,
+                     robot.data.J.reshape(6, -1), self.gain, self.safety_distance,
+                     self._obstacle, velocities, bool(velocities.any()), A, lower, upper)
 
     def jacobian(self, robot: Any) -> np.ndarray:
         """(max_rows, n): ``n^T (J_b - J_a)`` of the active pairs, zero rows after them."""

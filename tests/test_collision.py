@@ -162,8 +162,8 @@ def test_witness_points_and_normal_conventions(panda):
         scene.set_pose("ball", [0, 0, 0], [0, 0, 0, 0])
 
 
-def test_vectorised_rows_equal_the_per_pair_reference(panda):
-    """fill (culling, one product for all rows) = the per-pair reference, to 1e-12.
+def test_compiled_rows_equal_the_per_pair_reference(panda, monkeypatch):
+    """fill (culling, all rows in one compiled call) = the per-pair reference, to 1e-12.
 
     Panda (URDF hulls, self pairs, spheres, a box, a floor, a moving sphere; 12 rows, often
     more pairs in range, so the truncation to the nearest is exercised) and a DH arm
@@ -209,6 +209,16 @@ def test_vectorised_rows_equal_the_per_pair_reference(panda):
             truncated += len(scene.distances(task.pairs, 0.3)) > 12
         assert filled > 12 * 25 // 3
     assert truncated >= 5
+    # without the compiled kernel, fill runs the reference itself (the same rows)
+    import controller.collision.scene as scene_module
+    import tasks.collision as task_module
+    monkeypatch.setattr(scene_module, "COMPILED_KERNEL", False)
+    monkeypatch.setattr(task_module, "COMPILED_KERNEL", False)
+    scene.reset_queries()
+    task.fill(robot, A, lo, up)
+    np.testing.assert_allclose(A, A_ref, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(lo, lo_ref, rtol=0.0, atol=1e-12)
+    assert [p.pair for p in task.active] == task.nearest.pair.tolist()
 
 
 def _segment_point_distance(p0: np.ndarray, p1: np.ndarray, c: np.ndarray) -> float:

@@ -66,9 +66,11 @@ def machine() -> dict[str, Any]:
 
 def compiled_kernels() -> str:
     """Which hot paths run compiled (setup.py builds them where a C compiler is found)."""
+    from controller.collision import scene as collision
     from controller.methods import hqp, sns
 
-    names = [name for name, module in (("hqp", hqp), ("sns", sns)) if module.COMPILED_KERNEL]
+    names = [name for name, module in (("hqp", hqp), ("sns", sns), ("collision", collision))
+             if module.COMPILED_KERNEL]
     return "compiled kernels: " + (", ".join(names) if names else "none (Python references)")
 
 

@@ -1,10 +1,11 @@
-"""The readable per-pair reference of the collision distances and rows (tests only).
+"""The readable per-pair reference of the collision distances and rows.
 
 :meth:`CollisionScene.nearest <controller.collision.scene.CollisionScene.nearest>` and
-:meth:`CollisionTask.fill <tasks.collision.CollisionTask.fill>` are the vectorised versions used
-every cycle; these two functions compute the same numbers one pair at a time (one
-``pinocchio.computeDistance`` and one ``pinocchio.getJointJacobian`` per pair, no culling, no
-masks), and ``tests/test_collision.py`` checks that both agree to 1e-12.
+:meth:`CollisionTask.fill <tasks.collision.CollisionTask.fill>` run the compiled kernel
+(``_kernel.pyx``: culling by bounding spheres, all rows in one call) every cycle; these two
+functions compute the same numbers one pair at a time (one ``pinocchio.computeDistance`` and
+one ``pinocchio.getJointJacobian`` per pair, no culling, no masks). They run instead when the
+kernel is not compiled; ``tests/test_collision.py`` checks that both agree to 1e-12.
 """
 
 from __future__ import annotations
@@ -15,10 +16,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from controller.collision.scene import CollisionScene, PairDistance
+from controller.collision.pairs import PairDistance
 
 
-def reference_distances(scene: CollisionScene, pairs: np.ndarray, threshold: float, *,
+def reference_distances(scene: Any, pairs: np.ndarray, threshold: float, *,
                         limit: int | None = None) -> list[PairDistance]:
     """The pairs of ``pairs`` with distance < ``threshold`` [m], nearest first, one by one."""
     scene.refresh()
@@ -42,18 +43,21 @@ def reference_distances(scene: CollisionScene, pairs: np.ndarray, threshold: flo
     return out
 
 
-def reference_rows(task: Any, robot: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def reference_rows(task: Any, robot: Any, active: list[PairDistance] | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, lower, upper) of a :class:`~tasks.collision.CollisionTask`, one pair at a time.
 
     Row ``n^T (J_b(p_b) - J_a(p_a))`` with ``J(p) = J_v - [p - p_joint]x J_w`` of the body's
     joint (pinocchio ``LOCAL_WORLD_ALIGNED`` joint Jacobian; zero for an obstacle), lower bound
-    ``gain (d_s - d) - n^T v_b`` (``v_b`` a moving obstacle's velocity), upper ``+inf``.
+    ``gain (d_s - d) - n^T v_b`` (``v_b`` a moving obstacle's velocity), upper ``+inf``;
+    ``active``: the pairs (default: :func:`reference_distances` of the task's).
     """
     scene = task.scene
     A = np.zeros((task.max_rows, robot.n))
     lower, upper = np.full(task.max_rows, -np.inf), np.full(task.max_rows, np.inf)
-    active = reference_distances(scene, task.pairs, task.influence_distance,
-                                 limit=task.max_rows)
+    if active is None:
+        active = reference_distances(scene, task.pairs, task.influence_distance,
+                                     limit=task.max_rows)
 
     def point_jacobian(geom: int, p: np.ndarray) -> np.ndarray:
         joint = int(scene.geometry_model.geometryObjects[geom].parentJoint)

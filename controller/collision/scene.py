@@ -15,14 +15,14 @@ of the bodies (coal's local AABB centre and radius).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
-from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from controller.collision.geometry import RobotBodies, robot_bodies
+from controller.collision.pairs import NO_PAIRS, NearPairs, PairDistance
+from controller.collision.reference import reference_distances
 from controller.collision.shapes import ObstacleSpec, quaternion_rotation
 from controller.errors import InputError, UnknownNameError
 from controller.robot import Robot
@@ -33,66 +33,14 @@ def _first(item: tuple) -> float:
 
 
 _compute_distance = pin.computeDistance
-
-
-class PairDistance(NamedTuple):
-    """One pair's distance at the robot's last update.
-
-    Attributes:
-        pair: index of the pair in :attr:`CollisionScene.pairs`.
-        distance: signed distance [m], paddings taken off (< 0: overlapping).
-        point_a, point_b: witness points [m, world] on body a and body b.
-        normal: (3,) unit vector from body a towards body b [world].
-    """
-
-    pair: int
-    distance: float
-    point_a: np.ndarray
-    point_b: np.ndarray
-    normal: np.ndarray
-
-
-class NearPairs(NamedTuple):
-    """The pairs closer than a threshold at the robot's last update, nearest first (arrays).
-
-    Attributes:
-        pair: (k,) indices in :attr:`CollisionScene.pairs`.
-        distance: (k,) signed distances [m], paddings taken off (< 0: overlapping).
-        points: (k, 2, 3) witness points [m, world]: ``points[:, 0]`` on body a,
-            ``points[:, 1]`` on body b.
-        normal: (k, 3) unit vectors from body a towards body b [world].
-    """
-
-    pair: np.ndarray
-    distance: np.ndarray
-    points: np.ndarray
-    normal: np.ndarray
-
-    @property
-    def point_a(self) -> np.ndarray:
-        """(k, 3) witness points on body a [m, world]."""
-        return self.points[:, 0]
-
-    @property
-    def point_b(self) -> np.ndarray:
-        """(k, 3) witness points on body b [m, world]."""
-        return self.points[:, 1]
-
-    def as_list(self) -> list[PairDistance]:
-        """One :class:`PairDistance` per pair (copies of the rows)."""
-        return [PairDistance(k, d, pa.copy(), pb.copy(), n.copy())
-                for k, d, pa, pb, n in zip(self.pair.tolist(), self.distance.tolist(),
-                                           self.point_a, self.point_b, self.normal)]
-
-
-def _frozen(shape: tuple, dtype: type = float) -> np.ndarray:
-    out = np.zeros(shape, dtype=dtype)
-    out.flags.writeable = False
-    return out
-
-
-#: no pair (read-only arrays)
-NO_PAIRS = NearPairs(_frozen((0,), int), _frozen((0,)), _frozen((0, 2, 3)), _frozen((0, 3)))
+try:  # the compiled glue (setup.py); without it, the per-pair reference runs
+    from controller.collision._kernel import cull as _cull
+    from controller.collision._kernel import pair_arrays as _pair_arrays
+    from controller.collision._kernel import place_centres as _place_centres
+except ImportError:  # pragma: no cover - exercised where no C compiler is found
+    _cull = _pair_arrays = _place_centres = None
+#: the compiled collision kernel is there (else :mod:`controller.collision.reference` runs)
+COMPILED_KERNEL = _cull is not None
 
 
 class CollisionScene:
@@ -193,8 +141,7 @@ class CollisionScene:
         self._moving_bodies = np.array([i for i, j in enumerate(joints) if j > 0], dtype=int)
         slot = {j: k for k, j in enumerate(self._moving_joints)}
         self._body_slot = np.array([slot[joints[i]] for i in self._moving_bodies], dtype=int)
-        self._moving_local_h = np.hstack([self._local[self._moving_bodies],
-                                          np.ones((len(self._moving_bodies), 1))])
+        self._moving_local = np.ascontiguousarray(self._local[self._moving_bodies])
         for name in self.obstacle_names:
             self._place(name)
 
@@ -292,8 +239,13 @@ class CollisionScene:
         if self._moving_joints:
             oMi = robot.data.oMi
             H = np.array([oMi[j].homogeneous for j in self._moving_joints])
-            self._world[self._moving_bodies] = np.einsum(  # [R p] (c, 1) per body
-                "bij,bj->bi", H[self._body_slot, :3], self._moving_local_h)
+            if COMPILED_KERNEL:
+                _place_centres(H, self._body_slot, self._moving_local, self._moving_bodies,
+                               self._world)
+            else:
+                self._world[self._moving_bodies] = np.einsum(  # R c + p per body
+                    "bij,bj->bi", H[self._body_slot, :3, :3], self._moving_local) \
+                    + H[self._body_slot, :3, 3]
         self._stamp, self._seen_version = robot.stamp, self._version
 
     def nearest(self, pairs: np.ndarray, threshold: float, *, limit: int | None = None
@@ -301,24 +253,24 @@ class CollisionScene:
         """The pairs of ``pairs`` with ``distance < threshold`` [m], nearest first (``limit``).
 
         Call after ``robot.update(q)``; :meth:`refresh` runs here when needed. The bounding
-        spheres cull in one vectorised pass, coal runs on the rest (one
+        spheres cull (compiled, ``_kernel.pyx``), coal runs on the rest (one
         ``pinocchio.computeDistance`` each), the witness points are read for the kept ones only.
-        The arrays are new each call. (One pair at a time, the same numbers:
-        :func:`controller.collision.reference.reference_distances`.)
+        The arrays are new each call. Without the compiled kernel, the same numbers one pair
+        at a time: :func:`controller.collision.reference.reference_distances`.
         """
+        if not COMPILED_KERNEL:
+            return NearPairs.from_list(reference_distances(self, pairs, threshold,
+                                                           limit=limit))
         self.refresh()
         if pairs.size == 0:
             return NO_PAIRS
         sel = self._selection
         if sel is None or sel[0] is not pairs or sel[1] != threshold:
             sel = self._selection = self._select(pairs, threshold)
-        _, _, a, b, limit2 = sel
-        diff = self._world[a] - self._world[b]
-        near = pairs[np.einsum("ij,ij->i", diff, diff) < limit2].tolist()
         gm, gd, compute, pad = self.geometry_model, self.geometry_data, _compute_distance, \
             self._pad_list
         found = []
-        for k in near:  # coal, through pinocchio (its per-pair request and warm start)
+        for k in _cull(self._world, *sel[2:]):  # coal, through pinocchio (per-pair warm start)
             res = compute(gm, gd, k)
             d = res.min_distance - pad[k]
             if d < threshold:
@@ -331,18 +283,8 @@ class CollisionScene:
         # (k, 3, 3): p_a, p_b, n of each pair
         witness = np.array([(r.getNearestPoint1(), r.getNearestPoint2(), r.normal)
                             for _d, _k, r in found])
-        normal = witness[:, 2]
-        norm2 = np.einsum("ij,ij->i", normal, normal)
-        if np.abs(norm2 - 1.0).max() > 1e-12:  # coal's normal is a unit vector, except at contact
-            for i, n2 in enumerate(norm2.tolist()):
-                if abs(n2 - 1.0) > 1e-12:
-                    n = normal[i]
-                    if n2 < 1e-24:  # touching at one point: the normal from the witness points
-                        n = witness[i, 1] - witness[i, 0]
-                        n2 = max(float(n.dot(n)), 1e-24)
-                    normal[i] = n / math.sqrt(n2)
-        return NearPairs(np.array([k for _d, k, _r in found]),
-                         np.array([d for d, _k, _r in found]), witness[:, :2], normal)
+        pair, distance = _pair_arrays(found, witness)
+        return NearPairs(pair, distance, witness[:, :2], witness[:, 2])
 
     def _select(self, pairs: np.ndarray, threshold: float) -> tuple:
         """Per-selection culling arrays: the geometries and the squared centre distance limit.
@@ -356,7 +298,7 @@ class CollisionScene:
         reach = threshold + self._radius[a] + self._radius[b] + self._pad[pairs]
         with np.errstate(invalid="ignore"):
             limit2 = np.where(reach > 0.0, (reach * (1.0 + 1e-9)) ** 2, -1.0)
-        return pairs, threshold, a, b, limit2
+        return pairs, threshold, a, b, limit2, np.ascontiguousarray(pairs, dtype=np.int64)
 
     def distances(self, pairs: np.ndarray, threshold: float, *, limit: int | None = None
                   ) -> list[PairDistance]:
