@@ -61,8 +61,8 @@ def test_pyproject_declares_the_packages_the_script_and_one_version():
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler on this machine")
 def test_the_kernels_are_compiled_where_a_c_compiler_is_found():
-    """pip install builds controller.methods.hqp._kernel and sns._kernel (setup.py) and hqp
-    and sns use them. The build is optional, so a silent failure would only cost the loop
+    """pip install builds controller.methods.hqp._kernel, sns._kernel and
+    controller.collision._kernel (setup.py) and hqp, sns and the collision task use them. The build is optional, so a silent failure would only cost the loop
     ~10-15 us a cycle: it fails here instead."""
     from controller.methods.hqp import method as hqp_module
     from controller.methods.sns import method as sns_module
@@ -73,6 +73,12 @@ def test_the_kernels_are_compiled_where_a_c_compiler_is_found():
     kernel = importlib.import_module("controller.methods.sns._kernel")
     assert sns_module.COMPILED_KERNEL
     assert sns_module._compiled_unsaturated is kernel.sns_unsaturated
+    from controller.collision import scene as collision_scene
+    from tasks import collision as collision_task
+
+    kernel = importlib.import_module("controller.collision._kernel")
+    assert collision_scene.COMPILED_KERNEL and collision_task.COMPILED_KERNEL
+    assert collision_task._damper_rows is kernel.damper_rows
 
 
 def test_the_install_goes_on_when_the_kernels_cannot_be_compiled(tmp_path):
@@ -82,8 +88,9 @@ def test_the_install_goes_on_when_the_kernels_cannot_be_compiled(tmp_path):
     pytest.importorskip("Cython")
     shutil.copy(ROOT / "setup.py", tmp_path)
     methods = ROOT / "controller" / "methods"
-    sources = [*methods.glob("*.pxi"), *methods.glob("*/*.pyx")]
-    assert len(sources) == 3  # the shared include and the two kernels
+    sources = [*methods.glob("*.pxi"), *methods.glob("*/*.pyx"),
+               *(ROOT / "controller" / "collision").glob("*.pyx")]
+    assert len(sources) == 4  # the shared include and the three kernels
     for source in sources:
         dest = tmp_path / source.relative_to(ROOT)
         dest.parent.mkdir(parents=True, exist_ok=True)
@@ -93,6 +100,6 @@ def test_the_install_goes_on_when_the_kernels_cannot_be_compiled(tmp_path):
     out = subprocess.run([sys.executable, "setup.py", "build_ext", "--inplace"], cwd=tmp_path,
                          env=env, capture_output=True, text=True, timeout=300, check=False)
     assert out.returncode == 0, out.stderr[-2000:]
-    for name in ("hqp._kernel", "sns._kernel"):
-        assert f"controller.methods.{name} not compiled" in out.stderr
+    for name in ("methods.hqp._kernel", "methods.sns._kernel", "collision._kernel"):
+        assert f"controller.{name} not compiled" in out.stderr
     assert not list(tmp_path.rglob("*.so"))
