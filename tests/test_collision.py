@@ -163,7 +163,8 @@ def test_witness_points_and_normal_conventions(panda):
 
 
 def test_compiled_rows_equal_the_per_pair_reference(panda, monkeypatch):
-    """fill (culling, all rows in one compiled call) = the per-pair reference, to 1e-12.
+    """fill (culling by spheres and boxes, rows in one compiled call) = the per-pair
+    reference (no culling), to 1e-12.
 
     Panda (URDF hulls, self pairs, spheres, a box, a floor, a moving sphere; 12 rows, often
     more pairs in range, so the truncation to the nearest is exercised) and a DH arm
@@ -193,7 +194,7 @@ def test_compiled_rows_equal_the_per_pair_reference(panda, monkeypatch):
         robot.collision = scene
         task = CollisionTask("avoid", robot, influence_distance=0.3, max_rows=12)
         A, lo, up = np.full((12, robot.n), 7.0), np.full(12, 7.0), np.full(12, 7.0)
-        for _ in range(25):
+        for _ in range(40):
             robot.update(robot.random_configuration(rng))
             scene.reset_queries()
             task.fill(robot, A, lo, up)
@@ -207,7 +208,7 @@ def test_compiled_rows_equal_the_per_pair_reference(panda, monkeypatch):
             assert (lo[k:] == -np.inf).all() and (A[k:] == 0.0).all()
             filled += k
             truncated += len(scene.distances(task.pairs, 0.3)) > 12
-        assert filled > 12 * 25 // 3
+        assert filled > 12 * 40 // 3
     assert truncated >= 5
     # without the compiled kernel, fill runs the reference itself (the same rows)
     import controller.collision.scene as scene_module

@@ -21,18 +21,49 @@ from libc.math cimport fabs, sqrt, INFINITY
 import numpy as np
 
 
-def cull(const double[:, ::1] world, const long[::1] a, const long[::1] b,
-         const double[::1] limit2, const long[::1] pairs):
-    """Pairs ``pairs[i]`` with ``|world[a[i]] - world[b[i]]|^2 < limit2[i]`` (a list)."""
-    cdef Py_ssize_t i, m = pairs.shape[0]
+cdef inline double _box_gap(const double[:, ::1] world, const double[:, :, ::1] rot,
+                            const double[:, ::1] half, Py_ssize_t box, Py_ssize_t ball,
+                            double radius) noexcept nogil:
+    """Lower bound [m] of the distance of geometry ``box`` (inside its oriented box) to
+    geometry ``ball`` (inside its sphere of ``radius`` around ``world[ball]``)."""
+    cdef double d[3]
+    cdef double x, e, s = 0.0
+    cdef Py_ssize_t i
+    for i in range(3):
+        d[i] = world[ball, i] - world[box, i]
+    for i in range(3):  # the centre in the box's axes, its excess over the half extents
+        x = rot[box, 0, i] * d[0] + rot[box, 1, i] * d[1] + rot[box, 2, i] * d[2]
+        e = fabs(x) - half[box, i]
+        if e > 0.0:
+            s += e * e
+    return sqrt(s) - radius
+
+
+def cull(const double[:, ::1] world, const double[:, :, ::1] rot, const double[:, ::1] half,
+         const double[::1] radius, const long[::1] a, const long[::1] b,
+         const double[::1] limit2, const double[::1] reach, const long[::1] pairs):
+    """Pairs ``pairs[i]`` whose bodies may be closer than ``reach[i]`` [m] (a list).
+
+    Culled when the bounding spheres' squared centre distance is >= ``limit2[i]``, or when the
+    oriented box (local AABB, axes ``rot``, half extents ``half``) of one body is
+    ``>= reach[i]`` from the bounding sphere of the other (both lower bounds of coal's
+    distance); a body with an infinite radius (a halfspace) is never culled.
+    """
+    cdef Py_ssize_t i, ga, gb, m = pairs.shape[0]
     cdef double dx, dy, dz
     out = []
     for i in range(m):
-        dx = world[a[i], 0] - world[b[i], 0]
-        dy = world[a[i], 1] - world[b[i], 1]
-        dz = world[a[i], 2] - world[b[i], 2]
-        if dx * dx + dy * dy + dz * dz < limit2[i]:
-            out.append(pairs[i])
+        ga, gb = a[i], b[i]
+        dx = world[ga, 0] - world[gb, 0]
+        dy = world[ga, 1] - world[gb, 1]
+        dz = world[ga, 2] - world[gb, 2]
+        if dx * dx + dy * dy + dz * dz >= limit2[i]:
+            continue
+        if radius[ga] != INFINITY and radius[gb] != INFINITY and (
+                _box_gap(world, rot, half, ga, gb, radius[gb]) >= reach[i]
+                or _box_gap(world, rot, half, gb, ga, radius[ga]) >= reach[i]):
+            continue
+        out.append(pairs[i])
     return out
 
 
@@ -103,12 +134,16 @@ def damper_rows(const double[:, :, :] points, const double[:, :] normal,
 
 
 def place_centres(const double[:, :, ::1] H, const long[::1] slot,
-                  const double[:, ::1] local, const long[::1] bodies, double[:, ::1] world):
-    """``world[bodies[i]] = H[slot[i]] (local[i], 1)``: bounding-sphere centres [m, world]."""
-    cdef Py_ssize_t i, r, s, m = bodies.shape[0]
+                  const double[:, ::1] local, const double[:, :, ::1] local_rot,
+                  const long[::1] bodies, double[:, ::1] world, double[:, :, ::1] rot):
+    """``world[bodies[i]] = H[slot[i]] (local[i], 1)``: bounding-sphere centres [m, world];
+    ``rot[bodies[i]] = R(H[slot[i]]) local_rot[i]``: the axes of the bodies' boxes."""
+    cdef Py_ssize_t i, r, c, s, g, m = bodies.shape[0]
     for i in range(m):
-        s = slot[i]
+        s, g = slot[i], bodies[i]
         for r in range(3):
-            world[bodies[i], r] = (H[s, r, 0] * local[i, 0] + H[s, r, 1] * local[i, 1]
-                                   + H[s, r, 2] * local[i, 2] + H[s, r, 3])
-
+            world[g, r] = (H[s, r, 0] * local[i, 0] + H[s, r, 1] * local[i, 1]
+                           + H[s, r, 2] * local[i, 2] + H[s, r, 3])
+            for c in range(3):
+                rot[g, r, c] = (H[s, r, 0] * local_rot[i, 0, c] + H[s, r, 1] * local_rot[i, 1, c]
+                                + H[s, r, 2] * local_rot[i, 2, c])

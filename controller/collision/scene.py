@@ -119,29 +119,37 @@ class CollisionScene:
         self._stamp = -1
 
     def _build_groups(self) -> None:
-        """Bounding spheres for culling: one per geometry, its centre in the parent joint."""
+        """Bounding spheres and boxes for culling: one each per geometry, in the parent joint."""
         gm = self.geometry_model
-        centres, radii = [], []
+        centres, radii, halves, rots = [], [], [], []
         for i, obj in enumerate(gm.geometryObjects):
             g = obj.geometry
             g.computeLocalAABB()
             r = float(g.aabb_radius)
+            # the oriented box: the local AABB (its centre is the sphere's), on the body's axes
+            rots.append(obj.placement.rotation.copy() if i < self.n_bodies else np.eye(3))
             if not np.isfinite(r) or r > 1e6:  # a halfspace: never culled (NaN gap)
                 centres.append(np.zeros(3))
                 radii.append(np.inf)
+                halves.append(np.full(3, np.inf))
             else:
                 centre = np.array(g.aabb_center)  # an obstacle's: in its own frame (moves)
                 centres.append(obj.placement.act(centre) if i < self.n_bodies else centre)
                 radii.append(r)
+                halves.append((np.array(g.aabb_local.max_) - np.array(g.aabb_local.min_)) / 2)
         self._local = np.array(centres)  # body: in its joint's frame; obstacle: in its own
         self._radius = np.array(radii)
+        self._half = np.array(halves)
+        self._local_rot = np.array(rots)  # body: in its joint's frame; obstacle: identity
         self._world = self._local.copy()  # bodies on the universe joint stay as they are
+        self._rot = self._local_rot.copy()
         joints = [int(o.parentJoint) for o in gm.geometryObjects[:self.n_bodies]]
         self._moving_joints = sorted({j for j in joints if j > 0})
         self._moving_bodies = np.array([i for i, j in enumerate(joints) if j > 0], dtype=int)
         slot = {j: k for k, j in enumerate(self._moving_joints)}
         self._body_slot = np.array([slot[joints[i]] for i in self._moving_bodies], dtype=int)
         self._moving_local = np.ascontiguousarray(self._local[self._moving_bodies])
+        self._moving_rot = np.ascontiguousarray(self._local_rot[self._moving_bodies])
         for name in self.obstacle_names:
             self._place(name)
 
@@ -149,6 +157,7 @@ class CollisionScene:
         idx = self._index[name]
         m = self.geometry_model.geometryObjects[idx].placement
         self._world[idx] = m.act(self._local[idx])
+        self._rot[idx] = m.rotation
 
     # ------------------------------------------------------------------ selection
     def select_pairs(self, *, obstacles: str | Iterable[str] = "all", self_collision: bool = True,
@@ -236,16 +245,11 @@ class CollisionScene:
             return
         pin.updateGeometryPlacements(robot.model, robot.data, self.geometry_model,
                                      self.geometry_data)
-        if self._moving_joints:
+        if self._moving_joints and COMPILED_KERNEL:  # the boxes, for the compiled culling
             oMi = robot.data.oMi
-            H = np.array([oMi[j].homogeneous for j in self._moving_joints])
-            if COMPILED_KERNEL:
-                _place_centres(H, self._body_slot, self._moving_local, self._moving_bodies,
-                               self._world)
-            else:
-                self._world[self._moving_bodies] = np.einsum(  # R c + p per body
-                    "bij,bj->bi", H[self._body_slot, :3, :3], self._moving_local) \
-                    + H[self._body_slot, :3, 3]
+            _place_centres(np.array([oMi[j].homogeneous for j in self._moving_joints]),
+                           self._body_slot, self._moving_local, self._moving_rot,
+                           self._moving_bodies, self._world, self._rot)
         self._stamp, self._seen_version = robot.stamp, self._version
 
     def nearest(self, pairs: np.ndarray, threshold: float, *, limit: int | None = None
@@ -270,7 +274,7 @@ class CollisionScene:
         gm, gd, compute, pad = self.geometry_model, self.geometry_data, _compute_distance, \
             self._pad_list
         found = []
-        for k in _cull(self._world, *sel[2:]):  # coal, through pinocchio (per-pair warm start)
+        for k in _cull(self._world, self._rot, self._half, self._radius, *sel[2:]):  # coal, through pinocchio (per-pair warm start)
             res = compute(gm, gd, k)
             d = res.min_distance - pad[k]
             if d < threshold:
@@ -292,13 +296,15 @@ class CollisionScene:
         A pair is kept when its bounding spheres are closer than ``threshold`` (paddings off):
         ``|c_a - c_b| - r_a - r_b - pad < threshold``, i.e. ``|c_a - c_b|^2 < limit2`` with
         ``limit2 = (threshold + r_a + r_b + pad)^2`` (a hair larger: never culls a kept pair;
-        -1 when the sum is negative; inf for an unbounded body, a halfspace).
+        -1 when the sum is negative; inf for an unbounded body, a halfspace); and when neither
+        body's oriented box is ``threshold + pad`` (+1 nm) or more from the other's sphere.
         """
         a, b = self._pa[pairs], self._pb[pairs]
         reach = threshold + self._radius[a] + self._radius[b] + self._pad[pairs]
         with np.errstate(invalid="ignore"):
             limit2 = np.where(reach > 0.0, (reach * (1.0 + 1e-9)) ** 2, -1.0)
-        return pairs, threshold, a, b, limit2, np.ascontiguousarray(pairs, dtype=np.int64)
+        return (pairs, threshold, a, b, limit2, threshold + self._pad[pairs] + 1e-9,
+                np.ascontiguousarray(pairs, dtype=np.int64))
 
     def distances(self, pairs: np.ndarray, threshold: float, *, limit: int | None = None
                   ) -> list[PairDistance]:
