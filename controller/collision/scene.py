@@ -6,11 +6,14 @@ robot's last ``update(q)``: :meth:`CollisionScene.refresh` calls
 ``pinocchio.updateGeometryPlacements`` on the robot's data (the joint placements of that pass,
 no second forward kinematics), once per robot stamp and obstacle move.
 
-:meth:`CollisionScene.distances` gives, for a set of pairs, the ones closer than a threshold,
-nearest first: the distance ``d`` [m] (coal's signed distance minus the robot bodies'
-padding; negative when the bodies overlap), the witness points on both bodies and the unit
-normal ``n`` from body a to body b [world]. Far pairs are culled first by the bounding spheres
-of the bodies (coal's local AABB centre and radius).
+:meth:`CollisionScene.nearest` (arrays, :class:`~controller.collision.pairs.NearPairs`) and
+:meth:`CollisionScene.distances` (a list) give, for a set of pairs, the ones closer than a
+threshold, nearest first: the distance ``d`` [m] (coal's signed distance minus the robot
+bodies' padding; negative when the bodies overlap), the witness points on both bodies and the
+unit normal ``n`` from body a to body b [world]. Far pairs are culled first by the bounding
+spheres of the bodies (coal's local AABB centre and radius) and their oriented boxes (the
+local AABB), in the compiled ``_kernel``; without it the per-pair reference
+(:mod:`controller.collision.reference`) runs.
 """
 
 from __future__ import annotations
