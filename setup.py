@@ -1,11 +1,13 @@
-"""Build of redctl's compiled kernels (optional): the hot paths of hqp, sns and the cycle.
+"""Build of redctl's compiled kernels (optional): the hot paths of hqp, sns, the cycle and
+collision.
 
 Everything else is in pyproject.toml. Each kernel is a Cython extension calling LAPACK and
 BLAS through scipy.linalg.cython_lapack / cython_blas; when it cannot be compiled (no C
 compiler, a failing compiler), the install goes on without it and redctl runs the same
 computation in Python (the reference paths: controller.methods.hqp.cascade and
-controller.methods.sns.level; for controller._cycle_kernel the task fills, the box and the
-guard as written in tasks/ and controller/). ``redctl bench`` prints which kernels are compiled.
+controller.methods.sns.level, controller.collision.reference; for controller._cycle_kernel the
+task fills, the box and the guard as written in tasks/ and controller/). ``redctl bench``
+prints which kernels are compiled.
 """
 
 from __future__ import annotations
@@ -20,7 +22,8 @@ from setuptools.command.build_ext import build_ext
 #: (module, source): the closed-form HQP cascade, unsaturated SNS, the cycle's fixed cost
 KERNELS = [("controller.methods.hqp._kernel", "controller/methods/hqp/_kernel.pyx"),
            ("controller.methods.sns._kernel", "controller/methods/sns/_kernel.pyx"),
-           ("controller._cycle_kernel", "controller/_cycle_kernel.pyx")]
+           ("controller._cycle_kernel", "controller/_cycle_kernel.pyx"),
+           ("controller.collision._kernel", "controller/collision/_kernel.pyx")]
 #: extra compiler flags per kernel: the cycle kernel repeats the references' arithmetic bit
 #: for bit, so no fused multiply-add contraction
 EXTRA_ARGS = {"controller._cycle_kernel": ["-ffp-contract=off"]}

@@ -24,14 +24,19 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
+from controller.collision.pairs import NO_PAIRS, NearPairs, PairDistance
+from controller.collision.reference import reference_distances, reference_rows
 from controller.collision.scene import CollisionScene
 from controller.errors import InputError
 from tasks import _common as c
 from tasks.base import Task
 
-_WORLD = pin.ReferenceFrame.WORLD
+try:  # the compiled rows (setup.py); without it, the per-pair reference runs
+    from controller.collision._kernel import damper_rows as _damper_rows
+except ImportError:  # pragma: no cover - exercised where no C compiler is found
+    _damper_rows = None
+COMPILED_KERNEL = _damper_rows is not None
 
 
 def _names(value: Any, what: str) -> str | list[str]:
@@ -91,9 +96,27 @@ class CollisionTask(Task):
                                              self_collision=self,
                                              links=_names(links, "links"))
         task.self_collision = self
-        task._joints = [int(o.parentJoint) for o in task.scene.geometry_model.geometryObjects]
-        #: the pairs of the last fill, nearest first (:class:`PairDistance`)
-        task.active: list = []
+        # per pair of the scene: (2, n) the columns of the joint Jacobians that move its
+        # bodies, signed (-1 for body a, +1 for body b; none for an obstacle or a body on the
+        # universe), and its obstacle (or -1)
+        model, gm, scene = robot.model, task.scene.geometry_model, task.scene
+        support = np.zeros((gm.ngeoms, robot.n))
+        for g, obj in enumerate(gm.geometryObjects):
+            for joint in list(model.supports[int(obj.parentJoint)])[1:]:
+                j = model.joints[joint]
+                support[g, j.idx_v:j.idx_v + j.nv] = 1.0
+        ends = scene.pairs_array
+        task._signed_support = np.ascontiguousarray(
+            np.stack([-support[ends[:, 0]], support[ends[:, 1]]], axis=1))
+        task._obstacle = np.where(ends[:, 1] >= scene.n_bodies, ends[:, 1] - scene.n_bodies,
+                                  -1).astype(np.int64)
+        #: the pairs of the last fill, nearest first (arrays; :attr:`active` as a list)
+        task.nearest: NearPairs = NO_PAIRS
+
+    @property
+    def active(self) -> list[PairDistance]:
+        """The pairs of the last fill, nearest first (:class:`PairDistance`, one per row)."""
+        return self.nearest.as_list()
 
     @property
     def dim(self) -> int:
@@ -103,49 +126,24 @@ class CollisionTask(Task):
     def fill(self, robot: Any, A: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
         """The rows of the nearest active pairs (see the module doc); the rest inactive.
 
-        Row ``n^T (J_b(p_b) - J_a(p_a))`` from the world-frame spatial joint Jacobians
-        (pinocchio ``WORLD``: ``v(p) = v_o + w x p``, so ``n . v(p) = [n, p x n] . J``), one
-        Jacobian read per joint.
+        Row ``n^T (J_b(p_b) - J_a(p_a))`` from the world-frame spatial Jacobian of every joint
+        that ``Robot.update`` left in ``robot.data.J`` (pinocchio ``WORLD``: ``v(p) = v_o + w x
+        p``, so ``n . v(p) = [n, p x n] . J``) on the columns of each body's joint support, in
+        one compiled call (``controller/collision/_kernel.pyx``). Without the compiled kernel,
+        the same numbers one pair at a time: :func:`controller.collision.reference.reference_rows`.
         """
-        active = self.scene.distances(self.pairs, self.influence_distance, limit=self.max_rows)
-        self.active = active
-        A[...] = 0.0
-        lower[...] = -np.inf
-        upper[...] = np.inf
-        k = len(active)
-        if not k:
+        if not COMPILED_KERNEL:
+            active = reference_distances(self.scene, self.pairs, self.influence_distance,
+                                         limit=self.max_rows)
+            self.nearest = NearPairs.from_list(active)
+            A[...], lower[...], upper[...] = reference_rows(self, robot, active)
             return
-        pairs, joints, nb = self.scene.pairs, self._joints, self.scene.n_bodies
-        ends = [pairs[res.pair] for res in active]
-        # the Jacobians of the joints involved (slot 0: the universe, J = 0), one read each
-        slots = {0: 0}
-        owners = np.array([[slots.setdefault(joints[g], len(slots)) for g in pair]
-                           for pair in ends])
-        jac = np.zeros((len(slots), 6, robot.n))
-        model, data = robot.model, robot.data
-        for joint, slot in slots.items():
-            if joint:
-                jac[slot] = pin.getJointJacobian(model, data, joint, _WORLD).reshape(6, -1)
-        normals = np.array([res.normal for res in active])
-        mix = np.empty((2, k, 6))  # [n, p x n] at p_a and p_b
-        mix[:, :, :3] = normals
-        nx, ny, nz = normals[:, 0], normals[:, 1], normals[:, 2]
-        for side, points in enumerate((np.array([res.point_a for res in active]),
-                                       np.array([res.point_b for res in active]))):
-            px, py, pz = points[:, 0], points[:, 1], points[:, 2]
-            mix[side, :, 3] = py * nz - pz * ny
-            mix[side, :, 4] = pz * nx - px * nz
-            mix[side, :, 5] = px * ny - py * nx
-        A[:k] = np.einsum("kc,kcn->kn", mix[1], jac[owners[:, 1]]) \
-            - np.einsum("kc,kcn->kn", mix[0], jac[owners[:, 0]])
-        bound = self.gain * (self.safety_distance - np.array([res.distance for res in active]))
-        moving = [(row, b - nb) for row, (_a, b) in enumerate(ends) if b >= nb]
-        if moving and self.scene.velocities.any():  # d_dot = n.(v_b - J_a qdot)
-            rows, obs = zip(*moving)
-            rows_a = np.array(rows)
-            bound[rows_a] -= np.einsum("kc,kc->k", normals[rows_a],
-                                       self.scene.velocities[np.array(obs)])
-        lower[:k] = bound
+        near = self.scene.nearest(self.pairs, self.influence_distance, limit=self.max_rows)
+        self.nearest = near
+        velocities = self.scene.velocities
+        _damper_rows(near.points, near.normal, near.distance, near.pair, self._signed_support,
+                     robot.data.J.reshape(6, -1), self.gain, self.safety_distance,
+                     self._obstacle, velocities, bool(velocities.any()), A, lower, upper)
 
     def jacobian(self, robot: Any) -> np.ndarray:
         """(max_rows, n): ``n^T (J_b - J_a)`` of the active pairs, zero rows after them."""
@@ -163,6 +161,5 @@ class CollisionTask(Task):
         """``d_s - d`` [m] of the active rows (positive inside the safety distance), 0 after."""
         self.fill(robot, np.zeros((self.dim, robot.n)), np.zeros(self.dim), np.zeros(self.dim))
         out = np.zeros(self.dim)
-        for row, res in enumerate(self.active):
-            out[row] = self.safety_distance - res.distance
+        out[:self.nearest.pair.size] = self.safety_distance - self.nearest.distance
         return out

@@ -6,49 +6,44 @@ robot's last ``update(q)``: :meth:`CollisionScene.refresh` calls
 ``pinocchio.updateGeometryPlacements`` on the robot's data (the joint placements of that pass,
 no second forward kinematics), once per robot stamp and obstacle move.
 
-:meth:`CollisionScene.distances` gives, for a set of pairs, the ones closer than a threshold,
-nearest first: the distance ``d`` [m] (coal's signed distance minus the robot bodies'
-padding; negative when the bodies overlap), the witness points on both bodies and the unit
-normal ``n`` from body a to body b [world]. Far pairs are culled first by the bounding spheres
-of the bodies (coal's local AABB centre and radius).
+:meth:`CollisionScene.nearest` (arrays, :class:`~controller.collision.pairs.NearPairs`) and
+:meth:`CollisionScene.distances` (a list) give, for a set of pairs, the ones closer than a
+threshold, nearest first: the distance ``d`` [m] (coal's signed distance minus the robot
+bodies' padding; negative when the bodies overlap), the witness points on both bodies and the
+unit normal ``n`` from body a to body b [world]. Far pairs are culled first by the bounding
+spheres of the bodies (coal's local AABB centre and radius) and their oriented boxes (the
+local AABB), in the compiled ``_kernel``; without it the per-pair reference
+(:mod:`controller.collision.reference`) runs.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
-from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from controller.collision.geometry import RobotBodies, robot_bodies
+from controller.collision.pairs import NO_PAIRS, NearPairs, PairDistance
+from controller.collision.reference import reference_distances
 from controller.collision.shapes import ObstacleSpec, quaternion_rotation
 from controller.errors import InputError, UnknownNameError
 from controller.robot import Robot
-
-_compute_distance = pin.computeDistance
 
 
 def _first(item: tuple) -> float:
     return item[0]
 
 
-class PairDistance(NamedTuple):
-    """One pair's distance at the robot's last update.
-
-    Attributes:
-        pair: index of the pair in :attr:`CollisionScene.pairs`.
-        distance: signed distance [m], paddings taken off (< 0: overlapping).
-        point_a, point_b: witness points [m, world] on body a and body b.
-        normal: (3,) unit vector from body a towards body b [world].
-    """
-
-    pair: int
-    distance: float
-    point_a: np.ndarray
-    point_b: np.ndarray
-    normal: np.ndarray
+_compute_distance = pin.computeDistance
+try:  # the compiled glue (setup.py); without it, the per-pair reference runs
+    from controller.collision._kernel import cull as _cull
+    from controller.collision._kernel import pair_arrays as _pair_arrays
+    from controller.collision._kernel import place_centres as _place_centres
+except ImportError:  # pragma: no cover - exercised where no C compiler is found
+    _cull = _pair_arrays = _place_centres = None
+#: the compiled collision kernel is there (else :mod:`controller.collision.reference` runs)
+COMPILED_KERNEL = _cull is not None
 
 
 class CollisionScene:
@@ -96,15 +91,16 @@ class CollisionScene:
         for a, b in pairs:
             gm.addCollisionPair(pin.CollisionPair(a, b))
         self.pairs = pairs
+        #: (number of pairs, 2) the pairs as an array
+        self.pairs_array = np.array(pairs, dtype=int).reshape(-1, 2)
         self.self_pair = np.arange(len(pairs)) >= n_obstacle_pairs
         self.geometry_model = gm
-        self.geometry_data = pin.GeometryData(gm)
-        for req in self.geometry_data.distanceRequests:
-            req.enable_signed_distance = True
+        self.reset_queries()
         pad = np.zeros(gm.ngeoms)
         pad[:self.n_bodies] = self.bodies.padding
         self._pad = pad[np.array([a for a, _ in pairs], dtype=int)] \
             + pad[np.array([b for _, b in pairs], dtype=int)] if pairs else np.zeros(0)
+        self._pad_list = self._pad.tolist()
         self._pa = np.array([a for a, _ in pairs], dtype=int)
         self._pb = np.array([b for _, b in pairs], dtype=int)
         self._build_groups()
@@ -113,30 +109,50 @@ class CollisionScene:
         self._seen_version = -1
         self._selection: tuple | None = None
 
+    def reset_queries(self) -> None:
+        """A new :attr:`geometry_data`: coal's per-pair warm starts forgotten.
+
+        coal starts each pair's GJK from that pair's last query, so a distance depends a
+        little (to GJK's tolerance, ~1e-7 m; witness points on flat faces more) on which
+        queries ran before; after this call, the next queries depend on the placements only.
+        """
+        self.geometry_data = pin.GeometryData(self.geometry_model)
+        for req in self.geometry_data.distanceRequests:
+            req.enable_signed_distance = True
+        self._stamp = -1
+
     def _build_groups(self) -> None:
-        """Bounding spheres for culling: one per geometry, its centre in the parent joint."""
+        """Bounding spheres and boxes for culling: one each per geometry, in the parent joint."""
         gm = self.geometry_model
-        centres, radii = [], []
+        centres, radii, halves, rots = [], [], [], []
         for i, obj in enumerate(gm.geometryObjects):
             g = obj.geometry
             g.computeLocalAABB()
             r = float(g.aabb_radius)
+            # the oriented box: the local AABB (its centre is the sphere's), on the body's axes
+            rots.append(obj.placement.rotation.copy() if i < self.n_bodies else np.eye(3))
             if not np.isfinite(r) or r > 1e6:  # a halfspace: never culled (NaN gap)
                 centres.append(np.zeros(3))
                 radii.append(np.inf)
+                halves.append(np.full(3, np.inf))
             else:
                 centre = np.array(g.aabb_center)  # an obstacle's: in its own frame (moves)
                 centres.append(obj.placement.act(centre) if i < self.n_bodies else centre)
                 radii.append(r)
+                halves.append((np.array(g.aabb_local.max_) - np.array(g.aabb_local.min_)) / 2)
         self._local = np.array(centres)  # body: in its joint's frame; obstacle: in its own
         self._radius = np.array(radii)
+        self._half = np.array(halves)
+        self._local_rot = np.array(rots)  # body: in its joint's frame; obstacle: identity
         self._world = self._local.copy()  # bodies on the universe joint stay as they are
+        self._rot = self._local_rot.copy()
         joints = [int(o.parentJoint) for o in gm.geometryObjects[:self.n_bodies]]
         self._moving_joints = sorted({j for j in joints if j > 0})
         self._moving_bodies = np.array([i for i, j in enumerate(joints) if j > 0], dtype=int)
         slot = {j: k for k, j in enumerate(self._moving_joints)}
         self._body_slot = np.array([slot[joints[i]] for i in self._moving_bodies], dtype=int)
-        self._moving_local = self._local[self._moving_bodies]
+        self._moving_local = np.ascontiguousarray(self._local[self._moving_bodies])
+        self._moving_rot = np.ascontiguousarray(self._local_rot[self._moving_bodies])
         for name in self.obstacle_names:
             self._place(name)
 
@@ -144,6 +160,7 @@ class CollisionScene:
         idx = self._index[name]
         m = self.geometry_model.geometryObjects[idx].placement
         self._world[idx] = m.act(self._local[idx])
+        self._rot[idx] = m.rotation
 
     # ------------------------------------------------------------------ selection
     def select_pairs(self, *, obstacles: str | Iterable[str] = "all", self_collision: bool = True,
@@ -231,55 +248,72 @@ class CollisionScene:
             return
         pin.updateGeometryPlacements(robot.model, robot.data, self.geometry_model,
                                      self.geometry_data)
-        if self._moving_joints:
+        if self._moving_joints and COMPILED_KERNEL:  # the boxes, for the compiled culling
             oMi = robot.data.oMi
-            H = np.array([oMi[j].homogeneous for j in self._moving_joints])[self._body_slot]
-            self._world[self._moving_bodies] = np.einsum(
-                "bij,bj->bi", H[:, :3, :3], self._moving_local) + H[:, :3, 3]
+            _place_centres(np.array([oMi[j].homogeneous for j in self._moving_joints]),
+                           self._body_slot, self._moving_local, self._moving_rot,
+                           self._moving_bodies, self._world, self._rot)
         self._stamp, self._seen_version = robot.stamp, self._version
 
-    def distances(self, pairs: np.ndarray, threshold: float, *, limit: int | None = None
-                  ) -> list[PairDistance]:
+    def nearest(self, pairs: np.ndarray, threshold: float, *, limit: int | None = None
+                ) -> NearPairs:
         """The pairs of ``pairs`` with ``distance < threshold`` [m], nearest first (``limit``).
 
-        Call after ``robot.update(q)``; :meth:`refresh` runs here when needed.
+        Call after ``robot.update(q)``; :meth:`refresh` runs here when needed. The bounding
+        spheres cull (compiled, ``_kernel.pyx``), coal runs on the rest (one
+        ``pinocchio.computeDistance`` each), the witness points are read for the kept ones only.
+        The arrays are new each call. Without the compiled kernel, the same numbers one pair
+        at a time: :func:`controller.collision.reference.reference_distances`.
         """
+        if not COMPILED_KERNEL:
+            return NearPairs.from_list(reference_distances(self, pairs, threshold,
+                                                           limit=limit))
         self.refresh()
         if pairs.size == 0:
-            return []
+            return NO_PAIRS
         sel = self._selection
-        if sel is None or sel[0] is not pairs:  # per-selection index arrays, built once
-            sel = self._selection = (pairs, self._pa[pairs], self._pb[pairs], self._pad[pairs],
-                                     self._radius[self._pa[pairs]] + self._radius[self._pb[pairs]])
-        _, a, b, pad_sel, reach = sel
-        diff = self._world[a] - self._world[b]
-        # (an unbounded body, a halfspace, has radius inf: gap -inf, never culled; no pair
-        # has two unbounded bodies, so no inf - inf)
-        gap = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - reach - pad_sel
-        near = pairs[gap < threshold]
-        gm, gd, pad = self.geometry_model, self.geometry_data, self._pad
+        if sel is None or sel[0] is not pairs or sel[1] != threshold:
+            sel = self._selection = self._select(pairs, threshold)
+        gm, gd, compute, pad = self.geometry_model, self.geometry_data, _compute_distance, \
+            self._pad_list
         found = []
-        for k in near.tolist():
-            res = _compute_distance(gm, gd, k)
+        for k in _cull(self._world, self._rot, self._half, self._radius, *sel[2:]):  # coal, through pinocchio (per-pair warm start)
+            res = compute(gm, gd, k)
             d = res.min_distance - pad[k]
             if d < threshold:
                 found.append((d, k, res))
-        found.sort(key=_first)
+        if not found:
+            return NO_PAIRS
+        found.sort(key=_first)  # stable: ties keep the order of ``pairs``
         if limit is not None:
             del found[limit:]
-        out = []
-        for d, k, res in found:
-            pa, pb = res.getNearestPoint1(), res.getNearestPoint2()
-            n = res.normal
-            nx, ny, nz = n.tolist()
-            norm2 = nx * nx + ny * ny + nz * nz
-            if abs(norm2 - 1.0) > 1e-12:  # coal's normal is a unit vector, except at contact
-                if norm2 < 1e-24:  # touching at one point: the normal from the witness points
-                    n = pb - pa
-                    norm2 = max(float(n.dot(n)), 1e-24)
-                n = n / math.sqrt(norm2)
-            out.append(PairDistance(k, d, pa, pb, n))
-        return out
+        # (k, 3, 3): p_a, p_b, n of each pair
+        witness = np.array([(r.getNearestPoint1(), r.getNearestPoint2(), r.normal)
+                            for _d, _k, r in found])
+        pair, distance = _pair_arrays(found, witness)
+        return NearPairs(pair, distance, witness[:, :2], witness[:, 2])
+
+    def _select(self, pairs: np.ndarray, threshold: float) -> tuple:
+        """Per-selection culling arrays: the geometries and the squared centre distance limit.
+
+        A pair is kept when its bounding spheres are closer than ``threshold`` (paddings off):
+        ``|c_a - c_b| - r_a - r_b - pad < threshold``, i.e. ``|c_a - c_b|^2 < limit2`` with
+        ``limit2 = (threshold + r_a + r_b + pad)^2`` (a hair larger: never culls a kept pair;
+        -1 when the sum is negative; inf for an unbounded body, a halfspace); and when neither
+        body's oriented box is ``threshold + pad`` (+1 nm) or more from the other's sphere.
+        """
+        a, b = self._pa[pairs], self._pb[pairs]
+        reach = threshold + self._radius[a] + self._radius[b] + self._pad[pairs]
+        with np.errstate(invalid="ignore"):
+            limit2 = np.where(reach > 0.0, (reach * (1.0 + 1e-9)) ** 2, -1.0)
+        return (pairs, threshold, a, b, limit2, threshold + self._pad[pairs] + 1e-9,
+                np.ascontiguousarray(pairs, dtype=np.int64))
+
+    def distances(self, pairs: np.ndarray, threshold: float, *, limit: int | None = None
+                  ) -> list[PairDistance]:
+        """:meth:`nearest` as one :class:`PairDistance` per pair, nearest first."""
+        found = self.nearest(pairs, threshold, limit=limit)
+        return found.as_list()
 
     def min_distance(self, pairs: np.ndarray | None = None) -> float:
         """The smallest distance [m] over ``pairs`` (default all) at the robot's last update."""
