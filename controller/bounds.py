@@ -16,7 +16,14 @@ acceleration limit ``A`` and position limits shrunk by ``margin`` (``q_lo = q_mi
                   integrated over one period, leaves the next cycle's braking bound reachable
                   at acceleration ``A``. So on an arm that follows its commands the rules never
                   conflict.
-4. acceleration:  ``qdot_prev - A dt <= qdot <= qdot_prev + A dt``
+4. acceleration:  ``qdot_prev - A h <= qdot <= qdot_prev + A h``, ``h`` the real time
+                  since the previous command (``0 < h <= dt``; default ``dt``): a command
+                  sent less than a period after the previous one may change by ``A h`` only.
+                  Rules 2 and 3 keep ``dt`` (they look one period ahead; a next command
+                  sooner than that only makes them safer). Rule 3 stays consistent with rule
+                  4 at any ``h <= dt``: ``b`` is concave (piecewise linear, slopes
+                  ``1/((K+1) dt)`` decreasing), so from ``v <= b(d)``, ``b(d - v h) >= v - A h``
+                  holds at ``h = 0`` and ``h = dt``, hence in between.
 
 Rules 3 and 4 need ``a_max``; rule 4 also ``qdot_prev``. The box is never empty: the rules are
 applied in the priority order velocity, acceleration, position, braking (1, 4, 2, 3), each one
@@ -26,7 +33,7 @@ the higher-priority box nearest to it, so:
 
 * velocity limits always hold;
 * acceleration limits always hold (for a ``qdot_prev`` inside the velocity limits): a real arm
-  faults on a velocity jump, so two consecutive commands never differ by more than ``A dt``;
+  faults on a velocity jump, so two consecutive commands never differ by more than ``A h``;
 * a joint beyond ``q_hi`` gets ``upper < 0`` (it may only move back; it is sent back at
   ``(q - q_hi)/dt``, capped at V and at the acceleration bound), mirrored below ``q_lo``;
 * where the position or braking rule does not fit in the acceleration box (a joint too fast
@@ -149,6 +156,8 @@ class CycleBounds:
             self._use_braking = not bool(free.all())
             self._any_free = bool(free.any())
             self._a_dt = np.vstack((-a * dt, a * dt))
+            self._a_unit = np.vstack((-a, a))
+            self._a_h = np.empty((2, n))  # rule 4's offsets at a step h < dt
         self._zero = np.array(0.0)
         self._bounds = np.vstack((-v, v))
         self._box = Box(-v, v)
@@ -217,23 +226,34 @@ class CycleBounds:
         np.maximum(rule_lower, lower, out=lower)
         np.minimum(lower, upper, out=lower)
 
-    def box(self, q: Any, qdot_prev: Any = None) -> Box:
+    def box(self, q: Any, qdot_prev: Any = None, *, h: float | None = None) -> Box:
         """The box of this cycle at position ``q`` after command ``qdot_prev``.
 
         Args:
             q: (n,) joint positions [rad or m].
             qdot_prev: (n,) previous joint-velocity command [rad/s or m/s], or None (no
                 acceleration rule this cycle).
+            h: the time since ``qdot_prev`` was sent [s], ``0 < h <= dt``, for rule 4
+                (None: ``dt``).
 
         Returns:
             The same :class:`Box` object every call, overwritten in place (copy it to keep it).
 
         Raises:
-            InputError: wrong shape or non-finite ``q`` / ``qdot_prev``.
+            InputError: wrong shape or non-finite ``q`` / ``qdot_prev``, or ``h`` not in
+                ``(0, dt]``.
         """
-        return self._box_at(self._check(q, "q"), qdot_prev)
+        return self._box_at(self._check(q, "q"), qdot_prev, h)
 
-    def _box_at(self, q: np.ndarray, qdot_prev: Any = None) -> Box:
+    def _offsets(self, h: float | None) -> np.ndarray:
+        """Rule 4's (2, n) offsets ``(-A h, A h)`` (the precomputed ``A dt`` for ``h = dt``)."""
+        if h is None or h == self.dt:
+            return self._a_dt
+        if not (isinstance(h, (int, float)) and 0.0 < h <= self.dt):
+            raise InputError("h", f"a step in (0, dt = {self.dt}] [s]", h)
+        return np.multiply(self._a_unit, h, out=self._a_h)
+
+    def _box_at(self, q: np.ndarray, qdot_prev: Any = None, h: float | None = None) -> Box:
         """Compute :meth:`box` for a ``q`` the caller has checked: (n,) float, finite.
 
         The Stack passes ``robot.q``, checked by ``Robot.update``.
@@ -243,18 +263,19 @@ class CycleBounds:
         if self.conflicts:
             self.conflicts = ()
         if accelerated:  # 4. acceleration, clipped into 1. velocity
+            a_dt = self._offsets(h)
             # compiled: rules 4 and 1, and whether every joint is far from its limits, in one
             # call, the same numbers (1: far, the box is done; 0: written; -1: declined, e.g.
             # a qdot_prev to refuse: the ufuncs below run)
             compiled = -1 if _acceleration_box is None or not self._use_velocity else \
-                _acceleration_box(qdot_prev, q, self._a_dt, self._velocity_box_lower,
+                _acceleration_box(qdot_prev, q, a_dt, self._velocity_box_lower,
                                   self._velocity_box_upper, self._far_lo, self._far_hi,
                                   self._use_braking, bounds)
             if compiled == 1:  # rules 2-3 cannot bind
                 return self._box
             if compiled < 0:
                 pair[...] = self._check(qdot_prev, "qdot_prev")
-                np.add(pair, self._a_dt, out=rule)
+                np.add(pair, a_dt, out=rule)
                 if self._use_velocity:
                     _clip(rule, self._velocity_box_lower, self._velocity_box_upper, out=bounds)
                 else:
@@ -287,7 +308,7 @@ class CycleBounds:
             self._apply()
         # a rule that did not fit the acceleration box collapsed it to a point: only then look
         if accelerated and _any_equal(bounds[0], bounds[1], self._conflict):
-            self.conflicts = self._conflicts_at(qdot_prev)
+            self.conflicts = self._conflicts_at(qdot_prev, a_dt[1])
         return self._box
 
     def _far_from_limits(self, q: np.ndarray) -> bool:
@@ -337,7 +358,7 @@ class CycleBounds:
             rule[0] = np.where(past[1], np.minimum(rule[0], rule[1]), rule[0])
             rule[1] = np.where(past[0], np.maximum(rule[1], rule[0]), rule[1])
 
-    def _conflicts_at(self, qdot_prev: Any) -> tuple[int, ...]:
+    def _conflicts_at(self, qdot_prev: Any, a_h: np.ndarray) -> tuple[int, ...]:
         """The joints whose rule 2 or 3 misses the acceleration box by more than the tolerance.
 
         The tolerance is CONFLICT_TOLERANCE; ``q`` is in ``self._pair`` (plain arrays: a rare
@@ -345,8 +366,8 @@ class CycleBounds:
         """
         qd = np.asarray(qdot_prev, dtype=float)
         v = self.v_max
-        lower = np.clip(qd - self._a_dt[1], -v, v)
-        upper = np.clip(qd + self._a_dt[1], -v, v)
+        lower = np.clip(qd - a_h, -v, v)
+        upper = np.clip(qd + a_h, -v, v)
         conflict = np.zeros(self.n, dtype=bool)
         rules = ([self._position_rule] if self._position_alone else []) + \
             ([self._braking_rule] if self._use_braking else [])
@@ -366,7 +387,7 @@ def _any_equal(a: np.ndarray, b: np.ndarray, work: np.ndarray) -> bool:
 
 
 def cycle_box(q: Any, *, dt: float, q_min: Any, q_max: Any, v_max: Any, a_max: Any = None,
-              qdot_prev: Any = None, margin: float = 0.0) -> Box:
+              qdot_prev: Any = None, margin: float = 0.0, h: float | None = None) -> Box:
     """The joint-velocity box of one cycle (see the module doc for the rules and priorities).
 
     Args:
@@ -378,10 +399,11 @@ def cycle_box(q: Any, *, dt: float, q_min: Any, q_max: Any, v_max: Any, a_max: A
         a_max: acceleration limits [rad/s^2 or m/s^2], number or (n,), or None.
         qdot_prev: (n,) previous command [rad/s or m/s], or None.
         margin: distance kept from the position limits [rad or m].
+        h: the time since ``qdot_prev`` was sent [s], in ``(0, dt]`` (None: ``dt``).
 
     Returns:
         A new :class:`Box` (``lower <= upper`` always). For the hot path build a
         :class:`CycleBounds` once instead.
     """
-    box = CycleBounds(q_min, q_max, v_max, dt=dt, a_max=a_max, margin=margin).box(q, qdot_prev)
+    box = CycleBounds(q_min, q_max, v_max, dt=dt, a_max=a_max, margin=margin).box(q, qdot_prev, h=h)
     return Box(box.lower, box.upper)

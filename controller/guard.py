@@ -5,8 +5,9 @@ A command ``qdot`` [rad/s or m/s] passes :func:`check_command` when
 1. it has the shape of the box, ``(n,)``, and every entry is finite;
 2. it is inside the box within ``tol``: its *excess*
    ``max_i max(lower_i - qdot_i, qdot_i - upper_i, 0)`` is at most ``tol``;
-3. with ``previous`` and ``max_step`` (the node's second guard: ``max_step = a_max * dt``), no
-   joint changed by more than ``max_step + tol`` since ``previous``: its step excess
+3. with ``previous`` and ``max_step`` (the node's second guard: ``max_step = a_max * h``,
+   ``h`` the time since ``previous`` was sent, at most the period), no joint changed by more
+   than ``max_step + tol`` since ``previous``: its step excess
    ``max_i (|qdot_i - previous_i| - max_step_i)`` is at most ``tol``.
 
 The runtime (:class:`controller.runtime.Controller`, every method output and fallback) and the
@@ -175,7 +176,7 @@ def check_command(qdot: Any, lower: np.ndarray, upper: np.ndarray, *,
         upper: (n,) upper bounds [rad/s or m/s] (``+inf`` allowed).
         tol: box and step tolerance [rad/s or m/s], >= 0.
         previous: (n,) the previous command, or None (no step check).
-        max_step: (n,) the largest change per joint since ``previous`` (``a_max * dt``; ``inf``
+        max_step: (n,) the largest change per joint since ``previous`` (``a_max * h``; ``inf``
             allowed), or None (no step check).
         work: an (n,) float scratch array for the fast path (None: general path only).
 
@@ -204,7 +205,7 @@ def check_command(qdot: Any, lower: np.ndarray, upper: np.ndarray, *,
         step = step_excess(qdot, previous, max_step)
         if step > tol:
             return Verdict(False, max(excess, step),
-                           f"a joint velocity changed by {step:.3g} more than a_max * dt")
+                           f"a joint velocity changed by {step:.3g} more than a_max * h")
     return Verdict(True, excess, "") if excess else PASSED
 
 

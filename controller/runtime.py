@@ -289,12 +289,15 @@ class Controller:
             sol.saturated = box.saturated(sol.qdot)
         return sol, "ok"
 
-    def cycle(self, q: Any, *, qdot_prev: Any = None) -> CycleResult:
+    def cycle(self, q: Any, *, qdot_prev: Any = None, h: float | None = None) -> CycleResult:
         """Evaluate, solve, guard: one control cycle, as a typed result.
 
         Args:
             q: (n,) measured joint positions [rad or m].
             qdot_prev: (n,) last command [rad/s or m/s] (acceleration bounds), or None.
+            h: the time since ``qdot_prev`` was sent [s], ``0 < h <= dt`` (None: ``dt``): the
+                box's acceleration bound is ``a_max * h`` (:meth:`Stack.evaluate
+                <controller.stack.Stack.evaluate>`).
 
         Returns:
             A :class:`~controller.guard.CycleResult`: the Solution of the method that passed
@@ -309,14 +312,14 @@ class Controller:
         Raises:
             InputError: bad ``q`` / ``qdot_prev`` (nothing is solved).
         """
-        sol = self.step(q, qdot_prev=qdot_prev)
+        sol = self.step(q, qdot_prev=qdot_prev, h=h)
         info = sol.info
         errors = info["errors"]
         return _new_tuple(CycleResult, (sol, info["box"], info["fallback"],
                                         tuple(errors) if errors else (), info["raw_violation"],
                                         info["evaluated"], info["cycle_time"]))
 
-    def step(self, q: Any, *, qdot_prev: Any = None) -> Solution:
+    def step(self, q: Any, *, qdot_prev: Any = None, h: float | None = None) -> Solution:
         """Evaluate, solve, guard: :meth:`cycle` without the result object.
 
         The returned ``qdot`` is finite and inside ``info["box"]``.
@@ -324,6 +327,9 @@ class Controller:
         Args:
             q: (n,) measured joint positions [rad or m].
             qdot_prev: (n,) last command [rad/s or m/s] (acceleration bounds), or None.
+            h: the time since ``qdot_prev`` was sent [s], ``0 < h <= dt`` (None: ``dt``): the
+                box's acceleration bound is ``a_max * h`` (:meth:`Stack.evaluate
+                <controller.stack.Stack.evaluate>`).
 
         Returns:
             The Solution of the method that passed the guard (``cycle(q).solution``); its
@@ -339,7 +345,7 @@ class Controller:
             InputError: bad ``q`` / ``qdot_prev`` (nothing is solved).
         """
         t0 = time.perf_counter()
-        ev = self.stack.evaluate(q, qdot_prev=qdot_prev)
+        ev = self.stack.evaluate(q, qdot_prev=qdot_prev, h=h)
         self.last = ev
         box = ev.box
         try:

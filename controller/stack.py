@@ -254,17 +254,20 @@ class Stack:
         return self.weights_spec
 
     # ------------------------------------------------------------------ per cycle
-    def evaluate(self, q: Any, *, qdot_prev: Any = None) -> EvaluatedStack:
+    def evaluate(self, q: Any, *, qdot_prev: Any = None, h: float | None = None) -> EvaluatedStack:
         """Update the robot at ``q`` and evaluate every level, the box, gradient and weights.
 
         Args:
             q: (n,) joint positions [rad or m].
             qdot_prev: (n,) last commanded joint velocity [rad/s or m/s] for the
                 acceleration bounds (None: acceleration limits not applied this cycle).
+            h: the time since ``qdot_prev`` was sent [s], ``0 < h <= dt``: the acceleration
+                bound is ``a_max * h`` (None: ``dt``; the position and braking bounds keep
+                ``dt``, see :mod:`controller.bounds`).
 
         Raises:
             InputError: bad ``q`` / ``qdot_prev``, or a task returned rows of the wrong shape
-                or non-finite values (named).
+                or non-finite values (named), or ``h`` not in ``(0, dt]``.
         """
         robot = self.robot
         robot.update(q)
@@ -292,7 +295,7 @@ class Stack:
                         self._inactive_rows and self._equality_bounds_finite())):
                 for level, plan in self._plan:
                     self._check_rows(level, plan)
-        box = self.bounds._box_at(robot.q, qdot_prev)  # q checked by robot.update
+        box = self.bounds._box_at(robot.q, qdot_prev, h)  # q checked by robot.update
         gradient = self._gradient
         if gradient is not None:
             gradient[:] = 0.0

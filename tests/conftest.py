@@ -75,3 +75,27 @@ def central_difference_frame_jacobian(robot: Robot, frame: str, q: np.ndarray, *
 def fd_frame_jacobian() -> Callable[..., np.ndarray]:
     """``fd_frame_jacobian(robot, frame, q, *, h=1e-6)`` -> (6, n) finite-difference Jacobian."""
     return central_difference_frame_jacobian
+
+
+def record_node_steps(node: Any) -> dict[int, float]:
+    """``{seq: h}``: the acceleration step [s] of each command ``node`` publishes from now on.
+
+    ``node.cycle`` is wrapped (the loop calls it by name); a replay of a command on an
+    independent controller passes that ``h`` (``Controller.step(q, qdot_prev=..., h=...)``).
+    """
+    steps: dict[int, float] = {}
+    cycle = node.cycle
+
+    def recorded() -> Any:
+        cmd, sol = cycle()
+        steps[cmd.seq] = node.last_h
+        return cmd, sol
+
+    node.cycle = recorded
+    return steps
+
+
+@pytest.fixture
+def record_steps() -> Callable[[Any], dict[int, float]]:
+    """``record_steps(node)`` -> ``{seq: h}`` of the node's next commands (see above)."""
+    return record_node_steps

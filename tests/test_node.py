@@ -79,10 +79,10 @@ def first_status_from(statuses, seq: int):
 
 
 @pytest.mark.parametrize("wire", ["zenoh-ext", "json"])
-def test_state_in_command_out_equals_controller_step(wire):
+def test_state_in_command_out_equals_controller_step(wire, record_steps):
     """Every command computed from a state equals ``Controller.step`` replayed on the same
-    history (the state it names and the command before it), and a new state is used by the
-    next cycle that starts after it arrives -- on the node's clock and its own counters, never
+    history (the state it names, the command before it, the node's step ``h``), and a new
+    state is used by the next cycle that starts after it arrives -- on the node's clock and its own counters, never
     timed against a bound. Half the states come from the client over loopback, half are put
     on the node's own session: zenoh hands those to the node's queue before ``put`` returns,
     so their arrival is known exactly, without the machine's transport delay."""
@@ -97,6 +97,7 @@ def test_state_in_command_out_equals_controller_step(wire):
     in_queue: dict[int, float] = {}  # local states: put() returned [perf_counter s]
     taken: dict[int, float] = {}  # node._state[1]: when the node's loop took it
     with running_node(wire=wire, target_timeout=60.0) as (node, client, _):
+        step_of = record_steps(node)  # the acceleration step of each command (the node's h)
         local = node.session.declare_publisher(node.keys.state,
                                                encoding=zenoh.Encoding(ENCODINGS[wire]))
         wait_connected(client)
@@ -134,7 +135,8 @@ def test_state_in_command_out_equals_controller_step(wire):
     for prev, cmd in zip(cmds[first - 1:], cmds[first:]):
         if cmd.status == "stale_state":
             continue  # the node did not step: the stop ramp ran
-        expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot)
+        expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot,
+                            h=step_of[cmd.seq])
         np.testing.assert_allclose(cmd.qdot, expected.qdot, rtol=0, atol=1e-9)
         assert cmd.status == expected.status
         np.testing.assert_allclose(cmd.scales, expected.scales, atol=1e-12)

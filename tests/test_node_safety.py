@@ -160,7 +160,7 @@ def first_status_from(statuses, seq):
 
 
 @pytest.mark.parametrize("trigger", ["clock", "state"])
-def test_stale_state_ramps_to_zero_within_bound_then_control_resumes(trigger):
+def test_stale_state_ramps_to_zero_within_bound_then_control_resumes(trigger, record_steps):
     """The joint states stop: the node ramps the command to zero, exactly as the ramp counts;
     they resume: control resumes at the next cycle.
 
@@ -174,6 +174,7 @@ def test_stale_state_ramps_to_zero_within_bound_then_control_resumes(trigger):
     """
     with rig(sim=True, trigger=trigger) as r:
         node, client = r.node, r.client
+        step_of = record_steps(node)  # the acceleration step h of each command [s]
         period, timeout = node.dt, node.options.state_timeout
         a_dt = node.ramp.acceleration_limits * period
         # the YAML's one-shot twist target keeps the arm moving
@@ -196,8 +197,13 @@ def test_stale_state_ramps_to_zero_within_bound_then_control_resumes(trigger):
         assert cmds[onset - 1].state_stamp_ns == last_state.stamp_ns
         zero = next(k for k in range(onset, len(timeline)) if not cmds[k].qdot.any())
         moving = cmds[onset - 1].qdot
-        # exact in cycles: the ramp takes cycles_to_stop(last command) cycles
-        assert zero - onset + 1 == node.ramp.cycles_to_stop(moving) >= 2
+        # exact in cycles: the ramp takes the cycles whose steps a_max * h add up to |qdot|
+        # (cycles_to_stop(last command) when every h is the period, the common case)
+        a = node.ramp.acceleration_limits
+        reach = np.cumsum([step_of[c.seq] for c in cmds[onset:]])[:, None] * a
+        count = 1 + int(np.argmax((reach >= np.abs(moving)).all(axis=1)))
+        assert zero - onset + 1 == count >= 2
+        assert count >= node.ramp.cycles_to_stop(moving)
         # in time, on the node's clock: each cycle from the onset on began at arrival + its
         # state age, before its command reached the client
         assert all(c.seq in statuses for c in cmds[onset - 1:zero + 1]), "a status was lost"
@@ -479,7 +485,7 @@ class _NanOut(Method):
 
 
 @pytest.mark.parametrize("bad_method", ["always_fail", "nan_out"])
-def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
+def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method, record_steps):
     monkeypatch.setitem(methods.REGISTRY, bad_method,
                         {"always_fail": _AlwaysFail, "nan_out": _NanOut}[bad_method])
     cfg = load_config(PANDA)
@@ -491,6 +497,7 @@ def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
     states = {}
     with rig(controller=ctrl) as r:
         client = r.client
+        step_of = record_steps(r.node)  # the acceleration step of each command (the node's h)
         assert client.wait_for(lambda: client.last_command() is not None, 10.0)
         for _ in range(10):
             q = cfg.q0 + rng.normal(0.0, 0.05, 7)
@@ -514,7 +521,8 @@ def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
     for prev, cmd in itertools.pairwise(tail):
         if cmd.status == STALE_STATE:
             continue
-        expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot)
+        expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot,
+                            h=step_of[cmd.seq])
         np.testing.assert_allclose(cmd.qdot, expected.qdot, rtol=0, atol=1e-9)
         assert cmd.status == expected.status
         checked += 1
@@ -533,9 +541,9 @@ class Misbehaving:
     def __getattr__(self, name):
         return getattr(self._inner, name)
 
-    def cycle(self, q, *, qdot_prev=None):
+    def cycle(self, q, *, qdot_prev=None, h=None):
         self.calls += 1
-        result = self._inner.cycle(q, qdot_prev=qdot_prev)
+        result = self._inner.cycle(q, qdot_prev=qdot_prev, h=h)
         if self.calls <= 30:  # behave at first: the arm moves, the ramp has work to do
             return result
         if self.mode == "raise":

@@ -107,15 +107,17 @@ def test_states_at_irregular_intervals_get_one_command_each_carrying_their_stamp
     assert_rate_and_steps(cmds, node)
 
 
-def test_answers_equal_controller_step_replayed_on_the_same_history():
+def test_answers_equal_controller_step_replayed_on_the_same_history(record_steps):
     """Each command answering a state equals ``Controller.step`` of that state from the
-    command before it, on an independent controller of the same YAML: the state trigger
-    changes when a cycle runs, not what it computes."""
+    command before it, on an independent controller of the same YAML, at the acceleration
+    step ``h`` the node used (recorded per command): the state trigger changes when a cycle
+    runs, not what it computes."""
     cfg = load_node_config(PANDA, rate_hz=200.0)
     ref = Controller.from_config(cfg)
     rng = np.random.default_rng(5)
     with state_node(200.0, "redctl/test-trigger-replay") as r:
         node, client = r.node, r.client
+        step_of = record_steps(node)
         states = {}
         for _ in range(12):
             q = r.q0 + rng.normal(0.0, 0.05, r.q0.size)
@@ -127,7 +129,7 @@ def test_answers_equal_controller_step_replayed_on_the_same_history():
     first = next(k for k, c in enumerate(cmds) if c.state_stamp_ns)
     replayed = 0
     for prev, cmd in zip(cmds[first - 1:], cmds[first:]):
-        expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot)
+        expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot, h=step_of[cmd.seq])
         # the first answer differed from the fresh controller's by up to 2.4e-7 rad/s (after
         # the stop ramp's zero commands; not explained): compared loosely, the others exactly
         atol = 1e-6 if cmd is cmds[first] else 1e-9
@@ -197,6 +199,43 @@ def test_the_watchdog_ramps_to_zero_when_the_states_stop():
     assert (np.diff(ramp_stamps) >= node.dt * 1e9 * (1 - 1e-6)).all()
     assert stale_cycles >= zero + 1
     assert_rate_and_steps(cmds, node)
+
+
+def test_node_commands_are_within_a_max_times_their_real_gap(record_steps):
+    """State trigger, bursts of states at 10x the rate after pauses (so the token bucket's
+    burst sends commands closer than a period), alternating between two poses so the
+    acceleration rule binds: every pair of consecutive commands differs by at most ``a_max *
+    min(gap, period)`` (``gap`` from their ``stamp_ns``), and the node's recorded step ``h``
+    was at most that gap."""
+    with state_node(100.0, "redctl/test-accel-step") as r:
+        node, client = r.node, r.client
+        step_of = record_steps(node)
+        n0 = len(commands(client))
+        far = r.q0 + 0.15
+        for burst in range(6):
+            time.sleep(4 * node.dt)  # the bucket refills (within the state timeout)
+            for k in range(30):
+                client.send_state(far if (burst + k) % 2 else r.q0)
+                time.sleep(node.dt / 10)
+        last = client.send_state(r.q0)
+        assert client.wait_for(lambda: any(c.state_stamp_ns == last for c in commands(client)),
+                               10.0)
+        cmds = commands(client)[n0:]
+    seqs = np.array([c.seq for c in cmds])
+    assert (np.diff(seqs) == 1).all(), "a command was lost"
+    gaps = np.diff(np.array([c.stamp_ns for c in cmds], dtype=np.int64)) * 1e-9
+    qd = np.array([c.qdot for c in cmds])
+    steps = np.abs(np.diff(qd, axis=0))
+    a, period = node.ramp.acceleration_limits, node.dt
+    allowed = a * np.minimum(gaps, period)[:, None]
+    # tolerance: the guard's 1e-9 and the two clocks' (stamps: time_ns; h: perf_counter) skew
+    assert (steps <= allowed + 1e-9 + a * 1e-6).all(), (steps - allowed).max()
+    h = np.array([step_of[c.seq] for c in cmds[1:]])
+    assert (h <= gaps + 1e-6).all() and (h <= period).all()
+    short = gaps < 0.9 * period
+    assert short.sum() >= 3  # the bursts sent commands closer than a period
+    # and the acceleration rule bound on some of them (at a_max * h, h below the period)
+    assert (steps[short].max(axis=1) > 0.9 * a.max() * h[short]).any()
 
 
 @pytest.mark.parametrize("value, ok", [("state", True), ("clock", True), ("tick", False)])

@@ -44,6 +44,8 @@ class RateClock:
         self.cycles = 0
         #: how long the last :meth:`send_time_ns` waited [s] (always 0 here)
         self.held_s = 0.0
+        #: the least time the coming command's send is held after the last send [s] (0 here)
+        self.min_gap_s = 0.0
         self._t0 = time.perf_counter()
         self._k = 0
         self._wakes: deque[float] = deque(maxlen=int(min(max(rate_hz, 2.0), 10_000)) + 1)

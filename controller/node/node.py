@@ -6,7 +6,7 @@ every queued input, decodes and validates it (counting drops) and keeps the late
 and the latest fields of each task target, then runs a controller cycle
 (``Controller.cycle``: a :class:`~controller.guard.CycleResult`), re-checks the command with
 the same guard (:func:`controller.guard.check_command`: finite, inside the box, within
-``a_max * dt`` of the last one) and publishes it. Keys
+``a_max * h`` of the last one, below) and publishes it. Keys
 (``<ns>`` = namespace, default ``redctl/<robot name>``):
 
 - in  ``<ns>/state/joints``        :class:`~controller.node.wire.JointState`
@@ -31,8 +31,17 @@ its offending tasks are dropped (``Task.hold``: hold still where they are) and t
 solved again at once, so a target never stops the robot for a cycle.
 
 Every published command is acceleration-continuous: it differs from the previous one by at
-most ``a_max * dt`` per joint (the controller's box puts the acceleration rule above the
-position rule; the node's final check verifies it, and the stop ramp keeps it).
+most ``a_max * h`` per joint, ``h <= dt`` a time the two publishes are at least apart
+(``time.perf_counter``). ``h`` is chosen before the solve (:func:`step_length`) from the
+expected gap: the time since the last publish when the cycle starts plus the median compute
+time of recent cycles (start to ready), or the least gap the clock holds the send to (the
+state trigger's stop ramp: a period). An expected gap of at least ``(1 - STEP_SLACK) dt``
+gives ``h = dt`` (the common case: the box, and every command, as before); a shorter one (a
+catch-up after a late cycle) gives ``h`` = that gap, at least ``MIN_STEP_FRACTION * dt``. The
+command is then held, if it is ready sooner, until ``h`` after the last publish, so the real
+gap is never below the ``h`` used. The controller's box is built at that ``h`` (its
+acceleration rule above the position rule), the node's final check verifies the step with the
+same ``h``, and the stop ramp steps by it.
 
 Python threads: the node runs no Python in zenoh's threads (its inputs are queued in Rust and
 taken by the loop), but a program that embeds it may (a client's callbacks, other threads).
@@ -47,6 +56,7 @@ alone) and restores it after.
 from __future__ import annotations
 
 import json
+import os
 import sys
 import threading
 import time
@@ -87,6 +97,15 @@ STALE_STATE = "stale_state"
 GUARD_REJECTED = "guard_rejected"
 #: command status when ``Controller.step`` raised a RedctlError (stop ramp)
 STEP_ERROR = "step_error"
+#: the floor of the acceleration rule's step ``h``, as a fraction of the period: a command
+#: sent sooner than that after the previous one waits for it (a back-to-back catch-up)
+MIN_STEP_FRACTION = 0.05
+#: an expected gap this close to the period (a fraction of it) counts as a whole period: the
+#: command is held to a period after the last one instead of a shorter acceleration step
+STEP_SLACK = 0.1
+#: cycles whose compute time (start -> ready to send) gives the median added to the time since
+#: the last publish in the acceleration step ``h`` (the median is renewed every as many cycles)
+LEAD_WINDOW = 16
 #: zenoh's queue of each input key, and the most inputs the node holds unvalidated: samples
 #: beyond that are dropped by zenoh before the node sees them (not counted). The node
 #: validates ~20,000 malformed inputs per second beside a 1 kHz loop on a slow 2-core VM
@@ -135,6 +154,13 @@ class ControlNode:
         a = np.asarray(self.ramp.acceleration_limits, dtype=float)
         #: largest change of a joint velocity between two commands [rad/s]; None: no limit
         self._max_step = a * self.dt if np.isfinite(a).any() else None
+        self._a = a
+        self._h_min = MIN_STEP_FRACTION * self.dt
+        self._sent_at = -float("inf")  # the last publish [s, perf_counter]
+        self._computes: deque[float] = deque(maxlen=LEAD_WINDOW)  # start -> ready [s]
+        self._lead = 0.0  # their median, renewed every LEAD_WINDOW cycles [s]
+        #: the acceleration step of the last cycle [s]: ``a_max * h`` bounds its change
+        self.last_h = self.dt
         self._guard_work = np.empty(self.n)  # scratch of the final guard's fast path
         v = np.abs(np.asarray(stack.velocity_limits, dtype=float))
         self._v_lo, self._v_hi = -v, v
@@ -340,22 +366,26 @@ class ControlNode:
             self.obstacles.poll()
         self._apply_targets(t0)
         latest = self._state
+        # the acceleration rule's step: the real time since the last publish, in [floor, dt]
+        h = step_length(max(t0 - self._sent_at + self._lead, self.clock.min_gap_s), self.dt,
+                        self._h_min)
+        self.last_h = h
         result, sol, status, state_stamp, age = None, None, STALE_STATE, 0, -1.0
         lo, hi = self._v_lo, self._v_hi
         if latest is not None:
             age = t0 - latest[1]
         if latest is None or self.state_watchdog.stale(latest[1], t0):
-            qdot = self.ramp.next(self._last_qdot)
+            qdot = self.ramp.next(self._last_qdot, h=h)
             self.counters.inc("stale_cycles")
         else:
             state = latest[0]
             state_stamp = state.stamp_ns
             try:
-                result = self._step(state.position)
+                result = self._step(state.position, h)
             except RedctlError as exc:
                 self.counters.inc("step_errors")
                 self._last_error = str(exc)
-                qdot, status = self.ramp.next(self._last_qdot), STEP_ERROR
+                qdot, status = self.ramp.next(self._last_qdot, h=h), STEP_ERROR
             else:
                 sol = result.solution
                 # str(): the plain status string on the wire (a SolutionStatus prints as one)
@@ -370,22 +400,29 @@ class ControlNode:
             self._note(f"joints {list(conflicts)}: the position limit and the "
                                "acceleration limit conflict; the acceleration limit wins")
         if not guard.check_command(qdot, lo, hi, previous=self._last_qdot,
-                                   max_step=self._max_step, work=self._guard_work).passed:
+                                   max_step=None if self._max_step is None else self._a * h,
+                                   work=self._guard_work).passed:
             # the ramp from the last (safe) command stays between it and 0: inside the limits
             self.counters.inc("guard_rejected")
-            qdot, status = self.ramp.next(self._last_qdot), GUARD_REJECTED
+            qdot, status = self.ramp.next(self._last_qdot, h=h), GUARD_REJECTED
         self._seq += 1
         scales = np.asarray(sol.scales, dtype=float) if sol is not None else np.zeros(0)
+        ready = time.perf_counter()
+        self._computes.append(ready - t0)
+        if self._seq % LEAD_WINDOW == 0:
+            self._lead = sorted(self._computes)[len(self._computes) // 2]
+        held = _hold_until(self._sent_at + h)  # a cycle ready sooner than h after the last send
         # (the state trigger holds the send to one period after the last command)
         cmd = Command(seq=self._seq, stamp_ns=self.clock.send_time_ns(), qdot=qdot, status=status,
                       scales=scales, state_stamp_ns=state_stamp)
+        self._sent_at = time.perf_counter()  # after the stamp: the stamps' gap is >= h
         self._put(self._pub_cmd, cmd)
         if self.ros2 is not None:
             self._put_ros2(self.ros2.publish_command, cmd)
         self.counters.inc("commands")
         self._last_qdot = qdot
         t1 = time.perf_counter()
-        elapsed = t1 - t0 - self.clock.held_s  # (not the state trigger's wait for the period)
+        elapsed = t1 - t0 - self.clock.held_s - held  # (not the waits for the send time)
         if self._n_times < self._times.size:
             self._times[self._n_times] = elapsed
             self._n_times += 1
@@ -414,14 +451,14 @@ class ControlNode:
         if len(self._notes) < 4 and text not in self._notes:
             self._notes.append(text)
 
-    def _step(self, position: np.ndarray) -> CycleResult:
+    def _step(self, position: np.ndarray, h: float) -> CycleResult:
         """``Controller.cycle`` from the last command.
 
         When a level's rows are not finite, the offending tasks' targets are dropped (held) and
         the cycle is run again, once.
         """
         try:
-            return self.controller.cycle(position, qdot_prev=self._last_qdot)
+            return self.controller.cycle(position, qdot_prev=self._last_qdot, h=h)
         except NonFiniteRowsError as exc:
             if not exc.tasks:
                 raise
@@ -429,7 +466,7 @@ class ControlNode:
                 self.controller.stack.task(task).hold()
                 self.counters.inc("target_holds")
             self._note(f"{exc}; targets of {list(exc.tasks)} dropped, holding still")
-        return self.controller.cycle(position, qdot_prev=self._last_qdot)
+        return self.controller.cycle(position, qdot_prev=self._last_qdot, h=h)
 
     def _put(self, publisher: zenoh.Publisher, message: Any) -> None:
         payload = message.encode(self.options.wire)
@@ -481,7 +518,7 @@ class ControlNode:
             parts.append(self._last_error)
         elif cmd.status == GUARD_REJECTED:
             parts.append("the command failed the node's final check (finite, inside the box, "
-                         "within a_max * dt of the previous command)")
+                         "within a_max * h of the previous command)")
         elif result is not None and result.fallback:
             parts.append("; ".join(result.errors))
         parts += self._notes
@@ -558,6 +595,26 @@ class ControlNode:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def step_length(expected: float, period: float, floor: float) -> float:
+    """The acceleration step ``h`` [s] of a command expected ``expected`` [s] after the last.
+
+    ``period`` when ``expected >= (1 - STEP_SLACK) period``, else ``max(expected, floor)``.
+    """
+    if expected >= (1.0 - STEP_SLACK) * period:
+        return period
+    return max(floor, expected)
+
+
+def _hold_until(when: float) -> float:
+    """Wait until ``when`` [s, perf_counter] (a spin: at most the step's floor); the wait [s]."""
+    begin = time.perf_counter()
+    if begin >= when:
+        return 0.0
+    while time.perf_counter() < when:
+        os.sched_yield()  # releases the GIL
+    return time.perf_counter() - begin
 
 
 def _payload(sample: zenoh.Sample, decode: Any) -> Any:

@@ -47,9 +47,13 @@ class StopRamp:
         self.dt = float(dt)
         self._step = a * self.dt  # largest velocity change per cycle [rad/s]
 
-    def next(self, qdot: np.ndarray) -> np.ndarray:
-        """The velocity of the next cycle on the way to zero [rad/s or m/s]."""
-        mag = np.maximum(np.abs(qdot) - self._step, 0.0)
+    def next(self, qdot: np.ndarray, *, h: float | None = None) -> np.ndarray:
+        """The velocity of the next cycle on the way to zero [rad/s or m/s].
+
+        ``h``: the time since ``qdot`` was sent [s] (None: ``dt``): the step is ``a_max * h``.
+        """
+        step = self._step if h is None else self.acceleration_limits * h
+        mag = np.maximum(np.abs(qdot) - step, 0.0)
         return np.copysign(mag, qdot) + 0.0  # + 0.0 turns -0.0 into 0.0
 
     def cycles_to_stop(self, qdot: np.ndarray) -> int:

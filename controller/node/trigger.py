@@ -106,6 +106,7 @@ class StateTrigger(RateClock):
                 self._due = now
                 self.state_cycles += 1
                 self._tick = False
+                self.min_gap_s = 0.0
                 break
             deadline = self.next_deadline
             if now >= deadline:  # a tick: the watchdog's turn
@@ -115,6 +116,7 @@ class StateTrigger(RateClock):
                 if self._state_is(now) == STALE or (stop is not None and stop()):
                     self.skipped_cycles += late  # ticks gone by while the loop was late
                     self._tick = True
+                    self.min_gap_s = self.period  # the stop ramp's sends: a period apart
                     self._due = deadline
                     self.tick_cycles += 1
                     break
