@@ -20,15 +20,16 @@ clock tick:
   ramp (the watchdog runs on the clock, as with ``clock``), its command sent no sooner than a
   whole period after the last one; with a fresh state a tick runs nothing.
 
-The acceleration rule is the clock trigger's: each command within ``a_max * period`` of the
-last, the step the controller's box is built for (its braking rule assumes a whole period per
-step). Commands a whole period apart or more (a state per period, a slower robot, the stop
-ramp's ticks) are thus within ``a_max`` over the real time; only the catch-up after a late
-cycle (at most :data:`BURST` commands) sends two commands closer than a period, as the clock
-trigger does after a deadline miss. A shorter step for those (``a_max * elapsed``) was tried
-and dropped: the box, built for a whole period, then no longer held the clipped command
-(guard rejections, braking short of the braking rule's), and clipping by the jitter of
-``elapsed`` around the period took ``redctl demo``'s tracking error from 0.5 to 3 mm.
+The acceleration rule is the clock trigger's: each command within ``a_max * h`` of the last,
+``h <= period`` a time the two sends are at least apart, chosen by the node before the solve
+and built into the controller's box (:mod:`controller.node.node`, ``step_length``): the
+catch-up after a late cycle (at most :data:`BURST` commands closer than a period, as the clock
+trigger after a deadline miss) gets a shorter step. :attr:`min_gap_s` tells the node when the
+send is held to a period after the last (a stop-ramp tick). Clipping the command to ``a_max *
+elapsed`` after the solve was tried first and dropped: the box, built for a whole period, then
+no longer held the clipped command (guard rejections, braking short of the braking rule's),
+and clipping by the jitter of ``elapsed`` around the period took ``redctl demo``'s tracking
+error from 0.5 to 3 mm.
 
 Counters (``deadline_misses``, ``skipped_cycles`` of the status): a *deadline miss* is a
 command sent more than one period after its cycle became due (its state taken from zenoh's
