@@ -103,7 +103,7 @@ def ros2_node(domain: int, namespace: str, **ros2_options):
             native.close()
 
 
-def test_shuffled_joint_states_give_commands_in_model_order_equal_to_the_solve():
+def test_shuffled_joint_states_give_commands_in_model_order_equal_to_the_solve(record_steps):
     cfg = load_config(PANDA)
     ref = Controller.from_config(load_config(PANDA))
     names = list(ref.joint_names)
@@ -116,6 +116,7 @@ def test_shuffled_joint_states_give_commands_in_model_order_equal_to_the_solve()
     ref.set_target("hand", **hand)
     ref.set_target("elbow", position=[0.0, 0.05, 0.0])
     with ros2_node(31, "redctl/ros2_e2e") as (node, ros, native):
+        step_of = record_steps(node)  # the acceleration step h of each command [s]
         assert node.ros2.world_frame == "panda_link0"  # the model's root frame
         g, t = "geometry_msgs/msg/", time.time_ns()
         v3, pt = T[g + "Vector3"], T[g + "Point"]
@@ -156,7 +157,8 @@ def test_shuffled_joint_states_give_commands_in_model_order_equal_to_the_solve()
             continue
         np.testing.assert_array_equal(data, cmd.qdot)  # the same command, model order
         if cmd.state_stamp_ns in states and prev is not None and cmd.status != "stale_state":
-            expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot)
+            expected = ref.step(states[cmd.state_stamp_ns], qdot_prev=prev.qdot,
+                                h=step_of[cmd.seq])
             np.testing.assert_allclose(data, expected.qdot, rtol=0, atol=1e-9)
             compared.add(cmd.state_stamp_ns)
     assert len(compared) >= 10  # (a state superseded before its first cycle is never used)
