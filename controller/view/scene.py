@@ -9,8 +9,11 @@ task scales, the status and the rates. The renderer draws a Scene; the tests rea
 The cycle's box: the node does not publish it, so the model recomputes it with the node's
 own rule (:class:`controller.bounds.CycleBounds` of the configuration at the node's rate) from
 the joint state the command answers (``state_stamp_ns``) and the previous command
-(acceleration bounds). When either is missing (a lost sample, the stop ramp), the bar is drawn
-against the velocity limits and ``box_exact`` is False. A joint is saturated when the command
+(acceleration bounds, at a whole period). When either is missing (a lost sample, the stop
+ramp), the bar is drawn against the velocity limits and ``box_exact`` is False; so it is when
+the two commands' stamps are less than a period apart: the node then built the box at a
+shorter acceleration step, which it does not publish (docs/node.md,
+"Acceleration-continuous commands"); the box drawn is the period's, wider. A joint is saturated when the command
 is at a bound of that box (the node's rule for its status ``saturated``; the node's status
 is often sent every N cycles only, so it may not be about the command shown).
 """
@@ -224,7 +227,9 @@ class SceneModel:
         if q is not None:
             box = self.bounds.box(q, None if prev is None else prev.qdot)
             lower, upper = box.lower.copy(), box.upper.copy()
-            exact = prev is not None or not np.isfinite(self.stack.acceleration_limits).any()
+            accelerated = np.isfinite(self.stack.acceleration_limits).any()
+            exact = not accelerated or (prev is not None and (
+                cmd.stamp_ns - prev.stamp_ns >= self.bounds.dt * 1e9))
             if exact:  # the node's rule (Box.saturated) on the recomputed box
                 saturated = set(box.saturated(cmd.qdot))
         else:
