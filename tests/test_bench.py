@@ -273,3 +273,18 @@ def test_cycle_breakdown_stages() -> None:
     assert opened[-1][1].max_us >= max(t.max_us for _, t in opened[:-1]) - 1e-9
     with pytest.raises(InputError):
         problem_named("planar_nX_L3")
+
+
+def test_save_writes_the_rows_of_the_table_run(tmp_path) -> None:
+    """``--save FILE`` beside the tables: one JSON row per line, the rows the table shows."""
+    path = tmp_path / "rows.jsonl"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        code = main(["bench", "--cycles", "3", "--warmup", "1", "--only", "panda_pose",
+                     "--quiet", "--save", str(path)])
+    assert code == 0
+    rows = [json.loads(line) for line in path.read_text().splitlines()]
+    assert {r["method"] for r in rows} == set(method_names())
+    assert all(r["bench"] == "panda_pose" and r["cycles"] == 3 for r in rows)
+    table = buf.getvalue()
+    assert all(f"{r['cycle_us_p50']:.1f}" in table for r in rows if r["na"] is None)

@@ -19,6 +19,7 @@ import platform
 import sys
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 from controller.bench.harness import DEFAULT_WARMUP, MIN_CYCLES
@@ -39,6 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--only", default=None, metavar="NAME",
                         help="comma-separated benches to run: " + ", ".join(BENCHES))
     out = parser.add_mutually_exclusive_group()
+    parser.add_argument("--save", default=None, metavar="FILE",
+                        help="also write the rows to FILE, one JSON object per line (as --json)")
     out.add_argument("--json", action="store_true",
                      help="one JSON object per row and line on stdout instead of the tables")
     out.add_argument("--markdown", action="store_true",
@@ -134,9 +137,11 @@ def run(args: argparse.Namespace) -> int:
     with stdout_to_stderr():
         rows = run_benches(names, cycles=args.cycles, warmup=args.warmup, progress=progress)
     wall = time.perf_counter() - t0
+    lines = [json.dumps(_finite(row.as_dict()), allow_nan=False) for row in rows]
+    if args.save:
+        Path(args.save).write_text("".join(line + "\n" for line in lines), encoding="utf-8")
     if args.json:
-        for row in rows:
-            print(json.dumps(_finite(row.as_dict()), allow_nan=False))
+        print("\n".join(lines))
         return 0
     info = machine()
     if args.markdown:
