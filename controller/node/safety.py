@@ -28,8 +28,8 @@ from controller.node.wire import JointState, PayloadError, Target
 class StopRamp:
     """Brings joint velocities to zero as fast as the acceleration bounds allow.
 
-    Each call to :meth:`next` moves every joint velocity towards 0 by at most ``a_max * dt``
-    (reaching 0 exactly), so the change per cycle never exceeds the acceleration bound, and
+    Each call to :meth:`next` moves every joint velocity towards 0 by at most ``a_max * h``
+    (``h``: the step given to it, default ``dt``; reaching 0 exactly), so the change per cycle never exceeds the acceleration bound, and
     the ramp stays inside every box that contains both 0 and the starting velocity.
 
     Args:
@@ -96,7 +96,7 @@ def command_is_safe(qdot: np.ndarray, lower: np.ndarray, upper: np.ndarray, *,
     """The final check before publishing: True when ``qdot`` is safe to publish.
 
     Safe: ``qdot`` finite and inside ``[lower, upper]`` (+ tol), and, with ``previous`` and
-    ``max_step`` (per joint, ``a_max * dt``), no joint changed by more than ``max_step`` (+ tol)
+    ``max_step`` (per joint, ``a_max * h``, h the real step since it), no joint changed by more than ``max_step`` (+ tol)
     since the previous command: acceleration-continuous.
 
     The guard of the runtime and the node, :func:`controller.guard.check_command`, as a bool.
