@@ -435,3 +435,58 @@ def test_dh_robot_gets_one_capsule_per_link_between_joint_origins():
     finally:
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()
+
+
+def test_streamed_obstacle_poses_move_the_drawn_obstacles():
+    """Poses on ``<ns>/obstacle/<name>`` (what a perception node sends the node) move the
+    drawn obstacle, the last one stays; an unknown name is counted; the page draws them."""
+    import contextlib
+
+    import viser
+
+    from controller.node.keys import Keys
+    from controller.node.wire import ObstaclePose
+    from controller.view.feed import ViewFeed
+    from controller.view.render import ViserView
+    from controller.view.scene import SceneModel
+
+    cfg = load_node_config(str(ROOT / "config" / "demo_panda_obstacle.yaml"), rate_hz=100.0)
+    model_v = SceneModel(cfg)
+    (ball,) = [ob for ob in model_v.obstacles if ob.name == "ball"]
+    assert ball.center == (0.5, 0.35, 0.15) and not ball.streamed  # the YAML's pose first
+    ns, port = f"{NS}/obstacles", free_tcp_port()
+    wire = cfg.node.get("wire", "zenoh-ext")
+    with node_settings(port).open() as sender, client_settings(port).open() as viewer_session:
+        feed = ViewFeed(viewer_session, ns, wire=wire, n=cfg.robot.n)
+        keys = Keys(ns)
+        half = np.sqrt(0.5)
+        poses = [((0.45, 0.3, 0.2), (0.0, 0.0, 0.0, 1.0)), ((0.4, 0.25, 0.25), (0.0, 0.0, half, half))]
+
+        def sent_and_seen(msg: ObstaclePose) -> bool:
+            sender.put(keys.obstacle("ball"), msg.encode(wire))
+            sender.put(keys.obstacle("ghost"), msg.encode(wire))
+            model_v.ingest(feed.poll())
+            return any(o.center == tuple(msg.position) for o in model_v.obstacles)
+
+        for i, (position, quat) in enumerate(poses):
+            msg = ObstaclePose(1 + i, np.array(position), np.array(quat))
+            assert wait_until(functools.partial(sent_and_seen, msg), timeout=10.0, poll=0.02)
+        scene = model_v.scene()
+        (ball,) = [ob for ob in scene.obstacles if ob.name == "ball"]
+        assert ball.streamed and ball.center == poses[-1][0]
+        np.testing.assert_allclose(ball.quaternion, poses[-1][1], atol=1e-12)
+        assert any(note.startswith("undecodable or refused samples") and "obstacle" in note
+                   for note in scene.notes)  # "ghost" is no configured obstacle
+        assert model_v.scene().obstacles == scene.obstacles  # no stream: the last pose stays
+        feed.close()
+    with contextlib.redirect_stdout(io.StringIO()):
+        server = viser.ViserServer(host="127.0.0.1", port=free_tcp_port(), verbose=False)
+    try:
+        view = ViserView(server, model_v, title="obstacles")
+        view.draw(scene)
+        handle = view._obstacles["ball"]
+        np.testing.assert_allclose(handle.position, poses[-1][0], atol=1e-12)
+        np.testing.assert_allclose(handle.wxyz, (half, 0.0, 0.0, half), atol=1e-12)
+    finally:
+        with contextlib.redirect_stdout(io.StringIO()):
+            server.stop()

@@ -59,6 +59,8 @@ class Obstacle:
     Attributes:
         name: obstacle name. shape: ``"sphere"`` or ``"box"``.
         center: (3,) [m, world]. radius: sphere radius [m]. size: box edge lengths (3,) [m].
+        quaternion: orientation ``(x, y, z, w)`` in the world.
+        streamed: its pose came from ``<ns>/obstacle/<name>`` (else the YAML's).
     """
 
     name: str
@@ -66,6 +68,8 @@ class Obstacle:
     center: tuple[float, float, float]
     radius: float = 0.0
     size: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quaternion: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    streamed: bool = False
 
 
 @dataclass(frozen=True)
@@ -131,12 +135,17 @@ def obstacles_from_config(raw: dict[str, Any]) -> tuple[tuple[Obstacle, ...], li
             center = tuple(float(v) for v in entry.get("center", entry.get("position")))
             if len(center) != 3:
                 raise ValueError("center")
+            quat = tuple(float(v) for v in entry.get("quaternion", (0.0, 0.0, 0.0, 1.0)))
+            if len(quat) != 4:
+                raise ValueError("quaternion")
             if kind == "sphere":
-                out.append(Obstacle(name, "sphere", center, radius=float(entry["radius"])))
+                out.append(Obstacle(name, "sphere", center, radius=float(entry["radius"]),
+                                    quaternion=quat))
             elif kind == "box":
                 size = (entry["size"] if "size" in entry
                         else [2.0 * float(h) for h in entry["half_extents"]])
-                out.append(Obstacle(name, "box", center, size=tuple(float(s) for s in size)))
+                out.append(Obstacle(name, "box", center, size=tuple(float(s) for s in size),
+                                    quaternion=quat))
             else:
                 raise ValueError(f"type {kind!r}")
         except (AttributeError, KeyError, TypeError, ValueError) as exc:

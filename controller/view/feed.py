@@ -1,7 +1,8 @@
 """What the view hears from a node: zenoh subscriptions, decoded with the node's wire codecs.
 
 Read-only: the feed declares subscribers (``<ns>/state/joints``, ``<ns>/cmd/joint_velocity``,
-``<ns>/status``, ``<ns>/target/*``), a liveliness subscriber on ``<ns>/alive`` and asks
+``<ns>/status``, ``<ns>/target/*``, ``<ns>/obstacle/*``: the poses a perception node streams
+to the node), a liveliness subscriber on ``<ns>/alive`` and asks
 ``<ns>/config`` with a ``get``; it declares no publisher and puts nothing. Samples wait in ring
 channels (the newest ones kept, no Python in zenoh's threads) until :meth:`ViewFeed.poll`
 drains and decodes them. Subscriptions do not depend on the node's session, so a node that
@@ -19,7 +20,14 @@ import numpy as np
 import zenoh
 
 from controller.node.keys import Keys
-from controller.node.wire import Command, JointState, PayloadError, Status, Target
+from controller.node.wire import (
+    Command,
+    JointState,
+    ObstaclePose,
+    PayloadError,
+    Status,
+    Target,
+)
 
 #: samples kept per key between two polls (the newest win)
 RING_DEPTH = 512
@@ -34,6 +42,7 @@ class FeedUpdate:
         commands: commands (lengths checked).
         statuses: status messages.
         targets: ``(task name, {field: values})`` in arrival order.
+        obstacles: ``(obstacle name, pose)`` in arrival order (validated ObstaclePose).
         alive: liveliness changes of ``<ns>/alive``: True (node appeared), False (gone).
         dropped: samples that did not decode, by key kind (``state``, ``cmd``, ...).
     """
@@ -42,6 +51,7 @@ class FeedUpdate:
     commands: list[Command] = field(default_factory=list)
     statuses: list[Status] = field(default_factory=list)
     targets: list[tuple[str, dict[str, np.ndarray]]] = field(default_factory=list)
+    obstacles: list[tuple[str, ObstaclePose]] = field(default_factory=list)
     alive: list[bool] = field(default_factory=list)
     dropped: dict[str, int] = field(default_factory=dict)
 
@@ -64,6 +74,8 @@ class ViewFeed:
             "cmd": session.declare_subscriber(self.keys.cmd, ring(RING_DEPTH)),
             "status": session.declare_subscriber(self.keys.status, ring(RING_DEPTH)),
             "target": session.declare_subscriber(f"{self.keys.target_prefix}*", ring(RING_DEPTH)),
+            "obstacle": session.declare_subscriber(f"{self.keys.obstacle_prefix}*",
+                                                   ring(RING_DEPTH)),
         }
         self._alive = session.liveliness().declare_subscriber(
             self.keys.alive, zenoh.handlers.FifoChannel(64), history=True)
@@ -91,6 +103,9 @@ class ViewFeed:
             out.commands.append(cmd)
         elif kind == "status":
             out.statuses.append(Status.decode(payload, self.wire))
+        elif kind == "obstacle":
+            name = str(sample.key_expr)[len(self.keys.obstacle_prefix):]
+            out.obstacles.append((name, ObstaclePose.decode(payload, self.wire).validate()))
         else:
             task = str(sample.key_expr)[len(self.keys.target_prefix):]
             out.targets.append((task, Target.decode(payload, self.wire).fields))

@@ -133,13 +133,17 @@ class ViserView:
                 origin_color=(230, 60, 60), visible=False)
             sc.add_label(f"/frames/{safe}/target/label", "target",
                          position=(0.0, 0.0, 0.25 * axes))
+        self._obstacles: dict[str, Any] = {}
         for ob in model.obstacles:
             if ob.shape == "sphere":
-                sc.add_icosphere(f"/obstacles/{ob.name}", radius=ob.radius, color=(220, 60, 60),
-                                 opacity=0.4, position=ob.center)
+                handle = sc.add_icosphere(f"/obstacles/{ob.name}", radius=ob.radius,
+                                          color=(220, 60, 60), opacity=0.4, position=ob.center)
             else:
-                sc.add_box(f"/obstacles/{ob.name}", color=(220, 60, 60), dimensions=ob.size,
-                           opacity=0.4, position=ob.center)
+                handle = sc.add_box(f"/obstacles/{ob.name}", color=(220, 60, 60),
+                                    dimensions=ob.size, opacity=0.4, position=ob.center)
+            x, y, z, w = ob.quaternion
+            handle.wxyz = (w, x, y, z)
+            self._obstacles[ob.name] = handle
         self._frozen = sc.add_label("/frozen", "FROZEN: no joint state",
                                     position=look + (0.0, 0.0, 0.7 * size), visible=True)
         gui.add_markdown(f"**redctl view** — `{title}`  \n{model.geometry_note}")
@@ -171,6 +175,11 @@ class ViserView:
             for key, handle in self._frames.items():
                 if key not in shown:
                     handle.visible = False
+            for ob in scene.obstacles:  # streamed poses (<ns>/obstacle/<name>) move them
+                handle = self._obstacles.get(ob.name)
+                if handle is not None and ob.streamed:
+                    x, y, z, w = ob.quaternion
+                    handle.position, handle.wxyz = ob.center, (w, x, y, z)
             self._frozen.visible = scene.frozen
         self._set("status", self._status, "  \n".join(html.escape(s) for s in status_lines(scene)))
         bars = "".join(bar_html(b) for b in scene.bars) or "<div>no command yet</div>"

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import time
 from collections import OrderedDict, deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -155,11 +155,33 @@ class SceneModel:
                 task.set_target(**fields)
             except RedctlError:
                 h.dropped["target"] = h.dropped.get("target", 0) + 1
+        if update.obstacles:
+            self._move_obstacles(update.obstacles, h)
         for alive in update.alive:
             h.starts += int(alive and not h.alive)
             h.alive = alive
         for kind, count in update.dropped.items():
             h.dropped[kind] = h.dropped.get(kind, 0) + count
+
+    def _move_obstacles(self, poses: list[tuple[str, Any]], h: _Heard) -> None:
+        """Streamed poses move the drawn obstacles; the last pose stays (as in the node).
+
+        A name the configuration does not draw is counted (``obstacle`` in the page's notes).
+        """
+        by_name = {ob.name: i for i, ob in enumerate(self.obstacles)}
+        obstacles = list(self.obstacles)
+        for name, pose in poses:
+            i = by_name.get(name)
+            if i is None:
+                h.dropped["obstacle"] = h.dropped.get("obstacle", 0) + 1
+                continue
+            quat = obstacles[i].quaternion
+            if pose.quaternion.size:
+                unit = pose.quaternion / float(np.linalg.norm(pose.quaternion))
+                quat = tuple(float(v) for v in unit)
+            obstacles[i] = replace(obstacles[i], center=tuple(float(v) for v in pose.position),
+                                   quaternion=quat, streamed=True)
+        self.obstacles = tuple(obstacles)
 
     # ------------------------------------------------------------------ scene
     def scene(self) -> Scene:
