@@ -162,8 +162,10 @@ def reference_placements(q: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
-def test_scene_follows_states_and_commands(rig):
+def test_scene_follows_states_and_commands(rig, record_steps):
     viewer, states, client = rig["viewer"], rig["states"], rig["client"]
+    steps = record_steps(rig["node"][1])  # {seq: h}: the node's acceleration step per command
+    period = rig["cfg"].dt
     assert wait_until(lambda: (s := viewer.step()).bars and s.q is not None and s.status
                       and any(f.role == "target" and np.allclose(f.position, TARGET)
                               for f in s.frames))
@@ -195,7 +197,10 @@ def test_scene_follows_states_and_commands(rig):
             assert b.unit == "rad/s" and b.lower - 1e-9 <= b.value <= b.upper + 1e-9
             assert -b.limit <= b.lower <= b.upper <= b.limit
         same = [st for _, st in client.snapshot()[1] if st.seq == seq]  # the node's own word
-        if scene.box_exact and same:
+        # the view recomputes the box at the full period; after a late cycle the node built it
+        # at a shorter step h (not on the wire), a narrower box: compare where h was the period
+        full_step = seq in steps and abs(steps[seq] - period) < 1e-12
+        if scene.box_exact and same and full_step:
             assert [i for i, b in enumerate(scene.bars) if b.saturated] == list(same[0].saturated)
             checked_saturation += 1
             saturated_seen += bool(same[0].saturated)
