@@ -20,7 +20,7 @@ from controller.config import load_config
 from controller.errors import ConfigError, InputError, UnknownNameError
 from controller.node.cli_common import load_node_config, namespace_of
 from controller.node.client import Background, NodeClient
-from controller.node.clock import RateClock
+from controller.node.clock import RateClock, frozen_heap
 from controller.node.keys import Keys, default_namespace
 from controller.node.node import ControlNode, NodeOptions
 from controller.node.session import (
@@ -262,6 +262,7 @@ def test_keys_and_namespace():
     ({"namespace": "ok", "wire": "cdr"}, UnknownNameError),
     ({"namespace": "ok", "state_timeout": 0.0}, InputError),
     ({"namespace": "ok", "status_every": 0}, InputError),
+    ({"namespace": "ok", "freeze_heap": 1}, InputError),
 ])
 def test_node_options_validated(kwargs, error):
     with pytest.raises(error):
@@ -355,6 +356,67 @@ def test_rate_clock_spin_lets_other_threads_run():
         thread.join()
     assert clock.cycles == 10
     assert any(t_start < t < t_end for t in ran)  # the other thread ran while the clock spun
+
+
+class _Cycle:
+    """An object in a reference cycle: unreachable garbage only the cyclic collector frees."""
+
+    def __init__(self, freed: list[str], name: str) -> None:
+        self.me, self.name, self.freed = self, name, freed
+
+    def __del__(self) -> None:
+        self.freed.append(self.name)
+
+
+def test_frozen_heap_keeps_old_objects_from_collections_and_hands_them_back():
+    import gc
+
+    assert gc.get_freeze_count() == 0
+    freed: list[str] = []
+    _Cycle(freed, "before")  # garbage on entry: frozen, so a collection in the body skips it
+    with frozen_heap():
+        frozen = gc.get_freeze_count()
+        assert frozen > 1000  # the test process's objects
+        _Cycle(freed, "inside")  # made in the body: collected as usual
+        with frozen_heap():  # a second loop in the process (node + simulator): one freeze
+            gc.collect()
+            assert gc.get_freeze_count() == frozen
+        assert freed == ["inside"]
+        assert gc.get_freeze_count() == frozen  # the outermost body unfreezes, not the inner
+    assert gc.get_freeze_count() == 0
+    gc.collect()
+    assert freed == ["inside", "before"]  # handed back: nothing leaks
+    with frozen_heap(False):
+        assert gc.get_freeze_count() == 0
+    gc.freeze()  # frozen by someone else before: left frozen
+    try:
+        with frozen_heap():
+            pass
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()
+
+
+@pytest.mark.parametrize("freeze", [True, False])
+def test_the_node_loop_runs_in_a_frozen_heap_unless_told_not_to(freeze):
+    import gc
+
+    port = free_tcp_port()
+    seen: list[int] = []
+    with node_settings(port).open() as session:
+        node = ControlNode(Controller.from_config(load_config(PANDA)), session,
+                           NodeOptions(namespace="test/heap", freeze_heap=freeze))
+        real_cycle = node.cycle
+
+        def cycle():
+            seen.append(gc.get_freeze_count())
+            return real_cycle()
+
+        node.cycle = cycle
+        node.run(duration=0.05)
+        node.close()
+    assert seen and all((n > 1000) == freeze for n in seen)
+    assert gc.get_freeze_count() == 0
 
 
 def _redctl() -> list[str]:

@@ -9,15 +9,24 @@ waiting for the interpreter's switch interval. An ``idle`` callable given to
 When the loop arrives after its deadline the cycle is a *deadline miss*; when
 it is more than a whole period late the missed slots are skipped (counted) instead of run back
 to back.
+
+:func:`frozen_heap` keeps the cyclic garbage collector's full collections off a running loop:
+a full (generation 2) collection walks every tracked object of the process while every thread
+waits, and a loop that allocates a little each cycle triggers one now and then. Measured on a
+2-core AMD EPYC VM: 32 ms for the 56,000 objects of ``redctl serve config/panda.yaml`` (32
+periods at 1 kHz), 200-370 ms in the test suite's process (the node's state timeout is 100 ms).
 """
 
 from __future__ import annotations
 
+import gc
 import math
 import os
+import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 from controller.errors import InputError
 
@@ -112,3 +121,41 @@ class RateClock:
             return 0.0
         span = self._wakes[-1] - self._wakes[0]
         return (len(self._wakes) - 1) / span if span > 0.0 else 0.0
+
+
+_heap_lock = threading.Lock()
+_heap_depth = 0  # loops inside frozen_heap() now (a node and a simulator may share a process)
+_heap_ours = False  # whether the outermost of them froze the heap (and so unfreezes it)
+
+
+@contextmanager
+def frozen_heap(enabled: bool = True) -> Iterator[None]:
+    """Exempt the objects that exist on entry from the cyclic garbage collector in the body.
+
+    ``gc.freeze()`` moves every object tracked now into a permanent generation that
+    collections do not walk, so a full collection while the body runs walks only what was
+    made since (the loop's own few objects): milliseconds become microseconds. On exit of the
+    outermost body ``gc.unfreeze()`` gives them back to the oldest generation, so garbage
+    among them is collected later and nothing leaks. Nested and concurrent bodies (a node and
+    a simulator in one process) share one freeze; a heap another part of the program froze
+    before is left frozen.
+
+    Args:
+        enabled: False makes this a no-op (``NodeOptions.freeze_heap``).
+    """
+    global _heap_depth, _heap_ours
+    if not enabled:
+        yield
+        return
+    with _heap_lock:
+        if _heap_depth == 0:
+            _heap_ours = gc.get_freeze_count() == 0
+            gc.freeze()
+        _heap_depth += 1
+    try:
+        yield
+    finally:
+        with _heap_lock:
+            _heap_depth -= 1
+            if _heap_depth == 0 and _heap_ours:
+                gc.unfreeze()

@@ -50,7 +50,8 @@ the lock while the loop computes waits up to 5 ms, and the loop, once it handed 
 over, waits as long to get it back. Measured on a 2-core VM with a client in the same process:
 ``Controller.step`` p99 4 ms instead of 0.5 ms. While :meth:`ControlNode.run` runs it lowers
 the switch interval to ``NodeOptions.switch_interval_s`` (default 1e-4 s; None leaves it
-alone) and restores it after.
+alone) and restores it after. It also keeps the garbage collector's full collections off
+the loop (``NodeOptions.freeze_heap``, :func:`controller.node.clock.frozen_heap`).
 """
 
 from __future__ import annotations
@@ -72,6 +73,7 @@ import zenoh
 from controller import guard
 from controller.errors import InputError, NonFiniteRowsError, RedctlError, UnknownNameError
 from controller.guard import CycleResult
+from controller.node.clock import frozen_heap
 from controller.node.keys import Keys
 from controller.node.obstacles import ObstacleInput
 from controller.node.options import NodeOptions
@@ -545,11 +547,12 @@ class ControlNode:
                                      and time.perf_counter() - t_start >= duration)
 
         try:
-            while not stop.is_set():
-                self.cycle()
-                if done():
-                    break
-                self.clock.wait(self._take_inputs, stop=done)
+            with frozen_heap(self.options.freeze_heap):
+                while not stop.is_set():
+                    self.cycle()
+                    if done():
+                        break
+                    self.clock.wait(self._take_inputs, stop=done)
         finally:
             if wanted is not None and wanted < interval:
                 sys.setswitchinterval(interval)

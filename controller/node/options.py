@@ -30,6 +30,9 @@ class NodeOptions:
             (:class:`~controller.node.plausibility.Ranges`).
         switch_interval_s: the interpreter's thread switch interval while the loop runs [s]
             (``sys.setswitchinterval``; it is only ever lowered), or None: left alone.
+        freeze_heap: while the loop runs, the objects that existed when it started are exempt
+            from the cyclic garbage collector (:func:`controller.node.clock.frozen_heap`):
+            no full collection stalls the loop for tens of milliseconds. False: left alone.
         trigger: what starts a cycle: ``"clock"`` (the default, chosen by measurement: every
             ``1 / rate``) or ``"state"`` (each new joint state, at most one command per
             period; :mod:`controller.node.trigger`; docs/node.md, "Trigger").
@@ -44,6 +47,7 @@ class NodeOptions:
     ranges: Ranges = field(default_factory=Ranges)
     switch_interval_s: float | None = 1e-4
     trigger: str = "clock"
+    freeze_heap: bool = True
 
     def __post_init__(self) -> None:
         if not is_namespace(self.namespace):
@@ -61,6 +65,8 @@ class NodeOptions:
             raise UnknownNameError("node trigger", self.trigger, TRIGGERS)
         if not isinstance(self.ranges, Ranges):
             raise InputError("ranges", "a controller.node.plausibility.Ranges", self.ranges)
+        if not isinstance(self.freeze_heap, bool):
+            raise InputError("freeze_heap", "true or false", self.freeze_heap)
         si = self.switch_interval_s
         if si is not None and not (isinstance(si, (int, float)) and math.isfinite(si) and si > 0):
             raise InputError("switch_interval_s", "a finite number > 0 [s] or None", si)

@@ -20,7 +20,7 @@ import numpy as np
 import zenoh
 
 from controller.errors import InputError
-from controller.node.clock import RateClock
+from controller.node.clock import RateClock, frozen_heap
 from controller.node.keys import Keys
 from controller.node.safety import Counters, Watchdog
 from controller.node.wire import ENCODINGS, Command, JointState, PayloadError
@@ -175,15 +175,16 @@ class Simulator:
         they covered (at most ``cmd_timeout``): the simulated robot moves in real time.
         """
         stop = stop if stop is not None else threading.Event()
-        t_start = previous = self.clock.start()
-        elapsed = self.dt
-        while not stop.is_set():
-            self.step(elapsed)
-            if duration is not None and time.perf_counter() - t_start >= duration:
-                break
-            deadline = self.clock.wait()
-            # a robot driver stops a command older than its timeout: never integrate longer
-            elapsed, previous = min(deadline - previous, self.cmd_watchdog.timeout), deadline
+        with frozen_heap():  # no full garbage collection stalls the simulated robot's clock
+            t_start = previous = self.clock.start()
+            elapsed = self.dt
+            while not stop.is_set():
+                self.step(elapsed)
+                if duration is not None and time.perf_counter() - t_start >= duration:
+                    break
+                deadline = self.clock.wait()
+                # a robot driver stops a command older than its timeout: never integrate longer
+                elapsed, previous = min(deadline - previous, self.cmd_watchdog.timeout), deadline
 
     def latencies(self) -> np.ndarray:
         """Recorded state-to-command latencies [s] (state publication to command arrival)."""
