@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from test_node_safety import PANDA, assert_commands_safe, commands, rig
+from test_node_safety import PANDA, assert_commands_safe, commands, published, rig
 
 from controller.config import load_config
 from controller.node.client import Background, NodeClient
@@ -120,7 +120,7 @@ def test_an_absurd_position_target_is_rejected_and_the_last_good_one_tracked():
         # the following second (in the node's cycles) of commands
         n_cycles = round(1.0 / node.dt)
         assert client.wait_for(lambda: client.last_command().seq >= seq + n_cycles, WAIT)
-        after = [c for c in commands(client) if c.seq > seq]
+        after = [c for c in published(r) if c.seq > seq]  # all the node sent
         assert not [c for c in after if c.status in (STEP_ERROR, STALE_STATE)]
         assert node.counters["step_errors"] == 0 and node.counters["target_applied"] == 1
         error = np.linalg.norm(_hand_position(robot, r.sim.q.copy()) - good)
@@ -139,7 +139,7 @@ def test_a_target_that_gives_non_finite_rows_costs_no_cycle():
         node.controller.stack.task("hand")._velocity[0] = np.inf  # what a bad target would leave
         assert client.wait_for(lambda: node.counters["target_holds"] >= 1, WAIT)
         assert client.wait_for(lambda: client.last_command().seq > seq + 50, WAIT)
-        after = [c for c in commands(client) if c.seq > seq]
+        after = [c for c in published(r) if c.seq > seq]  # all the node sent
         assert [c.seq for c in after] == list(range(after[0].seq, after[-1].seq + 1))
         assert not [c for c in after if c.status in (STEP_ERROR, STALE_STATE)]
         assert node.counters["step_errors"] == 0 and node.counters["target_holds"] == 1
@@ -215,10 +215,11 @@ def test_commands_stay_continuous_at_a_position_limit_and_across_a_stale_period(
         assert client.wait_for(lambda: client.last_command().seq > resumed + 200, WAIT)
         limited = [c for c in commands(client) if c.seq > at_limit]
         assert any(c.status == STALE_STATE for c in limited)
-    cmds = commands(client)
+    assert_commands_safe(commands(client), node._v_hi, _a_dt(node))  # as a client received them
+    cmds = published(r)  # every command the node sent: each consecutive pair checked
     assert_commands_safe(cmds, node._v_hi, _a_dt(node))
     seqs = [c.seq for c in cmds]
-    assert seqs == list(range(seqs[0], seqs[-1] + 1))  # every command checked, none missing
+    assert seqs == list(range(seqs[0], seqs[-1] + 1))
 
 
 def test_node_options_validate_the_switch_interval_and_the_ranges():

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zenoh.ext as zext
+from conftest import record_node_steps
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -26,12 +27,37 @@ from controller.node.node import GUARD_REJECTED, STALE_STATE, STEP_ERROR, Contro
 from controller.node.safety import Counters, InputChecker, StopRamp, Watchdog, command_is_safe
 from controller.node.session import client_settings, free_tcp_port, node_settings
 from controller.node.sim import simulator_for
-from controller.node.wire import MAX_PAYLOAD_BYTES, JointState, Target
+from controller.node.wire import MAX_PAYLOAD_BYTES, Command, JointState, Target
 from controller.runtime import Controller
 
 ROOT = Path(__file__).resolve().parents[1]
 PANDA = str(ROOT / "config" / "panda.yaml")
 NS = "redctl/panda"
+
+
+class RecordingPublisher:
+    """A stand-in for the node's command publisher: keeps every payload, then publishes it.
+
+    The node publishes with ``CongestionControl.DROP`` (a control loop never waits for a slow
+    subscriber), so a subscriber in a busy process may miss a few samples; these payloads are
+    what left the node, every one.
+    """
+
+    def __init__(self, publisher):
+        self._publisher = publisher
+        self.payloads: list[bytes] = []
+
+    def put(self, payload, **kwargs):
+        self.payloads.append(bytes(payload))
+        self._publisher.put(payload, **kwargs)
+
+    def undeclare(self):
+        self._publisher.undeclare()
+
+
+def published(r):
+    """Every command the node of rig ``r`` published, in order (decoded from its payloads)."""
+    return [Command.decode(p, r.node.options.wire) for p in list(r.published.payloads)]
 
 
 @contextmanager
@@ -43,13 +69,16 @@ def rig(*, controller=None, wire="zenoh-ext", sim=False, **option_kwargs):
     with node_settings(port).open() as s_node, client_settings(port).open() as s_client, \
             client_settings(port).open() as s_sim:
         node = ControlNode(controller, s_node, NodeOptions(namespace=NS, wire=wire, **option_kwargs))
+        node._pub_cmd = recorder = RecordingPublisher(node._pub_cmd)
+        steps = record_node_steps(node)  # before the loop starts: every command's step h
         client = NodeClient(s_client, NS, wire=wire, block=True)
         simulator = simulator_for(load_config(PANDA), s_sim, namespace=NS, wire=wire) if sim else None
         loops = [Background(node).start()]
         if simulator is not None:
             loops.append(Background(simulator).start())
         try:
-            yield types.SimpleNamespace(node=node, client=client, sim=simulator, loops=loops, cfg=cfg)
+            yield types.SimpleNamespace(node=node, client=client, sim=simulator, loops=loops, cfg=cfg,
+                                        published=recorder, steps=steps)
         finally:
             for loop in reversed(loops):
                 loop.stop()
@@ -160,7 +189,7 @@ def first_status_from(statuses, seq):
 
 
 @pytest.mark.parametrize("trigger", ["clock", "state"])
-def test_stale_state_ramps_to_zero_within_bound_then_control_resumes(trigger, record_steps):
+def test_stale_state_ramps_to_zero_within_bound_then_control_resumes(trigger):
     """The joint states stop: the node ramps the command to zero, exactly as the ramp counts;
     they resume: control resumes at the next cycle.
 
@@ -174,7 +203,7 @@ def test_stale_state_ramps_to_zero_within_bound_then_control_resumes(trigger, re
     """
     with rig(sim=True, trigger=trigger) as r:
         node, client = r.node, r.client
-        step_of = record_steps(node)  # the acceleration step h of each command [s]
+        step_of = r.steps  # the acceleration step h of each command [s]
         period, timeout = node.dt, node.options.state_timeout
         a_dt = node.ramp.acceleration_limits * period
         # the YAML's one-shot twist target keeps the arm moving
@@ -485,7 +514,7 @@ class _NanOut(Method):
 
 
 @pytest.mark.parametrize("bad_method", ["always_fail", "nan_out"])
-def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method, record_steps):
+def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method):
     monkeypatch.setitem(methods.REGISTRY, bad_method,
                         {"always_fail": _AlwaysFail, "nan_out": _NanOut}[bad_method])
     cfg = load_config(PANDA)
@@ -497,7 +526,7 @@ def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method, reco
     states = {}
     with rig(controller=ctrl) as r:
         client = r.client
-        step_of = record_steps(r.node)  # the acceleration step of each command (the node's h)
+        step_of = r.steps  # the acceleration step of each command (the node's h)
         assert client.wait_for(lambda: client.last_command() is not None, 10.0)
         for _ in range(10):
             q = cfg.q0 + rng.normal(0.0, 0.05, 7)
@@ -512,8 +541,8 @@ def test_solver_failure_falls_back_along_the_chain(monkeypatch, bad_method, reco
         status = next(s for _, s in reversed(client.snapshot()[1]) if s.method)
         assert status.method == backup and status.fallback == backup
         assert status.status not in (STALE_STATE, GUARD_REJECTED, STEP_ERROR)
-    # replay the node's history on the backup method alone: the same commands
-    cmds = commands(client)
+    # replay the node's history on the backup method alone: the same commands (all it sent)
+    cmds = published(r)
     first = next(k for k, c in enumerate(cmds) if c.state_stamp_ns)
     tail = cmds[first - 1:]
     assert [c.seq for c in tail] == list(range(tail[0].seq, tail[-1].seq + 1))
