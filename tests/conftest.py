@@ -11,6 +11,9 @@
   :meth:`Robot.frame_jacobian`; leaves the robot updated at q. Session-scoped (a pure function).
 
 Each fixture returns a fresh Robot (building one takes about 1-4 ms), so tests may change q.
+
+* ``record_steps(node)`` -> ``{seq: h}``, and :class:`NodeRecorder` (every command a node
+  publishes, as it left the node): attach before the node's loop starts.
 """
 
 from __future__ import annotations
@@ -93,6 +96,49 @@ def record_node_steps(node: Any) -> dict[int, float]:
 
     node.cycle = recorded
     return steps
+
+
+class _RecordingPublisher:
+    """Stands in for a zenoh publisher: keeps each payload, then publishes it."""
+
+    def __init__(self, publisher: Any, payloads: list[bytes]) -> None:
+        self._publisher, self._payloads = publisher, payloads
+
+    def put(self, payload: Any, **kwargs: Any) -> None:
+        self._payloads.append(bytes(payload))
+        self._publisher.put(payload, **kwargs)
+
+    def undeclare(self) -> None:
+        self._publisher.undeclare()
+
+
+class NodeRecorder:
+    """Every command a :class:`~controller.node.node.ControlNode` publishes, and its step h.
+
+    The node publishes with ``CongestionControl.DROP`` (a control loop never waits for a slow
+    subscriber), so a subscriber in a loaded process may miss a few samples: checks that need
+    every command (consecutive pairs, one answer per state, replays) read :meth:`commands`,
+    the payloads as they left the node, decoded. Attach before the node's loop starts.
+    """
+
+    def __init__(self, node: Any) -> None:
+        from controller.node.wire import Command
+
+        self._decode, self._wire = Command.decode, node.options.wire
+        self._payloads: list[bytes] = []
+        self._decoded: list[Any] = []
+        self.steps = record_node_steps(node)  # {seq: h}
+        node._pub_cmd = _RecordingPublisher(node._pub_cmd, self._payloads)
+
+    def commands(self) -> list[Any]:
+        """The node's commands so far, in order."""
+        for payload in self._payloads[len(self._decoded):]:
+            self._decoded.append(self._decode(payload, self._wire))
+        return list(self._decoded)
+
+    def answered(self, stamp: int) -> bool:
+        """Whether the node sent a command computed from the state stamped ``stamp``."""
+        return any(c.state_stamp_ns == stamp for c in self.commands())
 
 
 @pytest.fixture

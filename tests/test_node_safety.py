@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zenoh.ext as zext
-from conftest import record_node_steps
+from conftest import NodeRecorder
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -27,7 +27,7 @@ from controller.node.node import GUARD_REJECTED, STALE_STATE, STEP_ERROR, Contro
 from controller.node.safety import Counters, InputChecker, StopRamp, Watchdog, command_is_safe
 from controller.node.session import client_settings, free_tcp_port, node_settings
 from controller.node.sim import simulator_for
-from controller.node.wire import MAX_PAYLOAD_BYTES, Command, JointState, Target
+from controller.node.wire import MAX_PAYLOAD_BYTES, JointState, Target
 from controller.runtime import Controller
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,29 +35,9 @@ PANDA = str(ROOT / "config" / "panda.yaml")
 NS = "redctl/panda"
 
 
-class RecordingPublisher:
-    """A stand-in for the node's command publisher: keeps every payload, then publishes it.
-
-    The node publishes with ``CongestionControl.DROP`` (a control loop never waits for a slow
-    subscriber), so a subscriber in a busy process may miss a few samples; these payloads are
-    what left the node, every one.
-    """
-
-    def __init__(self, publisher):
-        self._publisher = publisher
-        self.payloads: list[bytes] = []
-
-    def put(self, payload, **kwargs):
-        self.payloads.append(bytes(payload))
-        self._publisher.put(payload, **kwargs)
-
-    def undeclare(self):
-        self._publisher.undeclare()
-
-
 def published(r):
-    """Every command the node of rig ``r`` published, in order (decoded from its payloads)."""
-    return [Command.decode(p, r.node.options.wire) for p in list(r.published.payloads)]
+    """Every command the node of rig ``r`` published, in order (:class:`conftest.NodeRecorder`)."""
+    return r.published.commands()
 
 
 @contextmanager
@@ -69,8 +49,7 @@ def rig(*, controller=None, wire="zenoh-ext", sim=False, **option_kwargs):
     with node_settings(port).open() as s_node, client_settings(port).open() as s_client, \
             client_settings(port).open() as s_sim:
         node = ControlNode(controller, s_node, NodeOptions(namespace=NS, wire=wire, **option_kwargs))
-        node._pub_cmd = recorder = RecordingPublisher(node._pub_cmd)
-        steps = record_node_steps(node)  # before the loop starts: every command's step h
+        recorder = NodeRecorder(node)  # before the loop starts: every command and its step h
         client = NodeClient(s_client, NS, wire=wire, block=True)
         simulator = simulator_for(load_config(PANDA), s_sim, namespace=NS, wire=wire) if sim else None
         loops = [Background(node).start()]
@@ -78,7 +57,7 @@ def rig(*, controller=None, wire="zenoh-ext", sim=False, **option_kwargs):
             loops.append(Background(simulator).start())
         try:
             yield types.SimpleNamespace(node=node, client=client, sim=simulator, loops=loops, cfg=cfg,
-                                        published=recorder, steps=steps)
+                                        published=recorder, steps=recorder.steps)
         finally:
             for loop in reversed(loops):
                 loop.stop()

@@ -17,6 +17,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from conftest import NodeRecorder
 
 from controller.config import load_config
 from controller.node.cli_common import load_node_config
@@ -40,23 +41,16 @@ def state_node(rate_hz: float, namespace: str, **option_kwargs):
         node = ControlNode(Controller.from_config(cfg), s_node,
                            NodeOptions(namespace=namespace, trigger="state", **option_kwargs))
         client = NodeClient(s_client, namespace, block=True)
+        recorder = NodeRecorder(node)  # what the node sent, every command, and each step h
         loop = Background(node).start()
         try:
             assert client.wait_for(lambda: client.last_command() is not None, 10.0)
             yield SimpleNamespace(node=node, client=client, cfg=cfg,
-                                  q0=initial_configuration(cfg))
+                                  q0=initial_configuration(cfg), sent=recorder)
         finally:
             loop.stop()
             node.close()
             client.close()
-
-
-def commands(client):
-    return [c for _, c in client.snapshot()[0]]
-
-
-def answered(client, stamp: int) -> bool:
-    return any(c.state_stamp_ns == stamp for c in commands(client))
 
 
 def assert_rate_and_steps(cmds, node) -> None:
@@ -86,18 +80,25 @@ def test_states_at_irregular_intervals_get_one_command_each_carrying_their_stamp
     rng = np.random.default_rng(14)
     with state_node(200.0, "redctl/test-trigger-irregular") as r:
         node, client = r.node, r.client
-        cycles0, n0 = node.clock.state_cycles, len(commands(client))
+        cycles0, n0 = node.clock.state_cycles, len(r.sent.commands())
         sent = []
         for k in range(40):
             q = r.q0 + rng.uniform(-1e-3, 1e-3, r.q0.size)
             stamp = client.send_state(q)
             sent.append(stamp)
-            assert client.wait_for(lambda s=stamp: answered(client, s), 10.0), k
+            assert client.wait_for(lambda s=stamp: r.sent.answered(s), 10.0), k
             time.sleep(float(rng.choice([0.0, rng.uniform(0.0, 3.0)])) * node.dt)
         # the states stop: stale commands follow, so every answer has been published
-        assert client.wait_for(lambda: commands(client)[-1].status == STALE_STATE, 10.0)
-        cmds = commands(client)[n0:]
+        assert client.wait_for(lambda: r.sent.commands()[-1].status == STALE_STATE, 10.0)
+        cmds = r.sent.commands()[n0:]
         state_cycles = node.clock.state_cycles - cycles0
+        received = {c.seq: c for _, c in client.snapshot()[0]}
+    # what the client received is what the node sent (a busy process may miss a few: DROP)
+    assert len(received) >= 0.5 * len(cmds)
+    for c in cmds:
+        if c.seq in received:
+            assert received[c.seq].state_stamp_ns == c.state_stamp_ns
+            np.testing.assert_array_equal(received[c.seq].qdot, c.qdot)
     per_stamp = Counter(c.state_stamp_ns for c in cmds)
     assert [per_stamp[s] for s in sent] == [1] * len(sent)
     assert set(per_stamp) == {*sent, 0}  # nothing else: the others are the stop ramp's
@@ -107,7 +108,7 @@ def test_states_at_irregular_intervals_get_one_command_each_carrying_their_stamp
     assert_rate_and_steps(cmds, node)
 
 
-def test_answers_equal_controller_step_replayed_on_the_same_history(record_steps):
+def test_answers_equal_controller_step_replayed_on_the_same_history():
     """Each command answering a state equals ``Controller.step`` of that state from the
     command before it, on an independent controller of the same YAML, at the acceleration
     step ``h`` the node used (recorded per command): the state trigger changes when a cycle
@@ -117,15 +118,15 @@ def test_answers_equal_controller_step_replayed_on_the_same_history(record_steps
     rng = np.random.default_rng(5)
     with state_node(200.0, "redctl/test-trigger-replay") as r:
         node, client = r.node, r.client
-        step_of = record_steps(node)
+        step_of = r.sent.steps
         states = {}
         for _ in range(12):
             q = r.q0 + rng.normal(0.0, 0.05, r.q0.size)
             stamp = client.send_state(q)
             states[stamp] = q
-            assert client.wait_for(lambda s=stamp: answered(client, s), 10.0)
+            assert client.wait_for(lambda s=stamp: r.sent.answered(s), 10.0)
             time.sleep(2 * node.dt)
-        cmds = commands(client)
+        cmds = r.sent.commands()
     first = next(k for k, c in enumerate(cmds) if c.state_stamp_ns)
     replayed = 0
     for prev, cmd in zip(cmds[first - 1:], cmds[first:]):
@@ -147,15 +148,15 @@ def test_a_state_flood_at_ten_times_the_rate_does_not_raise_the_command_rate():
     with state_node(100.0, "redctl/test-trigger-flood") as r:
         node, client = r.node, r.client
         received0 = node.counters["state_received"]
-        n0 = len(commands(client))
+        n0 = len(r.sent.commands())
         stamps = []
         end = time.perf_counter() + 1.5
         while time.perf_counter() < end:
             stamps.append(client.send_state(r.q0))
             time.sleep(node.dt / 10)
         last = stamps[-1]
-        assert client.wait_for(lambda: answered(client, last), 10.0)
-        cmds = [c for c in commands(client)[n0:] if c.state_stamp_ns]
+        assert client.wait_for(lambda: r.sent.answered(last), 10.0)
+        cmds = [c for c in r.sent.commands()[n0:] if c.state_stamp_ns]
         received = node.counters["state_received"] - received0
     sent = set(stamps)
     assert all(c.state_stamp_ns in sent and c.status != STALE_STATE for c in cmds)
@@ -174,18 +175,18 @@ def test_the_watchdog_ramps_to_zero_when_the_states_stop():
     with state_node(200.0, "redctl/test-trigger-watchdog") as r:
         node, client = r.node, r.client
         q = r.q0.copy()
-        n0 = len(commands(client))
+        n0 = len(r.sent.commands())
         # a kinematic loop in the test: each answer integrated for one period
         for _ in range(60):
             stamp = client.send_state(q)
-            assert client.wait_for(lambda s=stamp: answered(client, s), 10.0)
-            cmd = next(c for c in reversed(commands(client)) if c.state_stamp_ns == stamp)
+            assert client.wait_for(lambda s=stamp: r.sent.answered(s), 10.0)
+            cmd = next(c for c in reversed(r.sent.commands()) if c.state_stamp_ns == stamp)
             q = q + cmd.qdot * node.dt
         moving = cmd.qdot
         assert np.abs(moving).max() > 0.02  # it moves: the ramp has steps to take
-        assert client.wait_for(lambda: (c := commands(client)[-1]).status == STALE_STATE
+        assert client.wait_for(lambda: (c := r.sent.commands()[-1]).status == STALE_STATE
                                and not c.qdot.any(), 10.0)
-        cmds = commands(client)[n0:]
+        cmds = r.sent.commands()[n0:]
         stale_cycles = node.counters["stale_cycles"]
     onset = next(k for k, c in enumerate(cmds) if c.state_stamp_ns == stamp) + 1
     ramp = cmds[onset:]
@@ -201,7 +202,7 @@ def test_the_watchdog_ramps_to_zero_when_the_states_stop():
     assert_rate_and_steps(cmds, node)
 
 
-def test_node_commands_are_within_a_max_times_their_real_gap(record_steps):
+def test_node_commands_are_within_a_max_times_their_real_gap():
     """State trigger, bursts of states at 10x the rate after pauses (so the token bucket's
     burst sends commands closer than a period), alternating between two poses so the
     acceleration rule binds: every pair of consecutive commands differs by at most ``a_max *
@@ -209,8 +210,8 @@ def test_node_commands_are_within_a_max_times_their_real_gap(record_steps):
     was at most that gap."""
     with state_node(100.0, "redctl/test-accel-step") as r:
         node, client = r.node, r.client
-        step_of = record_steps(node)
-        n0 = len(commands(client))
+        step_of = r.sent.steps
+        n0 = len(r.sent.commands())
         far = r.q0 + 0.15
         for burst in range(6):
             time.sleep(4 * node.dt)  # the bucket refills (within the state timeout)
@@ -218,9 +219,9 @@ def test_node_commands_are_within_a_max_times_their_real_gap(record_steps):
                 client.send_state(far if (burst + k) % 2 else r.q0)
                 time.sleep(node.dt / 10)
         last = client.send_state(r.q0)
-        assert client.wait_for(lambda: any(c.state_stamp_ns == last for c in commands(client)),
+        assert client.wait_for(lambda: any(c.state_stamp_ns == last for c in r.sent.commands()),
                                10.0)
-        cmds = commands(client)[n0:]
+        cmds = r.sent.commands()[n0:]
     seqs = np.array([c.seq for c in cmds])
     assert (np.diff(seqs) == 1).all(), "a command was lost"
     gaps = np.diff(np.array([c.stamp_ns for c in cmds], dtype=np.int64)) * 1e-9
