@@ -1,10 +1,15 @@
 # The pieces the compiled kernels share (included by hqp/_kernel.pyx and sns/_kernel.pyx;
 # the including module cimports numpy as cnp, cython_blas' dgemv and cython_lapack's dtrtrs
-# and dorgqr, and libc's memcpy / memset).
+# and dorgqr, libc's memcpy / memset, malloc / free and INFINITY).
 #
 # Storage conventions: a level's A (m x n) is row-major as numpy holds it, which BLAS reads as
 # the column-major A' (n x m, leading dimension n); the factored M' (r x m), Q (r x r) and the
 # freedom bases are column-major.
+
+
+#: block size assumed for the LAPACK workspaces (any size is valid; larger is not faster
+#: on matrices this small)
+cdef int _NB = 64
 
 
 cdef inline bint _usable(object arr, int ndim) noexcept:
@@ -14,6 +19,39 @@ cdef inline bint _usable(object arr, int ndim) noexcept:
     cdef cnp.ndarray a = <cnp.ndarray>arr
     return (cnp.PyArray_NDIM(a) == ndim and cnp.PyArray_TYPE(a) == cnp.NPY_DOUBLE
             and cnp.PyArray_ISCARRAY_RO(a))
+
+
+
+cdef inline cnp.ndarray _empty_vector(int n):
+    """A new uninitialised (n,) float64 array (a kernel's output)."""
+    cdef cnp.npy_intp dims[1]
+    dims[0] = n
+    return cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+
+
+cdef inline bint _is_identity(const double* A, int n) noexcept:
+    """The row-major (n, n) ``A`` is the identity, to the letter (a posture of every joint)."""
+    cdef int i, j
+    for i in range(n):
+        for j in range(n):
+            if A[i * n + j] != (1.0 if i == j else 0.0):
+                return False
+    return True
+
+
+cdef double _margins(const double* x, const double* lo, const double* up, int n,
+                     double* mg) noexcept:
+    """``mg = min(x - lo, up - x)`` (n,) [rad/s]; returns its minimum (inf for n = 0)."""
+    cdef int i
+    cdef double s, closest = INFINITY
+    for i in range(n):
+        s = x[i] - lo[i]
+        if up[i] - x[i] < s:
+            s = up[i] - x[i]
+        mg[i] = s
+        if s < closest:
+            closest = s
+    return closest
 
 
 cdef int _level_arrays(object levels, int n, list As, list bs):
@@ -39,6 +77,59 @@ cdef int _level_arrays(object levels, int n, list As, list bs):
         As.append(A_a)
         bs.append(b_a)
     return mmax
+
+
+cdef struct _Call:
+    # one call of an equality kernel (hqp's cascade, unsaturated SNS), from _begin_call
+    int n                # joints
+    int mmax             # the most rows of a level
+    const double* lo     # (n,) the box [rad/s]
+    const double* up
+    const double* extra  # (n,) the kernel's optional vector (hqp: the target, sns: the
+                         # gradient step), NULL for None
+    double* mem          # the kernel's own vectors, then LAPACK's workspace (lwork doubles)
+    int lwork
+    int* jpvt            # (mmax + 1,) dgeqp3's pivots
+
+
+cdef bint _begin_call(object levels, object lower_obj, object upper_obj, object extra_obj,
+                      list As, list bs, int level_copies, _Call* c) except -1:
+    """Check an equality kernel's arguments and allocate its work memory, into ``c``.
+
+    The box ``lower_obj`` / ``upper_obj`` and ``extra_obj`` (None, or a vector as long) must
+    be C-contiguous float64 (n,) arrays, n > 0, and the levels' arrays as
+    :func:`_level_arrays` wants them (appended to ``As`` / ``bs``); False when one is not
+    (nothing allocated: the kernel declines). Else ``c.mem`` holds the layout both kernels
+    use, ``3 n^2 + level_copies n mmax + 2 mmax + 4 n`` doubles (Z, Znew, Q; the level in
+    the freedom and the kernel's copies of it; two (mmax,) and four (n,) vectors), then
+    LAPACK's workspace; the caller frees ``c.mem`` and ``c.jpvt``. MemoryError when they
+    cannot be allocated.
+    """
+    if not (_usable(lower_obj, 1) and _usable(upper_obj, 1)):
+        return False
+    cdef int n = <int>cnp.PyArray_DIM(<cnp.ndarray>lower_obj, 0)
+    if cnp.PyArray_DIM(<cnp.ndarray>upper_obj, 0) != n or n == 0:
+        return False
+    c.extra = NULL
+    if extra_obj is not None:
+        if not _usable(extra_obj, 1) or cnp.PyArray_DIM(<cnp.ndarray>extra_obj, 0) != n:
+            return False
+        c.extra = <const double*>cnp.PyArray_DATA(<cnp.ndarray>extra_obj)
+    cdef int mmax = _level_arrays(levels, n, As, bs)
+    if mmax < 0:
+        return False
+    c.n, c.mmax = n, mmax
+    c.lo = <const double*>cnp.PyArray_DATA(<cnp.ndarray>lower_obj)
+    c.up = <const double*>cnp.PyArray_DATA(<cnp.ndarray>upper_obj)
+    c.lwork = _NB * (n + mmax + 2) + 3 * (n + mmax) + 1
+    cdef Py_ssize_t vectors = 3 * n * n + level_copies * n * mmax + 2 * mmax + 4 * n
+    c.mem = <double*>malloc((vectors + c.lwork) * sizeof(double))
+    c.jpvt = <int*>malloc((mmax + 1) * sizeof(int))
+    if c.mem == NULL or c.jpvt == NULL:
+        free(c.mem)
+        free(c.jpvt)
+        raise MemoryError()
+    return True
 
 
 cdef inline int _level_rows(list As, list bs, Py_ssize_t k, const double** A,

@@ -42,28 +42,9 @@ import numpy as np
 
 cnp.import_array()
 
-#: block size assumed for the LAPACK workspaces (any size is valid; larger is not faster
-#: on matrices this small)
-cdef int _NB = 64
-
 
 cdef inline bint _usable_1d(object arr) noexcept:
     return _usable(arr, 1)
-
-
-cdef double _margins(const double* x, const double* lo, const double* up, int n,
-                     double* mg) noexcept:
-    """``mg = min(x - lo, up - x)`` (n,) [rad/s]; returns its minimum (inf for n = 0)."""
-    cdef int i
-    cdef double s, closest = INFINITY
-    for i in range(n):
-        s = x[i] - lo[i]
-        if up[i] - x[i] < s:
-            s = up[i] - x[i]
-        mg[i] = s
-        if s < closest:
-            closest = s
-    return closest
 
 
 cdef void _clip_into(double* x, const double* lo, const double* up, int n) noexcept:
@@ -78,9 +59,7 @@ cdef void _clip_into(double* x, const double* lo, const double* up, int n) noexc
 
 cdef object _vector(const double* v, int n):
     """A new (n,) array holding ``v``."""
-    cdef cnp.npy_intp dims[1]
-    dims[0] = n
-    cdef cnp.ndarray out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+    cdef cnp.ndarray out = _empty_vector(n)
     memcpy(cnp.PyArray_DATA(out), v, n * sizeof(double))
     return out
 
@@ -117,48 +96,22 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
         a :class:`~controller.methods.hqp.state.Resume` when the point is outside the box
         relaxed by ``box_tol``; None when the case is declined (see the module docstring).
     """
-    if not (_usable(lower_obj, 1) and _usable(upper_obj, 1)):
+    cdef list As = []  # every level's arrays, checked before any arithmetic
+    cdef list bs = []
+    cdef _Call c  # the box c.lo / c.up, the target c.extra (NULL: min-norm), the memory
+    if not _begin_call(levels, lower_obj, upper_obj, target_obj, As, bs, 2, &c):
         return None
-    cdef cnp.ndarray lower_a = <cnp.ndarray>lower_obj
-    cdef cnp.ndarray upper_a = <cnp.ndarray>upper_obj
-    cdef int n = <int>cnp.PyArray_DIM(lower_a, 0)
-    if cnp.PyArray_DIM(upper_a, 0) != n or n == 0:
-        return None
-    cdef const double* lo = <const double*>cnp.PyArray_DATA(lower_a)
-    cdef const double* up = <const double*>cnp.PyArray_DATA(upper_a)
-    cdef const double* tg = NULL
-    if target_obj is not None:
-        if not _usable(target_obj, 1) or cnp.PyArray_DIM(<cnp.ndarray>target_obj, 0) != n:
-            return None
-        tg = <const double*>cnp.PyArray_DATA(<cnp.ndarray>target_obj)
-
-    # every level's arrays, checked before any arithmetic
+    cdef int n = c.n, mmax = c.mmax
     cdef Py_ssize_t nlev = len(levels)
     cdef int k, i, j, l, m
-    cdef list As = []
-    cdef list bs = []
-    cdef int mmax = _level_arrays(levels, n, As, bs)
-    if mmax < 0:
-        return None
-
-    cdef cnp.npy_intp dims[1]
-    dims[0] = n
-    cdef cnp.ndarray x_out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
-    cdef cnp.ndarray margin_out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+    cdef cnp.ndarray x_out = _empty_vector(n)
+    cdef cnp.ndarray margin_out = _empty_vector(n)
     cdef double* x = <double*>cnp.PyArray_DATA(x_out)
     cdef double* mg = <double*>cnp.PyArray_DATA(margin_out)
 
-    # one block of work memory: Z, Znew, Q (n*n each), Mt (n*mmax), M (mmax*n), rhs, y (mmax),
-    # z, step, tau (n), LAPACK work; jpvt separately (ints)
-    cdef int lwork = _NB * (n + mmax + 2) + 3 * (n + mmax) + 1
-    cdef Py_ssize_t size = 3 * n * n + 2 * n * mmax + 2 * mmax + 4 * n + lwork
-    cdef double* mem = <double*>malloc(size * sizeof(double))
-    cdef int* jpvt = <int*>malloc((mmax + 1) * sizeof(int))
-    if mem == NULL or jpvt == NULL:
-        free(mem)
-        free(jpvt)
-        raise MemoryError()
-    cdef double* Z = mem
+    # the memory: Z, Znew, Q (n*n each), Mt (n*mmax), M (mmax*n), rhs, y (mmax), z, step, tau,
+    # xprev (n), then LAPACK's work
+    cdef double* Z = c.mem
     cdef double* Znew = Z + n * n
     cdef double* Q = Znew + n * n
     cdef double* Mt = Q + n * n
@@ -179,9 +132,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
     cdef const double* A
     cdef const double* b
     cdef double* tmp
-    cdef char uplo = b'U'
     cdef char trans_t = b'T'
-    cdef char diag_n = b'N'
     cdef char trans_n = b'N'
     cdef double one_d = 1.0, zero_d = 0.0, minus_one = -1.0
     cdef bint declined = False
@@ -193,10 +144,10 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
 
     for i in range(n):  # the point of the box closest to 0
         s = 0.0
-        if s < lo[i]:
-            s = lo[i]
-        if s > up[i]:
-            s = up[i]
+        if s < c.lo[i]:
+            s = c.lo[i]
+        if s > c.up[i]:
+            s = c.up[i]
         x[i] = s
         if s != 0.0:
             at_origin = False
@@ -216,15 +167,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                 dgemv(&trans_t, &n, &m, &minus_one, <double*>A, &n, x, &one, &one_d, rhs, &one)
             has_null = False
             new_r = r
-            identity = m == n and r > 1 and A[0] == 1.0
-            if identity:
-                for i in range(n):
-                    for j in range(n):
-                        if A[i * n + j] != (1.0 if i == j else 0.0):
-                            identity = False
-                            break
-                    if not identity:
-                        break
+            identity = m == n and r > 1 and A[0] == 1.0 and _is_identity(A, n)
             if identity:
                 # a posture of every joint: z = Z' rhs takes all the freedom left
                 if have_Z:
@@ -257,8 +200,8 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                         for i in range(m):
                             for j in range(r):
                                 Mc[i + j * m] = Mt[j + i * r]
-                    memset(jpvt, 0, m * sizeof(int))
-                    dgeqp3(&r, &m, Mt, &r, jpvt, tau, work, &lwork, &info)
+                    memset(c.jpvt, 0, m * sizeof(int))
+                    dgeqp3(&r, &m, Mt, &r, c.jpvt, tau, work, &c.lwork, &info)
                     if info != 0:
                         declined = True
                         break
@@ -269,7 +212,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                         declined = True  # rank deficient: the reference's RowSpace
                         break
                     if p == m:  # full row rank: z = Q1 R11^{-T} rhs[piv]
-                        if _row_space_solve(r, m, Mt, jpvt, tau, rhs, y, Q, work, lwork):
+                        if _row_space_solve(r, m, Mt, c.jpvt, tau, rhs, y, Q, work, c.lwork):
                             declined = True
                             break
                         dgemv(&trans_n, &r, &m, &one_d, Q, &r, y, &one, &zero_d, z, &one)
@@ -280,7 +223,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                             new_r = 0
                     else:  # full column rank, more rows than freedom: QR least squares
                         memcpy(y, rhs, m * sizeof(double))
-                        dgels(&trans_n, &m, &r, &nrhs, Mc, &m, y, &m, work, &lwork, &info)
+                        dgels(&trans_n, &m, &r, &nrhs, Mc, &m, y, &m, work, &c.lwork, &info)
                         if info != 0:
                             declined = True
                             break
@@ -310,7 +253,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
             r = new_r
             if first_out < 0:
                 for i in range(n):
-                    if not (x[i] >= lo[i] - box_tol and x[i] <= up[i] + box_tol):
+                    if not (x[i] >= c.lo[i] - box_tol and x[i] <= c.up[i] + box_tol):
                         first_out = k  # snapshot the state before this level
                         snap_x = _vector(xprev, n)
                         snap_origin = at_origin_prev
@@ -324,7 +267,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
 
         if r > 0:  # the last level: min-norm, or closest to the target, in the freedom left
             for i in range(n):
-                step[i] = (tg[i] if tg != NULL else 0.0) - x[i]
+                step[i] = (c.extra[i] if c.extra != NULL else 0.0) - x[i]
             if have_Z:  # x += Z (Z' d)
                 dgemv(&trans_t, &n, &r, &one_d, Z, &n, step, &one, &zero_d, z, &one)
                 dgemv(&trans_n, &n, &r, &one_d, Z, &n, z, &one, &one_d, x, &one)
@@ -332,7 +275,7 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
                 for i in range(n):
                     x[i] = x[i] + step[i]
 
-        closest = _margins(x, lo, up, n, mg)
+        closest = _margins(x, c.lo, c.up, n, mg)
         if not closest >= -box_tol:  # (NaN fails too): the general cascade's QPs take over
             if first_out >= 0:  # at the first level whose point is outside
                 return Resume(first_out, snap_x, snap_Z, snap_origin)
@@ -342,8 +285,8 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
         raw = 0.0
         if closest < 0.0:  # only by the cascade's box tolerance: project
             raw = -closest
-            _clip_into(x, lo, up, n)
-            closest = _margins(x, lo, up, n, mg)
+            _clip_into(x, c.lo, c.up, n)
+            closest = _margins(x, c.lo, c.up, n, mg)
 
         slacks = []
         for k in range(nlev):
@@ -351,8 +294,8 @@ def equality_cascade(levels, object lower_obj, object upper_obj, object target_o
             slacks.append(sqrt(_residual_sq(A, b, x, m, n, rhs)))
         return x_out, r, margin_out, closest, raw, slacks
     finally:
-        free(mem)
-        free(jpvt)
+        free(c.mem)
+        free(c.jpvt)
 
 
 def point_report(levels, object qdot_obj, object lower_obj, object upper_obj):
@@ -394,9 +337,7 @@ def point_report(levels, object qdot_obj, object lower_obj, object upper_obj):
     cdef const double* lo = <const double*>cnp.PyArray_DATA(<cnp.ndarray>lower_obj)
     cdef const double* up = <const double*>cnp.PyArray_DATA(<cnp.ndarray>upper_obj)
     x_out = _vector(<const double*>cnp.PyArray_DATA(<cnp.ndarray>qdot_obj), n)
-    cdef cnp.npy_intp dims[1]
-    dims[0] = n
-    cdef cnp.ndarray margin_out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+    cdef cnp.ndarray margin_out = _empty_vector(n)
     cdef double* x = <double*>cnp.PyArray_DATA(<cnp.ndarray>x_out)
     cdef double* mg = <double*>cnp.PyArray_DATA(margin_out)
     cdef double closest = _margins(x, lo, up, n, mg)

@@ -41,7 +41,6 @@ cnp.import_array()
 
 include "_ckernel_common.pxi"
 
-cdef int _NB = 64
 #: unit round-off of float64, as in controller.methods.sns.level
 cdef double _EPS = 2.3e-16
 #: relative margin by which a rank decision must be clear to be taken here
@@ -69,8 +68,8 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
     """The SNS solution of equality ``levels`` when no joint needs to saturate.
 
     Args:
-        levels: equality :class:`~controller.problem.Level` objects, highest priority first
-            (``A qdot = lower``), each of ``n`` columns.
+        levels: the stack's equality levels (:class:`~controller.problem.Level`,
+            ``A qdot = lower`` with ``n`` columns), the highest priority first.
         lower_obj, upper_obj: (n,) the box [rad/s].
         grad_obj: (n,) the gradient step (``step * gradient``) of the last level, or None.
         rcond, atol: the rank tolerances of :func:`controller.methods.sns.sns`.
@@ -82,45 +81,22 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
         first), ``|A qdot - b|`` and ``|b|``, and the number of increments applied (the
         gradient step included); None when declined (see the module docstring).
     """
-    if not (_usable(lower_obj, 1) and _usable(upper_obj, 1)):
-        return None
-    cdef cnp.ndarray lower_a = <cnp.ndarray>lower_obj
-    cdef cnp.ndarray upper_a = <cnp.ndarray>upper_obj
-    cdef int n = <int>cnp.PyArray_DIM(lower_a, 0)
     cdef Py_ssize_t nlev = len(levels)
-    if cnp.PyArray_DIM(upper_a, 0) != n or n == 0 or nlev == 0:
+    if nlev == 0:
         return None
-    cdef const double* lo = <const double*>cnp.PyArray_DATA(lower_a)
-    cdef const double* up = <const double*>cnp.PyArray_DATA(upper_a)
-    cdef const double* gr = NULL
-    if grad_obj is not None:
-        if not _usable(grad_obj, 1) or cnp.PyArray_DIM(<cnp.ndarray>grad_obj, 0) != n:
-            return None
-        gr = <const double*>cnp.PyArray_DATA(<cnp.ndarray>grad_obj)
-
-    cdef int k, i, j, l, m
     cdef list As = []
     cdef list bs = []
-    cdef int mmax = _level_arrays(levels, n, As, bs)
-    if mmax < 0:
+    cdef _Call c  # the box c.lo / c.up, the gradient step c.extra (NULL: none), the memory
+    if not _begin_call(levels, lower_obj, upper_obj, grad_obj, As, bs, 1, &c):
         return None
-
-    cdef cnp.npy_intp dims[1]
-    dims[0] = n
-    cdef cnp.ndarray x_out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
-    cdef cnp.ndarray margin_out = cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+    cdef int n = c.n, mmax = c.mmax
+    cdef int k, i, j, l, m
+    cdef cnp.ndarray x_out = _empty_vector(n)
+    cdef cnp.ndarray margin_out = _empty_vector(n)
     cdef double* qd = <double*>cnp.PyArray_DATA(x_out)
     cdef double* mg = <double*>cnp.PyArray_DATA(margin_out)
 
-    cdef int lwork = _NB * (n + mmax + 2) + 3 * (n + mmax) + 1
-    cdef Py_ssize_t size = 3 * n * n + n * mmax + 2 * mmax + 4 * n + lwork
-    cdef double* mem = <double*>malloc(size * sizeof(double))
-    cdef int* jpvt = <int*>malloc((mmax + 1) * sizeof(int))
-    if mem == NULL or jpvt == NULL:
-        free(mem)
-        free(jpvt)
-        raise MemoryError()
-    cdef double* Z = mem           # (n x d), column-major, leading dimension n
+    cdef double* Z = c.mem         # (n x d), column-major, leading dimension n
     cdef double* Znew = Z + n * n
     cdef double* Q = Znew + n * n  # (d x d), column-major
     cdef double* Mt = Q + n * n    # (d x m): (J Z)'
@@ -138,9 +114,7 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
     cdef const double* A
     cdef const double* b
     cdef double* tmp
-    cdef char uplo = b'U'
     cdef char trans_t = b'T'
-    cdef char diag_n = b'N'
     cdef char trans_n = b'N'
     cdef int one = 1
     cdef double one_d = 1.0, zero_d = 0.0, minus_one = -1.0
@@ -150,7 +124,7 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
     # the inner radius of the box around 0 (< 0 when it excludes 0)
     rho = INFINITY
     for i in range(n):
-        s = up[i] if up[i] < -lo[i] else -lo[i]
+        s = c.up[i] if c.up[i] < -c.lo[i] else -c.lo[i]
         if s < rho:
             rho = s
     lim = rho - 2e-9
@@ -159,14 +133,14 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
     try:
         # ---- the first level (qd = 0, Z = I)
         m = _level_rows(As, bs, 0, &A, &b)
-        null = nlev > 1 or gr != NULL
+        null = nlev > 1 or c.extra != NULL
         if m == 0 or m > n:
             return None
         for i in range(m):  # Mt = J' (n x m), the same matrix f2py hands dgeqp3
             for j in range(n):
                 Mt[j + i * n] = A[i * n + j]
-        memset(jpvt, 0, m * sizeof(int))
-        dgeqp3(&n, &m, Mt, &n, jpvt, tau, work, &lwork, &info)
+        memset(c.jpvt, 0, m * sizeof(int))
+        dgeqp3(&n, &m, Mt, &n, c.jpvt, tau, work, &c.lwork, &info)
         if info != 0:
             return None
         thr = rcond * fabs(Mt[0])
@@ -175,10 +149,10 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
         # the same QR output as level_factor's: its rank decision is taken bit for bit
         if not fabs(Mt[(m - 1) + (m - 1) * n]) > thr:
             return None  # rank deficient: maybe unreachable, the plain path decides
-        if _row_space_solve(n, m, Mt, jpvt, tau, b, y, Q, work, lwork):
+        if _row_space_solve(n, m, Mt, c.jpvt, tau, b, y, Q, work, c.lwork):
             return None
         dgemv(&trans_n, &n, &m, &one_d, Q, &n, y, &one, &zero_d, qd, &one)  # qd = Q1 y
-        if not _inside(qd, lo, up, n, lim2):
+        if not _inside(qd, c.lo, c.up, n, lim2):
             return None
         if null:
             d = n - m
@@ -193,18 +167,10 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
             acted = False
             r = 0
             if d > 0 and m > 0:
-                null = k < nlev - 1 or gr != NULL
+                null = k < nlev - 1 or c.extra != NULL
                 memcpy(t, b, m * sizeof(double))  # t = b - J qd (J row-major = J' for BLAS)
                 dgemv(&trans_t, &n, &m, &minus_one, <double*>A, &n, qd, &one, &one_d, t, &one)
-                identity = m == n and d > 1 and A[0] == 1.0
-                if identity:
-                    for i in range(n):
-                        for j in range(n):
-                            if A[i * n + j] != (1.0 if i == j else 0.0):
-                                identity = False
-                                break
-                        if not identity:
-                            break
+                identity = m == n and d > 1 and A[0] == 1.0 and _is_identity(A, n)
                 if identity:
                     # a posture of every joint: (J Z)^# t = Z' t (identity_rank_is_clear)
                     thr = rcond * sqrt(<double>n)
@@ -266,13 +232,13 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
                     thr = rcond * sqrt(fro2)
                     if thr < atol:
                         thr = atol
-                    memset(jpvt, 0, m * sizeof(int))
-                    dgeqp3(&d, &m, Mt, &d, jpvt, tau, work, &lwork, &info)
+                    memset(c.jpvt, 0, m * sizeof(int))
+                    dgeqp3(&d, &m, Mt, &d, c.jpvt, tau, work, &c.lwork, &info)
                     if info != 0:
                         return None
                     if not fabs(Mt[(m - 1) + (m - 1) * d]) > thr * (1.0 + _CLEAR):
                         return None  # rank deficient, or too close to call: the plain path
-                    if _row_space_solve(d, m, Mt, jpvt, tau, t, y, Q, work, lwork):
+                    if _row_space_solve(d, m, Mt, c.jpvt, tau, t, y, Q, work, c.lwork):
                         return None
                     # z = Q1 y (d,), then full = Z z
                     dgemv(&trans_n, &d, &m, &one_d, Q, &d, y, &one, &zero_d, z, &one)
@@ -292,18 +258,18 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
                 continue
             for i in range(n):
                 new[i] = qd[i] + full[i]
-            if not _inside(new, lo, up, n, lim2):
+            if not _inside(new, c.lo, c.up, n, lim2):
                 return None
             memcpy(qd, new, n * sizeof(double))
             it += 1
             ranks.append(r)
 
         # ---- the gradient step in the freedom left: qd + Z Z' grad
-        if gr != NULL and d > 0:
-            dgemv(&trans_t, &n, &d, &one_d, Z, &n, <double*>gr, &one, &zero_d, z, &one)
+        if c.extra != NULL and d > 0:
+            dgemv(&trans_t, &n, &d, &one_d, Z, &n, <double*>c.extra, &one, &zero_d, z, &one)
             memcpy(new, qd, n * sizeof(double))
             dgemv(&trans_n, &n, &d, &one_d, Z, &n, z, &one, &one_d, new, &one)
-            if not _inside(new, lo, up, n, lim2):
+            if not _inside(new, c.lo, c.up, n, lim2):
                 return None
             memcpy(qd, new, n * sizeof(double))
             it += 1
@@ -311,11 +277,7 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
         else:
             gradient_step = False
 
-        for i in range(n):
-            s = qd[i] - lo[i]
-            if up[i] - qd[i] < s:
-                s = up[i] - qd[i]
-            mg[i] = s
+        _margins(qd, c.lo, c.up, n, mg)
         residuals = []
         b_norms = []
         for k in range(nlev):
@@ -327,6 +289,6 @@ def sns_unsaturated(levels, object lower_obj, object upper_obj, object grad_obj,
             b_norms.append(sqrt(big))
         return x_out, margin_out, ranks, residuals, b_norms, it, gradient_step
     finally:
-        free(mem)
-        free(jpvt)
+        free(c.mem)
+        free(c.jpvt)
 
