@@ -12,7 +12,6 @@ always in ``info["box_violation"]``, so a lower-precedence condition is never hi
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -20,47 +19,27 @@ from typing import Any, ClassVar
 import numpy as np
 
 from controller.linalg import _count, _decompose, _svd
-from controller.methods._common import EqualityMethod, done, equality_rows, project, stack
-from controller.methods.base import (
-    MethodOptions,
-    finite,
-    nonneg,
-    option,
-    optional,
-    positive,
-    register,
-    unit_interval,
+from controller.methods._common import (
+    EqualityMethod,
+    LeastSquaresOptions,
+    Rows,
+    done,
+    project,
+    stack,
 )
-from controller.problem import (
-    ALGORITHMIC_SINGULARITY,
-    SINGULAR,
-    Box,
-    Level,
-    Solution,
-    check_stack,
-)
+from controller.methods.base import register
+from controller.problem import ALGORITHMIC_SINGULARITY, SINGULAR, Box, Level, Solution
 
 
 @dataclass(frozen=True)
-class AugmentedOptions(MethodOptions):
-    """Options of :func:`augmented`.
+class AugmentedOptions(LeastSquaresOptions):
+    """Options of :func:`augmented`: those of the pseudoinverse methods.
 
-    Attributes:
-        damping, eps: damped least squares on J_e instead of the pseudoinverse (``eps``:
-            singular-region schedule).
-        step: gain on the projected gradient.
-        rcond, atol: rank tolerance.
+    See :class:`~controller.methods._common.LeastSquaresOptions`; the damping (``damping``,
+    ``eps``) acts on J_e instead of its pseudoinverse.
     """
 
     method: ClassVar[str] = "augmented"
-    damping: float = option(0.0, nonneg)
-    eps: float | None = option(None, optional(positive))
-    step: float = option(1.0, finite)
-    rcond: float = option(1e-10, unit_interval)
-    atol: float = option(1e-12, nonneg)
-
-
-_DEFAULTS = AugmentedOptions()
 
 
 def _rank(A: np.ndarray, rcond: float, atol: float) -> int:
@@ -86,16 +65,12 @@ def augmented(levels: Sequence[Level], box: Box, *, gradient: Any = None, **opti
     Raises:
         MethodError: an inequality level. InputError: bad shapes or option.
     """
-    t0 = time.perf_counter()
-    opts = AugmentedOptions.of(options) if options else _DEFAULTS
-    return _augmented(levels, box, gradient, opts, t0)
+    return Augmented.call(levels, box, gradient, options)
 
 
-def _augmented(levels: Sequence[Level], box: Box, gradient: Any, opts: AugmentedOptions,
-               t0: float) -> Solution:
-    """The augmented solution with validated options."""
-    g = check_stack(levels, box, gradient, method="augmented")
-    rows = equality_rows(levels, "augmented")
+def _augmented(levels: Sequence[Level], box: Box, g: np.ndarray | None, rows: Rows,
+               opts: AugmentedOptions, t0: float) -> Solution:
+    """``J_e qdot = b_e`` for the checked ``rows``: solved when square, else least squares."""
     n = box.n
     rc, at = opts.rcond, opts.atol
     level_ranks = [_rank(A, rc, at) for A, _ in rows]
@@ -115,7 +90,7 @@ def _augmented(levels: Sequence[Level], box: Box, gradient: Any, opts: Augmented
 
 @register
 class Augmented(EqualityMethod):
-    """:func:`augmented` as a method object."""
+    """The extended-Jacobian solution of :func:`augmented`, as a method object."""
 
     name = "augmented"
     Options = AugmentedOptions

@@ -16,44 +16,26 @@ from typing import Any, ClassVar
 import numpy as np
 
 from controller.linalg import _decompose, weight_inverse_root
-from controller.methods._common import done, equality_rows, stack
-from controller.methods.base import (
-    Method,
-    MethodOptions,
-    finite,
-    nonneg,
-    option,
-    optional,
-    positive,
-    read_only_weights,
-    register,
-    unit_interval,
-)
+from controller.methods._common import LeastSquaresOptions, done, equality_rows, stack
+from controller.methods.base import Method, option, optional, read_only_weights, register
 from controller.problem import Box, Level, Solution, check_stack
 
 
 @dataclass(frozen=True)
-class PinvOptions(MethodOptions):
-    """Options of :func:`pinv`.
+class PinvOptions(LeastSquaresOptions):
+    """Options of :func:`pinv`: those of the pseudoinverse methods, and the weights.
+
+    See :class:`~controller.methods._common.LeastSquaresOptions` (``damping``, ``eps``,
+    ``step``, ``rcond``, ``atol``).
 
     Attributes:
-        damping: damped least squares lambda (or lambda_max with ``eps``), >= 0.
-        eps: singular-region width of the damping schedule
-            ``lambda^2 = (1 - (sigma_min/eps)^2) lambda_max^2`` for ``sigma_min < eps``, or None.
         weights: SPD (n, n) matrix (e.g. the inertia matrix) or (n,) positive diagonal W:
             minimises ``qdot^T W qdot``; the gradient then goes through the W-weighted
             projector ``I - J_W^# J``. None: unweighted.
-        step: gain on the projected gradient (negative descends).
-        rcond, atol: rank tolerance ``max(rcond * sigma_max, atol)``.
     """
 
     method: ClassVar[str] = "pinv"
-    damping: float = option(0.0, nonneg)
-    eps: float | None = option(None, optional(positive))
     weights: np.ndarray | None = option(None, optional(read_only_weights))
-    step: float = option(1.0, finite)
-    rcond: float = option(1e-10, unit_interval)
-    atol: float = option(1e-12, nonneg)
 
 
 _DEFAULTS = PinvOptions()

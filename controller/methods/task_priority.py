@@ -20,7 +20,6 @@ the last null space: ``qdot += step P_K grad H``. The box is not enforced (``box
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -28,43 +27,24 @@ from typing import Any, ClassVar
 import numpy as np
 
 from controller.linalg import BASIS_ZERO, _decompose
-from controller.methods._common import EqualityMethod, done, equality_rows, project
-from controller.methods.base import (
-    MethodOptions,
-    choice,
-    finite,
-    nonneg,
-    option,
-    optional,
-    positive,
-    register,
-    unit_interval,
-)
-from controller.problem import Box, Level, Solution, check_stack
+from controller.methods._common import EqualityMethod, LeastSquaresOptions, Rows, done, project
+from controller.methods.base import choice, option, register
+from controller.problem import Box, Level, Solution
 
 
 @dataclass(frozen=True)
-class TaskPriorityOptions(MethodOptions):
-    """Options of :func:`task_priority`.
+class TaskPriorityOptions(LeastSquaresOptions):
+    """Options of :func:`task_priority`: those of the pseudoinverse methods, and the variant.
+
+    See :class:`~controller.methods._common.LeastSquaresOptions`; the damping (``damping``,
+    ``eps``) acts on every task term.
 
     Attributes:
         variant: ``"siciliano"`` or ``"chiaverini"``: the recursion (module docstring).
-        damping, eps: damped least squares on every task term (``eps``: singular-region
-            schedule, see :func:`controller.linalg.damped_pinv`).
-        step: gain on the projected gradient.
-        rcond, atol: rank tolerance.
     """
 
     method: ClassVar[str] = "task_priority"
     variant: str = option("siciliano", choice("siciliano", "chiaverini"))
-    damping: float = option(0.0, nonneg)
-    eps: float | None = option(None, optional(positive))
-    step: float = option(1.0, finite)
-    rcond: float = option(1e-10, unit_interval)
-    atol: float = option(1e-12, nonneg)
-
-
-_DEFAULTS = TaskPriorityOptions()
 
 
 def task_priority(levels: Sequence[Level], box: Box, *, gradient: Any = None,
@@ -84,18 +64,15 @@ def task_priority(levels: Sequence[Level], box: Box, *, gradient: Any = None,
         (dimension left for the gradient), ``box_violation`` [rad/s].
 
     Raises:
-        MethodError: an inequality level. InputError: bad shapes or option.
+        MethodError: an inequality level. InputError: bad shapes or option (e.g. a
+            ``variant`` other than the two).
     """
-    t0 = time.perf_counter()
-    opts = TaskPriorityOptions.of(options) if options else _DEFAULTS
-    return _task_priority(levels, box, gradient, opts, t0)
+    return TaskPriority.call(levels, box, gradient, options)
 
 
-def _task_priority(levels: Sequence[Level], box: Box, gradient: Any, opts: TaskPriorityOptions,
-                   t0: float) -> Solution:
-    """The task-priority solution with validated options."""
-    g = check_stack(levels, box, gradient, method="task_priority")
-    rows = equality_rows(levels, "task_priority")
+def _task_priority(levels: Sequence[Level], box: Box, g: np.ndarray | None, rows: Rows,
+                   opts: TaskPriorityOptions, t0: float) -> Solution:
+    """The recursion over the checked ``rows``, one level at a time in the freedom left."""
     n = box.n
     rc, at, lam, eps = opts.rcond, opts.atol, opts.damping, opts.eps
     robust = opts.variant == "chiaverini"
@@ -132,7 +109,7 @@ def _task_priority(levels: Sequence[Level], box: Box, gradient: Any, opts: TaskP
 
 @register
 class TaskPriority(EqualityMethod):
-    """:func:`task_priority` as a method object."""
+    """The recursion of :func:`task_priority` (either variant), as a method object."""
 
     name = "task_priority"
     Options = TaskPriorityOptions
