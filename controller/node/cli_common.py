@@ -1,8 +1,9 @@
-"""Plumbing shared by ``redctl serve``, ``redctl sim`` and ``redctl demo``.
+"""Plumbing shared by ``redctl serve``, ``redctl sim``, ``redctl view`` and ``redctl demo``.
 
 Configuration loading with a rate override, the node's namespace and options from the YAML
-``node:`` block and the command line, the common zenoh arguments, SIGINT/SIGTERM handling and
-the run of a node or simulator loop with its start and stop lines.
+``node:`` block and the command line, the common arguments (configuration, zenoh session,
+``--quiet``), a client's namespace, wire format and session, SIGINT/SIGTERM handling and the
+run of a node or simulator loop with its start and stop lines.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from controller.blas import limit_blas_threads
 from controller.node import WIRE_FORMATS
 
 if TYPE_CHECKING:
@@ -39,6 +41,26 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
                         help="zenoh JSON5 config file (router mode, TLS, user/password, ...)")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="stop after S seconds (default: run until SIGINT/SIGTERM)")
+
+
+def add_command_arguments(parser: argparse.ArgumentParser, *, config_help: str) -> None:
+    """The arguments of every node command: the YAML, the session's and ``--quiet``.
+
+    ``config`` (positional, its help ``config_help``), then :func:`add_session_arguments`.
+    """
+    parser.add_argument("config", help=config_help)
+    add_session_arguments(parser)
+    parser.add_argument("--quiet", action="store_true", help="no start/stop lines on stderr")
+
+
+def command_config(args: argparse.Namespace) -> RedctlConfig:
+    """The configuration a node command runs: ``args.config`` at ``--rate``.
+
+    BLAS is set to one thread first: the cycle's matrices are small, threads cost more than
+    they save (:mod:`controller.blas`).
+    """
+    limit_blas_threads(1)
+    return load_node_config(args.config, rate_hz=args.rate)
 
 
 def load_node_config(path: str, *, rate_hz: float | None = None) -> RedctlConfig:
@@ -75,6 +97,19 @@ def namespace_of(cfg: RedctlConfig, override: str | None = None) -> str:
     (:func:`controller.config.node.build_node`).
     """
     return override or cfg.node.namespace
+
+
+def client_session(cfg: RedctlConfig, args: argparse.Namespace) -> tuple[str, str, Any]:
+    """``(namespace, wire, settings)`` of a client command (``redctl sim``, ``redctl view``).
+
+    The namespace and the wire format are the command line's, else the YAML ``node:``
+    block's, else the defaults (``redctl/<robot name>``, ``zenoh-ext``); ``settings`` the
+    client's zenoh :class:`~controller.node.session.SessionSettings`
+    (:func:`session_settings`).
+    """
+    namespace = namespace_of(cfg, args.namespace)
+    wire = args.wire or cfg.node.get("wire") or "zenoh-ext"
+    return namespace, wire, session_settings(cfg, args, role="client")
 
 
 def node_options(cfg: RedctlConfig, args: argparse.Namespace) -> Any:

@@ -6,16 +6,7 @@ import argparse
 import sys
 from typing import Any
 
-from controller.blas import limit_blas_threads
-from controller.node import TRIGGERS
-from controller.node.cli_common import (
-    add_session_arguments,
-    load_node_config,
-    node_options,
-    run_until_stopped,
-    session_settings,
-    stop_on_signals,
-)
+from controller.node import TRIGGERS, cli_common
 from controller.ros2.options import ros2_line, ros2_options
 
 HELP = "Run the streaming controller node over zenoh (joint states in, joint velocities out)."
@@ -23,8 +14,8 @@ HELP = "Run the streaming controller node over zenoh (joint states in, joint vel
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``redctl serve``."""
-    parser.add_argument("config", help="YAML configuration (robot, stack, method, node)")
-    add_session_arguments(parser)
+    cli_common.add_command_arguments(parser,
+                                     config_help="YAML configuration (robot, stack, method, node)")
     parser.add_argument("--status-every", type=int, default=None, metavar="N",
                         help="publish the status every N cycles (default 1: every cycle)")
     parser.add_argument("--state-timeout", type=float, default=None, metavar="S",
@@ -39,7 +30,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "joint state, at most one command per period) (default YAML, clock)")
     parser.add_argument("--method", default=None, help="override the configured method")
     parser.add_argument("--solver", default=None, help="QP backend, e.g. daqp")
-    parser.add_argument("--quiet", action="store_true", help="no start/stop lines on stderr")
     parser.add_argument("--ros2", action="store_true",
                         help="also speak ROS 2 over rmw_zenoh (YAML node.ros2 or its defaults; "
                         "docs/ros2.md)")
@@ -47,22 +37,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Serve until SIGINT/SIGTERM or ``--duration``; 0 on a clean stop."""
-    limit_blas_threads(1)  # small matrices: BLAS threads cost more than they save
+    cfg = cli_common.command_config(args)
     import zenoh
 
     from controller.node.node import ControlNode
     from controller.runtime import Controller
 
-    cfg = load_node_config(args.config, rate_hz=args.rate)
-    settings = session_settings(cfg, args, role="node")  # endpoint conflicts first: exit 2
+    settings = cli_common.session_settings(cfg, args, role="node")  # endpoint conflicts: exit 2
     controller = Controller.from_config(cfg, method=args.method, solver=args.solver)
-    options = node_options(cfg, args)
+    options = cli_common.node_options(cfg, args)
     zenoh_cfg = settings.zenoh_config_object()
-    with stop_on_signals() as stop, zenoh.open(zenoh_cfg) as session:
+    with cli_common.stop_on_signals() as stop, zenoh.open(zenoh_cfg) as session:
         node = ControlNode(controller, session, options,
                            description={"file": cfg.file, "config": served_config(cfg)},
                            ros2=ros2_options(cfg.node.ros2, enabled=args.ros2))
-        run_until_stopped(
+        cli_common.run_until_stopped(
             node, args, stop,
             started=f"redctl serve: {options.namespace} at {node.rate_hz:g} Hz, method "
             f"{controller.method} (fallback {', '.join(controller.fallback)}), wire "

@@ -5,29 +5,20 @@ from __future__ import annotations
 import argparse
 import sys
 
-from controller.blas import limit_blas_threads
-from controller.node.cli_common import (
-    add_session_arguments,
-    load_node_config,
-    namespace_of,
-    run_until_stopped,
-    session_settings,
-    stop_on_signals,
-)
+from controller.node import cli_common
 
 HELP = "Kinematic simulator: integrates joint velocity commands, publishes joint states."
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``redctl sim``."""
-    parser.add_argument("config", help="YAML configuration (its robot, limits, q0 and node keys)")
-    add_session_arguments(parser)
+    cli_common.add_command_arguments(
+        parser, config_help="YAML configuration (its robot, limits, q0 and node keys)")
     parser.add_argument("--latency", type=float, default=0.0, metavar="S",
                         help="delay before each joint state is published [s]")
     parser.add_argument("--noise", type=float, default=0.0, metavar="STD",
                         help="std of Gaussian noise on the published positions [rad or m]")
     parser.add_argument("--seed", type=int, default=0, help="seed of the noise")
-    parser.add_argument("--quiet", action="store_true", help="no start/stop lines on stderr")
     parser.add_argument("--ros2", action="store_true",
                         help="publish /joint_states and take the Float64MultiArray command over "
                         "rmw_zenoh (YAML node.ros2 or its defaults; docs/ros2.md)")
@@ -35,19 +26,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Simulate until SIGINT/SIGTERM or ``--duration``; 0 on a clean stop."""
-    limit_blas_threads(1)  # small matrices: BLAS threads cost more than they save
+    cfg = cli_common.command_config(args)
     from controller.node.sim import simulator_for
     from controller.ros2.options import ros2_options
 
-    cfg = load_node_config(args.config, rate_hz=args.rate)
-    namespace = namespace_of(cfg, args.namespace)
-    wire = args.wire or cfg.node.get("wire") or "zenoh-ext"
-    settings = session_settings(cfg, args, role="client")
-    with stop_on_signals() as stop, settings.open() as session:
+    namespace, wire, settings = cli_common.client_session(cfg, args)
+    with cli_common.stop_on_signals() as stop, settings.open() as session:
         sim = simulator_for(cfg, session, namespace=namespace, wire=wire, latency=args.latency,
                             noise=args.noise, seed=args.seed,
                             ros2=ros2_options(cfg.node.ros2, enabled=args.ros2))
-        run_until_stopped(
+        cli_common.run_until_stopped(
             sim, args, stop,
             started=f"redctl sim: {namespace if sim.ros2 is None else 'ROS 2'} at "
             f"{1.0 / sim.dt:g} Hz, {sim.n} joints, connect "

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-from controller.blas import limit_blas_threads
 from controller.errors import InputError
 
 HELP = "Live browser view of a running node: robot, targets, velocity bars, status (read-only)."
@@ -13,10 +12,10 @@ HELP = "Live browser view of a running node: robot, targets, velocity bars, stat
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``redctl view``."""
-    from controller.node.cli_common import add_session_arguments
+    from controller.node.cli_common import add_command_arguments
 
-    parser.add_argument("config", help="the node's YAML configuration (robot, tasks, limits)")
-    add_session_arguments(parser)
+    add_command_arguments(parser,
+                          config_help="the node's YAML configuration (robot, tasks, limits)")
     parser.add_argument("--host", default="127.0.0.1",
                         help="address the web page is served on (127.0.0.1; 0.0.0.0: every "
                         "interface)")
@@ -25,18 +24,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="page updates per second (30)")
     parser.add_argument("--state-timeout", type=float, default=None, metavar="S",
                         help="FROZEN after S seconds without a joint state (default: the node's)")
-    parser.add_argument("--quiet", action="store_true", help="no start/stop lines on stderr")
 
 
 def run(args: argparse.Namespace) -> int:
     """Serve the page until SIGINT/SIGTERM or ``--duration``; 0 on a clean stop."""
-    limit_blas_threads(1)
-    from controller.node.cli_common import (
-        load_node_config,
-        namespace_of,
-        session_settings,
-        stop_on_signals,
-    )
+    from controller.node.cli_common import client_session, command_config, stop_on_signals
 
     if not 0 < args.port < 65536:
         raise InputError("--port", "1..65535", args.port)
@@ -47,10 +39,8 @@ def run(args: argparse.Namespace) -> int:
     except ImportError as exc:
         raise InputError("redctl view", "viser installed (pip install 'redctl[view]')",
                          str(exc)) from None
-    cfg = load_node_config(args.config, rate_hz=args.rate)
-    namespace = namespace_of(cfg, args.namespace)
-    wire = args.wire or cfg.node.get("wire") or "zenoh-ext"
-    settings = session_settings(cfg, args, role="client")
+    cfg = command_config(args)
+    namespace, wire, settings = client_session(cfg, args)
     with stop_on_signals() as stop, settings.open() as session:
         viewer = Viewer(cfg, session, namespace=namespace, wire=wire, host=args.host,
                         port=args.port, update_hz=args.update_hz,
