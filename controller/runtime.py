@@ -322,14 +322,8 @@ class Controller:
     def step(self, q: Any, *, qdot_prev: Any = None, h: float | None = None) -> Solution:
         """Evaluate, solve, guard: :meth:`cycle` without the result object.
 
-        The returned ``qdot`` is finite and inside ``info["box"]``.
-
-        Args:
-            q: (n,) measured joint positions [rad or m].
-            qdot_prev: (n,) last command [rad/s or m/s] (acceleration bounds), or None.
-            h: the time since ``qdot_prev`` was sent [s], ``0 < h <= dt`` (None: ``dt``): the
-                box's acceleration bound is ``a_max * h`` (:meth:`Stack.evaluate
-                <controller.stack.Stack.evaluate>`).
+        The arguments ``q``, ``qdot_prev`` and ``h`` are :meth:`cycle`'s. The returned ``qdot``
+        is finite and inside ``info["box"]``.
 
         Returns:
             The Solution of the method that passed the guard (``cycle(q).solution``); its

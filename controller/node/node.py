@@ -65,7 +65,7 @@ import time
 from collections import deque
 from collections.abc import Mapping
 from dataclasses import asdict
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import zenoh
@@ -74,6 +74,7 @@ from controller import guard
 from controller.errors import InputError, NonFiniteRowsError, RedctlError, UnknownNameError
 from controller.guard import CycleResult
 from controller.node.clock import frozen_heap
+from controller.node.entities import DeclaredEntities
 from controller.node.keys import Keys
 from controller.node.obstacles import ObstacleInput
 from controller.node.options import NodeOptions
@@ -90,9 +91,6 @@ from controller.node.wire import ENCODINGS, Command, Status, finite_or
 from controller.ros2.bridge import Ros2Bridge
 from controller.ros2.messages import ROS2_DROP_REASONS
 from tasks import TASK_TYPES
-
-if TYPE_CHECKING:
-    from typing_extensions import Self
 
 #: command status while the joint state is stale or missing (the stop ramp runs)
 STALE_STATE = "stale_state"
@@ -125,7 +123,7 @@ NODE_COUNTERS: tuple[str, ...] = (
 )
 
 
-class ControlNode:
+class ControlNode(DeclaredEntities):
     """The streaming controller: declares its zenoh entities at construction.
 
     Args:
@@ -581,28 +579,9 @@ class ControlNode:
         return out
 
     # ------------------------------------------------------------------ shutdown
-    def close(self) -> None:
-        """Undeclare every zenoh entity; the session stays open.
-
-        Idempotent, and safe while the loop runs: later cycles publish nothing.
-        """
-        with self._pub_lock:
-            if self._closed:
-                return
-            self._closed = True
-        for entity in (self._token, self._queryable, *self._subs, self._pub_cmd, self._pub_status):
-            try:
-                entity.undeclare()
-            except zenoh.ZError:
-                pass  # the session was closed first: nothing left to undeclare
-        if self.ros2 is not None:
-            self.ros2.close()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def _zenoh_entities(self) -> tuple[Any, ...]:
+        """What :meth:`close` undeclares: token, queryable, subscribers, publishers."""
+        return (self._token, self._queryable, *self._subs, self._pub_cmd, self._pub_status)
 
 
 def step_length(expected: float, period: float, floor: float) -> float:

@@ -14,23 +14,21 @@ from __future__ import annotations
 import threading
 import time
 from collections import deque
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import zenoh
 
 from controller.errors import InputError
 from controller.node.clock import RateClock, frozen_heap
+from controller.node.entities import DeclaredEntities
 from controller.node.keys import Keys
 from controller.node.safety import Counters, Watchdog
 from controller.node.wire import ENCODINGS, Command, JointState, PayloadError
 from controller.ros2.sim import SimWire
 
-if TYPE_CHECKING:
-    from typing_extensions import Self
 
-
-class Simulator:
+class Simulator(DeclaredEntities):
     """Kinematic joint-velocity integrator on zenoh.
 
     Args:
@@ -191,25 +189,9 @@ class Simulator:
         with self._lock:
             return self._latency[: self._n_latency].copy()
 
-    def close(self) -> None:
-        """Undeclare the publisher and the subscriber (idempotent)."""
-        with self._pub_lock:
-            if self._closed:
-                return
-            self._closed = True
-        for entity in (self._sub, self._pub):
-            try:
-                entity.undeclare()
-            except zenoh.ZError:
-                pass  # session already closed
-        if self.ros2 is not None:
-            self.ros2.close()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def _zenoh_entities(self) -> tuple[Any, ...]:
+        """What :meth:`close` undeclares: the command subscriber and the state publisher."""
+        return (self._sub, self._pub)
 
 
 def initial_configuration(cfg: Any) -> np.ndarray:
