@@ -19,23 +19,23 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack
 
 from controller.methods._qr import pivoted_rank
-
-_geqp3 = lapack.dgeqp3
-_geqrf = lapack.dgeqrf
-_orgqr = lapack.dorgqr
-_trtrs = lapack.dtrtrs
-_posv = lapack.dposv
-_einsum = np.einsum
-_zeros = np.zeros
-_abs = np.abs
-_where = np.where
-_max_reduce = np.maximum.reduce
-_min_reduce = np.minimum.reduce
-_and_reduce = np.logical_and.reduce
-_or_reduce = np.logical_or.reduce
+from controller.methods.sns._direct import (
+    absolute,
+    and_reduce,
+    einsum,
+    geqp3,
+    geqrf,
+    max_reduce,
+    min_reduce,
+    or_reduce,
+    orgqr,
+    posv,
+    trtrs,
+    where,
+    zeros,
+)
 
 #: a joint counts as movable by a free space when its row there is longer than 1e-6: pinning a
 #: joint the free space barely moves would need a huge motion of the others
@@ -75,7 +75,7 @@ def factor(M: np.ndarray, threshold: float | None, rcond: float, atol: float = 0
         null: also return an orthonormal basis of ker ``M``.
     """
     m, d = M.shape
-    qr, jpvt, tau, _, _ = _geqp3(M.T)
+    qr, jpvt, tau, _, _ = geqp3(M.T)
     thr = max(rcond * abs(qr[0, 0]), atol) if threshold is None else threshold
     return from_qr(qr, jpvt, tau, m, d, thr, null)
 
@@ -93,15 +93,15 @@ def from_qr(qr: np.ndarray, jpvt: np.ndarray, tau: np.ndarray, m: int, d: int, t
     # array that needs no copy)
     if null:
         if k < d:
-            full = _zeros((d, d), order="F")
+            full = zeros((d, d), order="F")
             full[:, :k] = qr
-            Q = _orgqr(full, tau, 3 * d, 1)[0]
+            Q = orgqr(full, tau, 3 * d, 1)[0]
         else:
-            Q = _orgqr(qr[:, :d], tau)[0]
+            Q = orgqr(qr[:, :d], tau)[0]
         return QRFactor(rank, Q[:, :rank], qr, piv, Q[:, rank:], thr)
     if rank == 0:
-        return QRFactor(0, _zeros((d, 0)), qr, piv, None, thr)
-    Q = _orgqr(qr if k == m else qr[:, :k], tau)[0]
+        return QRFactor(0, zeros((d, 0)), qr, piv, None, thr)
+    Q = orgqr(qr if k == m else qr[:, :k], tau)[0]
     return QRFactor(rank, Q if rank == k else Q[:, :rank], qr, piv, None, thr)
 
 
@@ -118,7 +118,7 @@ def level_factor(J: np.ndarray, Z: np.ndarray | None, rcond: float, atol: float,
     """
     if Z is None:
         return factor(J, None, rcond, atol, null=null)
-    thr = max(rcond * math.sqrt(_einsum("ij,ij->", J, J)), atol)
+    thr = max(rcond * math.sqrt(einsum("ij,ij->", J, J)), atol)
     return factor(J.dot(Z), thr, rcond, null=null)
 
 
@@ -128,12 +128,12 @@ def coords(f: QRFactor, t: np.ndarray) -> np.ndarray:
     tp = t.take(f.piv)
     if r == tp.shape[0]:  # full row rank: one triangular solve R_11^T z = tp
         # (qr is (d, r), d >= r: dtrtrs reads its leading r x r block, lda = d, no copy)
-        return _trtrs(f.qr, tp, 0, 1)[0]
+        return trtrs(f.qr, tp, 0, 1)[0]
     # rank-deficient rows: normal equations of the full-column-rank (m, r) matrix R_1^T
     R1 = f.qr[:r, :].copy()
     for i in range(1, r):  # keep the upper trapezoid (LAPACK stores reflectors below it)
         R1[i, :i] = 0.0
-    return _posv(R1.dot(R1.T), R1.dot(tp))[1]
+    return posv(R1.dot(R1.T), R1.dot(tp))[1]
 
 
 def lstsq(f: QRFactor, t: np.ndarray) -> np.ndarray:
@@ -168,7 +168,7 @@ def free_space(Z: np.ndarray | None, n: int, S: list[int], c: list[float]) -> Fr
     """
     F = np.empty(n, dtype=bool)
     F.fill(True)
-    delta_n = _zeros(n)
+    delta_n = zeros(n)
     if S:
         F[S] = False
     if Z is None:
@@ -179,11 +179,11 @@ def free_space(Z: np.ndarray | None, n: int, S: list[int], c: list[float]) -> Fr
     if not S:
         return FreeSpace(Z, F, delta_n, np.einsum("ij,ij->i", Z, Z) > MOVABLE_SQ)
     ns = len(S)
-    qr, tau, _, _ = _geqrf(Z[S].T)  # E^T = Q R, (d, ns)
+    qr, tau, _, _ = geqrf(Z[S].T)  # E^T = Q R, (d, ns)
     full = np.zeros((d, d), order="F")
     full[:, :ns] = qr
-    Q = _orgqr(full, tau, overwrite_a=1)[0]
-    y_n = Q[:, :ns].dot(_trtrs(qr[:ns, :ns], np.asarray(c, dtype=float), 0, 1)[0])
+    Q = orgqr(full, tau, overwrite_a=1)[0]
+    y_n = Q[:, :ns].dot(trtrs(qr[:ns, :ns], np.asarray(c, dtype=float), 0, 1)[0])
     delta_n = Z.dot(y_n)
     Zf = Z.dot(Q[:, ns:])
     movable = np.einsum("ij,ij->i", Zf, Zf) > MOVABLE_SQ
@@ -226,8 +226,8 @@ def task_scaling(a: np.ndarray, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray
             treated as not moving and must already fit.
         tol: slack on the bounds [rad/s].
     """
-    absa = _abs(a)
-    moving = absa > 1e-12 * _max_reduce(absa)  # all False when a == 0
+    absa = absolute(a)
+    moving = absa > 1e-12 * max_reduce(absa)  # all False when a == 0
     moving &= movable
     still = ~moving
     hb = hi - beta  # room left above, with the slack
@@ -235,20 +235,20 @@ def task_scaling(a: np.ndarray, beta: np.ndarray, lo: np.ndarray, hi: np.ndarray
     lb = lo - beta  # room left below (<= 0 when inside)
     lb -= tol
     pos = a > 0.0
-    up_room = _where(pos, hb, lb)  # the bound each moving joint runs into as s grows
-    a_safe = _where(moving, a, 1.0)  # no division by 0 (those entries are overwritten)
+    up_room = where(pos, hb, lb)  # the bound each moving joint runs into as s grows
+    a_safe = where(moving, a, 1.0)  # no division by 0 (those entries are overwritten)
     up = up_room / a_safe
     up[still] = np.inf
     k = int(up.argmin())
     s_hi = float(up[k])
-    if _min_reduce(hb) >= 0.0 and _max_reduce(lb) <= 0.0:  # beta fits: s = 0 fits, every
+    if min_reduce(hb) >= 0.0 and max_reduce(lb) <= 0.0:  # beta fits: s = 0 fits, every
         s_lo, fits = 0.0, True  # lower limit on s is <= 0
     else:
         inside = (hb >= 0.0) & (lb <= 0.0)
         dn = (hb + lb - up_room) / a_safe
         dn[still] = -np.inf
         s_lo = float(dn.max())
-        fits = bool(_and_reduce(inside | moving))  # joints that do not move must fit already
+        fits = bool(and_reduce(inside | moving))  # joints that do not move must fit already
     if fits and s_hi >= 1.0 and s_lo <= 1.0 + 1e-12:
         return Scaling(1.0, -1, 0)
     if fits and min(s_hi, 1.0) >= max(s_lo, 0.0) - 1e-12:  # a scale in [0, 1) fits
@@ -335,7 +335,7 @@ def one_dim(J: np.ndarray, z: np.ndarray, t: np.ndarray, rcond: float,
     elif nn <= lim * (1.0 - rel):
         act = False
     else:
-        act = nn > max((rcond * rcond) * float(_einsum("ij,ij->", J, J)), atol * atol)
+        act = nn > max((rcond * rcond) * float(einsum("ij,ij->", J, J)), atol * atol)
     return z * (float(Mv.dot(t)) / nn) if act else None
 
 
@@ -440,7 +440,7 @@ def sns_level(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         full = b if Z is None else Z.dot(Z.T.dot(b))
     new = full if at_rest else qd + full
     lo_t, hi_t = (lo - tol, hi + tol) if box_slack is None else box_slack
-    if _and_reduce(new <= hi_t) and _and_reduce(new >= lo_t):  # the common case: no pinning
+    if and_reduce(new <= hi_t) and and_reduce(new >= lo_t):  # the common case: no pinning
         return LevelResult(full, 1.0, [], [], 1, True, r0, base)
     if task and base is None:
         base = level_factor(J, Z, rcond, atol)
@@ -473,7 +473,7 @@ def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
             break
         it += 1
         fs = free_space(Z, n, S, c)
-        left = bool(_or_reduce(fs.F)) if Z is None else fs.Zf.shape[1] > 0  # a free motion
+        left = bool(or_reduce(fs.F)) if Z is None else fs.Zf.shape[1] > 0  # a free motion
         if a0 is not None and not S:  # at rest: beta = 0 - J^# 0 = 0 exactly
             a, beta = a0, np.zeros(n)
             first = full = beta + a
@@ -501,7 +501,7 @@ def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
             full = beta + a
             if it == 1:
                 first = full
-            if _and_reduce(full <= hi_t) and _and_reduce(full >= lo_t):
+            if and_reduce(full <= hi_t) and and_reduce(full >= lo_t):
                 return LevelResult(full, 1.0, S, sides, it, True, r0, base)
         sc = task_scaling(a, beta, lo_d, hi_d, fs.movable, tol)
         if sc.scale >= 1.0:  # fits within the slack of the scaling test
@@ -515,10 +515,10 @@ def _saturate(J: np.ndarray | None, b: np.ndarray, qd: np.ndarray, Z: np.ndarray
         c = c + [float(hi_d[sc.joint] if sc.side > 0 else lo_d[sc.joint])]
     s_best, d_best, k = best
     if d_best is None:  # nothing fitted: move part of the way, or to the nearest box point
-        if _max_reduce(lo_d) <= tol and _min_reduce(hi_d) >= -tol:  # qd is in the box
+        if max_reduce(lo_d) <= tol and min_reduce(hi_d) >= -tol:  # qd is in the box
             every = np.empty(n, dtype=bool)
             every.fill(True)
-            sigma = max(task_scaling(first, _zeros(n), lo_d, hi_d, every, tol).scale, 0.0)
+            sigma = max(task_scaling(first, zeros(n), lo_d, hi_d, every, tol).scale, 0.0)
             return LevelResult(sigma * first, 0.0, [], [], it, False, r0, base, sigma)
         return LevelResult(np.clip(0.0, lo_d, hi_d), 0.0, [], [], it, False, r0, base)
     return LevelResult(d_best, s_best, S[:k], sides[:k], it, True, r0, base)

@@ -22,33 +22,19 @@ Units: increments in rad/s (or m/s); ``y`` in the same units (``Z`` is orthonorm
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack
 
+from controller.methods.sns._direct import (
+    absolute,
+    geqrf,
+    max_reduce,
+    min_reduce,
+    orgqr,
+    trtrs,
+    where,
+)
 from controller.methods.sns.level import LevelResult, QRFactor, coords
-
-# (LAPACK called directly with positional arguments; ufunc reductions instead of np.max /
-# np.linalg.norm, whose Python wrappers cost more than the arithmetic at these sizes)
-_geqrf = lapack.dgeqrf
-_orgqr = lapack.dorgqr
-_trtrs = lapack.dtrtrs
-_abs = np.abs
-_where = np.where
-_max_reduce = np.maximum.reduce
-_min_reduce = np.minimum.reduce
-
-
-class OptResult(NamedTuple):
-    """Opt-SNS outcome for one level: increment (n,), scale, working set, sides, steps, feasible."""
-
-    delta: np.ndarray
-    scale: float
-    saturated: list[int]
-    sides: list[int]
-    iterations: int
-    feasible: bool
 
 
 class _Working:
@@ -60,12 +46,12 @@ class _Working:
             self.ok = False
             return
         A = np.concatenate((C, Zm[W])) if W else C
-        qr, tau, _, _ = _geqrf(A.T)
+        qr, tau, _, _ = geqrf(A.T)
         # R is the leading p x p block of qr (d, p): dtrtrs reads it in place (lda = d)
         self.R = qr
-        diag = _abs(qr.diagonal())
+        diag = absolute(qr.diagonal())
         self.ok = bool(diag.min() > 1e-7 * diag.max())
-        self.Q = _orgqr(qr, tau)[0]
+        self.Q = orgqr(qr, tau)[0]
 
     def forward(self, rhs: np.ndarray) -> np.ndarray:
         """``w = R^-T rhs``.
@@ -73,33 +59,33 @@ class _Working:
         ``Q w`` is the minimum-norm ``y`` with ``A y = rhs`` and ``R^-1 w`` the multipliers
         ``nu`` with ``A A^T nu = rhs``.
         """
-        return _trtrs(self.R, rhs, 0, 1)[0]
+        return trtrs(self.R, rhs, 0, 1)[0]
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """Minimum-norm ``y`` with ``A y = rhs`` (``Q R^-T rhs``, one triangular solve)."""
-        return self.Q.dot(_trtrs(self.R, rhs, 0, 1)[0])
+        return self.Q.dot(trtrs(self.R, rhs, 0, 1)[0])
 
     def nu_w(self, w: np.ndarray) -> np.ndarray:
         """Multipliers ``nu = R^-1 w`` from ``w = R^-T rhs`` (:meth:`forward`)."""
-        return _trtrs(self.R, w)[0]
+        return trtrs(self.R, w)[0]
 
     def express(self, w: np.ndarray) -> tuple[np.ndarray, float]:
         """Coefficients ``alpha`` of ``w`` on the rows of ``A`` and the relative residual."""
         qw = self.Q.T.dot(w)
         e = w - self.Q.dot(qw)
         res = math.sqrt(e.dot(e)) / max(math.sqrt(w.dot(w)), 1e-300)
-        return _trtrs(self.R, qw)[0], res
+        return trtrs(self.R, qw)[0], res
 
 
 def _ratio(free: np.ndarray, x: np.ndarray, g: np.ndarray, lo: np.ndarray, hi: np.ndarray,
            limit: float) -> tuple[float, int, int]:
     """Largest t <= limit keeping the free entries of ``x + t g`` in [lo, hi]: (t, joint, side)."""
-    eps = 1e-10 * (1.0 + float(_max_reduce(_abs(g))))
+    eps = 1e-10 * (1.0 + float(max_reduce(absolute(g))))
     best, who, side = limit, -1, 0
     for sign, bound in ((1, hi), (-1, lo)):
         cand = free & ((g > eps) if sign > 0 else (-g > eps))
         if cand.any():
-            ratio = _where(cand, (bound - x) / _where(cand, g, 1.0), np.inf)
+            ratio = where(cand, (bound - x) / where(cand, g, 1.0), np.inf)
             i = int(ratio.argmin())
             if ratio[i] < best:
                 best, who, side = max(float(ratio[i]), 0.0), i, sign
@@ -144,14 +130,14 @@ class _LevelQP:
             w = ws.forward(self._rhs(target, W, sides))
             y_star = ws.Q.dot(w)
             p = y_star - y
-            if _max_reduce(_abs(p)) <= 1e-12 * (1.0 + _max_reduce(_abs(y_star))):
+            if max_reduce(absolute(p)) <= 1e-12 * (1.0 + max_reduce(absolute(y_star))):
                 y = y_star
                 if not W:
                     return y
                 nu = ws.nu_w(w)
                 wrong = np.asarray(sides) * nu[r:]  # > 0: wrong sign
                 j = int(wrong.argmax())
-                if wrong[j] <= 1e-10 * (1.0 + _max_reduce(_abs(nu))):
+                if wrong[j] <= 1e-10 * (1.0 + max_reduce(absolute(nu))):
                     return y
                 del W[j], sides[j]  # the multiplier check: release it
                 continue
@@ -189,9 +175,9 @@ class _LevelQP:
             if W:
                 sg = np.asarray(sides, dtype=float)
                 mu, mu1 = sg * nu[r:], sg * nu1[r:]  # mu <= 0 is the right sign
-                grow = mu1 > 1e-12 * (1.0 + _max_reduce(_abs(nu1)))
+                grow = mu1 > 1e-12 * (1.0 + max_reduce(absolute(nu1)))
                 if grow.any():
-                    ratio = _where(grow, -mu / _where(grow, mu1, 1.0), np.inf)
+                    ratio = where(grow, -mu / where(grow, mu1, 1.0), np.inf)
                     j = int(ratio.argmin())
                     if ratio[j] < dt:
                         dt, kind, who = max(float(ratio[j]), 0.0), "release", j
@@ -210,13 +196,13 @@ class _LevelQP:
                 continue
             # the bound met depends on the working set: swap it for a pinned joint that can give
             aw = alpha[r:]
-            cand = side * np.asarray(sides) * aw > 1e-7 * max(1.0, float(_max_reduce(_abs(alpha))))
+            cand = side * np.asarray(sides) * aw > 1e-7 * max(1.0, float(max_reduce(absolute(alpha))))
             if not cand.any():
                 return t, y  # largest feasible t reached
-            ratio = _where(cand, _abs(nu[r:]) / _where(cand, _abs(aw), 1.0), np.inf)
+            ratio = where(cand, absolute(nu[r:]) / where(cand, absolute(aw), 1.0), np.inf)
             # Harris-style: among (near-)ties of the ratio test take the largest pivot |alpha_j|
-            tie = float(_min_reduce(ratio)) + 1e-9 * (1.0 + float(_max_reduce(_abs(nu))))
-            j = int(_where(cand & (ratio <= tie), _abs(aw), -1.0).argmax())
+            tie = float(min_reduce(ratio)) + 1e-9 * (1.0 + float(max_reduce(absolute(nu))))
+            j = int(where(cand & (ratio <= tie), absolute(aw), -1.0).argmax())
             W[j], sides[j] = who, side
         return t, y
 
@@ -281,7 +267,7 @@ def _phase1(qp: _LevelQP, zb: np.ndarray, zc: np.ndarray, y0: np.ndarray
 
 def optimal_level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | None,
                   lo: np.ndarray, hi: np.ndarray, res: LevelResult, f: QRFactor, *,
-                  tol: float, max_iter: int) -> OptResult:
+                  tol: float, max_iter: int) -> LevelResult:
     r"""Opt-SNS for one level (rank > 0), from the basic SNS result ``res``.
 
     Args:
@@ -297,7 +283,9 @@ def optimal_level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | 
         max_iter: budget of active-set steps.
 
     Returns:
-        OptResult: the minimum-norm increment at the largest feasible scale (the LP optimum).
+        LevelResult: the minimum-norm increment at the largest feasible scale (the LP optimum),
+        with the working set as ``saturated`` / ``sides``, the active-set steps as
+        ``iterations`` and ``rank`` / ``base`` those of ``res``.
         When basic SNS found a feasible scale it starts there (multiplier check, then scale
         continuation); otherwise phase 1 looks for a feasible scale first. The basic SNS
         result is returned unchanged (``feasible`` as it was) when no scale in [0, 1] fits or
@@ -308,7 +296,8 @@ def optimal_level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | 
     zb, zc = coords(f, b), coords(f, J @ qd)
     lo_d, hi_d = lo - qd, hi - qd
     qp = _LevelQP(f.Q1.T, Zm, lo_d, hi_d, max_iter)
-    keep = OptResult(res.delta, res.scale, list(res.saturated), list(res.sides), 0, res.feasible)
+    keep = LevelResult(res.delta, res.scale, list(res.saturated), list(res.sides), 0, res.feasible,
+                       res.rank, res.base, res.partial)
     if res.feasible:
         s0, W, sides = res.scale, list(res.saturated), list(res.sides)
         y = qp.active_set(Zm.T @ res.delta, W, sides, s0 * zb - zc)
@@ -337,4 +326,4 @@ def optimal_level(J: np.ndarray, b: np.ndarray, qd: np.ndarray, Z: np.ndarray | 
         s = t if 0.0 <= s0 < 1.0 else (1.0 if t >= 1.0 else s0 + t * (1.0 - s0))
     if not -1e-9 <= s <= 1.0 + 1e-9:
         return keep._replace(iterations=qp.it)  # no scale in [0, 1] fits
-    return OptResult(Zm @ y, min(max(s, 0.0), 1.0), W, sides, qp.it, True)
+    return LevelResult(Zm @ y, min(max(s, 0.0), 1.0), W, sides, qp.it, True, res.rank, res.base)
