@@ -31,6 +31,14 @@ from controller.errors import InputError, UnknownNameError
 from controller.robot import Robot
 
 
+def _three_finite(value: Sequence[float], what: str, unit: str) -> np.ndarray:
+    """``value`` as a (3,) float array; InputError naming ``what`` unless 3 finite numbers."""
+    v = np.asarray(value, dtype=float).reshape(-1)
+    if v.shape != (3,) or not np.isfinite(v).all():
+        raise InputError(what, f"3 finite numbers [{unit}]", value)
+    return v
+
+
 def _first(item: tuple) -> float:
     return item[0]
 
@@ -175,9 +183,7 @@ class CollisionScene:
         else:
             obs = set()
             for name in obstacles:
-                if name not in self._index:
-                    raise UnknownNameError("obstacle", name, self.obstacle_names)
-                obs.add(self._index[name])
+                obs.add(self._obstacle(name))
         if links == "all":
             bodies = set(range(self.n_bodies))
         else:
@@ -209,12 +215,8 @@ class CollisionScene:
             UnknownNameError: no such obstacle. InputError: a non-finite position / velocity,
             a quaternion of norm 0.
         """
-        idx = self._index.get(name)
-        if idx is None:
-            raise UnknownNameError("obstacle", name, self.obstacle_names)
-        p = np.asarray(position, dtype=float).reshape(-1)
-        if p.shape != (3,) or not np.isfinite(p).all():
-            raise InputError(f"obstacle {name!r} position", "3 finite numbers [m]", position)
+        idx = self._obstacle(name)
+        p = _three_finite(position, f"obstacle {name!r} position", "m")
         R = quaternion_rotation(quaternion, f"obstacle {name!r} quaternion")
         if velocity is not None:
             self.set_velocity(name, velocity)
@@ -224,21 +226,21 @@ class CollisionScene:
 
     def set_velocity(self, name: str, velocity: Sequence[float]) -> None:
         """Set obstacle ``name``'s linear velocity [m/s, world] (InputError if not 3 finite)."""
-        idx = self._index.get(name)
-        if idx is None:
-            raise UnknownNameError("obstacle", name, self.obstacle_names)
-        v = np.asarray(velocity, dtype=float).reshape(-1)
-        if v.shape != (3,) or not np.isfinite(v).all():
-            raise InputError(f"obstacle {name!r} velocity", "3 finite numbers [m/s]", velocity)
-        self.velocities[idx - self.n_bodies] = v
+        idx = self._obstacle(name)
+        self.velocities[idx - self.n_bodies] = _three_finite(velocity, f"obstacle {name!r} velocity",
+                                                             "m/s")
 
     def pose(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(R (3, 3), p (3,) [m]) of obstacle ``name`` in the world."""
+        m = self.geometry_model.geometryObjects[self._obstacle(name)].placement
+        return m.rotation.copy(), m.translation.copy()
+
+    def _obstacle(self, name: str) -> int:
+        """The geometry-model index of obstacle ``name`` (UnknownNameError listing the known)."""
         idx = self._index.get(name)
         if idx is None:
             raise UnknownNameError("obstacle", name, self.obstacle_names)
-        m = self.geometry_model.geometryObjects[idx].placement
-        return m.rotation.copy(), m.translation.copy()
+        return idx
 
     # ------------------------------------------------------------------ per cycle
     def refresh(self) -> None:
