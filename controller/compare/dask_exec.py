@@ -24,7 +24,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
-from controller.compare.random_suite import MissingDependencyError
+from controller.compare.random_suite import optional_module
 from controller.compare.runner import Finished, Unit, run_unit
 from controller.errors import RedctlError
 
@@ -47,11 +47,7 @@ class SchedulerUnreachableError(RedctlError):
 
 
 def _distributed() -> Any:
-    try:
-        import distributed
-    except ImportError:
-        raise MissingDependencyError("dask[distributed]", "--executor dask") from None
-    return distributed
+    return optional_module("distributed", package="dask[distributed]", feature="--executor dask")
 
 
 class DaskExecutor:

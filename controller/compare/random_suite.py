@@ -16,8 +16,10 @@ conditions of ``min ||qdot|| s.t. J qdot = b, box``).
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Sequence
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -43,12 +45,20 @@ class MissingDependencyError(RedctlError, ImportError):
                          f"pip install {package}  (or pip install 'redctl[test]')")
 
 
-def _optimize() -> Any:
+def optional_module(name: str, *, package: str, feature: str) -> ModuleType:
+    """The optional module ``name``, imported; MissingDependencyError when it is not installed.
+
+    ``package`` (what to ``pip install``) and ``feature`` (what needs it) go into the error.
+    """
     try:
-        from scipy import optimize
+        return importlib.import_module(name)
     except ImportError:
-        raise MissingDependencyError("scipy", "the random-suite oracles (LP scale, KKT check)") from None
-    return optimize
+        raise MissingDependencyError(package, feature) from None
+
+
+def _optimize() -> Any:
+    return optional_module("scipy.optimize", package="scipy",
+                           feature="the random-suite oracles (LP scale, KKT check)")
 
 
 @dataclass(frozen=True)
