@@ -23,6 +23,8 @@ WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: axis name -> row of a world-aligned frame Jacobian ``[v_x v_y v_z w_x w_y w_z]``
 FRAME_AXES: dict[str, int] = {"x": 0, "y": 1, "z": 2, "rx": 3, "ry": 4, "rz": 5}
 LINEAR_AXES: dict[str, int] = {"x": 0, "y": 1, "z": 2}
+#: every axis of a frame task, in row order (the default ``axes`` of frame-based tasks)
+ALL_FRAME_AXES: tuple[str, ...] = tuple(FRAME_AXES)
 
 
 def number(value: Any, what: str, *, minimum: float | None = None, strict: bool = False) -> float:

@@ -64,7 +64,7 @@ class FrameTask(PoseTask):
         robot: Any,
         *,
         frame: str | None = None,
-        axes: Sequence[str] = ("x", "y", "z", "rx", "ry", "rz"),
+        axes: Sequence[str] = c.ALL_FRAME_AXES,
         gain: float = 1.0,
         target_position: Sequence[float] | None = None,
         target_orientation: Sequence[float] | None = None,

@@ -86,15 +86,8 @@ class ManipulabilityObjective(CachedObjective):
     Units: ``H`` in the product of the selected rows' units (e.g. m^2 for two linear axes).
     """
 
-    def __init__(
-        self,
-        name: str,
-        robot: Any,
-        *,
-        frame: str | None = None,
-        axes: Sequence[str] = ("x", "y", "z", "rx", "ry", "rz"),
-        weight: float = 1.0,
-    ) -> None:
+    def __init__(self, name: str, robot: Any, *, frame: str | None = None,
+                 axes: Sequence[str] = c.ALL_FRAME_AXES, weight: float = 1.0) -> None:
         super().__init__(name, robot, weight=c.check_weight(weight))
         self.frame, self._fid = c.frame_id(robot, frame)
         self._rows = c.axes_rows(axes, c.FRAME_AXES)
