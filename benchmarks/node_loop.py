@@ -8,10 +8,18 @@ status over zenoh (loopback, peer mode). Printed at the end:
 * state-to-command latency p50 / p99: from the simulator publishing a joint state to the
   arrival of the first command computed from it (``Command.state_stamp_ns``), so it includes
   the wait for the node's next cycle (up to one period), the compute and both transports;
+  split at the command's ``stamp_ns`` (the node's clock as it sends: both processes read one
+  machine's clock): publication -> stamp (the transport in, the wait for the cycle, the cycle,
+  the hold of the send) and stamp -> arrival (encoding, the put, the transport back, the
+  simulator's wake-up);
 * compute time p50 / p99: the node's whole cycle (``Status.cycle_time_s``: inputs, solve,
   guard, encode, publish) and the solve alone (``Status.solve_time_s``);
 * the share of each command status (``ok``; ``infeasible`` when the first level cannot be met
   inside the box, e.g. once the arm has run into its joint limits: hqp then solves level QPs).
+
+This process runs no Python per command or status besides the simulator's own command
+callback (the statuses wait in a zenoh FIFO channel and are decoded after the run), so the
+measured end is not held up by a recorder sharing its interpreter lock.
 
 With ``--trigger clock,state`` the node runs once per trigger (``redctl serve --trigger``:
 a cycle every period, or one per new joint state) in the same invocation, alternating
@@ -77,10 +85,14 @@ def main(argv: list[str] | None = None) -> int:
 
 def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, float]:
     """One node process with ``trigger`` and its closed loop; prints the report, returns it."""
+    import zenoh
+
     from controller.node.cli_common import namespace_of
-    from controller.node.client import Background, NodeClient
+    from controller.node.client import Background
+    from controller.node.keys import Keys
     from controller.node.session import client_settings, free_tcp_port, loopback_endpoint
     from controller.node.sim import simulator_for
+    from controller.node.wire import Status
 
     ns = namespace_of(cfg)
     port = free_tcp_port()
@@ -94,23 +106,28 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
     node = subprocess.Popen(serve, stderr=subprocess.PIPE)
     try:
         with client_settings(port).open() as session:
-            client = NodeClient(session, ns)
             expected = int(args.duration * args.rate * 1.2) + 1000
-            sim = simulator_for(cfg, session, namespace=ns, wire=cfg.node.get("wire", "zenoh-ext"),
-                                record=expected, ros2=_ros2_options(cfg) if args.ros2 else None)
-            if not client.wait_for(lambda: client.last_command() is not None, 60.0):
-                raise SystemExit(f"node did not start: {node.stderr.read().decode()}")
+            wire = cfg.node.get("wire", "zenoh-ext")
+            status_sub = session.declare_subscriber(Keys(ns).status,
+                                                    zenoh.handlers.FifoChannel(expected))
+            sim = simulator_for(cfg, session, namespace=ns, wire=wire, record=expected,
+                                ros2=_ros2_options(cfg) if args.ros2 else None)
+            end = time.perf_counter() + 60.0
+            while sim.counters["cmd_received"] == 0:  # the node is up when it commands
+                if time.perf_counter() > end or node.poll() is not None:
+                    raise SystemExit(f"node did not start: {node.stderr.read().decode()}")
+                time.sleep(0.01)
             with Background(sim):
                 stop = threading.Event()
                 streamer = threading.Thread(target=_stream_circle, daemon=True,
-                                            args=(client, cfg, args.circle, stop))
+                                            args=(session, ns, wire, cfg, args.circle, stop))
                 if args.circle > 0.0:  # from the start, through the warm-up
                     streamer.start()
                 time.sleep(1.0)  # warm-up: not measured
-                cmds0 = len(client.snapshot()[0])
+                status0 = _drain(status_sub, Status, wire)[-1]
                 lat0 = sim.latencies().size
+                cmds0 = sim.counters["cmd_received"]
                 states0 = sim.counters["states"]
-                status0 = client.last_status()
                 load0 = os.getloadavg()
                 t0 = time.perf_counter()
                 time.sleep(args.duration)
@@ -118,15 +135,16 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
                 stop.set()  # (the streamer ends before the session closes)
                 if streamer.is_alive():
                     streamer.join()
-                cmds, statuses = client.snapshot()
+                n_cmds = sim.counters["cmd_received"] - cmds0
                 lat = sim.latencies()[lat0:]
+                to_stamp, from_stamp = (part[lat0:] for part in sim.latency_parts())
                 sim_states = sim.counters["states"] - states0
-            client.close()
+            statuses = _drain(status_sub, Status, wire)
             sim.close()
     finally:
         node.send_signal(signal.SIGTERM)
         node.wait(timeout=10)
-    cmds, statuses = cmds[cmds0:], [s for _, s in statuses if s.seq > status0.seq]
+    statuses = [s for s in statuses if s.seq > status0.seq]
     last = statuses[-1]
     misses = last.counters["deadline_misses"] - status0.counters["deadline_misses"]
     skipped = last.counters["skipped_cycles"] - status0.counters["skipped_cycles"]
@@ -140,13 +158,18 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
           f"{target}, trigger {trigger}), {args.rate:.0f} Hz nominal, "
           f"{elapsed:.1f} s, "
           f"load average {load0[0]:.2f} / {os.cpu_count()} cores at start")
-    print(f"  achieved rate      {len(cmds) / elapsed:8.1f} Hz ({len(cmds)} commands)")
-    print(f"  deadline misses    {misses:8d} ({100 * misses / max(len(cmds), 1):.2f} % of cycles), "
+    print(f"  achieved rate      {n_cmds / elapsed:8.1f} Hz ({n_cmds} commands)")
+    print(f"  deadline misses    {misses:8d} ({100 * misses / max(n_cmds, 1):.2f} % of cycles), "
           f"{skipped} slots skipped, {stale} stale cycles, {fallbacks} fallbacks")
     if lat.size:
         print(f"  state->command     p50 {np.percentile(lat, 50) * ms:6.3f} ms   "
               f"p99 {np.percentile(lat, 99) * ms:6.3f} ms   "
               f"({lat.size} of {sim_states} states answered)")
+        print(f"    publish -> stamp p50 {np.percentile(to_stamp, 50) * ms:6.3f} ms   "
+              f"p99 {np.percentile(to_stamp, 99) * ms:6.3f} ms   (transport in, wait, cycle, hold)")
+        print(f"    stamp -> arrival p50 {np.percentile(from_stamp, 50) * ms:6.3f} ms   "
+              f"p99 {np.percentile(from_stamp, 99) * ms:6.3f} ms   (encode, put, transport "
+              "back, wake-up)")
     else:  # a Float64MultiArray command does not say which state it was computed from
         print("  state->command     not measured (ROS 2: the command carries no state stamp)")
     print(f"  cycle compute      p50 {np.percentile(cycle, 50) * ms:6.3f} ms   "
@@ -157,21 +180,24 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
     print("  command statuses   " + ", ".join(f"{kind} {100 * count / len(statuses):.1f} %"
                                              for kind, count in kinds.most_common()))
     print(f"  node exit rc {node.returncode}")
-    return {"rc": node.returncode, "rate_hz": len(cmds) / elapsed, "misses": misses,
-            "miss_pct": 100 * misses / max(len(cmds), 1), "skipped": skipped, "stale": stale,
+    return {"rc": node.returncode, "rate_hz": n_cmds / elapsed, "misses": misses,
+            "miss_pct": 100 * misses / max(n_cmds, 1), "skipped": skipped, "stale": stale,
             "lat_p50_ms": np.percentile(lat, 50) * ms if lat.size else float("nan"),
             "lat_p99_ms": np.percentile(lat, 99) * ms if lat.size else float("nan"),
+            "in_p50_ms": np.percentile(to_stamp, 50) * ms if lat.size else float("nan"),
+            "out_p50_ms": np.percentile(from_stamp, 50) * ms if lat.size else float("nan"),
             "answered_pct": 100 * lat.size / max(sim_states, 1),
             "cycle_p50_ms": np.percentile(cycle, 50) * ms, "load": load0[0]}
 
 
 def _compare(runs: list[tuple[str, dict[str, float]]]) -> None:
     """The runs side by side, and each trigger's median over its runs against the first's."""
-    print("\ntrigger  load  rate [Hz]  misses  state->command p50 / p99 [ms]  answered  cycle p50")
+    print("\ntrigger  load  rate [Hz]  misses  state->command p50 / p99 [ms]  answered  cycle p50"
+          "  p50 in / out [ms]")
     for trigger, r in runs:
         print(f"{trigger:<7} {r['load']:5.2f}  {r['rate_hz']:8.1f}  {r['misses']:6d}  "
               f"{r['lat_p50_ms']:10.3f} / {r['lat_p99_ms']:6.3f}        {r['answered_pct']:5.1f} %"
-              f"  {r['cycle_p50_ms']:6.3f} ms")
+              f"  {r['cycle_p50_ms']:6.3f} ms  {r['in_p50_ms']:5.3f} / {r['out_p50_ms']:5.3f}")
     names = list(dict.fromkeys(t for t, _ in runs))
     med = {t: {k: float(np.median([r[k] for u, r in runs if u == t]))
                for k in ("lat_p50_ms", "lat_p99_ms", "rate_hz")} for t in names}
@@ -189,22 +215,39 @@ def _ros2_options(cfg: Any) -> Any:
     return ros2_options(cfg.node.ros2, enabled=True)
 
 
-def _stream_circle(client: Any, cfg: Any, radius: float, stop: threading.Event) -> None:
+def _drain(subscriber: Any, cls: Any, wire: str) -> list[Any]:
+    """Every message queued in ``subscriber``'s FIFO channel, decoded as ``cls``."""
+    out = []
+    while (sample := subscriber.try_recv()) is not None:
+        out.append(cls.decode(sample.payload.to_bytes(), wire))
+    return out
+
+
+def _stream_circle(session: Any, ns: str, wire: str, cfg: Any, radius: float,
+                   stop: threading.Event) -> None:
     """Send the tracked task a circle target (through the hand's start position) at ~200 Hz
     until ``stop`` is set: the node then tracks a moving target instead of running into its
     joint limits under the config's constant twist."""
+    import zenoh
+
     from controller.node.demo import Circle, target_fields, tracking_task
+    from controller.node.keys import Keys
     from controller.node.sim import initial_configuration
+    from controller.node.wire import ENCODINGS, Target
 
     robot, task = cfg.robot, tracking_task(cfg.stack)
     robot.update(initial_configuration(cfg))
     start = robot.point_position(task.frame)
     circle = Circle(center=tuple(start - np.array([radius, 0.0, 0.0])), radius=radius,
                     period=4.0, start=tuple(start), approach=0.0)
+    publisher = session.declare_publisher(  # (a publisher only: no Python per command here)
+        Keys(ns).target(task.name), encoding=zenoh.Encoding(ENCODINGS[wire]),
+        congestion_control=zenoh.CongestionControl.DROP)
     t0 = time.perf_counter()
     while not stop.wait(0.005):
         p, v = circle.reference(time.perf_counter() - t0)
-        client.send_target(task.name, **target_fields(task, p, v))
+        publisher.put(Target(time.time_ns(), target_fields(task, p, v)).encode(wire))
+    publisher.undeclare()
 
 
 if __name__ == "__main__":

@@ -6,11 +6,18 @@ do), then the state is published on ``<ns>/state/joints``, after an optional tra
 ``latency`` and with optional Gaussian position ``noise``. Commands outside the velocity
 limits are counted and clipped. The simulator also measures the state-to-command latency: for
 each state, the time from its publication to the arrival of the first command computed from
-it (``Command.state_stamp_ns``).
+it (``Command.state_stamp_ns``), split at the command's ``stamp_ns`` (the node's clock when
+it sent the command; comparable when both run on one machine): :meth:`Simulator.latency_parts`.
+
+Its commands come in a Python callback (zenoh's thread): while :meth:`Simulator.run` runs it
+lowers the interpreter's switch interval to ``switch_interval_s`` (as the node does, see
+:mod:`controller.node.node`), so a command arriving while the loop holds the interpreter lock
+(its step, or its spin before a deadline) waits at most that long for it, not 5 ms.
 """
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 from collections import deque
@@ -46,6 +53,8 @@ class Simulator:
         seed: seed of the noise generator.
         cmd_timeout: commands older than this are replaced by zero [s].
         record: how many latency samples to keep (0: none).
+        switch_interval_s: the interpreter's switch interval while :meth:`run` runs [s]
+            (None: leave it alone).
         ros2: :class:`controller.ros2.options.Ros2Options`: speak ROS 2 instead (joint states
             on its ``joint_states`` topic, the Float64MultiArray command in), or None.
         joint_names: the joint names of the ROS 2 joint states (needed with ``ros2``).
@@ -55,7 +64,7 @@ class Simulator:
                  velocity_limits: Any, position_limits: tuple[Any, Any] | None = None,
                  wire: str = "zenoh-ext", latency: float = 0.0, noise: float = 0.0, seed: int = 0,
                  cmd_timeout: float = 0.1, record: int = 0, ros2: Any = None,
-                 joint_names: Any = None) -> None:
+                 joint_names: Any = None, switch_interval_s: float | None = 1e-4) -> None:
         self.q = np.array(q0, dtype=float).reshape(-1)
         n = self.q.size
         if n == 0 or not np.isfinite(self.q).all():
@@ -93,7 +102,9 @@ class Simulator:
         self._outbox: deque[tuple[float, JointState]] = deque()
         self._published: dict[int, int] = {}  # state stamp -> publication time [ns]
         self._latency = np.zeros(max(int(record), 0))
+        self._to_stamp = np.zeros(max(int(record), 0))  # publication -> the command's stamp [s]
         self._n_latency = 0
+        self.switch_interval_s = switch_interval_s
         #: the ROS 2 side (controller.ros2.sim.SimWire), None on the native keys
         self.ros2 = None
         self._encode = lambda state: state.encode(wire)
@@ -123,6 +134,7 @@ class Simulator:
             sent = self._published.pop(cmd.state_stamp_ns, None)
             if sent is not None and self._n_latency < self._latency.size:
                 self._latency[self._n_latency] = (now_ns - sent) * 1e-9
+                self._to_stamp[self._n_latency] = (cmd.stamp_ns - sent) * 1e-9
                 self._n_latency += 1
 
     def step(self, elapsed: float | None = None) -> JointState:
@@ -175,6 +187,17 @@ class Simulator:
         they covered (at most ``cmd_timeout``): the simulated robot moves in real time.
         """
         stop = stop if stop is not None else threading.Event()
+        interval = sys.getswitchinterval()
+        wanted = self.switch_interval_s
+        if wanted is not None and wanted < interval:
+            sys.setswitchinterval(wanted)
+        try:
+            self._run(duration, stop)
+        finally:
+            if wanted is not None and wanted < interval:
+                sys.setswitchinterval(interval)
+
+    def _run(self, duration: float | None, stop: threading.Event) -> None:
         with frozen_heap():  # no full garbage collection stalls the simulated robot's clock
             t_start = previous = self.clock.start()
             elapsed = self.dt
@@ -190,6 +213,18 @@ class Simulator:
         """Recorded state-to-command latencies [s] (state publication to command arrival)."""
         with self._lock:
             return self._latency[: self._n_latency].copy()
+
+    def latency_parts(self) -> tuple[np.ndarray, np.ndarray]:
+        """The recorded latencies split at the command's ``stamp_ns`` [s], two arrays.
+
+        First the state's publication to the command's stamp (the transport to the node, the
+        node's wait and cycle, its hold of the send), then the stamp to the command's arrival
+        (encoding, the transport back, this process's wake-up). Their sum is
+        :meth:`latencies`.
+        """
+        with self._lock:
+            n = self._n_latency
+            return self._to_stamp[:n].copy(), self._latency[:n] - self._to_stamp[:n]
 
     def close(self) -> None:
         """Undeclare the publisher and the subscriber (idempotent)."""
