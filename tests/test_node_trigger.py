@@ -9,6 +9,7 @@ recomputed from the commands' own send stamps (docs/node.md, "Trigger").
 
 from __future__ import annotations
 
+import sys
 import time
 from collections import Counter
 from contextlib import contextmanager
@@ -23,7 +24,7 @@ from controller.node.cli_common import load_node_config
 from controller.node.client import Background, NodeClient
 from controller.node.node import STALE_STATE, ControlNode, NodeOptions
 from controller.node.session import client_settings, free_tcp_port, node_settings
-from controller.node.sim import initial_configuration
+from controller.node.sim import initial_configuration, simulator_for
 from controller.node.trigger import BURST
 from controller.runtime import Controller
 
@@ -266,3 +267,53 @@ def test_trigger_option_yaml_and_cli(tmp_path, value, ok):
     cfg = load_node_config(str(path))
     assert node_options(cfg, parser.parse_args([str(path)])).trigger == value
     assert node_options(cfg, parser.parse_args([str(path), "--trigger", other])).trigger == other
+
+
+def test_state_trigger_takes_expected_gaps_as_they_are():
+    """The acceleration step of a command expected just short of a period after the last:
+    the clock trigger rounds it up to the period (the send then held to it), the state
+    trigger keeps it, so an answer is not held to a whole period after the previous one
+    (docs/node.md, "Trigger"); a gap of a period or more is a period with both."""
+    from controller.node.clock import RateClock
+    from controller.node.node import MIN_STEP_FRACTION, step_length
+    from controller.node.trigger import StateTrigger
+
+    dt = 1e-3
+    floor = MIN_STEP_FRACTION * dt
+    for expected in (0.93 * dt, 0.97 * dt, 0.999 * dt):
+        assert step_length(expected, dt, floor, slack=RateClock.step_slack) == dt
+        assert step_length(expected, dt, floor, slack=StateTrigger.step_slack) == expected
+    for trigger in (RateClock, StateTrigger):
+        assert step_length(1.2 * dt, dt, floor, slack=trigger.step_slack) == dt
+        assert step_length(0.01 * dt, dt, floor, slack=trigger.step_slack) == floor
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl timer slack: Linux")
+def test_fine_timer_slack_sets_and_restores_the_threads_slack():
+    """Read back with prctl(PR_GET_TIMERSLACK) itself, in the body and after it."""
+    import ctypes
+
+    from controller.node.clock import PR_GET_TIMERSLACK, fine_timer_slack
+
+    prctl = ctypes.CDLL(None, use_errno=True).prctl
+    before = prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0)
+    with fine_timer_slack(2000):
+        assert prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0) == 2000
+    assert prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0) == before
+
+
+def test_simulator_splits_each_latency_at_the_commands_stamp():
+    """The simulator at 200 Hz against a state-trigger node: each recorded latency is the
+    sum of its two parts, and both are positive on the one machine clock (the node stamps a
+    command after the state left the simulator, and it arrives after its stamp)."""
+    with state_node(200.0, "redctl/test-trigger-sim-parts") as r:
+        sim = simulator_for(r.cfg, r.client.session, namespace="redctl/test-trigger-sim-parts",
+                            wire="zenoh-ext", rate_hz=200.0, record=1000)
+        with Background(sim):
+            assert r.client.wait_for(lambda: sim.latencies().size >= 20, 10.0)
+        sim.close()
+        total = sim.latencies()
+        to_stamp, from_stamp = sim.latency_parts()
+    assert total.size >= 20 and to_stamp.size == from_stamp.size == total.size
+    np.testing.assert_allclose(to_stamp + from_stamp, total, rtol=0, atol=1e-12)
+    assert (to_stamp > 0).all() and (from_stamp > 0).all()

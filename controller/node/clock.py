@@ -15,13 +15,19 @@ a full (generation 2) collection walks every tracked object of the process while
 waits, and a loop that allocates a little each cycle triggers one now and then. Measured on a
 2-core AMD EPYC VM: 32 ms for the 56,000 objects of ``redctl serve config/panda.yaml`` (32
 periods at 1 kHz), 200-370 ms in the test suite's process (the node's state timeout is 100 ms).
+
+:func:`fine_timer_slack` makes the loop thread's sleeps end on time: Linux lets a sleep of a
+normal thread end up to its *timer slack* late (50 us by default, to batch wake-ups), so a
+``time.sleep(50e-6)`` took 115 us p50 on a 2-core AMD EPYC VM, 63 us with a slack of 1 us.
 """
 
 from __future__ import annotations
 
+import ctypes
 import gc
 import math
 import os
+import sys
 import threading
 import time
 from collections import deque
@@ -38,6 +44,12 @@ class RateClock:
         rate_hz: loop rate [Hz], > 0.
         spin_s: how long before a deadline sleeping gives way to spinning [s].
     """
+
+    #: an expected gap between two commands this close to the period (a fraction of it)
+    #: counts as a whole period in the node's acceleration step (its ``step_length``): the
+    #: send is held to a period after the last, so the jitter of the cycles around the
+    #: deadlines changes no command
+    step_slack = 0.1
 
     def __init__(self, rate_hz: float, *, spin_s: float = 2e-4) -> None:
         rate_hz = float(rate_hz)
@@ -159,3 +171,30 @@ def frozen_heap(enabled: bool = True) -> Iterator[None]:
             _heap_depth -= 1
             if _heap_depth == 0 and _heap_ours:
                 gc.unfreeze()
+
+
+#: Linux's prctl options that set and read the calling thread's timer slack [ns]
+PR_SET_TIMERSLACK, PR_GET_TIMERSLACK = 29, 30
+
+
+@contextmanager
+def fine_timer_slack(slack_ns: int = 1000) -> Iterator[None]:
+    """Set the calling thread's timer slack to ``slack_ns`` [ns] in the body (Linux only).
+
+    The slack is how late the kernel may end a sleep of the thread; the previous one is
+    restored on exit. Elsewhere (no ``prctl``), or when the call fails, a no-op.
+    """
+    prctl = None
+    if sys.platform.startswith("linux"):
+        try:
+            prctl = ctypes.CDLL(None, use_errno=True).prctl
+        except (OSError, AttributeError):
+            prctl = None
+    previous = prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0) if prctl is not None else -1
+    if previous <= 0 or prctl(PR_SET_TIMERSLACK, int(slack_ns), 0, 0, 0) != 0:
+        yield
+        return
+    try:
+        yield
+    finally:
+        prctl(PR_SET_TIMERSLACK, previous, 0, 0, 0)

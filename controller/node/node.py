@@ -73,7 +73,7 @@ import zenoh
 from controller import guard
 from controller.errors import InputError, NonFiniteRowsError, RedctlError, UnknownNameError
 from controller.guard import CycleResult
-from controller.node.clock import frozen_heap
+from controller.node.clock import RateClock, fine_timer_slack, frozen_heap
 from controller.node.keys import Keys
 from controller.node.obstacles import ObstacleInput
 from controller.node.options import NodeOptions
@@ -104,8 +104,9 @@ STEP_ERROR = "step_error"
 #: sent sooner than that after the previous one waits for it (a back-to-back catch-up)
 MIN_STEP_FRACTION = 0.05
 #: an expected gap this close to the period (a fraction of it) counts as a whole period: the
-#: command is held to a period after the last one instead of a shorter acceleration step
-STEP_SLACK = 0.1
+#: command is held to a period after the last one instead of a shorter acceleration step (the
+#: clock trigger's; each trigger has its own, ``step_slack``: 0 for the state trigger)
+STEP_SLACK = RateClock.step_slack
 #: cycles whose compute time (start -> ready to send) gives the median added to the time since
 #: the last publish in the acceleration step ``h`` (the median is renewed every as many cycles)
 LEAD_WINDOW = 16
@@ -371,7 +372,7 @@ class ControlNode:
         latest = self._state
         # the acceleration rule's step: the real time since the last publish, in [floor, dt]
         h = step_length(max(t0 - self._sent_at + self._lead, self.clock.min_gap_s), self.dt,
-                        self._h_min)
+                        self._h_min, slack=self.clock.step_slack)
         self.last_h = h
         result, sol, status, state_stamp, age = None, None, STALE_STATE, 0, -1.0
         lo, hi = self._v_lo, self._v_hi
@@ -411,9 +412,6 @@ class ControlNode:
         self._seq += 1
         scales = np.asarray(sol.scales, dtype=float) if sol is not None else np.zeros(0)
         ready = time.perf_counter()
-        self._computes.append(ready - t0)
-        if self._seq % LEAD_WINDOW == 0:
-            self._lead = sorted(self._computes)[len(self._computes) // 2]
         held = _hold_until(self._sent_at + h)  # a cycle ready sooner than h after the last send
         # (the state trigger holds the send to one period after the last command)
         cmd = Command(seq=self._seq, stamp_ns=self.clock.send_time_ns(), qdot=qdot, status=status,
@@ -422,9 +420,12 @@ class ControlNode:
         self._put(self._pub_cmd, cmd)
         if self.ros2 is not None:
             self._put_ros2(self.ros2.publish_command, cmd)
+        t1 = time.perf_counter()  # the command is out: the rest is bookkeeping
         self.counters.inc("commands")
         self._last_qdot = qdot
-        t1 = time.perf_counter()
+        self._computes.append(ready - t0)
+        if self._seq % LEAD_WINDOW == 0:
+            self._lead = sorted(self._computes)[len(self._computes) // 2]
         elapsed = t1 - t0 - self.clock.held_s - held  # (not the waits for the send time)
         if self._n_times < self._times.size:
             self._times[self._n_times] = elapsed
@@ -547,7 +548,7 @@ class ControlNode:
                                      and time.perf_counter() - t_start >= duration)
 
         try:
-            with frozen_heap(self.options.freeze_heap):
+            with frozen_heap(self.options.freeze_heap), fine_timer_slack():
                 while not stop.is_set():
                     self.cycle()
                     if done():
@@ -605,12 +606,13 @@ class ControlNode:
         self.close()
 
 
-def step_length(expected: float, period: float, floor: float) -> float:
+def step_length(expected: float, period: float, floor: float, *,
+                slack: float = STEP_SLACK) -> float:
     """The acceleration step ``h`` [s] of a command expected ``expected`` [s] after the last.
 
-    ``period`` when ``expected >= (1 - STEP_SLACK) period``, else ``max(expected, floor)``.
+    ``period`` when ``expected >= (1 - slack) period``, else ``max(expected, floor)``.
     """
-    if expected >= (1.0 - STEP_SLACK) * period:
+    if expected >= (1.0 - slack) * period:
         return period
     return max(floor, expected)
 

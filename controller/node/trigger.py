@@ -7,8 +7,9 @@
 still wait in zenoh's own FIFO channel (no Python runs in zenoh's threads: a Python callback
 per sample costs the loop an interpreter-lock handover per sample, and a flood of 5,000 bad
 states/s then took the rate from 972 to 440 Hz in tests/test_node_flood.py); between cycles
-the loop looks at that queue every ``poll_s`` (plus the sleep's overshoot) until the next
-clock tick:
+the loop looks at that queue every ``poll_s`` (plus the sleep's overshoot: 10-15 us under the
+node's :func:`~controller.node.clock.fine_timer_slack`, 65 us without) until the next clock
+tick:
 
 - a new, valid, fresh state since the last cycle: the cycle runs now. At most one cycle is in
   flight (the loop is one thread). Its command waits, just before the publish, for a token of
@@ -24,7 +25,15 @@ The acceleration rule is the clock trigger's: each command within ``a_max * h`` 
 ``h <= period`` a time the two sends are at least apart, chosen by the node before the solve
 and built into the controller's box (:mod:`controller.node.node`, ``step_length``): the
 catch-up after a late cycle (at most :data:`BURST` commands closer than a period, as the clock
-trigger after a deadline miss) gets a shorter step. :attr:`min_gap_s` tells the node when the
+trigger after a deadline miss) gets a shorter step. Unlike the clock trigger's, the state
+trigger's expected gaps just short of a period are not rounded up to it
+(:attr:`StateTrigger.step_slack` = 0): states that come once a period, answered after a
+varying compute time, give gaps a little either side of the period, and rounding them up held
+each command until a whole period after the last. With states exactly a period apart that
+hold never gave the lateness back (each answer at least as late as the one before, until the
+gap fell below the rounding's 10 %): measured, hold p50 16-28 us, mean 29-37 us of the
+state -> command latency (1 kHz, 2-core AMD EPYC VM). The step is then ``h`` = the expected
+gap (a few % short of the period), the command held only by the error of that estimate. :attr:`min_gap_s` tells the node when the
 send is held to a period after the last (a stop-ramp tick). Clipping the command to ``a_max *
 elapsed`` after the solve was tried first and dropped: the box, built for a whole period, then
 no longer held the clipped command (guard rejections, braking short of the braking rule's),
@@ -52,7 +61,7 @@ from controller.node.clock import RateClock
 #: for the answers to catch up after a cycle up to two periods late
 BURST = 3
 #: how long the state trigger's loop sleeps between two looks at zenoh's queue [s] (plus the
-#: sleep's overshoot, tens of us)
+#: sleep's overshoot: see the module's docstring)
 POLL_S = 5e-5
 #: answers of the node's state predicate (``state_is(now)``)
 NEW, FRESH, STALE = "new", "fresh", "stale"
@@ -70,6 +79,10 @@ class StateTrigger(RateClock):
         budget_s: the longest each look at the inputs may validate (the ``idle`` callable of
             :meth:`wait`) [s] (default: a fifth of the period).
     """
+
+    #: expected gaps are taken as they are (no rounding up to the period: see the module's
+    #: docstring)
+    step_slack = 0.0
 
     def __init__(self, rate_hz: float, *, state_is: Callable[[float], str],
                  spin_s: float = 2e-4, poll_s: float = POLL_S,
