@@ -124,7 +124,7 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
                 if args.circle > 0.0:  # from the start, through the warm-up
                     streamer.start()
                 time.sleep(1.0)  # warm-up: not measured
-                status0 = _drain(status_sub, Status, wire)[-1]
+                status0 = (_drain(status_sub, Status, wire) or [None])[-1]  # (none: from 0)
                 lat0 = sim.latencies().size
                 cmds0 = sim.counters["cmd_received"]
                 states0 = sim.counters["states"]
@@ -144,14 +144,16 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
     finally:
         node.send_signal(signal.SIGTERM)
         node.wait(timeout=10)
-    statuses = [s for s in statuses if s.seq > status0.seq]
+    statuses = [s for s in statuses if status0 is None or s.seq > status0.seq]
     last = statuses[-1]
-    misses = last.counters["deadline_misses"] - status0.counters["deadline_misses"]
-    skipped = last.counters["skipped_cycles"] - status0.counters["skipped_cycles"]
+
+    def counted(name: str) -> int:  # during the measured run
+        return last.counters[name] - (status0.counters[name] if status0 is not None else 0)
+
+    misses, skipped = counted("deadline_misses"), counted("skipped_cycles")
+    stale, fallbacks = counted("stale_cycles"), counted("fallbacks")
     cycle = np.array([s.cycle_time_s for s in statuses])
     solve = np.array([s.solve_time_s for s in statuses if s.solve_time_s > 0])
-    stale = last.counters["stale_cycles"] - status0.counters["stale_cycles"]
-    fallbacks = last.counters["fallbacks"] - status0.counters["fallbacks"]
     ms = 1e3
     target = f"circle r = {args.circle} m" if args.circle > 0.0 else "config target"
     print(f"node loop{' (ROS 2 wire)' if args.ros2 else ''}: {cfg.file} ({cfg.method}, "
