@@ -25,18 +25,16 @@ The acceleration rule is the clock trigger's: each command within ``a_max * h`` 
 ``h <= period`` a time the two sends are at least apart, chosen by the node before the solve
 and built into the controller's box (:mod:`controller.node.node`, ``step_length``): the
 catch-up after a late cycle (at most :data:`BURST` commands closer than a period, as the clock
-trigger after a deadline miss) gets a shorter step. Unlike the clock trigger's, the state
-trigger's expected gaps just short of a period are not rounded up to it
-(:attr:`StateTrigger.step_slack` = 0): states that come once a period, answered after a
-varying compute time, give gaps a little either side of the period, and rounding them up held
-each command until a whole period after the last. With states exactly a period apart that
-hold never gave the lateness back (each answer at least as late as the one before, until the
-gap fell below the rounding's 10 %): measured, hold p50 16-28 us, mean 29-37 us of the
-state -> command latency (1 kHz, 2-core AMD EPYC VM). The step is then ``h`` = the expected
-gap (a few % short of the period), the command held only by the error of that estimate. :attr:`min_gap_s` tells the node when the
-send is held to a period after the last (a stop-ramp tick). Clipping the command to ``a_max *
-elapsed`` after the solve was tried first and dropped: the box, built for a whole period, then
-no longer held the clipped command (guard rejections, braking short of the braking rule's),
+trigger after a deadline miss) gets a shorter step. Unlike the clock trigger, the state
+trigger does not round an expected gap just short of a period up to it
+(:attr:`StateTrigger.step_slack` = 0): with states exactly a period apart, that rounding held
+each answer until a whole period after the last, so no answer came earlier than the one
+before (a ratchet up to the slowest recent cycle, until a gap fell below 0.9 of the period):
+hold p50 16-28 us, mean 29-37 us at 1 kHz (2-core AMD EPYC VM). The step is then ``h`` = the
+expected gap, the command held only by that estimate's error. :attr:`min_gap_s` tells the
+node when the send is held to a period after the last (a stop-ramp tick). Clipping the
+command to ``a_max * elapsed`` after the solve was tried first and dropped: the box, built
+for a whole period, then no longer held the clipped command (guard rejections, braking short of the braking rule's),
 and clipping by the jitter of ``elapsed`` around the period took ``redctl demo``'s tracking
 error from 0.5 to 3 mm.
 
