@@ -18,7 +18,7 @@ status over zenoh (loopback, peer mode). Printed at the end:
   inside the box, e.g. once the arm has run into its joint limits: hqp then solves level QPs).
 
 This process runs no Python per command or status besides the simulator's own command
-callback (the statuses wait in a zenoh FIFO channel and are decoded after the run), so the
+callback (the statuses wait in a zenoh ring channel, never full and are decoded after the run), so the
 measured end is not held up by a recorder sharing its interpreter lock.
 
 With ``--trigger clock,state`` the node runs once per trigger (``redctl serve --trigger``:
@@ -109,7 +109,7 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
             expected = int(args.duration * args.rate * 1.2) + 1000
             wire = cfg.node.get("wire", "zenoh-ext")
             status_sub = session.declare_subscriber(Keys(ns).status,
-                                                    zenoh.handlers.FifoChannel(expected))
+                                                    zenoh.handlers.RingChannel(expected))
             sim = simulator_for(cfg, session, namespace=ns, wire=wire, record=expected,
                                 ros2=_ros2_options(cfg) if args.ros2 else None)
             end = time.perf_counter() + 60.0
@@ -124,7 +124,8 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
                 if args.circle > 0.0:  # from the start, through the warm-up
                     streamer.start()
                 time.sleep(1.0)  # warm-up: not measured
-                status0 = (_drain(status_sub, Status, wire) or [None])[-1]  # (none: from 0)
+                warm = _drain(status_sub)
+                status0 = Status.decode(warm[-1], wire) if warm else None  # (none: from 0)
                 lat0 = sim.latencies().size
                 cmds0 = sim.counters["cmd_received"]
                 states0 = sim.counters["states"]
@@ -139,11 +140,12 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
                 lat = sim.latencies()[lat0:]
                 to_stamp, from_stamp = (part[lat0:] for part in sim.latency_parts())
                 sim_states = sim.counters["states"] - states0
-            statuses = _drain(status_sub, Status, wire)
+                payloads = _drain(status_sub)  # the run's, before the simulator stops
             sim.close()
     finally:
         node.send_signal(signal.SIGTERM)
         node.wait(timeout=10)
+    statuses = [Status.decode(p, wire) for p in payloads]
     statuses = [s for s in statuses if status0 is None or s.seq > status0.seq]
     last = statuses[-1]
 
@@ -176,7 +178,7 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
         print("  state->command     not measured (ROS 2: the command carries no state stamp)")
     print(f"  cycle compute      p50 {np.percentile(cycle, 50) * ms:6.3f} ms   "
           f"p99 {np.percentile(cycle, 99) * ms:6.3f} ms")
-    print(f"  solve ({last.method:>4})       p50 {np.percentile(solve, 50) * ms:6.3f} ms   "
+    print(f"  solve ({_solver(statuses):>4})       p50 {np.percentile(solve, 50) * ms:6.3f} ms   "
           f"p99 {np.percentile(solve, 99) * ms:6.3f} ms")
     kinds = Counter(s.status for s in statuses)
     print("  command statuses   " + ", ".join(f"{kind} {100 * count / len(statuses):.1f} %"
@@ -217,11 +219,16 @@ def _ros2_options(cfg: Any) -> Any:
     return ros2_options(cfg.node.ros2, enabled=True)
 
 
-def _drain(subscriber: Any, cls: Any, wire: str) -> list[Any]:
-    """Every message queued in ``subscriber``'s FIFO channel, decoded as ``cls``."""
+def _solver(statuses: list[Any]) -> str:
+    """The method of the last status that ran one ("" when none did: stale states only)."""
+    return next((s.method for s in reversed(statuses) if s.method), "")
+
+
+def _drain(subscriber: Any) -> list[bytes]:
+    """The payloads queued in ``subscriber``'s ring channel (decoded later: fast)."""
     out = []
     while (sample := subscriber.try_recv()) is not None:
-        out.append(cls.decode(sample.payload.to_bytes(), wire))
+        out.append(sample.payload.to_bytes())
     return out
 
 
