@@ -10,6 +10,7 @@ recomputed from the commands' own send stamps (docs/node.md, "Trigger").
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from collections import Counter
 from contextlib import contextmanager
@@ -290,16 +291,27 @@ def test_state_trigger_takes_expected_gaps_as_they_are():
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl timer slack: Linux")
 def test_fine_timer_slack_sets_and_restores_the_threads_slack():
-    """Read back with prctl(PR_GET_TIMERSLACK) itself, in the body and after it."""
+    """Read back with prctl(PR_GET_TIMERSLACK) itself, in the body and after it; and, from
+    the kernel's /proc view of the thread, the state trigger's loop thread runs with its
+    slack while the node runs (the clock trigger's keeps the system's)."""
     import ctypes
 
-    from controller.node.clock import PR_GET_TIMERSLACK, fine_timer_slack
+    from controller.node.clock import PR_GET_TIMERSLACK, RateClock, fine_timer_slack
+    from controller.node.trigger import StateTrigger
 
     prctl = ctypes.CDLL(None, use_errno=True).prctl
     before = prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0)
     with fine_timer_slack(2000):
         assert prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0) == 2000
     assert prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0) == before
+    with fine_timer_slack(None):
+        assert prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0) == before
+    assert RateClock.timer_slack_ns is None
+    with state_node(200.0, "redctl/test-trigger-slack") as r:
+        assert r.node.clock.timer_slack_ns == StateTrigger.timer_slack_ns
+        loop = next(t for t in threading.enumerate() if t.name == "redctl-ControlNode")
+        path = Path(f"/proc/{loop.native_id}/timerslack_ns")  # (a thread id opens too)
+        assert int(path.read_text()) == StateTrigger.timer_slack_ns
 
 
 def test_simulator_splits_each_latency_at_the_commands_stamp():

@@ -45,6 +45,10 @@ class RateClock:
         spin_s: how long before a deadline sleeping gives way to spinning [s].
     """
 
+    #: the loop thread's timer slack while the node runs [ns] (:func:`fine_timer_slack`);
+    #: None: the system's (this clock spins the last ``spin_s`` before each deadline anyway,
+    #: and a shorter overshoot of its one sleep a period would only lengthen the spin)
+    timer_slack_ns: int | None = None
     #: an expected gap between two commands this close to the period (a fraction of it)
     #: counts as a whole period in the node's acceleration step (its ``step_length``): the
     #: send is held to a period after the last, so the jitter of the cycles around the
@@ -178,14 +182,15 @@ PR_SET_TIMERSLACK, PR_GET_TIMERSLACK = 29, 30
 
 
 @contextmanager
-def fine_timer_slack(slack_ns: int = 1000) -> Iterator[None]:
+def fine_timer_slack(slack_ns: int | None = 1000) -> Iterator[None]:
     """Set the calling thread's timer slack to ``slack_ns`` [ns] in the body (Linux only).
 
     The slack is how late the kernel may end a sleep of the thread; the previous one is
-    restored on exit. Elsewhere (no ``prctl``), or when the call fails, a no-op.
+    restored on exit. With ``slack_ns`` None, elsewhere (no ``prctl``), or when the call
+    fails, a no-op.
     """
     prctl = None
-    if sys.platform.startswith("linux"):
+    if slack_ns is not None and sys.platform.startswith("linux"):
         try:
             prctl = ctypes.CDLL(None, use_errno=True).prctl
         except (OSError, AttributeError):

@@ -548,7 +548,8 @@ class ControlNode:
                                      and time.perf_counter() - t_start >= duration)
 
         try:
-            with frozen_heap(self.options.freeze_heap), fine_timer_slack():
+            with frozen_heap(self.options.freeze_heap), \
+                    fine_timer_slack(self.clock.timer_slack_ns):
                 while not stop.is_set():
                     self.cycle()
                     if done():

@@ -7,9 +7,9 @@
 still wait in zenoh's own FIFO channel (no Python runs in zenoh's threads: a Python callback
 per sample costs the loop an interpreter-lock handover per sample, and a flood of 5,000 bad
 states/s then took the rate from 972 to 440 Hz in tests/test_node_flood.py); between cycles
-the loop looks at that queue every ``poll_s`` (plus the sleep's overshoot: 10-15 us under the
-node's :func:`~controller.node.clock.fine_timer_slack`, 65 us without) until the next clock
-tick:
+the loop looks at that queue every ``poll_s`` (plus the sleep's overshoot: 10-15 us, the
+node's loop thread running with a timer slack of :attr:`StateTrigger.timer_slack_ns`; 65 us
+with Linux's default of 50 us) until the next clock tick:
 
 - a new, valid, fresh state since the last cycle: the cycle runs now. At most one cycle is in
   flight (the loop is one thread). Its command waits, just before the publish, for a token of
@@ -81,6 +81,8 @@ class StateTrigger(RateClock):
     #: expected gaps are taken as they are (no rounding up to the period: see the module's
     #: docstring)
     step_slack = 0.0
+    #: the polls' sleeps end on time: 10-15 us late instead of 65 us
+    timer_slack_ns = 1000
 
     def __init__(self, rate_hz: float, *, state_is: Callable[[float], str],
                  spin_s: float = 2e-4, poll_s: float = POLL_S,
