@@ -145,7 +145,7 @@ cdef int _assemble(_Cas* c, const double* xb, const double* D, bint have_D, int 
 
 
 cdef int _solve(int nv, int p, int mc, _Buf* b, double* v, dict warm, object key,
-                int* iters) except -2:
+                int* iters, int form=QP_GENERAL, double cdiag=0.0) except -2:
     """``_ls_qp`` on the buffers, warm-started from ``warm[key]`` (updated).
 
     A QP of more than MAX_QP_VARS variables is not attempted (QP_FAILED): its passive sets'
@@ -163,7 +163,7 @@ cdef int _solve(int nv, int p, int mc, _Buf* b, double* v, dict warm, object key
         memcpy(wp, cnp.PyArray_DATA(guess), mc * sizeof(int))
     else:
         memset(wp, 0, mc * sizeof(int))
-    status = _ls_qp(nv, p, b.E, b.e, mc, b.G, b.glo, b.ghi, v, wp, iters)
+    status = _ls_qp(nv, p, b.E, b.e, mc, b.G, b.glo, b.ghi, v, wp, iters, form, cdiag)
     if status == QP_OK and warm is not None:
         if guess is None or cnp.PyArray_DIM(guess, 0) != mc:
             guess = np.empty(mc, dtype=np.intc)
@@ -311,19 +311,82 @@ cdef void _commit_null(_Cas* c, int p, _Buf* b) noexcept:
     c.r = q
 
 
+cdef void _qr_low_rank(int m, int r, const double* Mc, double s, const double* rhs,
+                       double* R, double* eh, double* a) noexcept:
+    """The QR of ``E = [Mc; s I]`` ((m + r) x r, s > 0) by Givens rotations, O(m r^2).
+
+    ``R`` (r x r, column-major) gets the upper triangle (positive diagonal), ``eh`` (r,)
+    ``Q1' [rhs; 0]``; ``a``: r doubles of scratch. Each row of ``Mc`` is rotated into the
+    triangle ``s I`` (a QR row update), so a level of few rows does not pay the O(r^3) of a
+    Householder QR of E.
+    """
+    cdef int i, j, k
+    cdef double rr, h, cs, sn, t1, t2, beta
+    memset(R, 0, r * r * sizeof(double))
+    for j in range(r):
+        R[j + j * r] = s
+        eh[j] = 0.0
+    for i in range(m):
+        for j in range(r):
+            a[j] = Mc[i + j * m]
+        beta = rhs[i]
+        for j in range(r):
+            if a[j] == 0.0:
+                continue
+            rr = R[j + j * r]
+            h = hypot(rr, a[j])
+            cs = rr / h
+            sn = a[j] / h
+            R[j + j * r] = h
+            for k in range(j + 1, r):
+                t1 = R[j + k * r]
+                t2 = a[k]
+                R[j + k * r] = cs * t1 + sn * t2
+                a[k] = cs * t2 - sn * t1
+            t1 = eh[j]
+            eh[j] = cs * t1 + sn * beta
+            beta = cs * beta - sn * t1
+
+
+cdef bint _is_identity(int m, int n, const double* A) noexcept:
+    """``A`` (m x n) is the identity (a posture level of every joint)."""
+    cdef int i, j
+    if m != n:
+        return False
+    for i in range(n):
+        for j in range(n):
+            if A[i * n + j] != (1.0 if i == j else 0.0):
+                return False
+    return True
+
+
 cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
                    const double* target, _Buf* b, list labels, list iters, dict warm) except -2:
     """One equality level (run's checked branch with fast=True); 0 done, 1 declined."""
-    cdef int n = c.n, r = c.r, i, j, p, q, mc, it = 0, st, pE, one = 1
-    cdef double rho, s, nn, gate, one_d = 1.0, zero_d = 0.0
+    cdef int n = c.n, r = c.r, i, j, p, q, mc, it = 0, st, pE, one = 1, form
+    cdef double rho, s, nn, gate, cd, one_d = 1.0, zero_d = 0.0
     cdef char trans_t = b'T'
     cdef char trans_n = b'N'
     cdef bint refined = False
+    cdef bint identity = r > 1 and _is_identity(m, n, A)
     memcpy(b.rhs, bvec, m * sizeof(double))  # rhs = b - A x
     dgemv(&trans_t, &n, &m, &minus_one_c, <double*>A, &n, c.x, &one, &one_d, b.rhs, &one)
-    p = _factor(c, m, A, b)
-    if p < 0 or _lstsq(c, m, p, b.rhs, b, b.zls):
-        return _decline(2)
+    if identity:
+        # a posture of every joint: M = Z has orthonormal columns (full column rank), its
+        # least squares is Z' rhs and it takes all the freedom left (as the closed form)
+        p = r
+        if c.have_Z:
+            memcpy(b.Mc, c.Z, n * r * sizeof(double))
+            dgemv(&trans_t, &n, &r, &one_d, c.Z, &n, b.rhs, &one, &zero_d, b.zls, &one)
+        else:
+            memset(b.Mc, 0, n * n * sizeof(double))
+            for i in range(n):
+                b.Mc[i + i * n] = 1.0
+            memcpy(b.zls, b.rhs, n * sizeof(double))
+    else:
+        p = _factor(c, m, A, b)
+        if p < 0 or _lstsq(c, m, p, b.rhs, b, b.zls):
+            return _decline(2)
     _lift_add(c, c.x, c.Z, c.have_Z, r, b.zls, b.xt)
     if _feasible(c, b.xt, b.y):
         memcpy(c.x, b.xt, n * sizeof(double))
@@ -336,7 +399,19 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
             if s > rho:
                 rho = s
         rho = c.reg * (rho if rho > 1.0 else 1.0)
-        if rho > 0.0:
+        form = QP_GENERAL
+        cd = 0.0
+        if identity:  # E'E = Z'Z + rho I = (1 + rho) I: R = sqrt(1 + rho) I, Q1'e = Z'rhs / R
+            cd = sqrt(1.0 + rho)
+            pE = r
+            form = QP_SCALED_EYE
+            for i in range(r):
+                b.e[i] = b.zls[i] / cd
+        elif rho > 0.0 and 4 * m <= r:  # few rows: the QR of E by Givens rotations
+            pE = r
+            form = QP_TRIANGULAR
+            _qr_low_rank(m, r, b.Mc, sqrt(rho), b.rhs, b.E, b.e, b.step)
+        elif rho > 0.0:
             pE = m + r
             for j in range(r):
                 for i in range(m):
@@ -348,11 +423,12 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
                 return _decline(1)
             pE = m
             memcpy(b.E, b.Mc, m * r * sizeof(double))
-        memcpy(b.e, b.rhs, m * sizeof(double))
-        for i in range(m, pE):
-            b.e[i] = 0.0
+        if form == QP_GENERAL:
+            memcpy(b.e, b.rhs, m * sizeof(double))
+            for i in range(m, pE):
+                b.e[i] = 0.0
         mc = _assemble(c, c.x, c.Z, c.have_Z, r, True, r, b)
-        st = _solve(r, pE, mc, b, b.zqp, warm, ("level", k), &it)
+        st = _solve(r, pE, mc, b, b.zqp, warm, ("level", k), &it, form, cd)
         if st != QP_OK:
             return 1
         labels.append(k)
@@ -380,12 +456,10 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
                 for i in range(n):
                     b.step[i] = b.xt[i] - (target[i] if target != NULL else 0.0)
                 dgemv(&trans_t, &n, &q, &one_d, b.D, &n, b.step, &one, &zero_d, b.e, &one)
-                memset(b.E, 0, q * q * sizeof(double))
-                for i in range(q):
-                    b.E[i + i * q] = 1.0
+                for i in range(q):  # E = I
                     b.e[i] = -b.e[i]
                 mc = _assemble(c, b.xt, b.D, True, q, False, q, b)
-                st = _solve(q, q, mc, b, b.zqp, warm, ("exact", k), &it)
+                st = _solve(q, q, mc, b, b.zqp, warm, ("exact", k), &it, QP_SCALED_EYE, 1.0)
                 if st == QP_FAILED:
                     return 1
                 if st == QP_OK:
@@ -433,11 +507,9 @@ cdef int _inequality(_Cas* c, int k, int m0, const double* A0, const double* lo0
             memcpy(&b.G[(mc + i) * r], &b.Mt[i * r], r * sizeof(double))
             b.glo[mc + i] = lo[i] - b.rhs[i]
             b.ghi[mc + i] = hi[i] - b.rhs[i]
-        memset(b.E, 0, r * r * sizeof(double))
-        for i in range(r):
-            b.E[i + i * r] = 1.0
+        for i in range(r):  # E = I, e = 0
             b.e[i] = 0.0
-        st = _solve(r, r, mc + m, b, b.zqp, warm, ("level", k), &it)
+        st = _solve(r, r, mc + m, b, b.zqp, warm, ("level", k), &it, QP_SCALED_EYE, 1.0)
         if st == QP_OK:
             labels.append(k)
             iters.append(it)
@@ -465,7 +537,8 @@ cdef int _inequality(_Cas* c, int k, int m0, const double* A0, const double* lo0
                 for i in range(nv):
                     b.E[i + i * nv] = sqrt(eps) if i < r else 1.0
                     b.e[i] = sqrt(eps) * b.zls[i] if i < r else 0.0
-                st = _solve(nv, nv, mc + m, b, b.zqp, warm, ("slack", k), &it)
+                st = _solve(nv, nv, mc + m, b, b.zqp, warm, ("slack", k), &it,
+                            QP_TRIANGULAR)  # (E diagonal, positive: its own R, Q = I)
                 if st != QP_OK:
                     return 1
                 labels.append(("slack", k))
@@ -668,11 +741,8 @@ def active_cascade(levels, object lower_obj, object upper_obj, object target_obj
             if _feasible(&c, b.xt, b.y):
                 memcpy(c.x, b.xt, n * sizeof(double))
             else:
-                memset(b.E, 0, r * r * sizeof(double))
-                for i in range(r):
-                    b.E[i + i * r] = 1.0
-                mc = _assemble(&c, c.x, c.Z, c.have_Z, r, True, r, &b)
-                st = _solve(r, r, mc, &b, b.zqp, warm, "final", &it)
+                mc = _assemble(&c, c.x, c.Z, c.have_Z, r, True, r, &b)  # (E = I)
+                st = _solve(r, r, mc, &b, b.zqp, warm, "final", &it, QP_SCALED_EYE, 1.0)
                 if st != QP_OK:
                     return f"final level: a QP the active-set method did not solve ({_WHY.get(_why, _why)})"
                 labels.append("final")

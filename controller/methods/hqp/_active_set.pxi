@@ -21,6 +21,14 @@ cdef enum:
     QP_INFEASIBLE = 1
     QP_FAILED = 2
 
+cdef enum:  # what the caller of _ls_qp hands over as E (see _ls_qp)
+    QP_GENERAL = 0
+    QP_TRIANGULAR = 1
+    QP_SCALED_EYE = 2
+
+from libc.math cimport hypot
+from scipy.linalg.cython_blas cimport dtrmm, dtrmv
+
 #: a row may be violated by this much (times max(1, |g_i|, |bound|)) in an accepted answer
 cdef double QP_FEAS_TOL = 1e-9
 #: |r|^2 = 1 / (1 + |u|^2) below this: the rows are inconsistent (|u| > 1e8 times the
@@ -241,29 +249,36 @@ cdef int _add_violated(int nv, const double* G, const double* glo, const double*
     return added
 
 
-cdef int _polish(int nv, int p, const double* R, const double* ehat, const double* G,
-                 const double* glo, const double* ghi, int q, const int* col_row,
-                 const int* col_side, const int* passive, double* v, double* mem) noexcept:
+cdef int _polish(int nv, int p, const double* R, double cdiag, const double* ehat,
+                 const double* G, const double* glo, const double* ghi, int q,
+                 const int* col_row, const int* col_side, const int* passive, double* v,
+                 double* mem) noexcept:
     """``min |R v - ehat|`` with the active rows as equalities (null-space method) into v.
 
-    ``R``: the upper triangle of the QR of E (leading dimension p); the active rows are the
-    NNLS columns in ``passive``. ``mem``: 4 nv^2 + 4 nv + 64 (nv + 2) doubles. Returns 0, or 1
-    when the active rows are dependent (a degenerate vertex: the LDP's point stands).
+    ``R``: the upper triangle of the QR of E (leading dimension p), or ``cdiag > 0``: R is
+    ``cdiag I`` (R unread); the active rows are the NNLS columns in ``passive``. With
+    ``G_W' = Q [R_w; 0]``: ``v = Q [y; t]``, ``y = R_w^-T b_W`` and ``t`` the least squares
+    of ``R Q[:, w:] t = ehat - R Q[:, :w] y`` (``t = Q[:, w:]' ehat / cdiag`` when R is
+    ``cdiag I``); Q is applied by its reflectors (dormqr), never formed. ``mem``:
+    3 nv^2 + 4 nv + 64 (nv + 2) doubles. Returns 0, or 1 when the active rows are dependent
+    (a degenerate vertex: the LDP's point stands).
     """
     cdef double* Gw = mem  # G_W' (nv x w), then its QR
-    cdef double* Q = Gw + nv * nv
-    cdef double* RN = Q + nv * nv
+    cdef double* QN = Gw + nv * nv  # Q[:, w:] (nv x nf)
+    cdef double* RN = QN + nv * nv  # R Q[:, w:]
     cdef double* tau = RN + nv * nv
     cdef double* y = tau + nv
     cdef double* rhs = y + nv
-    cdef double* work = rhs + nv + nv * nv
+    cdef double* t = rhs + nv
+    cdef double* work = t + nv
     cdef int lwork = 64 * (nv + 2)
-    cdef int i, j, k, w = 0, info = 0, one = 1, nf
-    cdef double big = 0.0, s
+    cdef int i, j, w = 0, info = 0, one = 1, nf
+    cdef double big = 0.0, one_d = 1.0, minus_d = -1.0
     cdef char uplo = b'U'
     cdef char trans_t = b'T'
     cdef char trans_n = b'N'
     cdef char diag_n = b'N'
+    cdef char side_l = b'L'
     for j in range(q):
         if passive[j]:
             if w >= nv:
@@ -286,48 +301,58 @@ cdef int _polish(int nv, int p, const double* R, const double* ehat, const doubl
     dtrtrs(&uplo, &trans_t, &diag_n, &w, &one, Gw, &nv, y, &w, &info)  # R_w^-T b_W
     if info != 0:
         return 1
-    memset(Q, 0, nv * nv * sizeof(double))
-    for j in range(w):
-        memcpy(&Q[j * nv], &Gw[j * nv], nv * sizeof(double))
-    dorgqr(&nv, &nv, &w, Q, &nv, tau, work, &lwork, &info)
+    nf = nv - w
+    if cdiag > 0.0:  # v = Q [y; (Q' ehat)[w:] / cdiag]
+        for i in range(nv):
+            t[i] = ehat[i] / cdiag
+        if nf > 0:
+            dormqr(&side_l, &trans_t, &nv, &one, &w, Gw, &nv, tau, t, &nv, work, &lwork,
+                   &info)
+            if info != 0:
+                return 1
+        memcpy(t, y, w * sizeof(double))
+        dormqr(&side_l, &trans_n, &nv, &one, &w, Gw, &nv, tau, t, &nv, work, &lwork, &info)
+        if info != 0:
+            return 1
+        memcpy(v, t, nv * sizeof(double))
+        return 0
+    memset(v, 0, nv * sizeof(double))  # v = Q [y; 0]
+    memcpy(v, y, w * sizeof(double))
+    dormqr(&side_l, &trans_n, &nv, &one, &w, Gw, &nv, tau, v, &nv, work, &lwork, &info)
     if info != 0:
         return 1
-    for i in range(nv):  # v = Q[:, :w] y
-        s = 0.0
-        for j in range(w):
-            s += Q[i + j * nv] * y[j]
-        v[i] = s
-    nf = nv - w
     if nf == 0:
         return 0
-    for i in range(nv):  # rhs = ehat - R v; RN = R Q[:, w:]
-        s = ehat[i]
-        for k in range(i, nv):
-            s -= R[i + k * p] * v[k]
-        rhs[i] = s
-        for j in range(nf):
-            s = 0.0
-            for k in range(i, nv):
-                s += R[i + k * p] * Q[k + (w + j) * nv]
-            RN[i + j * nv] = s
+    memset(QN, 0, nv * nf * sizeof(double))  # Q[:, w:] = Q [0; I]
+    for j in range(nf):
+        QN[w + j + j * nv] = 1.0
+    dormqr(&side_l, &trans_n, &nv, &nf, &w, Gw, &nv, tau, QN, &nv, work, &lwork, &info)
+    if info != 0:
+        return 1
+    memcpy(RN, QN, nv * nf * sizeof(double))  # RN = R Q[:, w:]
+    dtrmm(&side_l, &uplo, &trans_n, &diag_n, &nv, &nf, &one_d, <double*>R, &p, RN, &nv)
+    memcpy(rhs, v, nv * sizeof(double))  # rhs = ehat - R v
+    dtrmv(&uplo, &trans_n, &diag_n, &nv, <double*>R, &p, rhs, &one)
+    for i in range(nv):
+        rhs[i] = ehat[i] - rhs[i]
     dgels(&trans_n, &nv, &nf, &one, RN, &nv, rhs, &nv, work, &lwork, &info)
     if info != 0:
         return 1
-    for i in range(nv):
-        s = 0.0
-        for j in range(nf):
-            s += Q[i + (w + j) * nv] * rhs[j]
-        v[i] += s
+    dgemv(&trans_n, &nv, &nf, &one_d, QN, &nv, rhs, &one, &one_d, v, &one)  # v += QN t
     return 0
 
 
 cdef int _ls_qp(int nv, int p, double* E, double* e, int mc, const double* G,
-                const double* glo, const double* ghi, double* v, int* warm, int* iters) noexcept:
+                const double* glo, const double* ghi, double* v, int* warm, int* iters,
+                int form=QP_GENERAL, double cdiag=0.0) noexcept:
     """``min 1/2 |E v - e|^2`` s.t. ``glo <= G v <= ghi`` into ``v`` (nv,).
 
     ``E`` (p x nv, column-major) and ``e`` (p,) are overwritten; ``G`` (mc x nv) is
     row-major. ``warm`` (mc,) or NULL: in, a guess of the active rows (1 lower, 2 upper,
-    0 inactive); out, the active rows found. Returns QP_OK, QP_INFEASIBLE or QP_FAILED.
+    0 inactive); out, the active rows found. ``form``: QP_GENERAL (E is factored here),
+    QP_TRIANGULAR (E already holds the upper triangle R of its QR, leading dimension p, and
+    ``e[:nv]`` holds ``Q1'e``), QP_SCALED_EYE (R is ``cdiag I``, E unread, ``e[:nv]`` holds
+    ``Q1'e``). Returns QP_OK, QP_INFEASIBLE or QP_FAILED.
     """
     cdef int i, j, k, info = 0, one = 1, q = 0, rows = nv + 1, lwork, rnd, it = 0
     cdef bint polished
@@ -368,21 +393,30 @@ cdef int _ls_qp(int nv, int p, double* E, double* e, int mc, const double* G,
     cdef int* passive = col_side + 2 * mc
     cdef int status = QP_FAILED
     try:
-        dgeqrf(&p, &nv, E, &p, tau, work, &lwork, &info)
-        if info != 0:
-            return _fail(221)
-        for j in range(nv):
-            d = fabs(E[j + j * p])
-            if d > big:
-                big = d
-        for j in range(nv):
-            if not fabs(E[j + j * p]) > 1e-13 * big:
+        if form == QP_SCALED_EYE:
+            if not cdiag > 0.0:
                 return _fail(228)
-        dormqr(&side_l, &trans_t, &p, &one, &nv, E, &p, tau, e, &p, work, &lwork, &info)
-        if info != 0:
-            return _fail(231)
-        memcpy(v0, e, nv * sizeof(double))  # v0 = R^-1 (Q'e)[:nv]
-        dtrtrs(&uplo, &trans_n, &diag_n, &nv, &one, E, &p, v0, &nv, &info)
+            for k in range(nv):  # v0 = (Q'e)[:nv] / cdiag
+                v0[k] = e[k] / cdiag
+        else:
+            if form == QP_GENERAL:
+                dgeqrf(&p, &nv, E, &p, tau, work, &lwork, &info)
+                if info != 0:
+                    return _fail(221)
+            for j in range(nv):
+                d = fabs(E[j + j * p])
+                if d > big:
+                    big = d
+            for j in range(nv):
+                if not fabs(E[j + j * p]) > 1e-13 * big:
+                    return _fail(228)
+            if form == QP_GENERAL:
+                dormqr(&side_l, &trans_t, &p, &one, &nv, E, &p, tau, e, &p, work, &lwork,
+                       &info)
+                if info != 0:
+                    return _fail(231)
+            memcpy(v0, e, nv * sizeof(double))  # v0 = R^-1 (Q'e)[:nv]
+            dtrtrs(&uplo, &trans_n, &diag_n, &nv, &one, E, &p, v0, &nv, &info)
         if info != 0 or mc == 0:
             memcpy(v, v0, nv * sizeof(double))
             return QP_OK if info == 0 else QP_FAILED
@@ -394,10 +428,14 @@ cdef int _ls_qp(int nv, int p, double* E, double* e, int mc, const double* G,
         if not violated:
             memcpy(v, v0, nv * sizeof(double))
             return QP_OK
-        memcpy(Dt, G, nv * mc * sizeof(double))
-        dtrtrs(&uplo, &trans_t, &diag_n, &nv, &mc, E, &p, Dt, &nv, &info)
-        if info != 0:
-            return _fail(248)
+        if form == QP_SCALED_EYE:
+            for k in range(nv * mc):
+                Dt[k] = G[k] / cdiag
+        else:
+            memcpy(Dt, G, nv * mc * sizeof(double))
+            dtrtrs(&uplo, &trans_t, &diag_n, &nv, &mc, E, &p, Dt, &nv, &info)
+            if info != 0:
+                return _fail(248)
         # the one-sided rows d'u <= s; alpha: the largest distance of v0 to a violated row
         alpha = 0.0
         for i in range(mc):
@@ -464,15 +502,19 @@ cdef int _ls_qp(int nv, int p, double* E, double* e, int mc, const double* G,
             for k in range(nv):
                 u[k] = alpha * work[k] / den  # -r / r[nv] = r / den
             # v = v0 + R^-1 u  (u = R v - Q1'e)
-            dtrtrs(&uplo, &trans_n, &diag_n, &nv, &one, E, &p, u, &nv, &info)
-            if info != 0:
-                return _fail(315)
+            if form == QP_SCALED_EYE:
+                for k in range(nv):
+                    u[k] /= cdiag
+            else:
+                dtrtrs(&uplo, &trans_n, &diag_n, &nv, &one, E, &p, u, &nv, &info)
+                if info != 0:
+                    return _fail(315)
             for k in range(nv):
                 v[k] = v0[k] + u[k]
             # the exact point of the active set found (the LDP's point carries the
             # conditioning of R in its weakly curved directions), else the LDP's point
-            polished = _polish(nv, p, E, e, G, glo, ghi, q, col_row, col_side, passive, u,
-                               nmem) == 0
+            polished = _polish(nv, p, E, cdiag if form == QP_SCALED_EYE else 0.0, e, G, glo,
+                               ghi, q, col_row, col_side, passive, u, nmem) == 0
             if polished and _check_rows(nv, mc, G, glo, ghi, u, QP_ADD_TOL) == 0:
                 memcpy(v, u, nv * sizeof(double))
                 break
