@@ -13,7 +13,7 @@
 # that fails its check) makes the kernel decline: the caller runs the reference cascade.
 
 #: the largest level QP the kernel solves (variables); larger ones go to the reference
-MAX_QP_VARS = 64
+MAX_QP_VARS = 1000
 cdef double _EXACT_GATE = 1e-4
 cdef double _PIN_FACTOR = 100.0
 cdef double _SLACK_PROX = 1e-4
@@ -145,7 +145,8 @@ cdef int _assemble(_Cas* c, const double* xb, const double* D, bint have_D, int 
 
 
 cdef int _solve(int nv, int p, int mc, _Buf* b, double* v, dict warm, object key,
-                int* iters, int form=QP_GENERAL, double cdiag=0.0) except -2:
+                int* iters, int form=QP_GENERAL, double cdiag=0.0,
+                const _LowRank* lr=NULL) except -2:
     """``_ls_qp`` on the buffers, warm-started from ``warm[key]`` (updated).
 
     A QP of more than MAX_QP_VARS variables is not attempted (QP_FAILED): its passive sets'
@@ -163,7 +164,7 @@ cdef int _solve(int nv, int p, int mc, _Buf* b, double* v, dict warm, object key
         memcpy(wp, cnp.PyArray_DATA(guess), mc * sizeof(int))
     else:
         memset(wp, 0, mc * sizeof(int))
-    status = _ls_qp(nv, p, b.E, b.e, mc, b.G, b.glo, b.ghi, v, wp, iters, form, cdiag)
+    status = _ls_qp(nv, p, b.E, b.e, mc, b.G, b.glo, b.ghi, v, wp, iters, form, cdiag, lr)
     if status == QP_OK and warm is not None:
         if guess is None or cnp.PyArray_DIM(guess, 0) != mc:
             guess = np.empty(mc, dtype=np.intc)
@@ -311,43 +312,6 @@ cdef void _commit_null(_Cas* c, int p, _Buf* b) noexcept:
     c.r = q
 
 
-cdef void _qr_low_rank(int m, int r, const double* Mc, double s, const double* rhs,
-                       double* R, double* eh, double* a) noexcept:
-    """The QR of ``E = [Mc; s I]`` ((m + r) x r, s > 0) by Givens rotations, O(m r^2).
-
-    ``R`` (r x r, column-major) gets the upper triangle (positive diagonal), ``eh`` (r,)
-    ``Q1' [rhs; 0]``; ``a``: r doubles of scratch. Each row of ``Mc`` is rotated into the
-    triangle ``s I`` (a QR row update), so a level of few rows does not pay the O(r^3) of a
-    Householder QR of E.
-    """
-    cdef int i, j, k
-    cdef double rr, h, cs, sn, t1, t2, beta
-    memset(R, 0, r * r * sizeof(double))
-    for j in range(r):
-        R[j + j * r] = s
-        eh[j] = 0.0
-    for i in range(m):
-        for j in range(r):
-            a[j] = Mc[i + j * m]
-        beta = rhs[i]
-        for j in range(r):
-            if a[j] == 0.0:
-                continue
-            rr = R[j + j * r]
-            h = hypot(rr, a[j])
-            cs = rr / h
-            sn = a[j] / h
-            R[j + j * r] = h
-            for k in range(j + 1, r):
-                t1 = R[j + k * r]
-                t2 = a[k]
-                R[j + k * r] = cs * t1 + sn * t2
-                a[k] = cs * t2 - sn * t1
-            t1 = eh[j]
-            eh[j] = cs * t1 + sn * beta
-            beta = cs * beta - sn * t1
-
-
 cdef bint _is_identity(int m, int n, const double* A) noexcept:
     """``A`` (m x n) is the identity (a posture level of every joint)."""
     cdef int i, j
@@ -368,6 +332,8 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
     cdef char trans_t = b'T'
     cdef char trans_n = b'N'
     cdef bint refined = False
+    cdef _LowRank low
+    cdef const _LowRank* lrp = NULL
     cdef bint identity = r > 1 and _is_identity(m, n, A)
     memcpy(b.rhs, bvec, m * sizeof(double))  # rhs = b - A x
     dgemv(&trans_t, &n, &m, &minus_one_c, <double*>A, &n, c.x, &one, &one_d, b.rhs, &one)
@@ -411,6 +377,8 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
             pE = r
             form = QP_TRIANGULAR
             _qr_low_rank(m, r, b.Mc, sqrt(rho), b.rhs, b.E, b.e, b.step)
+            low.m, low.M, low.rhs, low.s = m, b.Mc, b.rhs, sqrt(rho)
+            lrp = &low
         elif rho > 0.0:
             pE = m + r
             for j in range(r):
@@ -428,7 +396,7 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
             for i in range(m, pE):
                 b.e[i] = 0.0
         mc = _assemble(c, c.x, c.Z, c.have_Z, r, True, r, b)
-        st = _solve(r, pE, mc, b, b.zqp, warm, ("level", k), &it, form, cd)
+        st = _solve(r, pE, mc, b, b.zqp, warm, ("level", k), &it, form, cd, lrp)
         if st != QP_OK:
             return 1
         labels.append(k)

@@ -27,7 +27,53 @@ cdef enum:  # what the caller of _ls_qp hands over as E (see _ls_qp)
     QP_SCALED_EYE = 2
 
 from libc.math cimport hypot
-from scipy.linalg.cython_blas cimport dtrmm, dtrmv
+from libc.string cimport memmove
+from scipy.linalg.cython_blas cimport dtrmm, dtrmv, dtrsv
+
+cdef struct _LowRank:
+    # E = [M; s I] with M of few rows (m x nv, column-major, leading dimension m) and
+    # e = [rhs; 0]: the polish then solves its null-space least squares in O(m nv^2)
+    int m
+    const double* M
+    const double* rhs
+    double s
+
+
+cdef void _qr_low_rank(int m, int r, const double* Mc, double s, const double* rhs,
+                       double* R, double* eh, double* a) noexcept:
+    """The QR of ``E = [Mc; s I]`` ((m + r) x r, s > 0) by Givens rotations, O(m r^2).
+
+    ``Mc``: m x r, column-major (leading dimension m). ``R`` (r x r, column-major) gets the
+    upper triangle (positive diagonal), ``eh`` (r,) ``Q1' [rhs; 0]``; ``a``: r doubles of
+    scratch. Each row of ``Mc`` is rotated into the triangle ``s I`` (a QR row update), so a
+    level of few rows does not pay the O(r^3) of a Householder QR of E.
+    """
+    cdef int i, j, k
+    cdef double rr, h, cs, sn, t1, t2, beta
+    memset(R, 0, r * r * sizeof(double))
+    for j in range(r):
+        R[j + j * r] = s
+        eh[j] = 0.0
+    for i in range(m):
+        for j in range(r):
+            a[j] = Mc[i + j * m]
+        beta = rhs[i]
+        for j in range(r):
+            if a[j] == 0.0:
+                continue
+            rr = R[j + j * r]
+            h = hypot(rr, a[j])
+            cs = rr / h
+            sn = a[j] / h
+            R[j + j * r] = h
+            for k in range(j + 1, r):
+                t1 = R[j + k * r]
+                t2 = a[k]
+                R[j + k * r] = cs * t1 + sn * t2
+                a[k] = cs * t2 - sn * t1
+            t1 = eh[j]
+            eh[j] = cs * t1 + sn * beta
+            beta = cs * beta - sn * t1
 
 #: a row may be violated by this much (times max(1, |g_i|, |bound|)) in an accepted answer
 cdef double QP_FEAS_TOL = 1e-9
@@ -249,9 +295,9 @@ cdef int _add_violated(int nv, const double* G, const double* glo, const double*
     return added
 
 
-cdef int _polish(int nv, int p, const double* R, double cdiag, const double* ehat,
-                 const double* G, const double* glo, const double* ghi, int q,
-                 const int* col_row, const int* col_side, const int* passive, double* v,
+cdef int _polish(int nv, int p, const double* R, double cdiag, const _LowRank* lr,
+                 const double* ehat, const double* G, const double* glo, const double* ghi,
+                 int q, const int* col_row, const int* col_side, const int* passive, double* v,
                  double* mem) noexcept:
     """``min |R v - ehat|`` with the active rows as equalities (null-space method) into v.
 
@@ -259,7 +305,10 @@ cdef int _polish(int nv, int p, const double* R, double cdiag, const double* eha
     ``cdiag I`` (R unread); the active rows are the NNLS columns in ``passive``. With
     ``G_W' = Q [R_w; 0]``: ``v = Q [y; t]``, ``y = R_w^-T b_W`` and ``t`` the least squares
     of ``R Q[:, w:] t = ehat - R Q[:, :w] y`` (``t = Q[:, w:]' ehat / cdiag`` when R is
-    ``cdiag I``); Q is applied by its reflectors (dormqr), never formed. ``mem``:
+    ``cdiag I``); Q is applied by its reflectors (dormqr), never formed. With ``lr`` (E =
+    [M; s I], e = [rhs; 0]: |R v - ehat|^2 = s^2 |v|^2 + |M v - rhs|^2 + const) ``t`` is the
+    least squares of ``[M Q[:, w:]; s I] t = [rhs - M Q[:, :w] y; 0]``, by the Givens QR of
+    _qr_low_rank (O(m nv^2) instead of O(nv^3)). ``mem``:
     3 nv^2 + 4 nv + 64 (nv + 2) doubles. Returns 0, or 1 when the active rows are dependent
     (a degenerate vertex: the LDP's point stands).
     """
@@ -272,8 +321,9 @@ cdef int _polish(int nv, int p, const double* R, double cdiag, const double* eha
     cdef double* t = rhs + nv
     cdef double* work = t + nv
     cdef int lwork = 64 * (nv + 2)
-    cdef int i, j, w = 0, info = 0, one = 1, nf
-    cdef double big = 0.0, one_d = 1.0, minus_d = -1.0
+    cdef int i, j, w = 0, info = 0, one = 1, nf, m
+    cdef double big = 0.0, one_d = 1.0, s
+    cdef double* B
     cdef char uplo = b'U'
     cdef char trans_t = b'T'
     cdef char trans_n = b'N'
@@ -323,6 +373,31 @@ cdef int _polish(int nv, int p, const double* R, double cdiag, const double* eha
         return 1
     if nf == 0:
         return 0
+    if lr != NULL:
+        m = lr.m
+        for i in range(m):  # QN = Q' M' (nv x m), rhs = lr.rhs - M v
+            s = lr.rhs[i]
+            for j in range(nv):
+                QN[j + i * nv] = lr.M[i + j * m]
+                s -= lr.M[i + j * m] * v[j]
+            rhs[i] = s
+        dormqr(&side_l, &trans_t, &nv, &m, &w, Gw, &nv, tau, QN, &nv, work, &lwork, &info)
+        if info != 0:
+            return 1
+        B = QN + nv * m  # B = M Q[:, w:] (m x nf, leading dimension m)
+        for i in range(m):
+            for j in range(nf):
+                B[i + j * m] = QN[w + j + i * nv]
+        _qr_low_rank(m, nf, B, lr.s, rhs, RN, t, RN + nf * nf)
+        dtrsv(&uplo, &trans_n, &diag_n, &nf, RN, &nf, t, &one)
+        memmove(&t[w], t, nf * sizeof(double))  # v += Q [0; t]
+        memset(t, 0, w * sizeof(double))
+        dormqr(&side_l, &trans_n, &nv, &one, &w, Gw, &nv, tau, t, &nv, work, &lwork, &info)
+        if info != 0:
+            return 1
+        for i in range(nv):
+            v[i] += t[i]
+        return 0
     memset(QN, 0, nv * nf * sizeof(double))  # Q[:, w:] = Q [0; I]
     for j in range(nf):
         QN[w + j + j * nv] = 1.0
@@ -344,7 +419,7 @@ cdef int _polish(int nv, int p, const double* R, double cdiag, const double* eha
 
 cdef int _ls_qp(int nv, int p, double* E, double* e, int mc, const double* G,
                 const double* glo, const double* ghi, double* v, int* warm, int* iters,
-                int form=QP_GENERAL, double cdiag=0.0) noexcept:
+                int form=QP_GENERAL, double cdiag=0.0, const _LowRank* lr=NULL) noexcept:
     """``min 1/2 |E v - e|^2`` s.t. ``glo <= G v <= ghi`` into ``v`` (nv,).
 
     ``E`` (p x nv, column-major) and ``e`` (p,) are overwritten; ``G`` (mc x nv) is
@@ -352,7 +427,7 @@ cdef int _ls_qp(int nv, int p, double* E, double* e, int mc, const double* G,
     0 inactive); out, the active rows found. ``form``: QP_GENERAL (E is factored here),
     QP_TRIANGULAR (E already holds the upper triangle R of its QR, leading dimension p, and
     ``e[:nv]`` holds ``Q1'e``), QP_SCALED_EYE (R is ``cdiag I``, E unread, ``e[:nv]`` holds
-    ``Q1'e``). Returns QP_OK, QP_INFEASIBLE or QP_FAILED.
+    ``Q1'e``). ``lr``: E is ``[M; s I]`` of a level of few rows (see _polish), or NULL. Returns QP_OK, QP_INFEASIBLE or QP_FAILED.
     """
     cdef int i, j, k, info = 0, one = 1, q = 0, rows = nv + 1, lwork, rnd, it = 0
     cdef bint polished
@@ -513,8 +588,8 @@ cdef int _ls_qp(int nv, int p, double* E, double* e, int mc, const double* G,
                 v[k] = v0[k] + u[k]
             # the exact point of the active set found (the LDP's point carries the
             # conditioning of R in its weakly curved directions), else the LDP's point
-            polished = _polish(nv, p, E, cdiag if form == QP_SCALED_EYE else 0.0, e, G, glo,
-                               ghi, q, col_row, col_side, passive, u, nmem) == 0
+            polished = _polish(nv, p, E, cdiag if form == QP_SCALED_EYE else 0.0, lr, e, G,
+                               glo, ghi, q, col_row, col_side, passive, u, nmem) == 0
             if polished and _check_rows(nv, mc, G, glo, ghi, u, QP_ADD_TOL) == 0:
                 memcpy(v, u, nv * sizeof(double))
                 break
