@@ -233,3 +233,88 @@ def test_the_box_active_panda_loop_keeps_its_statuses_and_tracking_error():
     assert a1 >= 100 and a0 == 0  # the box is active (QPs) in most cycles
     np.testing.assert_allclose(q1, q0, rtol=0.0, atol=1e-6)
     assert e1 == pytest.approx(e0, rel=1e-6)
+
+
+#: the share of the large stacks' levels of few rows (1-8, as robot tasks); the others have
+#: n/4 to n/2 rows
+MANY_ROWS = 0.6
+
+
+def _large_stack(seed: int) -> tuple[list[Level], Box, np.ndarray | None]:
+    """A stack of 70-120 variables (above the old MAX_QP_VARS = 64) with the box active.
+
+    Levels of few rows (the Givens QR and polish of E = [M; sqrt(rho) I]), of many rows,
+    rank deficient (thin products, a repeated row), a posture of every joint (A = I), an
+    inequality level now and then; tight boxes, sometimes excluding 0; a target sometimes.
+    """
+    rng = np.random.default_rng(seed + 50_000)
+    n = int(rng.integers(70, 121))
+    levels: list[Level] = []
+    for k in range(int(rng.integers(2, 5))):
+        few = rng.random() < MANY_ROWS
+        m = int(rng.integers(1, 9)) if few else int(rng.integers(n // 4, n // 2))
+        if rng.random() < 0.3 and m > 1:  # rank deficient: a product of thin factors
+            rank = int(rng.integers(1, m))
+            A = rng.normal(size=(m, rank)) @ rng.normal(size=(rank, n))
+        else:
+            A = rng.normal(size=(m, n))
+        if m > 1 and rng.random() < 0.2:  # an exactly repeated row
+            A[-1] = A[0]
+        if rng.random() < 0.15:
+            lo = rng.normal(size=m) - rng.uniform(0.0, 0.3, m)
+            hi = lo + rng.uniform(0.0, 0.6, m)
+            lo[rng.random(m) < 0.3] = -np.inf
+            levels.append(Level(A, lower=lo, upper=hi, name=f"in{k}"))
+        else:
+            levels.append(Level(A, rng.normal(size=m), name=f"eq{k}"))
+    if rng.random() < 0.4:
+        levels.append(Level(np.eye(n), rng.normal(size=n), name="posture"))
+    width = rng.choice([0.02, 0.1, 0.5])
+    lower, upper = -rng.uniform(0.2, 1.0, n) * width, rng.uniform(0.2, 1.0, n) * width
+    if rng.random() < 0.1:  # a box that excludes 0
+        shift = rng.uniform(0.0, 0.05, n)
+        lower, upper = lower + width + shift, upper + width + shift
+    return levels, Box(lower, upper), (rng.normal(size=n) if rng.random() < 0.3 else None)
+
+
+LARGE = [_large_stack(seed) for seed in range(40)]
+LARGE_KERNEL = [_kernel(*stack, {}) for stack in LARGE]
+
+
+@pytest.mark.parametrize("name", [b for b in ("daqp", "quadprog") if b in BACKENDS])
+def test_the_kernel_gives_the_reference_point_on_stacks_of_70_to_120_variables(name):
+    """Level QPs of more than 64 variables (once left to the reference cascade) in the kernel.
+
+    On these random stacks the kernel declines about half (as it did below 64 variables on
+    them: its dual NNLS meets the ill-conditioned LDP of a level QP regularised by 1e-10 in
+    the level's null space), and hqp answers those by the reference cascade.
+    """
+    backend = backend_class(name)()
+    tol = TOLERANCE[name]
+    compared = large_qps = 0
+    for (levels, box, target), out in zip(LARGE, LARGE_KERNEL):
+        if isinstance(out, str):
+            continue
+        ref = _reference(levels, box, target, backend)
+        if ref is None:  # (the backend failed)
+            continue
+        x, free_dims, qp_levels, iterations = out
+        scale = max(1.0, float(np.abs(ref.x).max()))
+        np.testing.assert_allclose(x, ref.x, rtol=0.0, atol=tol * scale)
+        np.testing.assert_allclose(_slacks(levels, x), _slacks(levels, ref.x), rtol=0.0,
+                                   atol=tol * scale)
+        assert free_dims == ref.dim and len(qp_levels) == len(iterations)
+        assert box.violation(x) <= 2e-9
+        compared += 1
+        large_qps += bool(qp_levels)
+    assert compared >= 15 and large_qps >= 12, (compared, large_qps)
+
+
+def test_a_declined_large_stack_is_solved_by_the_reference_and_says_so():
+    declined = [stack for stack, out in zip(LARGE, LARGE_KERNEL) if isinstance(out, str)]
+    for levels, box, target in declined[:6]:
+        sol = hqp(levels, box, gradient=target, backend=backend_class("daqp")())
+        ref = hqp(levels, box, gradient=target, backend=backend_class("daqp")(), kernel=False)
+        assert "a QP the active-set method did not solve" in sol.info["kernel_declined"]
+        assert "kernel" not in sol.info and sol.status == ref.status
+        np.testing.assert_array_equal(sol.qdot, ref.qdot)

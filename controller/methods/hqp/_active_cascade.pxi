@@ -13,7 +13,7 @@
 # that fails its check) makes the kernel decline: the caller runs the reference cascade.
 
 #: the largest level QP the kernel solves (variables); larger ones go to the reference
-MAX_QP_VARS = 1000
+MAX_QP_VARS = 128
 cdef double _EXACT_GATE = 1e-4
 cdef double _PIN_FACTOR = 100.0
 cdef double _SLACK_PROX = 1e-4
