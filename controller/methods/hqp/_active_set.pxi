@@ -28,7 +28,8 @@ cdef enum:  # what the caller of _ls_qp hands over as E (see _ls_qp)
 
 from libc.math cimport hypot
 from libc.string cimport memmove
-from scipy.linalg.cython_blas cimport dtrmm, dtrmv, dtrsv
+from scipy.linalg.cython_blas cimport drot, dtrmm, dtrmv, dtrsv
+from scipy.linalg.cython_lapack cimport dlarf, dlarfg, dlartg
 
 cdef struct _LowRank:
     # E = [M; s I] with M of few rows (m x nv, column-major, leading dimension m) and
@@ -134,13 +135,109 @@ cdef int _nnls_ls(int rows, int np_, const double* F, const int* idx, const doub
     return 0
 
 
+cdef void _qr_build(int rows, int np_, const double* F, const int* idx, const double* f,
+                    double* Qf, double* Rf, double* qtf, double* tau, double* work,
+                    int lwork) noexcept:
+    """``F[:, idx] = Qf Rf`` (Qf rows x rows explicit, Rf's upper triangle) and ``qtf = Qf'f``.
+
+    The factorization the NNLS then updates column by column (_qr_add, _qr_remove).
+    """
+    cdef int i, j, info = 0, one = 1
+    cdef double one_d = 1.0, zero_d = 0.0
+    cdef char trans_t = b'T'
+    memset(Qf, 0, rows * rows * sizeof(double))
+    if np_ > 0:
+        for j in range(np_):
+            memcpy(&Rf[j * rows], &F[idx[j] * rows], rows * sizeof(double))
+        dgeqrf(&rows, &np_, Rf, &rows, tau, work, &lwork, &info)
+        memcpy(Qf, Rf, np_ * rows * sizeof(double))
+        dorgqr(&rows, &rows, &np_, Qf, &rows, tau, work, &lwork, &info)
+    else:
+        for i in range(rows):
+            Qf[i + i * rows] = 1.0
+    dgemv(&trans_t, &rows, &rows, &one_d, Qf, &rows, <double*>f, &one, &zero_d, qtf, &one)
+
+
+cdef int _qr_add(int rows, int np_, const double* a, double* Qf, double* Rf, double* qtf,
+                 double* wv, double* work) noexcept:
+    """Append column ``a`` to ``Qf Rf`` (np_ columns): a Householder reflection of
+    ``(Qf'a)[np_:]``, O(rows^2). Returns 1 when there is no room (np_ == rows)."""
+    cdef int i, m2, one = 1
+    cdef double one_d = 1.0, zero_d = 0.0, alpha, tau
+    cdef char trans_t = b'T'
+    cdef char side_r = b'R'
+    cdef char side_l = b'L'
+    if np_ >= rows:
+        return 1
+    dgemv(&trans_t, &rows, &rows, &one_d, Qf, &rows, <double*>a, &one, &zero_d, wv, &one)
+    m2 = rows - np_
+    if m2 > 1:
+        alpha = wv[np_]
+        m2 = rows - np_
+        dlarfg(&m2, &alpha, &wv[np_ + 1], &one, &tau)
+        wv[np_] = 1.0  # v = [1; wv[np_ + 1:]]: H = I - tau v v'
+        dlarf(&side_r, &rows, &m2, &wv[np_], &one, &tau, &Qf[np_ * rows], &rows, work)
+        dlarf(&side_l, &m2, &one, &wv[np_], &one, &tau, &qtf[np_], &m2, work)
+        wv[np_] = alpha
+    for i in range(np_ + 1):
+        Rf[i + np_ * rows] = wv[i]
+    return 0
+
+
+cdef void _qr_remove(int rows, int np_, int k, double* Qf, double* Rf, double* qtf) noexcept:
+    """Delete column ``k`` of ``Qf Rf`` (np_ columns): Givens rotations restore the
+    triangle, O(rows (np_ - k))."""
+    cdef int j, cnt, one = 1
+    cdef double cs, sn, r, f1, g1, t1, t2
+    for j in range(k, np_ - 1):
+        memcpy(&Rf[j * rows], &Rf[(j + 1) * rows], (j + 2) * sizeof(double))
+    for j in range(k, np_ - 1):
+        f1 = Rf[j + j * rows]
+        g1 = Rf[j + 1 + j * rows]
+        dlartg(&f1, &g1, &cs, &sn, &r)
+        Rf[j + j * rows] = r
+        Rf[j + 1 + j * rows] = 0.0
+        cnt = np_ - 2 - j
+        if cnt > 0:
+            drot(&cnt, &Rf[j + (j + 1) * rows], &rows, &Rf[j + 1 + (j + 1) * rows], &rows,
+                 &cs, &sn)
+        drot(&rows, &Qf[j * rows], &one, &Qf[(j + 1) * rows], &one, &cs, &sn)
+        t1 = qtf[j]
+        t2 = qtf[j + 1]
+        qtf[j] = cs * t1 + sn * t2
+        qtf[j + 1] = cs * t2 - sn * t1
+
+
+cdef int _qr_solve(int rows, int np_, const double* Rf, const double* qtf,
+                   double* sol) noexcept:
+    """``sol = Rf^-1 qtf[:np_]``: the passive set's least squares; 1 if it is dependent
+    (a pivot below NNLS_DEP relative), as _nnls_ls."""
+    cdef int j, one = 1
+    cdef double big = 0.0, d
+    cdef char uplo = b'U'
+    cdef char trans_n = b'N'
+    cdef char diag_n = b'N'
+    for j in range(np_):
+        d = fabs(Rf[j + j * rows])
+        if d > big:
+            big = d
+    for j in range(np_):
+        if not fabs(Rf[j + j * rows]) > NNLS_DEP * big:
+            return 1
+    memcpy(sol, qtf, np_ * sizeof(double))
+    dtrsv(&uplo, &trans_n, &diag_n, &np_, <double*>Rf, &rows, sol, &one)
+    return 0
+
+
 cdef int _nnls(int rows, int q, const double* F, const double* f, double* y, int* passive,
                double* mem, int* imem, int maxit, int* iters) noexcept:
     """Lawson-Hanson NNLS ``min |F y - f|``, ``y >= 0``; F (rows x q) column-major.
 
     ``passive`` (q,) in: 1 for the columns of a starting guess; out: the passive set. ``mem``
-    holds ``rows * (rows + 2) + 3 q + lwork`` doubles, ``imem`` q ints. Returns QP_OK or
-    QP_FAILED (iteration cap, a dependent passive set).
+    holds ``3 rows^2 + 3 rows + 3 q + lwork`` doubles, ``imem`` q ints. Returns QP_OK or
+    QP_FAILED (iteration cap, a dependent passive set). The guess is solved by one QR
+    (dgels); once a column must enter, the passive set's QR is formed (Qf explicit) and
+    updated as columns enter and leave (O(rows^2) a step instead of a QR from scratch).
     """
     cdef int lwork = 64 * (rows + 2)
     cdef double* B = mem
@@ -150,10 +247,13 @@ cdef int _nnls(int rows, int q, const double* F, const double* f, double* y, int
     cdef double* s = w + q
     cdef double* ynew = s + q
     cdef double* work = ynew + q
+    cdef double* Qf = work + lwork
+    cdef double* Rf = Qf + rows * rows
+    cdef double* qtf = Rf + rows * rows
     cdef int* idx = imem
     cdef int i, j, t, np_ = 0, it = 0, best, one = 1
     cdef double alpha, a, wmax
-    cdef bint allpos, first
+    cdef bint allpos, first, have_qr = False
     cdef char trans_t = b'T'
     cdef double one_d = 1.0, zero_d = 0.0
     for j in range(q):
@@ -203,6 +303,11 @@ cdef int _nnls(int rows, int q, const double* F, const double* f, double* y, int
         if best < 0:
             iters[0] = it
             return QP_OK
+        if not have_qr:
+            _qr_build(rows, np_, F, idx, f, Qf, Rf, qtf, ynew, work, lwork)
+            have_qr = True
+        if _qr_add(rows, np_, &F[best * rows], Qf, Rf, qtf, sol, work):
+            return _fail(138)
         passive[best] = 1
         idx[np_] = best
         np_ += 1
@@ -211,7 +316,7 @@ cdef int _nnls(int rows, int q, const double* F, const double* f, double* y, int
             it += 1
             if it > maxit:
                 return _fail(136)
-            if _nnls_ls(rows, np_, F, idx, f, B, sol, work, lwork):
+            if _qr_solve(rows, np_, Rf, qtf, sol):
                 return _fail(138)
             allpos = True
             for i in range(np_):
@@ -231,18 +336,21 @@ cdef int _nnls(int rows, int q, const double* F, const double* f, double* y, int
                     a = y[idx[i]] / (y[idx[i]] - sol[i])
                     if a < alpha:
                         alpha = a
-            t = 0
-            for i in range(np_):
+            for i in range(np_):  # s: 1 for the columns that stay
                 j = idx[i]
                 a = y[j] + alpha * (sol[i] - y[j])
-                if a > 0.0 and not (sol[i] <= 0.0 and y[j] / (y[j] - sol[i]) <= alpha):
-                    y[j] = a
-                    idx[t] = j
-                    t += 1
-                else:
-                    y[j] = 0.0
-                    passive[j] = 0
-            np_ = t
+                s[i] = 1.0 if (a > 0.0 and not (sol[i] <= 0.0
+                                                and y[j] / (y[j] - sol[i]) <= alpha)) else 0.0
+                ynew[i] = a
+            for i in range(np_):
+                y[idx[i]] = ynew[i] if s[i] != 0.0 else 0.0
+            for i in range(np_ - 1, -1, -1):  # the leaving columns, last first
+                if s[i] == 0.0:
+                    passive[idx[i]] = 0
+                    _qr_remove(rows, np_, i, Qf, Rf, qtf)
+                    for t in range(i, np_ - 1):
+                        idx[t] = idx[t + 1]
+                    np_ -= 1
             if np_ == 0:
                 break
 
@@ -446,7 +554,8 @@ cdef int _ls_qp(int nv, int p, double* E, double* e, int mc, const double* G,
         return QP_OK
     lwork = 64 * (nv + p + 2 * mc + 2)
     cdef Py_ssize_t size = (nv + 3 * nv * mc + 2 * nv + 4 * mc + lwork
-                            + rows * (rows + 3) + 6 * mc + 64 * (rows + 2) + 5 * nv * nv + 4 * nv)
+                            + rows * (rows + 3) + 6 * mc + 64 * (rows + 2) + 5 * nv * nv + 4 * nv
+                            + 2 * rows * rows + 3 * rows + 2 * mc)  # (the NNLS's Qf, Rf)
     cdef double* mem = <double*>malloc(size * sizeof(double))
     cdef int* imem = <int*>malloc((8 * mc + 2) * sizeof(int))
     if mem == NULL or imem == NULL:
