@@ -12,7 +12,10 @@
 # dgels). A QP the method cannot solve (iteration cap, a degenerate active set, an answer
 # that fails its check) makes the kernel decline: the caller runs the reference cascade.
 
-#: the largest level QP the kernel solves (variables); larger ones go to the reference
+#: the largest level QP the kernel solves (variables); larger ones go to the reference.
+#: Measured up to 120 (planar chain n = 100, box active: the kernel 2-4x faster than the
+#: reference cascade + daqp warm, ~2x cold; random stacks of 70-120 variables, cold: 0.3-3x
+#: daqp's time); not measured beyond
 MAX_QP_VARS = 128
 cdef double _EXACT_GATE = 1e-4
 cdef double _PIN_FACTOR = 100.0
@@ -149,9 +152,8 @@ cdef int _solve(int nv, int p, int mc, _Buf* b, double* v, dict warm, object key
                 const _LowRank* lr=NULL) except -2:
     """``_ls_qp`` on the buffers, warm-started from ``warm[key]`` (updated).
 
-    A QP of more than MAX_QP_VARS variables is not attempted (QP_FAILED): its passive sets'
-    least squares are refactored from scratch at every step, which costs more than the
-    reference's backend beyond that size (planar chain, n = 100: 2x).
+    A QP of more than MAX_QP_VARS variables is not attempted (QP_FAILED). ``form``,
+    ``cdiag``, ``lr``: what E is (see _ls_qp).
     """
     global _why
     if nv > MAX_QP_VARS:

@@ -12,7 +12,11 @@
 # F = [-D'; -s'] (columns normalised), f = (0, ..., 0, 1). Its residual r gives
 # u = -r[:nv] / r[nv]; r = 0 proves the rows inconsistent (infeasible QP). The passive set
 # of the NNLS is the active set of the QP; it can be started from a guess (the active set
-# of the same QP in the previous control cycle). Every answer is checked against the rows
+# of the same QP in the previous control cycle); the passive set's QR is updated as columns
+# enter and leave (O(nv^2) a step). The caller may hand over E already factored (a closest
+# point: R = I; a posture level: R = sqrt(1 + reg) I; a level of few rows: the Givens QR of
+# [M; sqrt(reg) I], whose polish then also costs O(m nv^2)). The point is then polished on
+# the active rows (null-space least squares). Every answer is checked against the rows
 # (violation <= QP_FEAS_TOL): an answer that fails the check is reported QP_FAILED, and
 # the caller falls back to the reference cascade.
 
