@@ -334,6 +334,8 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
     cdef char trans_t = b'T'
     cdef char trans_n = b'N'
     cdef bint refined = False
+    cdef bint have_D = False
+    cdef double* tmp
     cdef _LowRank low
     cdef const _LowRank* lrp = NULL
     cdef bint identity = r > 1 and _is_identity(m, n, A)
@@ -423,6 +425,7 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
                           &zero_d, b.D, &n)
                 else:
                     memcpy(b.D, &b.Q[p * r], n * q * sizeof(double))
+                have_D = True
                 for i in range(n):
                     b.step[i] = b.xt[i] - (target[i] if target != NULL else 0.0)
                 dgemv(&trans_t, &n, &q, &one_d, b.D, &n, b.step, &one, &zero_d, b.e, &one)
@@ -440,7 +443,13 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
         if not refined:
             _lift_add(c, c.x, c.Z, c.have_Z, r, b.zqp, b.xt)
             memcpy(c.x, b.xt, n * sizeof(double))
-    if p > 0:
+    if p > 0 and have_D:  # Z Q[:, p:] is D already: _commit_null without its product
+        tmp = c.Z
+        c.Z = b.D
+        b.D = tmp
+        c.have_Z = True
+        c.r = r - p
+    elif p > 0:
         _commit_null(c, p, b)
     c.final_at = refined
     return 0
