@@ -285,9 +285,11 @@ LARGE_KERNEL = [_kernel(*stack, {}) for stack in LARGE]
 def test_the_kernel_gives_the_reference_point_on_stacks_of_70_to_120_variables(name):
     """Level QPs of more than 64 variables (once left to the reference cascade) in the kernel.
 
-    On these random stacks the kernel declines about half (as it did below 64 variables on
-    them: its dual NNLS meets the ill-conditioned LDP of a level QP regularised by 1e-10 in
-    the level's null space), and hqp answers those by the reference cascade.
+    On these random stacks the kernel declines about half (22 of 40: an answer that fails
+    its row check by 1e-3 to 1e-2, mostly on QPs of 50-75 variables, as the kernel before the
+    QR updates did with the size cap lifted: its dual NNLS on the LDP of a level QP whose
+    Hessian is regularised by 1e-10 in the level's null space), and hqp answers those by the
+    reference cascade (next test); the planar chains of the bench are all answered.
     """
     backend = backend_class(name)()
     tol = TOLERANCE[name]
