@@ -33,7 +33,7 @@ cdef enum:  # what the caller of _ls_qp hands over as E (see _ls_qp)
 from libc.math cimport hypot
 from libc.string cimport memmove
 from scipy.linalg.cython_blas cimport drot, dtrmm, dtrmv, dtrsv
-from scipy.linalg.cython_lapack cimport dlarf, dlarfg, dlartg
+from scipy.linalg.cython_lapack cimport dlarf, dlarfg, dlartg, dorm2r
 
 cdef struct _LowRank:
     # E = [M; s I] with M of few rows (m x nv, column-major, leading dimension m) and
@@ -94,6 +94,8 @@ cdef double NNLS_TOL = 1e-12
 #: NNLS: a passive set whose least-squares factor has a pivot below this (relative) is
 #: dependent (degenerate): the QP is reported QP_FAILED
 cdef double NNLS_DEP = 1e-11
+#: NNLS: the passive set's QR is updated (not refactored) above this many rows (nv + 1)
+cdef int NNLS_UPDATE_ROWS = 24
 
 
 #: why the last QP failed (for diagnostics: the kernel's decline reason)
@@ -241,7 +243,8 @@ cdef int _nnls(int rows, int q, const double* F, const double* f, double* y, int
     holds ``3 rows^2 + 3 rows + 3 q + lwork`` doubles, ``imem`` q ints. Returns QP_OK or
     QP_FAILED (iteration cap, a dependent passive set). The guess is solved by one QR
     (dgels); once a column must enter, the passive set's QR is formed (Qf explicit) and
-    updated as columns enter and leave (O(rows^2) a step instead of a QR from scratch).
+    updated as columns enter and leave (O(rows^2) a step instead of a QR from scratch),
+    above NNLS_UPDATE_ROWS rows (below, the QR from scratch is cheaper).
     """
     cdef int lwork = 64 * (rows + 2)
     cdef double* B = mem
@@ -258,6 +261,8 @@ cdef int _nnls(int rows, int q, const double* F, const double* f, double* y, int
     cdef int i, j, t, np_ = 0, it = 0, best, one = 1
     cdef double alpha, a, wmax
     cdef bint allpos, first, have_qr = False
+    # (small problems: a QR from scratch at each step costs less than forming Qf)
+    cdef bint upd = rows > NNLS_UPDATE_ROWS
     cdef char trans_t = b'T'
     cdef double one_d = 1.0, zero_d = 0.0
     for j in range(q):
@@ -307,11 +312,12 @@ cdef int _nnls(int rows, int q, const double* F, const double* f, double* y, int
         if best < 0:
             iters[0] = it
             return QP_OK
-        if not have_qr:
-            _qr_build(rows, np_, F, idx, f, Qf, Rf, qtf, ynew, work, lwork)
-            have_qr = True
-        if _qr_add(rows, np_, &F[best * rows], Qf, Rf, qtf, sol, work):
-            return _fail(138)
+        if upd:
+            if not have_qr:
+                _qr_build(rows, np_, F, idx, f, Qf, Rf, qtf, ynew, work, lwork)
+                have_qr = True
+            if _qr_add(rows, np_, &F[best * rows], Qf, Rf, qtf, sol, work):
+                return _fail(138)
         passive[best] = 1
         idx[np_] = best
         np_ += 1
@@ -320,7 +326,8 @@ cdef int _nnls(int rows, int q, const double* F, const double* f, double* y, int
             it += 1
             if it > maxit:
                 return _fail(136)
-            if _qr_solve(rows, np_, Rf, qtf, sol):
+            if (_qr_solve(rows, np_, Rf, qtf, sol) if upd
+                    else _nnls_ls(rows, np_, F, idx, f, B, sol, work, lwork)):
                 return _fail(138)
             allpos = True
             for i in range(np_):
@@ -351,7 +358,8 @@ cdef int _nnls(int rows, int q, const double* F, const double* f, double* y, int
             for i in range(np_ - 1, -1, -1):  # the leaving columns, last first
                 if s[i] == 0.0:
                     passive[idx[i]] = 0
-                    _qr_remove(rows, np_, i, Qf, Rf, qtf)
+                    if upd:
+                        _qr_remove(rows, np_, i, Qf, Rf, qtf)
                     for t in range(i, np_ - 1):
                         idx[t] = idx[t + 1]
                     np_ -= 1
@@ -405,6 +413,17 @@ cdef int _add_violated(int nv, const double* G, const double* glo, const double*
             passive[j] = 1
             added += 1
     return added
+
+
+cdef inline void _ormqr(char* side, char* trans, int* m, int* n, int* k, double* a,
+                        int* lda, double* tau, double* c, int* ldc, double* work, int* lwork,
+                        int* info) noexcept:
+    """dormqr; its unblocked dorm2r (what dormqr itself runs below its block size) for k <=
+    32, without dormqr's block-size query (~1 us a call: it dominated the small QPs)."""
+    if k[0] <= 32:
+        dorm2r(side, trans, m, n, k, a, lda, tau, c, ldc, work, info)
+    else:
+        dormqr(side, trans, m, n, k, a, lda, tau, c, ldc, work, lwork, info)
 
 
 cdef int _polish(int nv, int p, const double* R, double cdiag, const _LowRank* lr,
@@ -468,19 +487,19 @@ cdef int _polish(int nv, int p, const double* R, double cdiag, const _LowRank* l
         for i in range(nv):
             t[i] = ehat[i] / cdiag
         if nf > 0:
-            dormqr(&side_l, &trans_t, &nv, &one, &w, Gw, &nv, tau, t, &nv, work, &lwork,
+            _ormqr(&side_l, &trans_t, &nv, &one, &w, Gw, &nv, tau, t, &nv, work, &lwork,
                    &info)
             if info != 0:
                 return 1
         memcpy(t, y, w * sizeof(double))
-        dormqr(&side_l, &trans_n, &nv, &one, &w, Gw, &nv, tau, t, &nv, work, &lwork, &info)
+        _ormqr(&side_l, &trans_n, &nv, &one, &w, Gw, &nv, tau, t, &nv, work, &lwork, &info)
         if info != 0:
             return 1
         memcpy(v, t, nv * sizeof(double))
         return 0
     memset(v, 0, nv * sizeof(double))  # v = Q [y; 0]
     memcpy(v, y, w * sizeof(double))
-    dormqr(&side_l, &trans_n, &nv, &one, &w, Gw, &nv, tau, v, &nv, work, &lwork, &info)
+    _ormqr(&side_l, &trans_n, &nv, &one, &w, Gw, &nv, tau, v, &nv, work, &lwork, &info)
     if info != 0:
         return 1
     if nf == 0:
@@ -493,7 +512,7 @@ cdef int _polish(int nv, int p, const double* R, double cdiag, const _LowRank* l
                 QN[j + i * nv] = lr.M[i + j * m]
                 s -= lr.M[i + j * m] * v[j]
             rhs[i] = s
-        dormqr(&side_l, &trans_t, &nv, &m, &w, Gw, &nv, tau, QN, &nv, work, &lwork, &info)
+        _ormqr(&side_l, &trans_t, &nv, &m, &w, Gw, &nv, tau, QN, &nv, work, &lwork, &info)
         if info != 0:
             return 1
         B = QN + nv * m  # B = M Q[:, w:] (m x nf, leading dimension m)
@@ -504,7 +523,7 @@ cdef int _polish(int nv, int p, const double* R, double cdiag, const _LowRank* l
         dtrsv(&uplo, &trans_n, &diag_n, &nf, RN, &nf, t, &one)
         memmove(&t[w], t, nf * sizeof(double))  # v += Q [0; t]
         memset(t, 0, w * sizeof(double))
-        dormqr(&side_l, &trans_n, &nv, &one, &w, Gw, &nv, tau, t, &nv, work, &lwork, &info)
+        _ormqr(&side_l, &trans_n, &nv, &one, &w, Gw, &nv, tau, t, &nv, work, &lwork, &info)
         if info != 0:
             return 1
         for i in range(nv):
@@ -513,7 +532,7 @@ cdef int _polish(int nv, int p, const double* R, double cdiag, const _LowRank* l
     memset(QN, 0, nv * nf * sizeof(double))  # Q[:, w:] = Q [0; I]
     for j in range(nf):
         QN[w + j + j * nv] = 1.0
-    dormqr(&side_l, &trans_n, &nv, &nf, &w, Gw, &nv, tau, QN, &nv, work, &lwork, &info)
+    _ormqr(&side_l, &trans_n, &nv, &nf, &w, Gw, &nv, tau, QN, &nv, work, &lwork, &info)
     if info != 0:
         return 1
     memcpy(RN, QN, nv * nf * sizeof(double))  # RN = R Q[:, w:]
