@@ -12,8 +12,11 @@
 # dgels). A QP the method cannot solve (iteration cap, a degenerate active set, an answer
 # that fails its check) makes the kernel decline: the caller runs the reference cascade.
 
-#: the largest level QP the kernel solves (variables); larger ones go to the reference
-MAX_QP_VARS = 64
+#: the largest level QP the kernel solves (variables); larger ones go to the reference.
+#: Measured up to 120 (planar chain n = 100, box active: the kernel 2-4x faster than the
+#: reference cascade + daqp warm, ~2x cold; random stacks of 70-120 variables, cold: 0.3-3x
+#: daqp's time); not measured beyond
+MAX_QP_VARS = 128
 cdef double _EXACT_GATE = 1e-4
 cdef double _PIN_FACTOR = 100.0
 cdef double _SLACK_PROX = 1e-4
@@ -145,12 +148,12 @@ cdef int _assemble(_Cas* c, const double* xb, const double* D, bint have_D, int 
 
 
 cdef int _solve(int nv, int p, int mc, _Buf* b, double* v, dict warm, object key,
-                int* iters) except -2:
+                int* iters, int form=QP_GENERAL, double cdiag=0.0,
+                const _LowRank* lr=NULL) except -2:
     """``_ls_qp`` on the buffers, warm-started from ``warm[key]`` (updated).
 
-    A QP of more than MAX_QP_VARS variables is not attempted (QP_FAILED): its passive sets'
-    least squares are refactored from scratch at every step, which costs more than the
-    reference's backend beyond that size (planar chain, n = 100: 2x).
+    A QP of more than MAX_QP_VARS variables is not attempted (QP_FAILED). ``form``,
+    ``cdiag``, ``lr``: what E is (see _ls_qp).
     """
     global _why
     if nv > MAX_QP_VARS:
@@ -163,7 +166,7 @@ cdef int _solve(int nv, int p, int mc, _Buf* b, double* v, dict warm, object key
         memcpy(wp, cnp.PyArray_DATA(guess), mc * sizeof(int))
     else:
         memset(wp, 0, mc * sizeof(int))
-    status = _ls_qp(nv, p, b.E, b.e, mc, b.G, b.glo, b.ghi, v, wp, iters)
+    status = _ls_qp(nv, p, b.E, b.e, mc, b.G, b.glo, b.ghi, v, wp, iters, form, cdiag, lr)
     if status == QP_OK and warm is not None:
         if guess is None or cnp.PyArray_DIM(guess, 0) != mc:
             guess = np.empty(mc, dtype=np.intc)
@@ -311,19 +314,49 @@ cdef void _commit_null(_Cas* c, int p, _Buf* b) noexcept:
     c.r = q
 
 
+cdef bint _is_identity(int m, int n, const double* A) noexcept:
+    """``A`` (m x n) is the identity (a posture level of every joint)."""
+    cdef int i, j
+    if m != n:
+        return False
+    for i in range(n):
+        for j in range(n):
+            if A[i * n + j] != (1.0 if i == j else 0.0):
+                return False
+    return True
+
+
 cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
                    const double* target, _Buf* b, list labels, list iters, dict warm) except -2:
     """One equality level (run's checked branch with fast=True); 0 done, 1 declined."""
-    cdef int n = c.n, r = c.r, i, j, p, q, mc, it = 0, st, pE, one = 1
-    cdef double rho, s, nn, gate, one_d = 1.0, zero_d = 0.0
+    cdef int n = c.n, r = c.r, i, j, p, q, mc, it = 0, st, pE, one = 1, form
+    cdef double rho, s, nn, gate, cd, one_d = 1.0, zero_d = 0.0
     cdef char trans_t = b'T'
     cdef char trans_n = b'N'
     cdef bint refined = False
+    cdef bint have_D = False
+    cdef double* tmp
+    cdef _LowRank low
+    cdef const _LowRank* lrp = NULL
+    cdef bint identity = r > 1 and _is_identity(m, n, A)
     memcpy(b.rhs, bvec, m * sizeof(double))  # rhs = b - A x
     dgemv(&trans_t, &n, &m, &minus_one_c, <double*>A, &n, c.x, &one, &one_d, b.rhs, &one)
-    p = _factor(c, m, A, b)
-    if p < 0 or _lstsq(c, m, p, b.rhs, b, b.zls):
-        return _decline(2)
+    if identity:
+        # a posture of every joint: M = Z has orthonormal columns (full column rank), its
+        # least squares is Z' rhs and it takes all the freedom left (as the closed form)
+        p = r
+        if c.have_Z:
+            memcpy(b.Mc, c.Z, n * r * sizeof(double))
+            dgemv(&trans_t, &n, &r, &one_d, c.Z, &n, b.rhs, &one, &zero_d, b.zls, &one)
+        else:
+            memset(b.Mc, 0, n * n * sizeof(double))
+            for i in range(n):
+                b.Mc[i + i * n] = 1.0
+            memcpy(b.zls, b.rhs, n * sizeof(double))
+    else:
+        p = _factor(c, m, A, b)
+        if p < 0 or _lstsq(c, m, p, b.rhs, b, b.zls):
+            return _decline(2)
     _lift_add(c, c.x, c.Z, c.have_Z, r, b.zls, b.xt)
     if _feasible(c, b.xt, b.y):
         memcpy(c.x, b.xt, n * sizeof(double))
@@ -336,7 +369,21 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
             if s > rho:
                 rho = s
         rho = c.reg * (rho if rho > 1.0 else 1.0)
-        if rho > 0.0:
+        form = QP_GENERAL
+        cd = 0.0
+        if identity:  # E'E = Z'Z + rho I = (1 + rho) I: R = sqrt(1 + rho) I, Q1'e = Z'rhs / R
+            cd = sqrt(1.0 + rho)
+            pE = r
+            form = QP_SCALED_EYE
+            for i in range(r):
+                b.e[i] = b.zls[i] / cd
+        elif rho > 0.0 and 4 * m <= r:  # few rows: the QR of E by Givens rotations
+            pE = r
+            form = QP_TRIANGULAR
+            _qr_low_rank(m, r, b.Mc, sqrt(rho), b.rhs, b.E, b.e, b.step)
+            low.m, low.M, low.rhs, low.s = m, b.Mc, b.rhs, sqrt(rho)
+            lrp = &low
+        elif rho > 0.0:
             pE = m + r
             for j in range(r):
                 for i in range(m):
@@ -348,11 +395,12 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
                 return _decline(1)
             pE = m
             memcpy(b.E, b.Mc, m * r * sizeof(double))
-        memcpy(b.e, b.rhs, m * sizeof(double))
-        for i in range(m, pE):
-            b.e[i] = 0.0
+        if form == QP_GENERAL:
+            memcpy(b.e, b.rhs, m * sizeof(double))
+            for i in range(m, pE):
+                b.e[i] = 0.0
         mc = _assemble(c, c.x, c.Z, c.have_Z, r, True, r, b)
-        st = _solve(r, pE, mc, b, b.zqp, warm, ("level", k), &it)
+        st = _solve(r, pE, mc, b, b.zqp, warm, ("level", k), &it, form, cd, lrp)
         if st != QP_OK:
             return 1
         labels.append(k)
@@ -377,15 +425,14 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
                           &zero_d, b.D, &n)
                 else:
                     memcpy(b.D, &b.Q[p * r], n * q * sizeof(double))
+                have_D = True
                 for i in range(n):
                     b.step[i] = b.xt[i] - (target[i] if target != NULL else 0.0)
                 dgemv(&trans_t, &n, &q, &one_d, b.D, &n, b.step, &one, &zero_d, b.e, &one)
-                memset(b.E, 0, q * q * sizeof(double))
-                for i in range(q):
-                    b.E[i + i * q] = 1.0
+                for i in range(q):  # E = I
                     b.e[i] = -b.e[i]
                 mc = _assemble(c, b.xt, b.D, True, q, False, q, b)
-                st = _solve(q, q, mc, b, b.zqp, warm, ("exact", k), &it)
+                st = _solve(q, q, mc, b, b.zqp, warm, ("exact", k), &it, QP_SCALED_EYE, 1.0)
                 if st == QP_FAILED:
                     return 1
                 if st == QP_OK:
@@ -396,7 +443,13 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
         if not refined:
             _lift_add(c, c.x, c.Z, c.have_Z, r, b.zqp, b.xt)
             memcpy(c.x, b.xt, n * sizeof(double))
-    if p > 0:
+    if p > 0 and have_D:  # Z Q[:, p:] is D already: _commit_null without its product
+        tmp = c.Z
+        c.Z = b.D
+        b.D = tmp
+        c.have_Z = True
+        c.r = r - p
+    elif p > 0:
         _commit_null(c, p, b)
     c.final_at = refined
     return 0
@@ -433,11 +486,9 @@ cdef int _inequality(_Cas* c, int k, int m0, const double* A0, const double* lo0
             memcpy(&b.G[(mc + i) * r], &b.Mt[i * r], r * sizeof(double))
             b.glo[mc + i] = lo[i] - b.rhs[i]
             b.ghi[mc + i] = hi[i] - b.rhs[i]
-        memset(b.E, 0, r * r * sizeof(double))
-        for i in range(r):
-            b.E[i + i * r] = 1.0
+        for i in range(r):  # E = I, e = 0
             b.e[i] = 0.0
-        st = _solve(r, r, mc + m, b, b.zqp, warm, ("level", k), &it)
+        st = _solve(r, r, mc + m, b, b.zqp, warm, ("level", k), &it, QP_SCALED_EYE, 1.0)
         if st == QP_OK:
             labels.append(k)
             iters.append(it)
@@ -465,7 +516,8 @@ cdef int _inequality(_Cas* c, int k, int m0, const double* A0, const double* lo0
                 for i in range(nv):
                     b.E[i + i * nv] = sqrt(eps) if i < r else 1.0
                     b.e[i] = sqrt(eps) * b.zls[i] if i < r else 0.0
-                st = _solve(nv, nv, mc + m, b, b.zqp, warm, ("slack", k), &it)
+                st = _solve(nv, nv, mc + m, b, b.zqp, warm, ("slack", k), &it,
+                            QP_TRIANGULAR)  # (E diagonal, positive: its own R, Q = I)
                 if st != QP_OK:
                     return 1
                 labels.append(("slack", k))
@@ -668,11 +720,8 @@ def active_cascade(levels, object lower_obj, object upper_obj, object target_obj
             if _feasible(&c, b.xt, b.y):
                 memcpy(c.x, b.xt, n * sizeof(double))
             else:
-                memset(b.E, 0, r * r * sizeof(double))
-                for i in range(r):
-                    b.E[i + i * r] = 1.0
-                mc = _assemble(&c, c.x, c.Z, c.have_Z, r, True, r, &b)
-                st = _solve(r, r, mc, &b, b.zqp, warm, "final", &it)
+                mc = _assemble(&c, c.x, c.Z, c.have_Z, r, True, r, &b)  # (E = I)
+                st = _solve(r, r, mc, &b, b.zqp, warm, "final", &it, QP_SCALED_EYE, 1.0)
                 if st != QP_OK:
                     return f"final level: a QP the active-set method did not solve ({_WHY.get(_why, _why)})"
                 labels.append("final")
