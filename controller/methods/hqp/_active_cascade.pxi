@@ -314,18 +314,6 @@ cdef void _commit_null(_Cas* c, int p, _Buf* b) noexcept:
     c.r = q
 
 
-cdef bint _is_identity(int m, int n, const double* A) noexcept:
-    """``A`` (m x n) is the identity (a posture level of every joint)."""
-    cdef int i, j
-    if m != n:
-        return False
-    for i in range(n):
-        for j in range(n):
-            if A[i * n + j] != (1.0 if i == j else 0.0):
-                return False
-    return True
-
-
 cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
                    const double* target, _Buf* b, list labels, list iters, dict warm) except -2:
     """One equality level (run's checked branch with fast=True); 0 done, 1 declined."""
@@ -338,7 +326,7 @@ cdef int _equality(_Cas* c, int k, int m, const double* A, const double* bvec,
     cdef double* tmp
     cdef _LowRank low
     cdef const _LowRank* lrp = NULL
-    cdef bint identity = r > 1 and _is_identity(m, n, A)
+    cdef bint identity = r > 1 and m == n and _is_identity(A, n)  # _ckernel_common.pxi
     memcpy(b.rhs, bvec, m * sizeof(double))  # rhs = b - A x
     dgemv(&trans_t, &n, &m, &minus_one_c, <double*>A, &n, c.x, &one, &one_d, b.rhs, &one)
     if identity:
