@@ -6,7 +6,8 @@ any Python integration do) shares its interpreter with the node: a full garbage 
 the Panda node (config/panda.yaml, 1 kHz) and the simulator in threads of this process, next
 to a "program" that holds ``--objects`` small containers and keeps adding a few (a growing
 log: what makes the collector run full collections now and then), once with
-``NodeOptions.freeze_heap`` on and once off, alternating ``--repeat`` times. Printed per run:
+``NodeOptions.freeze_heap`` (and the simulator's) on and once off, alternating ``--repeat``
+times; ``frozen`` is ``gc.get_freeze_count()`` while they run. Printed per run:
 the longest full collection seen, deadline misses and skipped slots of the node's clock,
 stale-state commands, and the state-to-command latency p50 / p99 / max.
 
@@ -68,7 +69,7 @@ def one_run(freeze: bool, duration: float, program: list, rate_hz: float) -> dic
                            NodeOptions(namespace="bench/heap", freeze_heap=freeze))
         client = NodeClient(s_client, "bench/heap")
         sim = simulator_for(cfg, s_sim, namespace="bench/heap", wire="zenoh-ext", rate_hz=rate_hz,
-                            record=200_000)
+                            record=200_000, freeze_heap=freeze)
         grower = threading.Thread(target=grow, daemon=True)
         gc.callbacks.append(pauses)
         loops = [Background(node).start(), Background(sim).start()]
@@ -76,6 +77,7 @@ def one_run(freeze: bool, duration: float, program: list, rate_hz: float) -> dic
         try:
             time.sleep(0.5)  # the loops are running (and the heap frozen, when it is)
             pauses.window = (time.perf_counter(), time.perf_counter() + duration)
+            frozen = gc.get_freeze_count()
             time.sleep(duration)
         finally:
             stop.set()
@@ -89,6 +91,7 @@ def one_run(freeze: bool, duration: float, program: list, rate_hz: float) -> dic
             for obj in (sim, node, client):
                 obj.close()
     return {
+        "frozen": frozen,
         "full_collections": len(pauses.full),
         "longest_full_ms": 1e3 * max(pauses.full, default=0.0),
         "deadline_misses": stats["deadline_misses"],
@@ -114,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     gc.collect()
     print(f"program heap: {len(gc.get_objects()):,} tracked objects; one full collection "
           f"{1e3 * (time.perf_counter() - t):.0f} ms")
-    header = ("freeze_heap", "full_collections", "longest_full_ms", "deadline_misses", "skipped",
+    header = ("freeze_heap", "frozen", "full_collections", "longest_full_ms", "deadline_misses", "skipped",
               "cycles", "stale", "lat_p50_ms", "lat_p99_ms", "lat_max_ms")
     print(" ".join(f"{h:>16}" for h in header))
     for _ in range(args.repeat):

@@ -56,13 +56,17 @@ class Simulator(DeclaredEntities):
         ros2: :class:`controller.ros2.options.Ros2Options`: speak ROS 2 instead (joint states
             on its ``joint_states`` topic, the Float64MultiArray command in), or None.
         joint_names: the joint names of the ROS 2 joint states (needed with ``ros2``).
+        freeze_heap: :meth:`run` keeps the garbage collector's full collections off the loop
+            (:func:`controller.node.clock.frozen_heap`), as the node does.
     """
 
     def __init__(self, session: zenoh.Session, *, namespace: str, q0: Any, dt: float,
                  velocity_limits: Any, position_limits: tuple[Any, Any] | None = None,
                  wire: str = "zenoh-ext", latency: float = 0.0, noise: float = 0.0, seed: int = 0,
                  cmd_timeout: float = 0.1, record: int = 0, ros2: Any = None,
-                 joint_names: Any = None, switch_interval_s: float | None = 1e-4) -> None:
+                 joint_names: Any = None, switch_interval_s: float | None = 1e-4,
+                 freeze_heap: bool = True) -> None:
+        self.freeze_heap = bool(freeze_heap)
         self.q = np.array(q0, dtype=float).reshape(-1)
         n = self.q.size
         if n == 0 or not np.isfinite(self.q).all():
@@ -196,7 +200,7 @@ class Simulator(DeclaredEntities):
                 sys.setswitchinterval(interval)
 
     def _run(self, duration: float | None, stop: threading.Event) -> None:
-        with frozen_heap():  # no full garbage collection stalls the simulated robot's clock
+        with frozen_heap(self.freeze_heap):  # no full collection stalls the robot's clock
             t_start = previous = self.clock.start()
             elapsed = self.dt
             while not stop.is_set():
