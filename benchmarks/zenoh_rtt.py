@@ -25,9 +25,12 @@ import zenoh
 from controller.node.session import client_settings, free_tcp_port, node_settings
 
 
-def echo(port: int, seconds: float) -> None:
+LOWLATENCY = {"transport/unicast/lowlatency": True, "transport/unicast/qos/enabled": False}
+
+
+def echo(port: int, seconds: float, extra: dict | None = None) -> None:
     """Answer every ping on ``rtt/ping`` with the same payload on ``rtt/pong``."""
-    with node_settings(port).open() as session:
+    with node_settings(port, extra=extra).open() as session:
         pub = session.declare_publisher("rtt/pong", express=True)
         session.declare_subscriber("rtt/ping", lambda sample: pub.put(sample.payload))
         time.sleep(seconds)
@@ -37,16 +40,20 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--count", type=int, default=5000, help="round trips (5000)")
     parser.add_argument("--size", type=int, default=120, help="payload bytes (120)")
+    parser.add_argument("--lowlatency", action="store_true",
+                        help="both sessions with zenoh's low-latency unicast transport")
     parser.add_argument("--echo", type=int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.echo is not None:
-        echo(args.echo, 120.0)
+        echo(args.echo, 120.0, LOWLATENCY if args.lowlatency else None)
         return 0
     port = free_tcp_port()
-    peer = subprocess.Popen([sys.executable, __file__, "--echo", str(port)])
+    extra = LOWLATENCY if args.lowlatency else None
+    peer = subprocess.Popen([sys.executable, __file__, "--echo", str(port)]
+                            + (["--lowlatency"] if args.lowlatency else []))
     try:
         time.sleep(1.0)
-        with client_settings(port).open() as session:
+        with client_settings(port, extra=extra).open() as session:
             pongs = session.declare_subscriber("rtt/pong", zenoh.handlers.FifoChannel(16))
             ping = session.declare_publisher("rtt/ping", express=True)
             payload = bytes(args.size)
@@ -69,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
         peer.terminate()
         peer.wait(timeout=10)
     us = 1e6 * rtt
-    print(f"zenoh {importlib.metadata.version('eclipse-zenoh')} round trip on loopback, {args.size}-byte payloads, "
+    print(("low-latency transport: " if args.lowlatency else "") + f"zenoh {importlib.metadata.version('eclipse-zenoh')} round trip on loopback, {args.size}-byte payloads, "
           f"{args.count} pings: p50 {np.percentile(us, 50):.0f} us, p90 "
           f"{np.percentile(us, 90):.0f} us, p99 {np.percentile(us, 99):.0f} us, "
           f"min {us.min():.0f} us")
