@@ -47,6 +47,8 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+#: zenoh's low-latency unicast transport (both ends must use it; no QoS priorities then)
+LOWLATENCY = {"transport/unicast/lowlatency": True, "transport/unicast/qos/enabled": False}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -64,6 +66,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="node trigger(s), comma-separated: clock, state (default: the "
                              "config's)")
     parser.add_argument("--repeat", type=int, default=1, help="runs of each trigger, alternating")
+    parser.add_argument("--lowlatency", action="store_true",
+                        help="the node's and this process's sessions on zenoh's low-latency "
+                        "unicast transport (node.zenoh_config, docs/node.md \"Latency\")")
     parser.add_argument("--ros2", action="store_true",
                         help="the loop on the ROS 2 wire (serve --ros2, the simulator on "
                         "/joint_states and the Float64MultiArray command; docs/ros2.md)")
@@ -77,7 +82,20 @@ def main(argv: list[str] | None = None) -> int:
     bad = [t for t in triggers if t not in TRIGGERS]
     if bad:
         parser.error(f"--trigger {bad}: expected one of {', '.join(TRIGGERS)}")
-    runs = [(t, run_once(args, cfg, t)) for _ in range(max(args.repeat, 1)) for t in triggers]
+    if args.lowlatency:  # the node reads it from its YAML: a copy beside it (relative paths)
+        import yaml
+
+        doc = yaml.safe_load(Path(args.config).read_text())
+        doc.setdefault("node", {})["zenoh_config"] = dict(LOWLATENCY)
+        copy = Path(args.config).with_name(f".node_loop_lowlatency_{os.getpid()}.yaml")
+        copy.write_text(yaml.safe_dump(doc))
+        args.config = str(copy)
+    try:
+        runs = [(t, run_once(args, cfg, t)) for _ in range(max(args.repeat, 1))
+                for t in triggers]
+    finally:
+        if args.lowlatency:
+            Path(args.config).unlink()
     if len(runs) > 1:
         _compare(runs)
     return 0 if all(r["rc"] == 0 for _, r in runs) else 1
@@ -105,7 +123,8 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
         serve += ["--ros2"]
     node = subprocess.Popen(serve, stderr=subprocess.PIPE)
     try:
-        with client_settings(port).open() as session:
+        with client_settings(port, extra=LOWLATENCY if args.lowlatency else None).open() \
+                as session:
             expected = int(args.duration * args.rate * 1.2) + 1000
             wire = cfg.node.get("wire", "zenoh-ext")
             status_sub = session.declare_subscriber(Keys(ns).status,
@@ -158,7 +177,7 @@ def run_once(args: argparse.Namespace, cfg: Any, trigger: str) -> dict[str, floa
     solve = np.array([s.solve_time_s for s in statuses if s.solve_time_s > 0])
     ms = 1e3
     target = f"circle r = {args.circle} m" if args.circle > 0.0 else "config target"
-    print(f"node loop{' (ROS 2 wire)' if args.ros2 else ''}: {cfg.file} ({cfg.method}, "
+    print(f"node loop{' (ROS 2 wire)' if args.ros2 else ''}{' (low-latency transport)' if args.lowlatency else ''}: {cfg.file} ({cfg.method}, "
           f"{target}, trigger {trigger}), {args.rate:.0f} Hz nominal, "
           f"{elapsed:.1f} s, "
           f"load average {load0[0]:.2f} / {os.cpu_count()} cores at start")
