@@ -39,9 +39,9 @@ TOLERANCE = {"daqp": 1e-4, "quadprog": 1e-6, "proxqp": 1e-4, "osqp": 5e-3}
 BACKENDS = [b for b in TOLERANCE if b in installed_backends()]
 #: stacks of each generator (2000 in all)
 COUNT = 1000
-#: every how many stacks each reference backend is compared on (the test budget: proxqp's
-#: cold solves with KKT checks and osqp's ADMM take ~5x daqp's time per stack)
-STRIDE = {"daqp": 1, "quadprog": 1, "proxqp": 5, "osqp": 5}
+#: every how many stacks each reference backend is compared on: all (proxqp's and osqp's
+#: 2000 take ~3 s each)
+STRIDE = {"daqp": 1, "quadprog": 1, "proxqp": 1, "osqp": 1}
 
 
 def _mixed_stack(seed: int) -> tuple[list[Level], Box, np.ndarray | None]:
@@ -88,7 +88,8 @@ def _slacks(levels, x):
 
 @pytest.mark.parametrize("name", BACKENDS)
 def test_the_kernel_gives_the_reference_point_on_random_stacks(name):
-    """2000 stacks against daqp and quadprog, 400 against proxqp and osqp."""
+    """All 2000 stacks against each native backend (the qpsolvers ones:
+    tests/test_hqp_active_set_kernel_qpsolvers.py)."""
     backend = backend_class(name)()
     tol = TOLERANCE[name]
     declined = compared = box_qps = inequality_qps = loose = 0

@@ -1,9 +1,9 @@
 """hqp's compiled active-set cascade against the reference cascade on the qpsolvers backends.
 
-The same random stacks as tests/test_hqp_active_set_kernel.py (rank-deficient equality
-stacks with tight boxes, mixed equality / inequality stacks), every ``STRIDE``-th of the 2000:
-the qpsolvers backends the reference runs on (clarabel's interior point, piqp's proximal
-interior point, HiGHS) give the kernel's point to their accuracy.
+The same 2000 random stacks as tests/test_hqp_active_set_kernel.py (rank-deficient equality
+stacks with tight boxes, mixed equality / inequality stacks): every qpsolvers backend the
+reference runs on (clarabel's interior point, piqp's proximal interior point, HiGHS, and the
+solvers the native backends wrap, through qpsolvers) gives the kernel's point to its accuracy.
 """
 
 from __future__ import annotations
@@ -16,11 +16,17 @@ from controller.qp import backend_class, installed_backends
 
 pytestmark = pytest.mark.skipif(compiled is None, reason="the kernel is not compiled")
 
-#: agreement relative to max(1, |qdot|): measured worst 1.0e-8 (clarabel), 1.3e-8 (piqp),
-#: 3.8e-10 (highs) over these stacks
-TOLERANCE = {"qpsolvers:clarabel": 1e-6, "qpsolvers:piqp": 1e-6, "qpsolvers:highs": 1e-6}
-#: every how many stacks (the test budget: ~1.3 / 0.3 / 1.4 s per 100 stacks)
-STRIDE = {"qpsolvers:clarabel": 10, "qpsolvers:piqp": 5, "qpsolvers:highs": 10}
+#: agreement relative to max(1, |qdot|), 10x the worst measured over the 2000 stacks
+#: (clarabel 2.9e-6, piqp 7.2e-7, highs 1.1e-5, daqp 2.2e-7, osqp 1.1e-7, proxqp, quadprog)
+TOLERANCE = {"qpsolvers:clarabel": 3e-5, "qpsolvers:piqp": 1e-5, "qpsolvers:highs": 1e-4,
+             "qpsolvers:daqp": 1e-5, "qpsolvers:osqp": 1e-5, "qpsolvers:proxqp": 1e-5,
+             "qpsolvers:quadprog": 1e-6}
+#: every how many stacks: all 2000 for the solvers only qpsolvers reaches; 500 for those the
+#: native backends run on all 2000 in tests/test_hqp_active_set_kernel.py (test budget)
+STRIDE = {"qpsolvers:clarabel": 1, "qpsolvers:piqp": 1, "qpsolvers:highs": 1}
+#: the share of stacks on which a backend may fail (hqp then reports solver_failed): highs
+#: failed 40 of the 2000, osqp through qpsolvers 35
+MAX_FAILED = 0.03
 BACKENDS = [b for b in TOLERANCE if b in installed_backends()]
 
 
@@ -28,7 +34,7 @@ BACKENDS = [b for b in TOLERANCE if b in installed_backends()]
 @pytest.mark.parametrize("name", BACKENDS)
 def test_the_kernel_gives_the_reference_point_on_the_qpsolvers_backends(name):
     backend = backend_class(name)()
-    tol, stride = TOLERANCE[name], STRIDE[name]
+    tol, stride = TOLERANCE[name], STRIDE.get(name, 4)
     compared = failed = box_qps = 0
     for (levels, box, target), out in list(zip(STACKS, KERNEL))[::stride]:
         if isinstance(out, str):  # declined (rare degenerate QPs): the reference runs alone
@@ -46,5 +52,5 @@ def test_the_kernel_gives_the_reference_point_on_the_qpsolvers_backends(name):
         compared += 1
         box_qps += bool(qp_levels)
     count = len(STACKS) // stride
-    assert failed <= 0.03 * count, failed  # highs: 4 of 200 here
-    assert compared >= count - 0.05 * count and box_qps >= 0.7 * compared
+    assert failed <= MAX_FAILED * count, failed
+    assert compared >= (1 - MAX_FAILED) * count - 10 and box_qps >= 0.7 * compared

@@ -35,7 +35,8 @@ Settings that make each solver precise enough for that check are in :data:`PRECI
 * daqp: ``eps_prox`` 1e-6 (as the native backend, for the nearly singular Hessians), retried
   with 0 (the proximal iterations stopped at dual residuals ~1e-8 on one bench QP) then 1e-2;
 * osqp: ``eps_abs``, ``eps_rel`` 1e-9 with polishing (``polishing`` on, as the native one);
-* proxqp: ``eps_abs`` 1e-9, ``eps_rel`` 0, ``check_duality_gap`` with 1e-9 (as the native);
+* proxqp: ``eps_abs`` 1e-9, ``eps_rel`` 0, ``check_duality_gap`` with 1e-9, at most 300 outer
+  iterations (retry 200), as the native adapter (unbounded, one level QP ran over 15 min);
 * quadprog: none (exact), but its Hessian must be definite: the smallest diagonal shift
   that makes it so is added (:func:`~controller.qp.base.definite`, 1e-12 of its scale), as in
   the native adapter; the KKT check still uses the original Hessian.
@@ -75,7 +76,11 @@ PRECISE: dict[str, dict[str, Any]] = {
     "daqp": {"eps_prox": 1e-6},
     "osqp": {"eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "max_iter": 200000},
     "proxqp": {"eps_abs": 1e-9, "eps_rel": 0.0, "check_duality_gap": True,
-               "eps_duality_gap_abs": 1e-9, "eps_duality_gap_rel": 1e-9},
+               "eps_duality_gap_abs": 1e-9, "eps_duality_gap_rel": 1e-9,
+               # bounded as the native adapter's (controller/qp/proxqp.py; qpsolvers calls
+               # proxsuite's solve(), which takes no max_iter_in): proxsuite's own 10,000
+               # outer iterations ran one of the kernel test's level QPs for over 15 minutes
+               "max_iter": 300},
 }
 
 #: options of the cold retries after an attempt fails the KKT check, per solver, in order
@@ -88,7 +93,7 @@ RETRIES: dict[str, tuple[dict[str, Any], ...]] = {
     # native daqp, which is not KKT-checked); without it DAQP solved that QP exactly
     "daqp": ({"eps_prox": 0.0}, {"eps_prox": 1e-2}),
     "highs": ({"qp_regularization_value": 1e-10},),
-    "proxqp": ({"primal_infeasibility_solving": True},),
+    "proxqp": ({"primal_infeasibility_solving": True, "max_iter": 200},),
 }
 
 #: solvers that need a positive-definite Hessian
