@@ -86,6 +86,18 @@ def _slacks(levels, x):
     return np.array([lev.violation(x) for lev in levels])
 
 
+def assert_reference_point(out, ref, levels, tol):
+    """The kernel's answer ``out`` is the reference cascade's point ``ref.x`` (and each level's
+    slack) within ``tol * max(1, |qdot|)``, with its freedom left; returns (x, QP levels)."""
+    x, free_dims, qp_levels, iterations = out
+    scale = max(1.0, float(np.abs(ref.x).max()))
+    np.testing.assert_allclose(x, ref.x, rtol=0.0, atol=tol * scale)
+    np.testing.assert_allclose(_slacks(levels, x), _slacks(levels, ref.x), rtol=0.0,
+                               atol=tol * scale)
+    assert free_dims == ref.dim and len(qp_levels) == len(iterations)
+    return x, qp_levels
+
+
 @pytest.mark.parametrize("name", BACKENDS)
 def test_the_kernel_gives_the_reference_point_on_random_stacks(name):
     """All 2000 stacks against each native backend (the qpsolvers ones:
@@ -101,12 +113,7 @@ def test_the_kernel_gives_the_reference_point_on_random_stacks(name):
         ref = _reference(levels, box, target, backend)
         if ref is None:  # (the backend failed: hqp would report solver_failed)
             continue
-        x, free_dims, qp_levels, iterations = out
-        scale = max(1.0, float(np.abs(ref.x).max()))
-        np.testing.assert_allclose(x, ref.x, rtol=0.0, atol=tol * scale)
-        np.testing.assert_allclose(_slacks(levels, x), _slacks(levels, ref.x), rtol=0.0,
-                                   atol=tol * scale)
-        assert free_dims == ref.dim and len(qp_levels) == len(iterations)
+        x, qp_levels = assert_reference_point(out, ref, levels, tol)
         # each QP at the current point may end box_tol (1e-10) outside, as the reference's;
         # a QP answer is accepted within 1e-9 (relative) of its rows (polished: ~1e-12)
         raw = box.violation(x)
@@ -301,12 +308,7 @@ def test_the_kernel_gives_the_reference_point_on_stacks_of_70_to_120_variables(n
         ref = _reference(levels, box, target, backend)
         if ref is None:  # (the backend failed)
             continue
-        x, free_dims, qp_levels, iterations = out
-        scale = max(1.0, float(np.abs(ref.x).max()))
-        np.testing.assert_allclose(x, ref.x, rtol=0.0, atol=tol * scale)
-        np.testing.assert_allclose(_slacks(levels, x), _slacks(levels, ref.x), rtol=0.0,
-                                   atol=tol * scale)
-        assert free_dims == ref.dim and len(qp_levels) == len(iterations)
+        x, qp_levels = assert_reference_point(out, ref, levels, tol)
         assert box.violation(x) <= 2e-9
         compared += 1
         large_qps += bool(qp_levels)

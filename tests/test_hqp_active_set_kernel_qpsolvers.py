@@ -8,9 +8,8 @@ solvers the native backends wrap, through qpsolvers) gives the kernel's point to
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
-from test_hqp_active_set_kernel import KERNEL, STACKS, _reference, _slacks, compiled
+from test_hqp_active_set_kernel import KERNEL, STACKS, _reference, assert_reference_point, compiled
 
 from controller.qp import backend_class, installed_backends
 
@@ -43,12 +42,7 @@ def test_the_kernel_gives_the_reference_point_on_the_qpsolvers_backends(name):
         if ref is None:  # the backend failed (hqp would report solver_failed)
             failed += 1
             continue
-        x, free_dims, qp_levels, _iterations = out
-        scale = max(1.0, float(np.abs(ref.x).max()))
-        np.testing.assert_allclose(x, ref.x, rtol=0.0, atol=tol * scale)
-        np.testing.assert_allclose(_slacks(levels, x), _slacks(levels, ref.x), rtol=0.0,
-                                   atol=tol * scale)
-        assert free_dims == ref.dim
+        _x, qp_levels = assert_reference_point(out, ref, levels, tol)
         compared += 1
         box_qps += bool(qp_levels)
     count = len(STACKS) // stride
